@@ -1,0 +1,114 @@
+//! Headless frame dumps: `drape render` and the CI checks. Simulates a scene at its fixed
+//! step, renders every frame offscreen, and writes PNGs, a contact sheet and `stats.csv`.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use crate::gpu::{GpuContext, GpuError};
+use crate::present::{scene_camera, Presenter};
+use crate::render::{image_compare, Offscreen};
+use crate::scene::LoadedScene;
+use crate::sim::FrameStats;
+
+/// The exact header of `stats.csv`.
+pub const STATS_HEADER: &str = "frame,t,pose_ms,geometric_ms,springs_ms,projection_ms,render_ms,particles,max_penetration_m,max_stretch_ratio,nonfinite";
+
+/// Why a dump failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DumpError {
+    /// The GPU failed.
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    /// A file could not be written.
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A PNG could not be encoded.
+    #[error("{path}: cannot write PNG: {source}")]
+    Png {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: image::ImageError,
+    },
+}
+
+/// One CSV row.
+pub fn stats_row(s: &FrameStats, render_ms: f64) -> String {
+    let t = &s.times;
+    format!(
+        "{},{:.5},{:.4},{:.4},{:.4},{:.4},{:.3},{},{:.6},{:.4},{}",
+        s.frame, s.time, t.pose_ms, t.geometric_ms, t.springs_ms, t.projection_ms, render_ms, s.particles, s.max_penetration_m, s.max_stretch_ratio, s.nonfinite
+    )
+}
+
+/// Options of a dump.
+#[derive(Clone, Debug)]
+pub struct DumpOptions {
+    /// Frames to simulate and render.
+    pub frames: u32,
+    /// Output folder (created).
+    pub out: PathBuf,
+    /// Image size.
+    pub size: (u32, u32),
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// Simulates and renders `opts.frames` frames of `scene` into `opts.out`.
+pub fn dump(ctx: &GpuContext, scene: &mut LoadedScene, opts: &DumpOptions) -> Result<Vec<FrameStats>, DumpError> {
+    let werr = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| DumpError::Write { path, source }
+    };
+    std::fs::create_dir_all(&opts.out).map_err(werr(&opts.out))?;
+    let mut presenter = Presenter::new(&ctx.device, Offscreen::format(), scene);
+    let mut target = Offscreen::new(ctx, opts.size.0, opts.size.1);
+    let mut csv = String::from(STATS_HEADER);
+    csv.push('\n');
+    let mut thumbs = Vec::new();
+    let every = (opts.frames / 12).max(1);
+    let mut all = Vec::with_capacity(opts.frames as usize);
+    let started = Instant::now();
+    for f in 1..=opts.frames {
+        let stats = scene.world.step();
+        let t0 = Instant::now();
+        let camera = scene_camera(&scene.file, &scene.world);
+        let img = presenter.draw_offscreen(ctx, &mut target, &scene.world, camera)?;
+        let render_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let path = opts.out.join(format!("frame_{f:04}.png"));
+        img.save(&path).map_err(|source| DumpError::Png { path: path.clone(), source })?;
+        if f % every == 0 || f == 1 {
+            thumbs.push(img);
+        }
+        let _ = writeln!(csv, "{}", stats_row(&stats, render_ms));
+        all.push(stats);
+        if opts.progress {
+            progress_bar(f, opts.frames, started.elapsed().as_secs_f64());
+        }
+    }
+    if opts.progress {
+        eprintln!();
+    }
+    let sheet = image_compare::contact_sheet(&thumbs, 4, 320);
+    let sheet_path = opts.out.join("contact_sheet.png");
+    sheet.save(&sheet_path).map_err(|source| DumpError::Png { path: sheet_path.clone(), source })?;
+    let csv_path = opts.out.join("stats.csv");
+    std::fs::write(&csv_path, csv).map_err(werr(&csv_path))?;
+    Ok(all)
+}
+
+fn progress_bar(done: u32, total: u32, secs: f64) {
+    let width = 30;
+    let filled = (done as usize * width) / total.max(1) as usize;
+    let fps = done as f64 / secs.max(1e-9);
+    let mut err = std::io::stderr();
+    let _ = write!(err, "\r[{}{}] {done}/{total} frames, {fps:.1} fps", "#".repeat(filled), " ".repeat(width - filled));
+    let _ = err.flush();
+}

@@ -1,0 +1,7 @@
+//! Pure geometry: ellipsoids, the distance field they form, and triangle meshes.
+
+pub mod ellipsoid;
+pub mod trimesh;
+
+pub use ellipsoid::Ellipsoid;
+pub use trimesh::{compute_normals, TriMesh};

@@ -1,0 +1,164 @@
+//! Glue between a loaded scene and the renderer: what to draw for the current frame, and the
+//! scene's camera. Shared by the window, `drape render` and the offscreen tests, so all three
+//! draw the same thing.
+
+use glam::{Mat3, Vec3};
+
+use crate::render::{self, Camera, EllipsoidDraw, EllipsoidStyle, FrameInput, Light, LineVertex, MeshFrame, MeshStatic, RenderSettings, Renderer};
+use crate::scene::{EllipsoidView, LoadedScene, SceneFile};
+use crate::sim::World;
+
+/// Particle colours by behaviour: sticky, free, geometric.
+pub const BEHAVIOUR_COLORS: [[f32; 4]; 3] = [[1.0, 0.55, 0.1, 1.0], [0.2, 0.85, 0.35, 1.0], [0.55, 0.55, 0.6, 1.0]];
+
+/// Per-frame draw state for one scene; owns the renderer and reusable scratch buffers.
+pub struct Presenter {
+    /// The renderer.
+    pub renderer: Renderer,
+    ellipsoids: Vec<EllipsoidDraw>,
+    lines: Vec<LineVertex>,
+    particle_colors: Vec<[f32; 4]>,
+    /// Mesh visibility (starts from the scene file).
+    pub visible: Vec<bool>,
+    /// Render settings (starts from the scene file).
+    pub settings: RenderSettings,
+    /// Draw springs.
+    pub show_springs: bool,
+    /// Draw particles.
+    pub show_particles: bool,
+    lights: Vec<Light>,
+}
+
+impl Presenter {
+    /// Creates the renderer for a scene's meshes.
+    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat, scene: &LoadedScene) -> Self {
+        let world = &scene.world;
+        let statics: Vec<MeshStatic<'_>> = world
+            .meshes
+            .iter()
+            .zip(&scene.file.character.meshes)
+            .map(|(m, d)| MeshStatic {
+                name: &m.name,
+                indices: bytemuck_indices(&m.triangles),
+                vertex_count: m.len() as u32,
+                color: [d.material.color.0, d.material.color.1, d.material.color.2],
+                double_sided: d.material.double_sided,
+                roughness: d.material.roughness,
+            })
+            .collect();
+        let renderer = Renderer::new(device, format, scene.file.render.msaa, &statics);
+        Self {
+            renderer,
+            ellipsoids: Vec::with_capacity(world.ellipsoids.len()),
+            lines: Vec::new(),
+            particle_colors: Vec::new(),
+            visible: scene.file.character.meshes.iter().map(|m| m.visible).collect(),
+            settings: render_settings(&scene.file),
+            show_springs: scene.file.render.springs,
+            show_particles: scene.file.render.particles,
+            lights: lights(&scene.file),
+        }
+    }
+
+    /// Records and submits the current frame of `world` into `view`.
+    pub fn draw(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, view: &wgpu::TextureView, size: (u32, u32), world: &World, camera: Camera) {
+        self.ellipsoids.clear();
+        self.ellipsoids.extend(world.ellipsoids.iter().map(|e| EllipsoidDraw {
+            center: e.center.into(),
+            axes: Mat3::from(e.axes()),
+        }));
+        self.lines.clear();
+        for (k, m) in world.meshes.iter().enumerate() {
+            if !self.visible.get(k).copied().unwrap_or(true) {
+                continue;
+            }
+            if self.show_springs {
+                render::push_spring_lines(&m.pos, &m.springs[..m.structural_springs], [0.9, 0.9, 0.3, 0.6], &mut self.lines);
+            }
+            if self.show_particles {
+                self.particle_colors.clear();
+                self.particle_colors.extend(m.behaviour.iter().map(|b| BEHAVIOUR_COLORS[*b as usize]));
+                render::push_particle_crosses(&m.pos, &self.particle_colors, 0.006, &mut self.lines);
+            }
+        }
+        let frames: Vec<MeshFrame<'_>> = world
+            .meshes
+            .iter()
+            .enumerate()
+            .map(|(k, m)| MeshFrame {
+                positions: &m.pos,
+                normals: &m.normals,
+                visible: self.visible.get(k).copied().unwrap_or(true),
+                vertex_colors: None,
+            })
+            .collect();
+        let input = FrameInput {
+            camera,
+            lights: &self.lights,
+            meshes: &frames,
+            ellipsoids: &self.ellipsoids,
+            lines: &self.lines,
+            settings: &self.settings,
+        };
+        self.renderer.render(device, queue, view, size.0, size.1, &input);
+    }
+
+    /// The frame input for offscreen rendering (same content as [`Presenter::draw`]).
+    pub fn draw_offscreen(&mut self, ctx: &crate::gpu::GpuContext, target: &mut render::Offscreen, world: &World, camera: Camera) -> Result<image::RgbaImage, crate::gpu::GpuError> {
+        let (w, h) = target.size();
+        self.draw(&ctx.device, &ctx.queue, target.view(), (w, h), world, camera);
+        target.read(ctx)
+    }
+}
+
+fn bytemuck_indices(tris: &[[u32; 3]]) -> &[u32] {
+    tris.as_flattened()
+}
+
+/// Render settings from a scene file.
+pub fn render_settings(file: &SceneFile) -> RenderSettings {
+    let r = &file.render;
+    RenderSettings {
+        background: [r.background.0, r.background.1, r.background.2],
+        ground: r.ground,
+        ellipsoids: match r.ellipsoids {
+            EllipsoidView::Hidden => EllipsoidStyle::Hidden,
+            EllipsoidView::Wireframe => EllipsoidStyle::Wireframe,
+            EllipsoidView::Transparent => EllipsoidStyle::Transparent,
+        },
+    }
+}
+
+/// Lights from a scene file.
+pub fn lights(file: &SceneFile) -> Vec<Light> {
+    file.lights
+        .iter()
+        .take(4)
+        .map(|l| Light {
+            direction: l.direction.normalize_or(Vec3::Y),
+            color: [l.color.0, l.color.1, l.color.2],
+            intensity: l.intensity,
+        })
+        .collect()
+}
+
+/// The scene's camera for the world's current pose: when `follow` is set, eye and target keep
+/// their offset to the character's root as it walks.
+pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
+    let c = &file.camera;
+    let shift = if c.follow {
+        let r = world.root_position();
+        let r0 = world.body.skeleton.rest_world.first().map_or(Vec3::ZERO, |m| m.translation.into());
+        Vec3::new(r.x - r0.x, 0.0, r.z - r0.z)
+    } else {
+        Vec3::ZERO
+    };
+    Camera {
+        eye: c.eye + shift,
+        target: c.target + shift,
+        up: Vec3::Y,
+        fov_y_deg: c.fov_deg,
+        near: 0.05,
+        far: 100.0,
+    }
+}

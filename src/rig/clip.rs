@@ -1,0 +1,88 @@
+//! Keyframed motion clips: per-joint rotations and a root translation, sampled with slerp.
+
+use glam::{Quat, Vec3A};
+
+/// A keyframed clip. Keys are evenly spaced at `fps`; rotations are stored frame-major
+/// (`rotations[frame * joints + joint]`).
+#[derive(Clone, Debug)]
+pub struct Clip {
+    /// Key rate in frames per second (> 0).
+    pub fps: f32,
+    /// Whether sampling past the end wraps around.
+    pub looping: bool,
+    /// Number of joints per key (equal to the skeleton's joint count after retargeting).
+    pub joints: usize,
+    /// Local joint rotations, `frames * joints` long.
+    pub rotations: Vec<Quat>,
+    /// Root translation per key, in metres, added to the root's rest offset.
+    pub root_translation: Vec<Vec3A>,
+}
+
+impl Clip {
+    /// Number of keys.
+    pub fn frames(&self) -> usize {
+        self.root_translation.len()
+    }
+
+    /// Clip length in seconds. A looping clip's last key blends back into its first, so the
+    /// loop period counts one key more than the last key's time.
+    pub fn duration(&self) -> f32 {
+        let n = self.frames().max(1) as f32;
+        if self.looping {
+            n / self.fps
+        } else {
+            (n - 1.0).max(0.0) / self.fps
+        }
+    }
+
+    /// Horizontal root travel over one loop, so a looping walk moves forward instead of
+    /// snapping back to its start each cycle.
+    fn loop_travel(&self) -> Vec3A {
+        let (Some(first), Some(last)) = (self.root_translation.first(), self.root_translation.last()) else {
+            return Vec3A::ZERO;
+        };
+        let n = self.frames() as f32;
+        if n < 2.0 {
+            return Vec3A::ZERO;
+        }
+        // The step from the last key to the first of the next loop equals the average step.
+        let per_key = (*last - *first) / (n - 1.0);
+        let travel = *last - *first + per_key;
+        Vec3A::new(travel.x, 0.0, travel.z)
+    }
+
+    /// Samples the clip at time `t` (seconds) into `rotations` (one per joint) and returns the
+    /// root translation. Allocates nothing.
+    pub fn sample(&self, t: f32, rotations: &mut [Quat]) -> Vec3A {
+        let n = self.frames();
+        if n == 0 {
+            rotations.fill(Quat::IDENTITY);
+            return Vec3A::ZERO;
+        }
+        let mut cycles = 0.0;
+        let mut key_time = t.max(0.0) * self.fps;
+        if self.looping {
+            let period = n as f32;
+            cycles = (key_time / period).floor();
+            key_time -= cycles * period;
+        } else {
+            key_time = key_time.min((n - 1) as f32);
+        }
+        let k0 = (key_time.floor() as usize).min(n - 1);
+        let k1 = if k0 + 1 < n { k0 + 1 } else if self.looping { 0 } else { k0 };
+        let a = key_time - k0 as f32;
+        let joints = self.joints.min(rotations.len());
+        for (j, out) in rotations.iter_mut().enumerate().take(joints) {
+            let q0 = self.rotations[k0 * self.joints + j];
+            let q1 = self.rotations[k1 * self.joints + j];
+            *out = q0.slerp(q1, a);
+        }
+        let travel = self.loop_travel();
+        let p0 = self.root_translation[k0];
+        let mut p1 = self.root_translation[k1];
+        if k1 < k0 {
+            p1 += travel;
+        }
+        p0.lerp(p1, a) + travel * cycles
+    }
+}

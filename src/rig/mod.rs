@@ -1,0 +1,9 @@
+//! The rig: skeleton, motion clips, and the ellipsoids the skeleton carries.
+
+pub mod body;
+pub mod clip;
+pub mod skeleton;
+
+pub use body::{Body, BoneEllipsoid};
+pub use clip::Clip;
+pub use skeleton::{Skeleton, NO_PARENT};

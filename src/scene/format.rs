@@ -1,0 +1,321 @@
+//! The RON file formats: scenes, skeletons with ellipsoids, motion clips and behaviour maps.
+
+use glam::{Quat, Vec3};
+use serde::{Deserialize, Serialize};
+
+use crate::sim::{Behaviour, Forces, MeshParams, SolverParams};
+
+/// A scene: the character, its motion, forces, solver, camera, lights and render settings.
+/// Paths are relative to the scene file.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Human-readable name.
+    pub name: String,
+    /// The character.
+    pub character: CharacterDesc,
+    /// The motion it plays.
+    pub motion: MotionDesc,
+    /// Gravity and wind.
+    #[serde(default)]
+    pub forces: Forces,
+    /// Solver settings.
+    #[serde(default)]
+    pub solver: SolverParams,
+    /// Camera.
+    #[serde(default)]
+    pub camera: CameraDesc,
+    /// Directional lights (at most 4 are used).
+    #[serde(default = "default_lights")]
+    pub lights: Vec<LightDesc>,
+    /// Render settings.
+    #[serde(default)]
+    pub render: RenderDesc,
+}
+
+/// Skeleton, ellipsoids, skin and garments.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CharacterDesc {
+    /// Skeleton and ellipsoid file ([`SkeletonFile`]).
+    pub skeleton: String,
+    /// Skin and garments, innermost first.
+    pub meshes: Vec<MeshDesc>,
+}
+
+/// What a mesh is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MeshKind {
+    /// The character's skin.
+    Skin,
+    /// A garment.
+    Garment,
+}
+
+/// One skin or garment mesh.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshDesc {
+    /// Name, unique in the scene.
+    pub name: String,
+    /// Skin or garment.
+    pub kind: MeshKind,
+    /// OBJ file, in the skeleton's rest pose, metres.
+    pub obj: String,
+    /// Behaviour of every vertex not overridden below.
+    pub behaviour: Behaviour,
+    /// Behaviour per OBJ group (`g name`), overriding `behaviour`.
+    #[serde(default)]
+    pub groups: Vec<(String, Behaviour)>,
+    /// Per-vertex behaviour map file ([`BehaviourMapFile`]), overriding both of the above.
+    #[serde(default)]
+    pub behaviour_map: Option<String>,
+    /// Joints that may carry this mesh geometrically (empty: all).
+    #[serde(default)]
+    pub bind_joints: Vec<String>,
+    /// Physical parameters.
+    #[serde(default)]
+    pub params: MeshParams,
+    /// Look.
+    #[serde(default)]
+    pub material: MaterialDesc,
+    /// Whether it is drawn.
+    #[serde(default = "yes")]
+    pub visible: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Surface look of a mesh.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MaterialDesc {
+    /// Linear RGB base colour, each 0..1.
+    pub color: (f32, f32, f32),
+    /// Draw back faces too, lit from the viewer's side (cloth).
+    pub double_sided: bool,
+    /// 0 = glossy, 1 = matte.
+    pub roughness: f32,
+}
+
+impl Default for MaterialDesc {
+    fn default() -> Self {
+        Self {
+            color: (0.7, 0.7, 0.7),
+            double_sided: false,
+            roughness: 0.7,
+        }
+    }
+}
+
+/// Which clip plays.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotionDesc {
+    /// Clip file ([`ClipFile`]).
+    pub clip: String,
+    /// Playback speed multiplier (> 0).
+    #[serde(default = "one")]
+    pub speed: f32,
+}
+
+fn one() -> f32 {
+    1.0
+}
+
+/// Camera placement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraDesc {
+    /// Eye position in metres.
+    pub eye: Vec3,
+    /// Look-at point in metres.
+    pub target: Vec3,
+    /// Vertical field of view in degrees.
+    pub fov_deg: f32,
+    /// Keep the same offset to the character's root as it moves.
+    pub follow: bool,
+}
+
+impl Default for CameraDesc {
+    fn default() -> Self {
+        Self {
+            eye: Vec3::new(2.2, 1.5, 3.2),
+            target: Vec3::new(0.0, 0.95, 0.0),
+            fov_deg: 35.0,
+            follow: true,
+        }
+    }
+}
+
+/// A directional light.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightDesc {
+    /// Direction from the scene towards the light.
+    pub direction: Vec3,
+    /// Linear RGB colour.
+    pub color: (f32, f32, f32),
+    /// Intensity multiplier.
+    pub intensity: f32,
+}
+
+fn default_lights() -> Vec<LightDesc> {
+    vec![
+        LightDesc {
+            direction: Vec3::new(0.5, 1.0, 0.7),
+            color: (1.0, 0.96, 0.9),
+            intensity: 2.2,
+        },
+        LightDesc {
+            direction: Vec3::new(-0.7, 0.4, -0.5),
+            color: (0.6, 0.7, 1.0),
+            intensity: 0.6,
+        },
+    ]
+}
+
+/// How ellipsoids are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum EllipsoidView {
+    /// Not drawn.
+    #[default]
+    Hidden,
+    /// Three great circles each.
+    Wireframe,
+    /// See-through shells.
+    Transparent,
+}
+
+/// Render settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderDesc {
+    /// Default image width in pixels.
+    pub width: u32,
+    /// Default image height in pixels.
+    pub height: u32,
+    /// Multisample count: 1 or 4.
+    pub msaa: u32,
+    /// Linear RGB background.
+    pub background: (f32, f32, f32),
+    /// Draw the ground plane.
+    pub ground: bool,
+    /// Ellipsoid overlay.
+    pub ellipsoids: EllipsoidView,
+    /// Draw springs as lines.
+    pub springs: bool,
+    /// Draw particles as crosses coloured by behaviour.
+    pub particles: bool,
+}
+
+impl Default for RenderDesc {
+    fn default() -> Self {
+        Self {
+            width: 1280,
+            height: 720,
+            msaa: 4,
+            background: (0.16, 0.18, 0.22),
+            ground: true,
+            ellipsoids: EllipsoidView::Hidden,
+            springs: false,
+            particles: false,
+        }
+    }
+}
+
+/// Joints and the ellipsoids they carry, in the rest pose.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SkeletonFile {
+    /// Joints, parents before children.
+    pub joints: Vec<JointDesc>,
+    /// Ellipsoids.
+    pub ellipsoids: Vec<EllipsoidDesc>,
+}
+
+/// One joint.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointDesc {
+    /// Unique name.
+    pub name: String,
+    /// Parent joint name; `None` for the root.
+    pub parent: Option<String>,
+    /// Rest translation from the parent, metres.
+    pub offset: Vec3,
+}
+
+/// One ellipsoid, placed in world rest space and carried by a joint.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EllipsoidDesc {
+    /// Unique name.
+    pub name: String,
+    /// Carrying joint.
+    pub joint: String,
+    /// Centre in rest space, metres.
+    pub center: Vec3,
+    /// Orientation as a quaternion (x, y, z, w).
+    #[serde(default = "identity")]
+    pub rotation: Quat,
+    /// Semi-axes along the rotated x, y, z, metres (> 0).
+    pub radii: Vec3,
+}
+
+fn identity() -> Quat {
+    Quat::IDENTITY
+}
+
+/// A keyframed clip.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClipFile {
+    /// Keys per second (> 0).
+    pub fps: f32,
+    /// Whether the clip loops.
+    pub looping: bool,
+    /// Joint names, in the order of each key's rotations.
+    pub joints: Vec<String>,
+    /// Root translation per key, metres, added to the root's rest offset.
+    pub root_translation: Vec<Vec3>,
+    /// Per key, one local rotation (x, y, z, w) per joint.
+    pub rotations: Vec<Vec<Quat>>,
+}
+
+/// A per-vertex behaviour map, run-length encoded in vertex order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BehaviourMapFile {
+    /// Vertex count of the mesh it belongs to.
+    pub vertices: usize,
+    /// (behaviour, how many consecutive vertices) pairs.
+    pub runs: Vec<(Behaviour, usize)>,
+}
+
+impl BehaviourMapFile {
+    /// Run-length encodes a per-vertex map.
+    pub fn encode(map: &[Behaviour]) -> Self {
+        let mut runs: Vec<(Behaviour, usize)> = Vec::new();
+        for &b in map {
+            match runs.last_mut() {
+                Some((last, n)) if *last == b => *n += 1,
+                _ => runs.push((b, 1)),
+            }
+        }
+        Self {
+            vertices: map.len(),
+            runs,
+        }
+    }
+
+    /// Expands to one behaviour per vertex.
+    pub fn decode(&self) -> Vec<Behaviour> {
+        self.runs
+            .iter()
+            .flat_map(|&(b, n)| std::iter::repeat_n(b, n))
+            .collect()
+    }
+}

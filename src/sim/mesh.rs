@@ -1,0 +1,348 @@
+//! Particle-spring meshes: structure-of-arrays particle data, springs and skeleton binding.
+
+use glam::{Affine3A, Vec3A};
+
+use super::params::{Behaviour, MeshParams};
+use crate::geometry::{compute_normals, Ellipsoid, TriMesh};
+use crate::rig::Body;
+
+/// Distance band (metres) over which a particle near a joint blends its two nearest bones,
+/// so skin and cloth bend around joints instead of tearing.
+const BLEND_BAND: f32 = 0.06;
+
+/// Depth (metres) inside an ellipsoid at rest past which a particle counts as buried.
+const BURIED_DEPTH: f32 = 0.002;
+
+/// What a mesh is bound to at build time.
+#[derive(Clone, Debug, Default)]
+pub struct BindOptions {
+    /// Joints whose ellipsoids may carry (skin) the mesh; empty means every joint.
+    pub joints: Vec<u32>,
+}
+
+/// A particle-spring mesh. Every per-particle attribute is its own array, indexed by `u32`.
+#[derive(Clone, Debug)]
+pub struct ParticleMesh {
+    /// Mesh name (for stats and errors).
+    pub name: String,
+    /// Physical parameters.
+    pub params: MeshParams,
+    /// Rest positions in world rest space (metres).
+    pub rest: Vec<Vec3A>,
+    /// Current positions (metres).
+    pub pos: Vec<Vec3A>,
+    /// Current velocities (m/s), relative to nothing: world-space velocity of the physics.
+    pub vel: Vec<Vec3A>,
+    /// Scratch force accumulator (N).
+    pub force: Vec<Vec3A>,
+    /// Where the skeleton puts each particle this frame (the geometric target).
+    pub target: Vec<Vec3A>,
+    /// 1 / mass (1/kg); zero for geometric particles, which forces cannot move.
+    pub inv_mass: Vec<f32>,
+    /// Behaviour per particle.
+    pub behaviour: Vec<Behaviour>,
+    /// Parent ellipsoid per particle (index into the body's ellipsoids).
+    pub parent: Vec<u32>,
+    /// Fast distance to the parent ellipsoid at rest (metres), held by the distance force.
+    pub rest_distance: Vec<f32>,
+    /// Up to two skinning joints per particle.
+    pub bones: Vec<[u32; 2]>,
+    /// Weight of the first skinning joint; the second gets `1 - weight`.
+    pub bone_weight: Vec<f32>,
+    /// Spring end points.
+    pub springs: Vec<[u32; 2]>,
+    /// Spring rest lengths (metres).
+    pub spring_rest: Vec<f32>,
+    /// Spring stiffness (N/m).
+    pub spring_k: Vec<f32>,
+    /// Spring damping (N·s/m).
+    pub spring_c: Vec<f32>,
+    /// Number of structural springs; they come first, bend springs after.
+    pub structural_springs: usize,
+    /// Triangles, for normals and drawing.
+    pub triangles: Vec<[u32; 3]>,
+    /// Texture coordinates (may be empty).
+    pub uvs: Vec<glam::Vec2>,
+    /// Vertex normals, refreshed every frame.
+    pub normals: Vec<Vec3A>,
+    /// Indices of particles that are not geometric, so the force and projection passes skip
+    /// pinned particles without a branch per particle.
+    pub dynamic: Vec<u32>,
+    /// Collision offset used for this mesh (metres), copied from params for the hot loop.
+    pub collision_offset: f32,
+    /// Particles found inside an ellipsoid at rest and therefore made geometric.
+    pub buried: usize,
+}
+
+/// Unique undirected edges of a triangle list, sorted.
+pub fn unique_edges(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
+    let mut edges: Vec<[u32; 2]> = Vec::with_capacity(triangles.len() * 3);
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            edges.push([a.min(b), a.max(b)]);
+        }
+    }
+    edges.sort_unstable();
+    edges.dedup();
+    edges
+}
+
+/// Bend springs: for each edge shared by two triangles, the two vertices opposite it.
+pub fn bend_pairs(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
+    // (edge, opposite vertex), sorted so the two triangles of an edge sit next to each other.
+    let mut half: Vec<([u32; 2], u32)> = Vec::with_capacity(triangles.len() * 3);
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+            half.push(([a.min(b), a.max(b)], c));
+        }
+    }
+    half.sort_unstable();
+    let mut out = Vec::new();
+    for w in half.windows(2) {
+        if w[0].0 == w[1].0 && w[0].1 != w[1].1 {
+            let (a, b) = (w[0].1, w[1].1);
+            out.push([a.min(b), a.max(b)]);
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+impl ParticleMesh {
+    /// Builds a particle mesh from a triangle mesh in the body's rest pose, with one behaviour
+    /// per vertex, binding each particle to its nearest ellipsoid.
+    pub fn build(
+        name: &str,
+        tri: &TriMesh,
+        behaviour: Vec<Behaviour>,
+        params: MeshParams,
+        body: &Body,
+        bind: &BindOptions,
+    ) -> Self {
+        let n = tri.positions.len();
+        let rest: Vec<Vec3A> = tri.positions.iter().map(|&p| p.into()).collect();
+        let ellipsoids = body.rest_ellipsoids();
+        let carriers: Vec<usize> = (0..ellipsoids.len())
+            .filter(|&i| bind.joints.is_empty() || bind.joints.contains(&body.ellipsoids[i].joint))
+            .collect();
+
+        let mut behaviour = behaviour;
+        let mut buried = 0;
+        let mut parent = vec![0u32; n];
+        let mut rest_distance = vec![0.0f32; n];
+        let mut bones = vec![[0u32; 2]; n];
+        let mut bone_weight = vec![1.0f32; n];
+        for (i, &p) in rest.iter().enumerate() {
+            // Parent: the nearest ellipsoid of the whole body, for the distance force and
+            // collision. Carrier bones: the nearest allowed ellipsoids, for the geometric move.
+            let mut best = (f32::INFINITY, 0usize);
+            for (k, e) in ellipsoids.iter().enumerate() {
+                let d = e.exact_distance(p);
+                if d < best.0 {
+                    best = (d, k);
+                }
+            }
+            parent[i] = best.0.is_finite().then_some(best.1 as u32).unwrap_or(0);
+            // A particle that starts inside an ellipsoid (the hidden inner side of a part that
+            // overlaps another) would be thrown out by the first projection; it is buried in
+            // the body, so it simply follows the skeleton.
+            if best.0 < -BURIED_DEPTH && behaviour[i] != Behaviour::Geometric {
+                behaviour[i] = Behaviour::Geometric;
+                buried += 1;
+            }
+            rest_distance[i] = ellipsoids
+                .get(parent[i] as usize)
+                .map_or(0.0, |e| e.fast_distance(p));
+
+            let mut first = (f32::INFINITY, usize::MAX);
+            for &k in &carriers {
+                let d = ellipsoids[k].exact_distance(p).max(0.0);
+                if d < first.0 {
+                    first = (d, k);
+                }
+            }
+            if first.1 == usize::MAX {
+                continue;
+            }
+            let j0 = body.ellipsoids[first.1].joint;
+            // Blend only across a joint (parent and child bones): blending with whatever is
+            // second nearest would glue the inside of one leg to the other.
+            let parents = &body.skeleton.parents;
+            let mut second = (f32::INFINITY, usize::MAX);
+            for &k in &carriers {
+                let j = body.ellipsoids[k].joint;
+                let adjacent = j != j0 && (parents[j as usize] == j0 || parents[j0 as usize] == j);
+                if adjacent {
+                    let d = ellipsoids[k].exact_distance(p).max(0.0);
+                    if d < second.0 {
+                        second = (d, k);
+                    }
+                }
+            }
+            if second.1 == usize::MAX {
+                bones[i] = [j0, j0];
+                bone_weight[i] = 1.0;
+            } else {
+                let j1 = body.ellipsoids[second.1].joint;
+                let gap = (second.0 - first.0) / BLEND_BAND;
+                let w1 = (0.5 * (1.0 - gap)).clamp(0.0, 0.5);
+                bones[i] = [j0, j1];
+                bone_weight[i] = 1.0 - w1;
+            }
+        }
+
+        let inv_mass: Vec<f32> = behaviour
+            .iter()
+            .map(|b| match b {
+                Behaviour::Geometric => 0.0,
+                _ => 1.0 / params.particle_mass,
+            })
+            .collect();
+        let dynamic: Vec<u32> = (0..n as u32)
+            .filter(|&i| behaviour[i as usize] != Behaviour::Geometric)
+            .collect();
+
+        let mut springs = unique_edges(&tri.triangles);
+        let structural_springs = springs.len();
+        let mut spring_k = vec![params.stiffness; structural_springs];
+        let mut spring_c = vec![params.damping; structural_springs];
+        if params.bend {
+            let bends = bend_pairs(&tri.triangles);
+            spring_k.extend(std::iter::repeat_n(params.bend_stiffness, bends.len()));
+            // Bend springs share the structural damping ratio.
+            let ratio = if params.stiffness > 0.0 { params.damping / params.stiffness } else { 0.0 };
+            spring_c.extend(std::iter::repeat_n(params.bend_stiffness * ratio, bends.len()));
+            springs.extend(bends);
+        }
+        let spring_rest: Vec<f32> = springs
+            .iter()
+            .map(|&[a, b]| rest[a as usize].distance(rest[b as usize]))
+            .collect();
+
+        let mut normals = vec![Vec3A::Y; n];
+        compute_normals(&rest, &tri.triangles, &mut normals);
+        Self {
+            name: name.to_string(),
+            collision_offset: params.collision_offset,
+            params,
+            pos: rest.clone(),
+            vel: vec![Vec3A::ZERO; n],
+            force: vec![Vec3A::ZERO; n],
+            target: rest.clone(),
+            rest,
+            inv_mass,
+            behaviour,
+            parent,
+            rest_distance,
+            bones,
+            bone_weight,
+            springs,
+            spring_rest,
+            spring_k,
+            spring_c,
+            structural_springs,
+            triangles: tri.triangles.clone(),
+            uvs: tri.uvs.clone(),
+            normals,
+            dynamic,
+            buried,
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether the mesh has no particles.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Counts of (sticky, free, geometric) particles.
+    pub fn behaviour_counts(&self) -> [usize; 3] {
+        let mut c = [0usize; 3];
+        for b in &self.behaviour {
+            c[*b as usize] += 1;
+        }
+        c
+    }
+
+    /// Puts every particle at its geometric target for the given skinning matrices, at rest.
+    pub fn reset(&mut self, skinning: &[Affine3A], ellipsoids: &[Ellipsoid]) {
+        let _ = ellipsoids;
+        for i in 0..self.len() {
+            let t = self.skinned(i, skinning);
+            self.target[i] = t;
+            self.pos[i] = t;
+            self.vel[i] = Vec3A::ZERO;
+        }
+        compute_normals(&self.pos, &self.triangles, &mut self.normals);
+    }
+
+    /// The skinned (geometric) position of particle `i`.
+    #[inline]
+    pub fn skinned(&self, i: usize, skinning: &[Affine3A]) -> Vec3A {
+        let [b0, b1] = self.bones[i];
+        let w = self.bone_weight[i];
+        let r = self.rest[i];
+        let p0 = skinning[b0 as usize].transform_point3a(r);
+        if w >= 1.0 {
+            return p0;
+        }
+        let p1 = skinning[b1 as usize].transform_point3a(r);
+        p0 * w + p1 * (1.0 - w)
+    }
+
+    /// Per-particle stability bound on the substep (seconds) for the given integrator, from
+    /// the stiffness and damping that act on each particle (a Gershgorin bound on the
+    /// highest mode). See `ARCHITECTURE.md` for the derivation.
+    pub fn stable_substep(&self, integrator: super::params::Integrator) -> f32 {
+        let n = self.len();
+        let mut k_sum = vec![0.0f32; n];
+        let mut c_sum = vec![0.0f32; n];
+        for (s, &[a, b]) in self.springs.iter().enumerate() {
+            for i in [a, b] {
+                k_sum[i as usize] += self.spring_k[s];
+                c_sum[i as usize] += self.spring_c[s];
+            }
+        }
+        let mut h = f32::INFINITY;
+        for &i in &self.dynamic {
+            let i = i as usize;
+            let m = 1.0 / self.inv_mass[i];
+            let mut k = k_sum[i] + self.params.attract;
+            let mut c = c_sum[i] + self.params.drag * m;
+            if self.behaviour[i] == Behaviour::Sticky {
+                k += self.params.distance_stiffness;
+                c += self.params.distance_damping;
+            }
+            let omega2 = 2.0 * k / m;
+            let gamma = 2.0 * c / m;
+            let hi = match integrator {
+                // |1 + λh| < 1 for λ = -γ/2 ± i·sqrt(ω² - γ²/4) gives h < γ/ω², and the
+                // overdamped real root gives h < 2/γ.
+                super::params::Integrator::ExplicitEuler => {
+                    let a = if omega2 > 0.0 { gamma / omega2 } else { f32::INFINITY };
+                    let b = if gamma > 0.0 { 2.0 / gamma } else { f32::INFINITY };
+                    if omega2 > 0.0 && gamma <= 0.0 {
+                        0.0
+                    } else {
+                        a.min(b)
+                    }
+                }
+                super::params::Integrator::SemiImplicitEuler => {
+                    let a = if omega2 > 0.0 { 2.0 / omega2.sqrt() } else { f32::INFINITY };
+                    let b = if gamma > 0.0 { 2.0 / gamma } else { f32::INFINITY };
+                    a.min(b)
+                }
+            };
+            h = h.min(hi);
+        }
+        // Safety margin for the bound's approximations.
+        h * 0.9
+    }
+}

@@ -1,0 +1,10 @@
+//! The particle-spring simulation: meshes, the paper's three steps, and the whole world.
+
+pub mod mesh;
+pub mod params;
+pub mod step;
+pub mod world;
+
+pub use mesh::{BindOptions, ParticleMesh};
+pub use params::{Behaviour, DistanceMode, Forces, Integrator, MeshParams, ProjectionMode, SolverParams, Wind};
+pub use world::{FrameStats, StageTimes, World};

@@ -1,0 +1,258 @@
+//! The paper's three steps for one particle mesh. Each stage is a function over the mesh's
+//! arrays; none allocates.
+
+use glam::{Affine3A, Vec3A};
+
+use super::mesh::ParticleMesh;
+use super::params::{Behaviour, DistanceMode, Forces, Integrator, ProjectionMode, SolverParams};
+use crate::geometry::ellipsoid::{local_closest_point, local_fast_distance, local_normal, local_radial_project};
+use crate::geometry::Ellipsoid;
+
+/// Wind velocity (m/s) at a point and time: the mean wind plus gusts that travel downwind,
+/// made of incommensurate sines so they never visibly repeat.
+#[inline]
+pub fn wind_velocity(forces: &Forces, dir: Vec3A, p: Vec3A, t: f32) -> Vec3A {
+    let w = &forces.wind;
+    if w.speed <= 0.0 {
+        return Vec3A::ZERO;
+    }
+    let along = dir.dot(p);
+    let phase = std::f32::consts::TAU * w.gust_frequency * (t - along / w.speed.max(0.1));
+    let gust = 0.6 * phase.sin() + 0.3 * (1.73 * phase + 0.5).sin() + 0.1 * (3.1 * phase + 1.3).sin();
+    dir * (w.speed * (1.0 + w.gust_amplitude * gust)).max(0.0)
+}
+
+/// Step (1): moves every particle with the skeleton. Geometric particles land exactly on
+/// their target; the others are carried by the target's displacement (free ones by the
+/// `follow` fraction of it), keeping whatever offset the physics gave them.
+pub fn geometric_move(mesh: &mut ParticleMesh, skinning: &[Affine3A], enabled: bool) {
+    let follow = mesh.params.follow;
+    for i in 0..mesh.len() {
+        let t = mesh.skinned(i, skinning);
+        let delta = t - mesh.target[i];
+        mesh.target[i] = t;
+        match mesh.behaviour[i] {
+            Behaviour::Geometric => {
+                mesh.pos[i] = t;
+                mesh.vel[i] = Vec3A::ZERO;
+            }
+            Behaviour::Sticky => {
+                if enabled {
+                    mesh.pos[i] += delta;
+                }
+            }
+            Behaviour::Free => {
+                if enabled {
+                    mesh.pos[i] += delta * follow;
+                }
+            }
+        }
+    }
+}
+
+/// Distance from a particle to an ellipsoid and the outward normal, by the chosen measure.
+#[inline]
+fn distance_and_normal(e: &Ellipsoid, p: Vec3A, mode: DistanceMode) -> (f32, Vec3A) {
+    let q = e.to_local(p);
+    match mode {
+        DistanceMode::Fast => (local_fast_distance(q, e.radii), e.rotation * local_normal(q, e.radii)),
+        DistanceMode::Exact => {
+            let (d, c) = local_closest_point(q, e.radii);
+            (d, e.rotation * local_normal(c, e.radii))
+        }
+    }
+}
+
+/// Step (2): accumulates spring, gravity, wind and distance forces and integrates, in
+/// `substeps` equal substeps of the frame.
+pub fn spring_pass(
+    mesh: &mut ParticleMesh,
+    ellipsoids: &[Ellipsoid],
+    forces: &Forces,
+    solver: &SolverParams,
+    substeps: u32,
+    t: f32,
+) {
+    let h = solver.frame_dt / substeps as f32;
+    let p = &mesh.params;
+    let m = p.particle_mass;
+    let gravity = Vec3A::from(forces.gravity) * m;
+    let wind_dir = Vec3A::from(forces.wind.direction).normalize_or_zero();
+    let drag = p.drag * m;
+    for s in 0..substeps {
+        let ts = t + s as f32 * h;
+        for &i in &mesh.dynamic {
+            mesh.force[i as usize] = Vec3A::ZERO;
+        }
+        // Springs: Hooke along the axis plus viscous damping of the whole relative velocity.
+        // Damping only along the axis would leave the sideways modes of stretched springs
+        // undamped, and forward Euler amplifies every undamped mode; damping the full relative
+        // velocity keeps the stability bound of `stable_substep` valid for all of them.
+        for (k, &[a, b]) in mesh.springs.iter().enumerate() {
+            let (a, b) = (a as usize, b as usize);
+            let d = mesh.pos[b] - mesh.pos[a];
+            let len2 = d.length_squared();
+            if len2 <= 1e-20 {
+                continue;
+            }
+            let inv_len = len2.sqrt().recip();
+            let stretch = len2 * inv_len - mesh.spring_rest[k];
+            let rel = mesh.vel[b] - mesh.vel[a];
+            let f = d * (mesh.spring_k[k] * stretch * inv_len) + rel * mesh.spring_c[k];
+            mesh.force[a] += f;
+            mesh.force[b] -= f;
+        }
+        for &i in &mesh.dynamic {
+            let i = i as usize;
+            let v = mesh.vel[i];
+            let mut f = mesh.force[i] - v * drag + (mesh.target[i] - mesh.pos[i]) * p.attract;
+            match mesh.behaviour[i] {
+                Behaviour::Free => {
+                    f += gravity;
+                    if forces.wind.speed > 0.0 {
+                        let rel = wind_velocity(forces, wind_dir, mesh.pos[i], ts) - v;
+                        let n = mesh.normals[i];
+                        let normal_part = n * rel.dot(n);
+                        f += (normal_part + (rel - normal_part) * 0.1) * p.wind_drag;
+                    }
+                }
+                Behaviour::Sticky => {
+                    let e = &ellipsoids[mesh.parent[i] as usize];
+                    let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
+                    let err = d - (mesh.rest_distance[i] + p.rest_offset);
+                    f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
+                }
+                Behaviour::Geometric => {}
+            }
+            let a = f * mesh.inv_mass[i];
+            match solver.integrator {
+                Integrator::ExplicitEuler => {
+                    mesh.pos[i] += v * h;
+                    mesh.vel[i] = v + a * h;
+                }
+                Integrator::SemiImplicitEuler => {
+                    let nv = v + a * h;
+                    mesh.vel[i] = nv;
+                    mesh.pos[i] += nv * h;
+                }
+            }
+        }
+    }
+}
+
+/// Provot's strain limiting: shortens springs stretched past `max_stretch`, moving each end in
+/// proportion to its inverse mass (so pinned ends stay put). One pass over the springs.
+pub fn limit_strain(mesh: &mut ParticleMesh) {
+    let Some(max) = mesh.params.max_stretch else {
+        return;
+    };
+    for k in 0..mesh.structural_springs {
+        let [a, b] = mesh.springs[k];
+        let (a, b) = (a as usize, b as usize);
+        let wa = mesh.inv_mass[a];
+        let wb = mesh.inv_mass[b];
+        let wsum = wa + wb;
+        if wsum <= 0.0 {
+            continue;
+        }
+        let d = mesh.pos[b] - mesh.pos[a];
+        let len = d.length();
+        let limit = mesh.spring_rest[k] * max;
+        if len > limit && len > 0.0 {
+            let corr = d * ((len - limit) / (len * wsum));
+            mesh.pos[a] += corr * wa;
+            mesh.pos[b] -= corr * wb;
+        }
+    }
+}
+
+/// Projects a point out of one ellipsoid inflated by `offset`; returns the corrected point and
+/// outward normal when it was inside.
+#[inline]
+fn project_out(e: &Ellipsoid, offset: f32, p: Vec3A, mode: DistanceMode) -> Option<(Vec3A, Vec3A)> {
+    let radii = e.radii + Vec3A::splat(offset);
+    let q = e.to_local(p);
+    if (q / radii).length_squared() >= 1.0 {
+        return None;
+    }
+    let c = match mode {
+        DistanceMode::Fast => local_radial_project(q, radii),
+        DistanceMode::Exact => local_closest_point(q, radii).1,
+    };
+    Some((e.from_local(c), e.rotation * local_normal(c, radii)))
+}
+
+/// Step (3): projects every non-geometric particle that penetrates an ellipsoid back to its
+/// surface and removes the inward part of its velocity.
+pub fn project(mesh: &mut ParticleMesh, ellipsoids: &[Ellipsoid], mode: ProjectionMode, distance: DistanceMode) {
+    let offset = mesh.collision_offset;
+    for &i in &mesh.dynamic {
+        let i = i as usize;
+        match mode {
+            ProjectionMode::ParentOnly => {
+                let e = &ellipsoids[mesh.parent[i] as usize];
+                if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
+                    mesh.pos[i] = c;
+                    let vn = mesh.vel[i].dot(n);
+                    if vn < 0.0 {
+                        mesh.vel[i] -= n * vn;
+                    }
+                }
+            }
+            ProjectionMode::All => {
+                for e in ellipsoids {
+                    // Cheap reject by bounding sphere before the local transform.
+                    let r = e.radii.max_element() + offset;
+                    if (mesh.pos[i] - e.center).length_squared() >= r * r {
+                        continue;
+                    }
+                    if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
+                        mesh.pos[i] = c;
+                        let vn = mesh.vel[i].dot(n);
+                        if vn < 0.0 {
+                            mesh.vel[i] -= n * vn;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Replaces non-finite particles by their geometric target at rest, so one bad value cannot
+/// spread through the springs. Returns how many were replaced.
+pub fn repair_nonfinite(mesh: &mut ParticleMesh) -> u32 {
+    let mut bad = 0;
+    for i in 0..mesh.len() {
+        if !(mesh.pos[i].is_finite() && mesh.vel[i].is_finite()) {
+            mesh.pos[i] = mesh.target[i];
+            mesh.vel[i] = Vec3A::ZERO;
+            bad += 1;
+        }
+    }
+    bad
+}
+
+/// Largest penetration (metres) of a non-geometric particle into its parent ellipsoid.
+pub fn max_penetration(mesh: &ParticleMesh, ellipsoids: &[Ellipsoid]) -> f32 {
+    let mut worst = 0.0f32;
+    for &i in &mesh.dynamic {
+        let e = &ellipsoids[mesh.parent[i as usize] as usize];
+        let d = e.fast_distance(mesh.pos[i as usize]);
+        worst = worst.max(-d);
+    }
+    worst
+}
+
+/// Largest structural spring stretch ratio (length / rest).
+pub fn max_stretch(mesh: &ParticleMesh) -> f32 {
+    let mut worst = 0.0f32;
+    for k in 0..mesh.structural_springs {
+        let [a, b] = mesh.springs[k];
+        let rest = mesh.spring_rest[k];
+        if rest > 0.0 {
+            worst = worst.max(mesh.pos[a as usize].distance(mesh.pos[b as usize]) / rest);
+        }
+    }
+    worst
+}

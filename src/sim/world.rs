@@ -1,0 +1,216 @@
+//! A whole character: the body, its motion, its meshes and the per-frame pipeline.
+//!
+//! Stage order of [`World::step`]: pose the skeleton → place ellipsoids → for every mesh,
+//! (1) geometric move, (2) spring pass (+ strain limit), (3) projection → normals.
+
+use std::time::Instant;
+
+use glam::{Affine3A, Quat, Vec3A};
+
+use super::mesh::ParticleMesh;
+use super::params::{Forces, SolverParams};
+use super::step;
+use crate::geometry::{compute_normals, Ellipsoid};
+use crate::rig::{Body, Clip};
+
+/// Wall-clock time spent in each stage of one frame, in milliseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Skeleton pose and ellipsoid placement.
+    pub pose_ms: f64,
+    /// Step (1), the geometric move.
+    pub geometric_ms: f64,
+    /// Step (2), springs and forces (including strain limiting).
+    pub springs_ms: f64,
+    /// Step (3), projection, plus normals.
+    pub projection_ms: f64,
+}
+
+/// What one frame did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameStats {
+    /// Frame number (1 for the first simulated frame).
+    pub frame: u64,
+    /// Simulation time at the end of the frame, in seconds.
+    pub time: f32,
+    /// Stage timings.
+    pub times: StageTimes,
+    /// Total particle count.
+    pub particles: usize,
+    /// Largest penetration of a dynamic particle into its parent ellipsoid, in metres.
+    pub max_penetration_m: f32,
+    /// Largest structural spring stretch ratio.
+    pub max_stretch_ratio: f32,
+    /// Non-finite particles found (and reset) this frame.
+    pub nonfinite: u32,
+}
+
+/// A simulated character.
+#[derive(Clone, Debug)]
+pub struct World {
+    /// Anatomy.
+    pub body: Body,
+    /// Motion.
+    pub clip: Clip,
+    /// Playback speed multiplier on the clip's time.
+    pub clip_speed: f32,
+    /// Skin and garments, drawn in this order.
+    pub meshes: Vec<ParticleMesh>,
+    /// External forces.
+    pub forces: Forces,
+    /// Solver settings.
+    pub solver: SolverParams,
+    /// Substeps each mesh takes per frame (from its stability bound and `solver.substeps`).
+    pub mesh_substeps: Vec<u32>,
+    /// Simulation time in seconds.
+    pub time: f32,
+    /// Frames simulated since the last reset.
+    pub frame: u64,
+    /// Posed world ellipsoids of the current frame.
+    pub ellipsoids: Vec<Ellipsoid>,
+    /// Skinning matrices of the current frame.
+    pub skinning: Vec<Affine3A>,
+    rotations: Vec<Quat>,
+    joint_world: Vec<Affine3A>,
+}
+
+impl World {
+    /// Assembles a world and puts every mesh at its pose for time zero.
+    pub fn new(body: Body, clip: Clip, meshes: Vec<ParticleMesh>, forces: Forces, solver: SolverParams) -> Self {
+        let joints = body.skeleton.len();
+        let n_ell = body.ellipsoids.len();
+        let mut w = Self {
+            ellipsoids: body.rest_ellipsoids(),
+            body,
+            clip,
+            clip_speed: 1.0,
+            mesh_substeps: vec![1; meshes.len()],
+            meshes,
+            forces,
+            solver,
+            time: 0.0,
+            frame: 0,
+            skinning: vec![Affine3A::IDENTITY; joints],
+            rotations: vec![Quat::IDENTITY; joints],
+            joint_world: vec![Affine3A::IDENTITY; joints],
+        };
+        debug_assert_eq!(w.ellipsoids.len(), n_ell);
+        w.refresh_substeps();
+        w.reset();
+        w
+    }
+
+    /// Recomputes each mesh's substep count; call after changing mesh or solver parameters.
+    pub fn refresh_substeps(&mut self) {
+        for (m, s) in self.meshes.iter().zip(self.mesh_substeps.iter_mut()) {
+            let h = m.stable_substep(self.solver.integrator);
+            let need = if h > 0.0 { (self.solver.frame_dt / h).ceil() as u32 } else { u32::MAX };
+            *s = need.max(self.solver.substeps).min(self.solver.max_substeps);
+        }
+    }
+
+    /// Whether a mesh's stability bound asks for more substeps than `max_substeps` allows.
+    pub fn unstable_meshes(&self) -> Vec<&str> {
+        self.meshes
+            .iter()
+            .filter(|m| {
+                let h = m.stable_substep(self.solver.integrator);
+                h <= 0.0 || (self.solver.frame_dt / h).ceil() as u32 > self.solver.max_substeps
+            })
+            .map(|m| m.name.as_str())
+            .collect()
+    }
+
+    /// Total particle count.
+    pub fn particle_count(&self) -> usize {
+        self.meshes.iter().map(|m| m.len()).sum()
+    }
+
+    /// Back to time zero, every particle at its geometric target.
+    pub fn reset(&mut self) {
+        self.time = 0.0;
+        self.frame = 0;
+        self.pose(0.0);
+        for m in &mut self.meshes {
+            m.reset(&self.skinning, &self.ellipsoids);
+        }
+    }
+
+    /// Poses the skeleton and ellipsoids for clip time `t` (seconds of scene time).
+    pub fn pose(&mut self, t: f32) {
+        let root = self.clip.sample(t * self.clip_speed, &mut self.rotations);
+        let sk = &self.body.skeleton;
+        sk.forward_kinematics(&self.rotations, root, &mut self.joint_world);
+        sk.skinning_matrices(&self.joint_world, &mut self.skinning);
+        self.body.pose_ellipsoids(&self.skinning, &mut self.ellipsoids);
+    }
+
+    /// Root position of the current pose (for cameras that follow the character).
+    pub fn root_position(&self) -> Vec3A {
+        self.joint_world.first().map_or(Vec3A::ZERO, |m| m.translation)
+    }
+
+    /// Advances one frame of `solver.frame_dt`. Allocates nothing.
+    pub fn step(&mut self) -> FrameStats {
+        let t0 = Instant::now();
+        let t_start = self.time;
+        self.time += self.solver.frame_dt;
+        self.frame += 1;
+        self.pose(self.time);
+        let mut times = StageTimes {
+            pose_ms: ms(t0),
+            ..Default::default()
+        };
+        let mut stats = FrameStats {
+            frame: self.frame,
+            time: self.time,
+            particles: self.particle_count(),
+            ..Default::default()
+        };
+        for (mesh, &substeps) in self.meshes.iter_mut().zip(&self.mesh_substeps) {
+            let (g, s, p) = step_mesh(mesh, &self.skinning, &self.ellipsoids, &self.forces, &self.solver, substeps, t_start);
+            times.geometric_ms += g;
+            times.springs_ms += s;
+            times.projection_ms += p;
+            stats.nonfinite += step::repair_nonfinite(mesh);
+            stats.max_penetration_m = stats.max_penetration_m.max(step::max_penetration(mesh, &self.ellipsoids));
+            stats.max_stretch_ratio = stats.max_stretch_ratio.max(step::max_stretch(mesh));
+        }
+        stats.times = times;
+        stats
+    }
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}
+
+/// One mesh through the three steps; returns (geometric, springs, projection) milliseconds.
+pub fn step_mesh(
+    mesh: &mut ParticleMesh,
+    skinning: &[Affine3A],
+    ellipsoids: &[Ellipsoid],
+    forces: &Forces,
+    solver: &SolverParams,
+    substeps: u32,
+    t: f32,
+) -> (f64, f64, f64) {
+    let t0 = Instant::now();
+    step::geometric_move(mesh, skinning, solver.geometric_step);
+    let t1 = Instant::now();
+    if solver.spring_step {
+        step::spring_pass(mesh, ellipsoids, forces, solver, substeps, t);
+        step::limit_strain(mesh);
+    }
+    let t2 = Instant::now();
+    if solver.projection_step {
+        step::project(mesh, ellipsoids, solver.projection, solver.distance);
+    }
+    compute_normals(&mesh.pos, &mesh.triangles, &mut mesh.normals);
+    let t3 = Instant::now();
+    (
+        (t1 - t0).as_secs_f64() * 1e3,
+        (t2 - t1).as_secs_f64() * 1e3,
+        (t3 - t2).as_secs_f64() * 1e3,
+    )
+}
