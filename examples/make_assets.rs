@@ -313,7 +313,7 @@ fn pants(body: &Body) -> TriMesh {
     for (side, s) in [(1.0f32, "l"), (-1.0, "r")] {
         let n = |b: &str| format!("{b}_{s}");
         let field = Field { ell: body.pick(&["pelvis", "abdomen", &n("thigh"), &n("calf")]), offset: 0.0, side };
-        let ys = lin_spacing(13, 1.03, 0.14);
+        let ys = lin_spacing(13, 1.03, 0.175);
         let tube = vertical_tube(0.095 * side, 0.0, &ys, 18, false, false);
         let place = |_r: usize, c: Vec3, dir: Vec3| {
             // Trousers loosen towards the ankle.
@@ -526,25 +526,34 @@ fn mesh_desc(name: &str, kind: MeshKind, obj: &str, behaviour: Behaviour, params
 }
 
 fn skin_desc() -> MeshDesc {
-    let mut d = mesh_desc("skin", MeshKind::Skin, "../characters/default/skin.obj", Behaviour::Sticky, drape::sim::MeshParams::default(), (0.62, 0.40, 0.30), false);
+    let mut d = mesh_desc("skin", MeshKind::Skin, "../characters/default/skin.obj", Behaviour::Sticky, sticky_params(), (0.62, 0.40, 0.30), false);
     d.groups = ["hand_l", "hand_r", "foot_l", "foot_r"].iter().map(|g| (g.to_string(), Behaviour::Geometric)).collect();
     d
 }
 
+/// Sticky skin and pants: soft enough for one explicit-Euler step per frame (the stability
+/// bound of `ParticleMesh::stable_substep`), as the paper's mostly geometric method allows.
+fn sticky_params() -> drape::sim::MeshParams {
+    drape::sim::MeshParams { particle_mass: 0.05, stiffness: 10.0, damping: 0.25, distance_stiffness: 30.0, distance_damping: 0.6, drag: 0.5, ..Default::default() }
+}
+
 fn pants_desc() -> MeshDesc {
-    let p = drape::sim::MeshParams { particle_mass: 0.01, stiffness: 12.0, damping: 0.1, collision_offset: 0.01, ..Default::default() };
+    let p = drape::sim::MeshParams { collision_offset: 0.01, distance_stiffness: 20.0, distance_damping: 0.45, ..sticky_params() };
     mesh_desc("pants", MeshKind::Garment, "../characters/default/pants.obj", Behaviour::Sticky, p, (0.06, 0.09, 0.2), true)
 }
 
 fn cloth_params(follow: f32, offset: f32, attract: f32) -> drape::sim::MeshParams {
     drape::sim::MeshParams {
         attract,
-        particle_mass: 0.004,
-        stiffness: 10.0,
-        damping: 0.06,
+        particle_mass: 0.005,
+        stiffness: 1.6,
+        damping: 0.036,
+        distance_stiffness: 1.0,
+        distance_damping: 0.01,
         follow,
         wind_drag: 0.004,
-        drag: 0.8,
+        // Enough air damping for the attraction's rigid mode at one step a frame.
+        drag: (attract * 0.0205 / 0.005).max(0.8),
         collision_offset: offset,
         max_stretch: Some(1.08),
         ..Default::default()
@@ -633,9 +642,12 @@ fn main() -> Res<()> {
     write("assets/motions/idle.ron", &to_ron(&clip(&js, 30.0, 240, |t| idle_pose(&js, t)))?)?;
     write("assets/motions/twirl.ron", &to_ron(&clip(&js, 30.0, 120, |t| twirl_pose(&js, t)))?)?;
 
-    let solver = drape::sim::SolverParams::default();
+    // Symplectic (semi-implicit) Euler: as cheap as the paper's forward Euler and explicit too,
+    // but forward Euler lets the pants' hem drift unstable after several hundred frames where
+    // the distance force turns with the calf's curved tip (see ARCHITECTURE.md).
+    let solver = drape::sim::SolverParams { integrator: drape::sim::Integrator::SemiImplicitEuler, ..Default::default() };
     let walk_cam = CameraDesc { eye: Vec3::new(2.4, 1.45, 3.0), target: Vec3::new(0.0, 0.95, 0.3), fov_deg: 35.0, follow: true };
-    let default = scene("Walk in trousers and blouse", "../motions/walk.ron", vec![skin_desc(), pants_desc(), blouse_desc(0.9, 0.028, 0.8)], drape::sim::Forces::default(), walk_cam, solver.clone());
+    let default = scene("Walk in trousers and blouse", "../motions/walk.ron", vec![skin_desc(), pants_desc(), blouse_desc(0.9, 0.028, 0.6)], drape::sim::Forces::default(), walk_cam, solver.clone());
     write("assets/scenes/default.ron", &to_ron(&default)?)?;
 
     let mut skirt_d = mesh_desc("skirt", MeshKind::Garment, "../characters/default/skirt.obj", Behaviour::Free, cloth_params(0.35, 0.016, 0.15), (0.42, 0.06, 0.1), true);
@@ -645,7 +657,7 @@ fn main() -> Res<()> {
     skirt_solver.projection = drape::sim::ProjectionMode::All;
     let breeze = drape::sim::Forces { wind: drape::sim::Wind { direction: Vec3::new(1.0, 0.0, 0.3), speed: 2.5, gust_amplitude: 0.6, gust_frequency: 0.4 }, ..Default::default() };
     let still_cam = CameraDesc { eye: Vec3::new(1.9, 1.3, 2.6), target: Vec3::new(0.0, 0.9, 0.0), fov_deg: 35.0, follow: false };
-    let sc = scene("Twirl in a skirt", "../motions/twirl.ron", vec![skin_desc(), skirt_d, blouse_desc(0.9, 0.034, 0.8)], breeze, still_cam.clone(), skirt_solver);
+    let sc = scene("Twirl in a skirt", "../motions/twirl.ron", vec![skin_desc(), skirt_d, blouse_desc(0.9, 0.034, 0.6)], breeze, still_cam.clone(), skirt_solver);
     write("assets/scenes/skirt.ron", &to_ron(&sc)?)?;
 
     let gale = drape::sim::Forces { wind: drape::sim::Wind { direction: Vec3::new(1.0, 0.0, -0.2), speed: 9.0, gust_amplitude: 0.8, gust_frequency: 0.7 }, ..Default::default() };

@@ -121,6 +121,21 @@ pub fn local_fast_distance(q: Vec3A, radii: Vec3A) -> f32 {
     len - len / scaled
 }
 
+/// First-order signed distance of a local point: the implicit level `|q/r| - 1` divided by the
+/// length of its gradient. Exact on the surface to first order and with a gradient of length
+/// about one near it, so a force proportional to it has the stiffness it is given (the radial
+/// fast distance overstates distance changes where the ray meets the surface obliquely).
+#[inline]
+pub fn local_level_distance(q: Vec3A, radii: Vec3A) -> f32 {
+    let scaled = q / radii;
+    let s = scaled.length();
+    if s <= f32::EPSILON {
+        return -radii.min_element();
+    }
+    let grad = (scaled / radii).length() / s;
+    (s - 1.0) / grad
+}
+
 /// Radial projection of a local point onto the surface.
 #[inline]
 pub fn local_radial_project(q: Vec3A, radii: Vec3A) -> Vec3A {
@@ -402,5 +417,48 @@ mod tests {
         assert!((n - Vec3A::Y).length() < 1e-6);
         assert!(e.contains(Vec3A::new(0.0, 0.09, 0.0)));
         assert!(!e.contains(Vec3A::new(0.0, 0.11, 0.0)));
+    }
+}
+
+/// An ellipsoid prepared for many queries in one frame: rotation as matrices and inverse radii,
+/// so the per-particle hot loops do a matrix product instead of a quaternion rotation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EllipsoidFrame {
+    /// Centre in metres.
+    pub center: Vec3A,
+    /// Local-to-world rotation.
+    pub rot: glam::Mat3A,
+    /// World-to-local rotation (the transpose of `rot`).
+    pub inv_rot: glam::Mat3A,
+    /// Semi-axes in metres.
+    pub radii: Vec3A,
+    /// Largest semi-axis, for bounding-sphere rejection.
+    pub max_radius: f32,
+}
+
+impl From<&Ellipsoid> for EllipsoidFrame {
+    fn from(e: &Ellipsoid) -> Self {
+        let rot = glam::Mat3A::from_quat(e.rotation);
+        Self {
+            center: e.center,
+            rot,
+            inv_rot: rot.transpose(),
+            radii: e.radii,
+            max_radius: e.radii.max_element(),
+        }
+    }
+}
+
+impl EllipsoidFrame {
+    /// World point to local coordinates.
+    #[inline]
+    pub fn to_local(&self, p: Vec3A) -> Vec3A {
+        self.inv_rot * (p - self.center)
+    }
+
+    /// Local point to world coordinates.
+    #[inline]
+    pub fn from_local(&self, q: Vec3A) -> Vec3A {
+        self.rot * q + self.center
     }
 }

@@ -3,5 +3,5 @@
 pub mod ellipsoid;
 pub mod trimesh;
 
-pub use ellipsoid::Ellipsoid;
+pub use ellipsoid::{Ellipsoid, EllipsoidFrame};
 pub use trimesh::{compute_normals, TriMesh};

@@ -3,7 +3,7 @@
 use glam::{Affine3A, Vec3A};
 
 use super::params::{Behaviour, MeshParams};
-use crate::geometry::{compute_normals, Ellipsoid, TriMesh};
+use crate::geometry::{compute_normals, TriMesh};
 use crate::rig::Body;
 
 /// Distance band (metres) over which a particle near a joint blends its two nearest bones,
@@ -153,9 +153,10 @@ impl ParticleMesh {
                 behaviour[i] = Behaviour::Geometric;
                 buried += 1;
             }
+            // Measured as the distance force measures it (fast mode), so rest is equilibrium.
             rest_distance[i] = ellipsoids
                 .get(parent[i] as usize)
-                .map_or(0.0, |e| e.fast_distance(p));
+                .map_or(0.0, |e| crate::geometry::ellipsoid::local_level_distance(e.to_local(p), e.radii));
 
             let mut first = (f32::INFINITY, usize::MAX);
             for &k in &carriers {
@@ -194,18 +195,27 @@ impl ParticleMesh {
             }
         }
 
+        let mut springs = unique_edges(&tri.triangles);
+        // Mass grows with a particle's spring count (`particle_mass` is for six springs, a
+        // regular grid vertex), so a pole with many springs is no stiffer per kilogram than
+        // the rest and does not force the whole mesh onto a smaller time step.
+        let mut valence = vec![0u32; n];
+        for &[a, b] in &springs {
+            valence[a as usize] += 1;
+            valence[b as usize] += 1;
+        }
         let inv_mass: Vec<f32> = behaviour
             .iter()
-            .map(|b| match b {
+            .zip(&valence)
+            .map(|(b, &v)| match b {
                 Behaviour::Geometric => 0.0,
-                _ => 1.0 / params.particle_mass,
+                _ => 1.0 / (params.particle_mass * (v.max(1) as f32 / 6.0).max(1.0)),
             })
             .collect();
         let dynamic: Vec<u32> = (0..n as u32)
             .filter(|&i| behaviour[i as usize] != Behaviour::Geometric)
             .collect();
 
-        let mut springs = unique_edges(&tri.triangles);
         let structural_springs = springs.len();
         let mut spring_k = vec![params.stiffness; structural_springs];
         let mut spring_c = vec![params.damping; structural_springs];
@@ -272,8 +282,7 @@ impl ParticleMesh {
     }
 
     /// Puts every particle at its geometric target for the given skinning matrices, at rest.
-    pub fn reset(&mut self, skinning: &[Affine3A], ellipsoids: &[Ellipsoid]) {
-        let _ = ellipsoids;
+    pub fn reset(&mut self, skinning: &[Affine3A]) {
         for i in 0..self.len() {
             let t = self.skinned(i, skinning);
             self.target[i] = t;
@@ -314,29 +323,33 @@ impl ParticleMesh {
         for &i in &self.dynamic {
             let i = i as usize;
             let m = 1.0 / self.inv_mass[i];
-            let mut k = k_sum[i] + self.params.attract;
-            let mut c = c_sum[i] + self.params.drag * m;
-            if self.behaviour[i] == Behaviour::Sticky {
-                k += self.params.distance_stiffness;
-                c += self.params.distance_damping;
+            // Forces on the particle alone (not relative to its neighbours): they act on the
+            // modes where the whole mesh moves together, which spring damping cannot reach.
+            let mut k_own = self.params.attract;
+            let mut c_own = self.params.drag * m;
+            match self.behaviour[i] {
+                Behaviour::Sticky => {
+                    k_own += self.params.distance_stiffness;
+                    c_own += self.params.distance_damping;
+                }
+                Behaviour::Free => c_own += self.params.wind_drag,
+                Behaviour::Geometric => {}
             }
-            let omega2 = 2.0 * k / m;
-            let gamma = 2.0 * c / m;
+            let k = k_sum[i] + k_own;
+            let c = c_sum[i] + c_own;
             let hi = match integrator {
-                // |1 + λh| < 1 for λ = -γ/2 ± i·sqrt(ω² - γ²/4) gives h < γ/ω², and the
-                // overdamped real root gives h < 2/γ.
+                // Forward Euler on a mode with stiffness ω² and damping γ is stable when
+                // h < γ/ω² and h < 2/γ. Check the highest spring mode (Gershgorin: twice the
+                // particle's total) and the rigid mode (own forces only).
                 super::params::Integrator::ExplicitEuler => {
-                    let a = if omega2 > 0.0 { gamma / omega2 } else { f32::INFINITY };
-                    let b = if gamma > 0.0 { 2.0 / gamma } else { f32::INFINITY };
-                    if omega2 > 0.0 && gamma <= 0.0 {
-                        0.0
-                    } else {
-                        a.min(b)
-                    }
+                    let ratio = |c: f32, k: f32| if k > 0.0 { c / k } else { f32::INFINITY };
+                    let over = if c > 0.0 { m / c } else { f32::INFINITY };
+                    ratio(c, k).min(ratio(c_own, k_own)).min(over)
                 }
                 super::params::Integrator::SemiImplicitEuler => {
+                    let omega2 = 2.0 * k / m;
                     let a = if omega2 > 0.0 { 2.0 / omega2.sqrt() } else { f32::INFINITY };
-                    let b = if gamma > 0.0 { 2.0 / gamma } else { f32::INFINITY };
+                    let b = if c > 0.0 { m / c } else { f32::INFINITY };
                     a.min(b)
                 }
             };

@@ -5,8 +5,8 @@ use glam::{Affine3A, Vec3A};
 
 use super::mesh::ParticleMesh;
 use super::params::{Behaviour, DistanceMode, Forces, Integrator, ProjectionMode, SolverParams};
-use crate::geometry::ellipsoid::{local_closest_point, local_fast_distance, local_normal, local_radial_project};
-use crate::geometry::Ellipsoid;
+use crate::geometry::ellipsoid::{local_closest_point, local_fast_distance, local_level_distance, local_normal, local_radial_project};
+use crate::geometry::EllipsoidFrame;
 
 /// Wind velocity (m/s) at a point and time: the mean wind plus gusts that travel downwind,
 /// made of incommensurate sines so they never visibly repeat.
@@ -52,13 +52,13 @@ pub fn geometric_move(mesh: &mut ParticleMesh, skinning: &[Affine3A], enabled: b
 
 /// Distance from a particle to an ellipsoid and the outward normal, by the chosen measure.
 #[inline]
-fn distance_and_normal(e: &Ellipsoid, p: Vec3A, mode: DistanceMode) -> (f32, Vec3A) {
+fn distance_and_normal(e: &EllipsoidFrame, p: Vec3A, mode: DistanceMode) -> (f32, Vec3A) {
     let q = e.to_local(p);
     match mode {
-        DistanceMode::Fast => (local_fast_distance(q, e.radii), e.rotation * local_normal(q, e.radii)),
+        DistanceMode::Fast => (local_level_distance(q, e.radii), e.rot * local_normal(q, e.radii)),
         DistanceMode::Exact => {
             let (d, c) = local_closest_point(q, e.radii);
-            (d, e.rotation * local_normal(c, e.radii))
+            (d, e.rot * local_normal(c, e.radii))
         }
     }
 }
@@ -67,7 +67,7 @@ fn distance_and_normal(e: &Ellipsoid, p: Vec3A, mode: DistanceMode) -> (f32, Vec
 /// `substeps` equal substeps of the frame.
 pub fn spring_pass(
     mesh: &mut ParticleMesh,
-    ellipsoids: &[Ellipsoid],
+    ellipsoids: &[EllipsoidFrame],
     forces: &Forces,
     solver: &SolverParams,
     substeps: u32,
@@ -75,10 +75,8 @@ pub fn spring_pass(
 ) {
     let h = solver.frame_dt / substeps as f32;
     let p = &mesh.params;
-    let m = p.particle_mass;
-    let gravity = Vec3A::from(forces.gravity) * m;
+    let gravity = Vec3A::from(forces.gravity);
     let wind_dir = Vec3A::from(forces.wind.direction).normalize_or_zero();
-    let drag = p.drag * m;
     for s in 0..substeps {
         let ts = t + s as f32 * h;
         for &i in &mesh.dynamic {
@@ -105,10 +103,12 @@ pub fn spring_pass(
         for &i in &mesh.dynamic {
             let i = i as usize;
             let v = mesh.vel[i];
-            let mut f = mesh.force[i] - v * drag + (mesh.target[i] - mesh.pos[i]) * p.attract;
+            let inv_m = mesh.inv_mass[i];
+            let m = inv_m.recip();
+            let mut f = mesh.force[i] - v * (p.drag * m) + (mesh.target[i] - mesh.pos[i]) * p.attract;
             match mesh.behaviour[i] {
                 Behaviour::Free => {
-                    f += gravity;
+                    f += gravity * m;
                     if forces.wind.speed > 0.0 {
                         let rel = wind_velocity(forces, wind_dir, mesh.pos[i], ts) - v;
                         let n = mesh.normals[i];
@@ -124,7 +124,7 @@ pub fn spring_pass(
                 }
                 Behaviour::Geometric => {}
             }
-            let a = f * mesh.inv_mass[i];
+            let a = f * inv_m;
             match solver.integrator {
                 Integrator::ExplicitEuler => {
                     mesh.pos[i] += v * h;
@@ -141,27 +141,42 @@ pub fn spring_pass(
 }
 
 /// Provot's strain limiting: shortens springs stretched past `max_stretch`, moving each end in
-/// proportion to its inverse mass (so pinned ends stay put). One pass over the springs.
+/// proportion to its inverse mass (so pinned ends stay put). One Jacobi pass: corrections are
+/// gathered from the current positions into the force scratch and applied together, half
+/// strength so a particle pulled by several springs cannot overshoot. Independent iterations
+/// pipeline well; a Gauss-Seidel pass would wait on each square root in turn.
 pub fn limit_strain(mesh: &mut ParticleMesh) {
     let Some(max) = mesh.params.max_stretch else {
         return;
     };
+    for &i in &mesh.dynamic {
+        mesh.force[i as usize] = Vec3A::ZERO;
+    }
+    let max2 = max * max;
+    let mut any = false;
     for k in 0..mesh.structural_springs {
         let [a, b] = mesh.springs[k];
         let (a, b) = (a as usize, b as usize);
-        let wa = mesh.inv_mass[a];
-        let wb = mesh.inv_mass[b];
-        let wsum = wa + wb;
-        if wsum <= 0.0 {
-            continue;
-        }
         let d = mesh.pos[b] - mesh.pos[a];
-        let len = d.length();
-        let limit = mesh.spring_rest[k] * max;
-        if len > limit && len > 0.0 {
-            let corr = d * ((len - limit) / (len * wsum));
-            mesh.pos[a] += corr * wa;
-            mesh.pos[b] -= corr * wb;
+        let rest = mesh.spring_rest[k];
+        let len2 = d.length_squared();
+        // Most springs are within the limit; compare squares so they cost no square root.
+        if len2 > rest * rest * max2 {
+            let wa = mesh.inv_mass[a];
+            let wb = mesh.inv_mass[b];
+            let wsum = wa + wb;
+            if wsum > 0.0 {
+                let len = len2.sqrt();
+                let corr = d * (0.5 * (len - rest * max) / (len * wsum));
+                mesh.force[a] += corr * wa;
+                mesh.force[b] -= corr * wb;
+                any = true;
+            }
+        }
+    }
+    if any {
+        for &i in &mesh.dynamic {
+            mesh.pos[i as usize] += mesh.force[i as usize];
         }
     }
 }
@@ -169,7 +184,7 @@ pub fn limit_strain(mesh: &mut ParticleMesh) {
 /// Projects a point out of one ellipsoid inflated by `offset`; returns the corrected point and
 /// outward normal when it was inside.
 #[inline]
-fn project_out(e: &Ellipsoid, offset: f32, p: Vec3A, mode: DistanceMode) -> Option<(Vec3A, Vec3A)> {
+fn project_out(e: &EllipsoidFrame, offset: f32, p: Vec3A, mode: DistanceMode) -> Option<(Vec3A, Vec3A)> {
     let radii = e.radii + Vec3A::splat(offset);
     let q = e.to_local(p);
     if (q / radii).length_squared() >= 1.0 {
@@ -179,12 +194,12 @@ fn project_out(e: &Ellipsoid, offset: f32, p: Vec3A, mode: DistanceMode) -> Opti
         DistanceMode::Fast => local_radial_project(q, radii),
         DistanceMode::Exact => local_closest_point(q, radii).1,
     };
-    Some((e.from_local(c), e.rotation * local_normal(c, radii)))
+    Some((e.from_local(c), e.rot * local_normal(c, radii)))
 }
 
 /// Step (3): projects every non-geometric particle that penetrates an ellipsoid back to its
 /// surface and removes the inward part of its velocity.
-pub fn project(mesh: &mut ParticleMesh, ellipsoids: &[Ellipsoid], mode: ProjectionMode, distance: DistanceMode) {
+pub fn project(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame], mode: ProjectionMode, distance: DistanceMode) {
     let offset = mesh.collision_offset;
     for &i in &mesh.dynamic {
         let i = i as usize;
@@ -202,7 +217,7 @@ pub fn project(mesh: &mut ParticleMesh, ellipsoids: &[Ellipsoid], mode: Projecti
             ProjectionMode::All => {
                 for e in ellipsoids {
                     // Cheap reject by bounding sphere before the local transform.
-                    let r = e.radii.max_element() + offset;
+                    let r = e.max_radius + offset;
                     if (mesh.pos[i] - e.center).length_squared() >= r * r {
                         continue;
                     }
@@ -234,11 +249,11 @@ pub fn repair_nonfinite(mesh: &mut ParticleMesh) -> u32 {
 }
 
 /// Largest penetration (metres) of a non-geometric particle into its parent ellipsoid.
-pub fn max_penetration(mesh: &ParticleMesh, ellipsoids: &[Ellipsoid]) -> f32 {
+pub fn max_penetration(mesh: &ParticleMesh, ellipsoids: &[EllipsoidFrame]) -> f32 {
     let mut worst = 0.0f32;
     for &i in &mesh.dynamic {
         let e = &ellipsoids[mesh.parent[i as usize] as usize];
-        let d = e.fast_distance(mesh.pos[i as usize]);
+        let d = local_fast_distance(e.to_local(mesh.pos[i as usize]), e.radii);
         worst = worst.max(-d);
     }
     worst

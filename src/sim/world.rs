@@ -10,7 +10,7 @@ use glam::{Affine3A, Quat, Vec3A};
 use super::mesh::ParticleMesh;
 use super::params::{Forces, SolverParams};
 use super::step;
-use crate::geometry::{compute_normals, Ellipsoid};
+use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
 use crate::rig::{Body, Clip};
 
 /// Wall-clock time spent in each stage of one frame, in milliseconds.
@@ -66,8 +66,13 @@ pub struct World {
     pub time: f32,
     /// Frames simulated since the last reset.
     pub frame: u64,
+    /// Whether `step` measures penetration and stretch for its stats (a pass over every
+    /// particle and spring; benchmarks of the simulation alone turn it off).
+    pub diagnostics: bool,
     /// Posed world ellipsoids of the current frame.
     pub ellipsoids: Vec<Ellipsoid>,
+    /// The same, prepared for the per-particle queries.
+    pub frames: Vec<EllipsoidFrame>,
     /// Skinning matrices of the current frame.
     pub skinning: Vec<Affine3A>,
     rotations: Vec<Quat>,
@@ -79,8 +84,10 @@ impl World {
     pub fn new(body: Body, clip: Clip, meshes: Vec<ParticleMesh>, forces: Forces, solver: SolverParams) -> Self {
         let joints = body.skeleton.len();
         let n_ell = body.ellipsoids.len();
+        let ellipsoids = body.rest_ellipsoids();
         let mut w = Self {
-            ellipsoids: body.rest_ellipsoids(),
+            frames: ellipsoids.iter().map(EllipsoidFrame::from).collect(),
+            ellipsoids,
             body,
             clip,
             clip_speed: 1.0,
@@ -90,6 +97,7 @@ impl World {
             solver,
             time: 0.0,
             frame: 0,
+            diagnostics: true,
             skinning: vec![Affine3A::IDENTITY; joints],
             rotations: vec![Quat::IDENTITY; joints],
             joint_world: vec![Affine3A::IDENTITY; joints],
@@ -132,7 +140,7 @@ impl World {
         self.frame = 0;
         self.pose(0.0);
         for m in &mut self.meshes {
-            m.reset(&self.skinning, &self.ellipsoids);
+            m.reset(&self.skinning);
         }
     }
 
@@ -143,6 +151,9 @@ impl World {
         sk.forward_kinematics(&self.rotations, root, &mut self.joint_world);
         sk.skinning_matrices(&self.joint_world, &mut self.skinning);
         self.body.pose_ellipsoids(&self.skinning, &mut self.ellipsoids);
+        for (f, e) in self.frames.iter_mut().zip(&self.ellipsoids) {
+            *f = EllipsoidFrame::from(e);
+        }
     }
 
     /// Root position of the current pose (for cameras that follow the character).
@@ -168,13 +179,15 @@ impl World {
             ..Default::default()
         };
         for (mesh, &substeps) in self.meshes.iter_mut().zip(&self.mesh_substeps) {
-            let (g, s, p) = step_mesh(mesh, &self.skinning, &self.ellipsoids, &self.forces, &self.solver, substeps, t_start);
+            let (g, s, p) = step_mesh(mesh, &self.skinning, &self.frames, &self.forces, &self.solver, substeps, t_start);
             times.geometric_ms += g;
             times.springs_ms += s;
             times.projection_ms += p;
             stats.nonfinite += step::repair_nonfinite(mesh);
-            stats.max_penetration_m = stats.max_penetration_m.max(step::max_penetration(mesh, &self.ellipsoids));
-            stats.max_stretch_ratio = stats.max_stretch_ratio.max(step::max_stretch(mesh));
+            if self.diagnostics {
+                stats.max_penetration_m = stats.max_penetration_m.max(step::max_penetration(mesh, &self.frames));
+                stats.max_stretch_ratio = stats.max_stretch_ratio.max(step::max_stretch(mesh));
+            }
         }
         stats.times = times;
         stats
@@ -189,7 +202,7 @@ fn ms(since: Instant) -> f64 {
 pub fn step_mesh(
     mesh: &mut ParticleMesh,
     skinning: &[Affine3A],
-    ellipsoids: &[Ellipsoid],
+    ellipsoids: &[EllipsoidFrame],
     forces: &Forces,
     solver: &SolverParams,
     substeps: u32,
