@@ -545,6 +545,7 @@ fn pants_desc() -> MeshDesc {
 fn cloth_params(follow: f32, offset: f32, attract: f32) -> drape::sim::MeshParams {
     drape::sim::MeshParams {
         attract,
+        hold: 4.0,
         particle_mass: 0.005,
         stiffness: 1.6,
         damping: 0.036,
@@ -650,7 +651,7 @@ fn main() -> Res<()> {
     let default = scene("Walk in trousers and blouse", "../motions/walk.ron", vec![skin_desc(), pants_desc(), blouse_desc(0.9, 0.028, 0.6)], drape::sim::Forces::default(), walk_cam, solver.clone());
     write("assets/scenes/default.ron", &to_ron(&default)?)?;
 
-    let mut skirt_d = mesh_desc("skirt", MeshKind::Garment, "../characters/default/skirt.obj", Behaviour::Free, cloth_params(0.35, 0.016, 0.15), (0.42, 0.06, 0.1), true);
+    let mut skirt_d = mesh_desc("skirt", MeshKind::Garment, "../characters/default/skirt.obj", Behaviour::Free, cloth_params(0.5, 0.016, 0.4), (0.42, 0.06, 0.1), true);
     skirt_d.behaviour_map = Some("../characters/default/skirt.map.ron".into());
     skirt_d.bind_joints = vec!["pelvis".into(), "spine".into()];
     let mut skirt_solver = solver.clone();

@@ -325,14 +325,17 @@ impl ParticleMesh {
             let m = 1.0 / self.inv_mass[i];
             // Forces on the particle alone (not relative to its neighbours): they act on the
             // modes where the whole mesh moves together, which spring damping cannot reach.
-            let mut k_own = self.params.attract;
+            let mut k_own = 0.0;
             let mut c_own = self.params.drag * m;
             match self.behaviour[i] {
                 Behaviour::Sticky => {
-                    k_own += self.params.distance_stiffness;
+                    k_own += self.params.distance_stiffness + self.params.hold;
                     c_own += self.params.distance_damping;
                 }
-                Behaviour::Free => c_own += self.params.wind_drag,
+                Behaviour::Free => {
+                    k_own += self.params.attract;
+                    c_own += self.params.wind_drag;
+                }
                 Behaviour::Geometric => {}
             }
             let k = k_sum[i] + k_own;

@@ -161,6 +161,10 @@ pub struct MeshParams {
     /// springs and collisions alone; a little keeps a free blouse from sliding off the body
     /// while it still sags and flaps.
     pub attract: f32,
+    /// Pull of sticky particles towards their geometric target, in N/m. The distance force
+    /// only acts along the ellipsoid's normal, so a waistband carrying a hanging skirt would
+    /// otherwise slide down the body.
+    pub hold: f32,
     /// Air drag on free particles in N·s/m (force = drag × relative wind velocity along the
     /// surface normal, plus a tenth of that tangentially).
     pub wind_drag: f32,
@@ -187,6 +191,7 @@ impl Default for MeshParams {
             rest_offset: 0.0,
             follow: 1.0,
             attract: 0.0,
+            hold: 0.0,
             wind_drag: 0.002,
             drag: 0.5,
             collision_offset: 0.0,
@@ -222,6 +227,9 @@ impl MeshParams {
         }
         if !(self.follow.is_finite() && (0.0..=1.0).contains(&self.follow)) {
             return Err(("follow", "a fraction between 0 and 1"));
+        }
+        if !finite_nonneg(self.hold) {
+            return Err(("hold", "a non-negative stiffness in N/m"));
         }
         if !finite_nonneg(self.attract) {
             return Err(("attract", "a non-negative stiffness in N/m"));

@@ -105,10 +105,11 @@ pub fn spring_pass(
             let v = mesh.vel[i];
             let inv_m = mesh.inv_mass[i];
             let m = inv_m.recip();
-            let mut f = mesh.force[i] - v * (p.drag * m) + (mesh.target[i] - mesh.pos[i]) * p.attract;
+            let mut f = mesh.force[i] - v * (p.drag * m);
+            let to_target = mesh.target[i] - mesh.pos[i];
             match mesh.behaviour[i] {
                 Behaviour::Free => {
-                    f += gravity * m;
+                    f += gravity * m + to_target * p.attract;
                     if forces.wind.speed > 0.0 {
                         let rel = wind_velocity(forces, wind_dir, mesh.pos[i], ts) - v;
                         let n = mesh.normals[i];
@@ -121,6 +122,7 @@ pub fn spring_pass(
                     let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
                     let err = d - (mesh.rest_distance[i] + p.rest_offset);
                     f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
+                    f += to_target * p.hold;
                 }
                 Behaviour::Geometric => {}
             }

@@ -1,0 +1,222 @@
+//! The simulation's promises on the shipped scenes: no penetration, garments stay put, cloth
+//! hangs and swings, determinism and long-run stability.
+
+use std::path::Path;
+
+use drape::geometry::ellipsoid::local_fast_distance;
+use drape::scene::{self, FsSource, LoadedScene};
+use drape::sim::{Behaviour, World};
+
+fn load(name: &str) -> LoadedScene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes").join(name);
+    match scene::load_scene(&FsSource, &path) {
+        Ok(s) => s,
+        Err(e) => panic!("{e}"),
+    }
+}
+
+fn mesh<'a>(w: &'a World, name: &str) -> &'a drape::sim::ParticleMesh {
+    w.meshes.iter().find(|m| m.name == name).unwrap_or_else(|| panic!("no mesh {name}"))
+}
+
+/// Penetration (metres, positive inside) of particle `i` into its parent ellipsoid.
+fn penetration(w: &World, m: &drape::sim::ParticleMesh, i: usize) -> f32 {
+    let e = &w.frames[m.parent[i] as usize];
+    -local_fast_distance(e.to_local(m.pos[i]), e.radii)
+}
+
+#[test]
+fn walk_600_frames_no_sticky_or_skin_particle_inside_its_parent() {
+    let mut s = load("default.ron");
+    for frame in 1..=600 {
+        s.world.step();
+        for m in &s.world.meshes {
+            for &i in &m.dynamic {
+                let i = i as usize;
+                if m.behaviour[i] == Behaviour::Sticky || m.name == "skin" {
+                    let p = penetration(&s.world, m, i);
+                    assert!(p <= 1e-5, "frame {frame}: {} particle {i} is {p} m inside its parent", m.name);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn pants_stay_on() {
+    let mut s = load("default.ron");
+    let mut worst = 0.0f32;
+    for _ in 0..600 {
+        s.world.step();
+        let w = &s.world;
+        let m = mesh(w, "pants");
+        for &i in &m.dynamic {
+            let i = i as usize;
+            let e = &w.frames[m.parent[i] as usize];
+            let d = drape::geometry::ellipsoid::local_level_distance(e.to_local(m.pos[i]), e.radii);
+            worst = worst.max((d - m.rest_distance[i]).abs());
+        }
+    }
+    // Held within 4 cm of the fitted distance from the body through the whole walk.
+    assert!(worst < 0.04, "pants drifted {worst} m from their rest distance");
+}
+
+#[test]
+fn skirt_waist_stays_while_the_hem_swings_in_wind() {
+    let mut s = load("skirt.ron");
+    let k = s.world.meshes.iter().position(|m| m.name == "skirt").unwrap_or(0);
+    let mut waist_worst = 0.0f32;
+    let mut hem_swing = 0.0f32;
+    for _ in 0..300 {
+        s.world.step();
+        let m = &s.world.meshes[k];
+        for i in 0..m.len() {
+            let off = m.pos[i].distance(m.target[i]);
+            if i < 24 {
+                waist_worst = waist_worst.max(off);
+            }
+            if i >= m.len() - 24 {
+                hem_swing = hem_swing.max(off);
+            }
+        }
+    }
+    assert!(waist_worst < 0.03, "waist moved {waist_worst} m off the body");
+    assert!(hem_swing > 0.08, "hem only swung {hem_swing} m: it should move visibly");
+}
+
+#[test]
+fn blouse_hangs_under_gravity() {
+    let mut s = load("default.ron");
+    let start: f32 = {
+        let m = mesh(&s.world, "blouse");
+        let free: Vec<usize> = (0..m.len()).filter(|&i| m.behaviour[i] == Behaviour::Free).collect();
+        free.iter().map(|&i| m.pos[i].y - m.target[i].y).sum::<f32>() / free.len() as f32
+    };
+    for _ in 0..120 {
+        s.world.step();
+    }
+    let m = mesh(&s.world, "blouse");
+    let free: Vec<usize> = (0..m.len()).filter(|&i| m.behaviour[i] == Behaviour::Free).collect();
+    let sag = free.iter().map(|&i| m.target[i].y - m.pos[i].y).sum::<f32>() / free.len() as f32 + start;
+    assert!(sag > 0.003, "free blouse particles should sit below their skinned place, sag {sag}");
+    // Without gravity it does not sag.
+    let mut s = load("default.ron");
+    s.world.forces.gravity = glam::Vec3::ZERO;
+    for _ in 0..120 {
+        s.world.step();
+    }
+    let m = mesh(&s.world, "blouse");
+    let flat = free.iter().map(|&i| m.target[i].y - m.pos[i].y).sum::<f32>() / free.len() as f32;
+    assert!(flat < sag * 0.5, "sag without gravity {flat} vs with {sag}");
+}
+
+#[test]
+fn two_runs_are_bit_identical() {
+    let run = || {
+        let mut s = load("skirt.ron");
+        for _ in 0..200 {
+            s.world.step();
+        }
+        s.world.meshes.iter().flat_map(|m| m.pos.iter().flat_map(|p| p.to_array().map(f32::to_bits))).collect::<Vec<u32>>()
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn ten_thousand_walk_frames_stay_finite() {
+    let mut s = load("default.ron");
+    s.world.diagnostics = false;
+    for frame in 1..=10_000 {
+        let st = s.world.step();
+        assert_eq!(st.nonfinite, 0, "non-finite values at frame {frame}");
+    }
+    for m in &s.world.meshes {
+        assert!(m.pos.iter().all(|p| p.is_finite()));
+        // Nothing flew off: every particle within half a metre of where the skeleton puts it.
+        let worst = m.pos.iter().zip(&m.target).map(|(p, t)| p.distance(*t)).fold(0.0, f32::max);
+        assert!(worst < 0.5, "{} particle {worst} m from its target after 10000 frames", m.name);
+    }
+}
+
+#[test]
+fn nonfinite_values_are_detected_and_repaired() {
+    let mut s = load("default.ron");
+    s.world.step();
+    let i = s.world.meshes[1].dynamic[10] as usize;
+    s.world.meshes[1].pos[i] = glam::Vec3A::splat(f32::NAN);
+    let st = s.world.step();
+    assert!(st.nonfinite >= 1);
+    let st = s.world.step();
+    assert_eq!(st.nonfinite, 0);
+    assert!(s.world.meshes.iter().all(|m| m.pos.iter().all(|p| p.is_finite())));
+}
+
+#[test]
+fn paper_vertex_counts_within_five_percent() {
+    let s = load("default.ron");
+    let skirt = load("skirt.ron");
+    let near = |n: usize, want: usize| (n as f32 - want as f32).abs() <= want as f32 * 0.05;
+    let count = |sc: &LoadedScene, name: &str| mesh(&sc.world, name).len();
+    assert!(near(count(&s, "pants"), 464));
+    assert!(near(count(&s, "blouse"), 454));
+    assert!(near(count(&skirt, "skirt"), 312));
+    assert!(near(count(&s, "skin"), 1965));
+    let k = s.world.meshes.iter().position(|m| m.name == "skin").unwrap_or(0);
+    let tri = &s.trimeshes[k];
+    let part = |g: &str| tri.group_vertices(g).map_or(0, |v| v.len());
+    assert!(near(part("torso"), 511), "torso {}", part("torso"));
+    assert!(near(part("arm_l"), 225), "arm {}", part("arm_l"));
+    assert!(near(part("leg_l"), 215), "leg {}", part("leg_l"));
+}
+
+#[test]
+fn hands_and_feet_are_geometric_and_the_rest_of_the_skin_sticky() {
+    let s = load("default.ron");
+    let k = s.world.meshes.iter().position(|m| m.name == "skin").unwrap_or(0);
+    let m = &s.world.meshes[k];
+    let tri = &s.trimeshes[k];
+    for g in ["hand_l", "hand_r", "foot_l", "foot_r"] {
+        for v in tri.group_vertices(g).unwrap_or_default() {
+            assert_eq!(m.behaviour[v as usize], Behaviour::Geometric);
+            assert_eq!(m.inv_mass[v as usize], 0.0);
+        }
+    }
+    let torso = tri.group_vertices("torso").unwrap_or_default();
+    let sticky = torso.iter().filter(|&&v| m.behaviour[v as usize] == Behaviour::Sticky).count();
+    // All but the few torso vertices buried inside the shoulders and arms are sticky.
+    assert!(sticky as f32 > torso.len() as f32 * 0.75, "{sticky} of {}", torso.len());
+}
+
+#[test]
+fn garments_fit_outside_the_skin_at_rest() {
+    // Collision offsets grow outward layer by layer, and no dynamic garment particle starts
+    // inside the body (buried ones were made geometric).
+    let s = load("default.ron");
+    let w = &s.world;
+    let off = |n: &str| mesh(w, n).collision_offset;
+    assert!(off("skin") < off("pants") && off("pants") < off("blouse"));
+    let rest = w.body.rest_ellipsoids();
+    for name in ["pants", "blouse"] {
+        let m = mesh(w, name);
+        for &i in &m.dynamic {
+            for e in &rest {
+                let d = e.exact_distance(m.rest[i as usize]);
+                assert!(d > -0.002, "{name} particle {i} is {d} m inside the body at rest");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_stage_can_be_switched_off() {
+    let mut s = load("default.ron");
+    s.world.solver.spring_step = false;
+    s.world.solver.projection_step = false;
+    for _ in 0..30 {
+        s.world.step();
+    }
+    // With only the geometric move, sticky particles sit exactly on their targets.
+    let m = mesh(&s.world, "pants");
+    let worst = m.pos.iter().zip(&m.target).map(|(p, t)| p.distance(*t)).fold(0.0, f32::max);
+    assert!(worst < 1e-4, "{worst}");
+}
