@@ -96,6 +96,7 @@ pub fn parse_obj(path: &Path, text: &str) -> Result<TriMesh, LoadError> {
 
 /// Checks every `v`, `vt`, `vn` and `f` line's shape, so a malformed line is reported by number.
 fn prescan(path: &Path, text: &str) -> Result<(), LoadError> {
+    let vertices = text.lines().filter(|l| l.trim_start().starts_with("v ")).count() as i64;
     for (k, line) in text.lines().enumerate() {
         let line_no = k + 1;
         let mut it = line.split_whitespace();
@@ -115,8 +116,12 @@ fn prescan(path: &Path, text: &str) -> Result<(), LoadError> {
                             return Err(LoadError::at(path, line_no, None, format!("bad vertex reference `{r}`: expected v, v/vt, v//vn or v/vt/vn with integers")));
                         }
                     }
-                    if r.split('/').next().and_then(|p| p.parse::<i64>().ok()) == Some(0) {
-                        return Err(LoadError::at(path, line_no, None, "vertex index 0: OBJ indices start at 1"));
+                    match r.split('/').next().and_then(|p| p.parse::<i64>().ok()) {
+                        Some(0) => return Err(LoadError::at(path, line_no, None, "vertex index 0: OBJ indices start at 1")),
+                        Some(i) if i > vertices || -i > vertices => {
+                            return Err(LoadError::at(path, line_no, None, format!("face refers to vertex {i} but the file has {vertices} vertices")));
+                        }
+                        _ => {}
                     }
                 }
                 continue;
