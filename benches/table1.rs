@@ -23,34 +23,67 @@ const ROWS: &[(&str, usize, f64, &[&str])] = &[
 ];
 
 fn mesh(name: &str, skirt: &scene::LoadedScene, default: &scene::LoadedScene) -> ParticleMesh {
-    let (mesh_name, group) = name.split_once(':').map_or((name, None), |(m, g)| (m, Some(g)));
+    let (mesh_name, group) = name
+        .split_once(':')
+        .map_or((name, None), |(m, g)| (m, Some(g)));
     let src = if mesh_name == "skirt" { skirt } else { default };
-    let k = src.file.character.meshes.iter().position(|m| m.name == mesh_name).unwrap_or(0);
+    let k = src
+        .file
+        .character
+        .meshes
+        .iter()
+        .position(|m| m.name == mesh_name)
+        .unwrap_or(0);
     let desc: &MeshDesc = &src.file.character.meshes[k];
     let full = &src.world.meshes[k];
-    let Some(group) = group else { return full.clone() };
+    let Some(group) = group else {
+        return full.clone();
+    };
     let tri: &TriMesh = &src.trimeshes[k];
     let part = tri.extract_group(group).unwrap_or_default();
     let verts = tri.group_vertices(group).unwrap_or_default();
     let behaviour = verts.iter().map(|&v| full.behaviour[v as usize]).collect();
-    let joints = desc.bind_joints.iter().filter_map(|j| src.world.body.skeleton.find(j)).collect();
-    ParticleMesh::build(&format!("{mesh_name}:{group}"), &part, behaviour, desc.params.clone(), &src.world.body, &BindOptions { joints })
+    let joints = desc
+        .bind_joints
+        .iter()
+        .filter_map(|j| src.world.body.skeleton.find(j))
+        .collect();
+    ParticleMesh::build(
+        &format!("{mesh_name}:{group}"),
+        &part,
+        behaviour,
+        desc.params.clone(),
+        &src.world.body,
+        &BindOptions { joints },
+    )
 }
 
 fn table1(c: &mut Criterion) {
     let root = env!("CARGO_MANIFEST_DIR");
     let load = |s: &str| scene::load_scene(&scene::FsSource, &std::path::Path::new(root).join(s));
-    let (Ok(default), Ok(skirt)) = (load("assets/scenes/default.ron"), load("assets/scenes/walk_skirt.ron").or_else(|_| load("assets/scenes/skirt.ron"))) else {
+    let (Ok(default), Ok(skirt)) = (
+        load("assets/scenes/default.ron"),
+        load("assets/scenes/walk_skirt.ron").or_else(|_| load("assets/scenes/skirt.ron")),
+    ) else {
         eprintln!("table1: cannot load the shipped scenes");
         return;
     };
     let mut group = c.benchmark_group("table1");
-    group.measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1)).sample_size(30);
+    group
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1))
+        .sample_size(30);
     let mut report = Vec::new();
     for &(id, paper_vertices, paper_s, parts) in ROWS {
         let meshes: Vec<ParticleMesh> = parts.iter().map(|p| mesh(p, &skirt, &default)).collect();
         let particles: usize = meshes.iter().map(|m| m.len()).sum();
-        let mut world = World::new(default.world.body.clone(), default.world.clip.clone(), meshes, default.world.forces.clone(), default.world.solver.clone());
+        let mut world = World::new(
+            default.world.body.clone(),
+            default.world.clip.clone(),
+            meshes,
+            default.world.forces.clone(),
+            default.world.solver.clone(),
+        );
         world.diagnostics = false;
         // Settle past the first frames so the measurement is of the steady walk.
         for _ in 0..30 {
@@ -69,7 +102,10 @@ fn table1(c: &mut Criterion) {
     }
     group.finish();
     println!("\ntable1: simulation time per frame (mean over all iterations, including warm-up)");
-    println!("{:<8} {:>6} {:>6} {:>10} {:>10} {:>10} {:>12}", "row", "paper", "ours", "paper PC2", "budget", "measured", "of 16.7 ms");
+    println!(
+        "{:<8} {:>6} {:>6} {:>10} {:>10} {:>10} {:>12}",
+        "row", "paper", "ours", "paper PC2", "budget", "measured", "of 16.7 ms"
+    );
     for (id, pv, n, paper, t) in report {
         let budget = paper / 100.0;
         println!(
@@ -78,7 +114,11 @@ fn table1(c: &mut Criterion) {
             budget * 1e6,
             t * 1e6,
             100.0 * t / (1.0 / 60.0),
-            if t <= budget { "within budget" } else { "OVER BUDGET" }
+            if t <= budget {
+                "within budget"
+            } else {
+                "OVER BUDGET"
+            }
         );
     }
 }

@@ -38,29 +38,75 @@ fn arm_dir(side: f32) -> Vec3 {
 
 fn joints() -> Vec<Joint> {
     let mut j = vec![
-        Joint { name: "pelvis", parent: None, world: Vec3::new(0.0, 1.0, 0.0) },
-        Joint { name: "spine", parent: Some("pelvis"), world: Vec3::new(0.0, 1.10, 0.0) },
-        Joint { name: "chest", parent: Some("spine"), world: Vec3::new(0.0, 1.27, 0.0) },
-        Joint { name: "neck", parent: Some("chest"), world: Vec3::new(0.0, 1.48, 0.0) },
-        Joint { name: "head", parent: Some("neck"), world: Vec3::new(0.0, 1.58, 0.01) },
+        Joint {
+            name: "pelvis",
+            parent: None,
+            world: Vec3::new(0.0, 1.0, 0.0),
+        },
+        Joint {
+            name: "spine",
+            parent: Some("pelvis"),
+            world: Vec3::new(0.0, 1.10, 0.0),
+        },
+        Joint {
+            name: "chest",
+            parent: Some("spine"),
+            world: Vec3::new(0.0, 1.27, 0.0),
+        },
+        Joint {
+            name: "neck",
+            parent: Some("chest"),
+            world: Vec3::new(0.0, 1.48, 0.0),
+        },
+        Joint {
+            name: "head",
+            parent: Some("neck"),
+            world: Vec3::new(0.0, 1.58, 0.01),
+        },
     ];
     for (side, s) in [(1.0f32, "l"), (-1.0, "r")] {
         let shoulder = Vec3::new(0.18 * side, 1.43, 0.0);
         let elbow = shoulder + arm_dir(side) * 0.28;
         let wrist = elbow + arm_dir(side) * 0.25;
         let name = |b: &str| -> &'static str { Box::leak(format!("{b}_{s}").into_boxed_str()) };
-        j.push(Joint { name: name("upperarm"), parent: Some("chest"), world: shoulder });
-        j.push(Joint { name: name("forearm"), parent: Some(name("upperarm")), world: elbow });
-        j.push(Joint { name: name("hand"), parent: Some(name("forearm")), world: wrist });
-        j.push(Joint { name: name("thigh"), parent: Some("pelvis"), world: Vec3::new(0.095 * side, 0.95, 0.0) });
-        j.push(Joint { name: name("calf"), parent: Some(name("thigh")), world: Vec3::new(0.095 * side, 0.52, 0.0) });
-        j.push(Joint { name: name("foot"), parent: Some(name("calf")), world: Vec3::new(0.095 * side, 0.09, 0.0) });
+        j.push(Joint {
+            name: name("upperarm"),
+            parent: Some("chest"),
+            world: shoulder,
+        });
+        j.push(Joint {
+            name: name("forearm"),
+            parent: Some(name("upperarm")),
+            world: elbow,
+        });
+        j.push(Joint {
+            name: name("hand"),
+            parent: Some(name("forearm")),
+            world: wrist,
+        });
+        j.push(Joint {
+            name: name("thigh"),
+            parent: Some("pelvis"),
+            world: Vec3::new(0.095 * side, 0.95, 0.0),
+        });
+        j.push(Joint {
+            name: name("calf"),
+            parent: Some(name("thigh")),
+            world: Vec3::new(0.095 * side, 0.52, 0.0),
+        });
+        j.push(Joint {
+            name: name("foot"),
+            parent: Some(name("calf")),
+            world: Vec3::new(0.095 * side, 0.09, 0.0),
+        });
     }
     j
 }
 
 fn joint_pos(js: &[Joint], name: &str) -> Vec3 {
-    js.iter().find(|j| j.name == name).map_or(Vec3::ZERO, |j| j.world)
+    js.iter()
+        .find(|j| j.name == name)
+        .map_or(Vec3::ZERO, |j| j.world)
 }
 
 fn along(dir: Vec3) -> Quat {
@@ -76,11 +122,41 @@ fn ellipsoids(js: &[Joint]) -> Vec<EllipsoidDesc> {
         radii,
     };
     let mut v = vec![
-        e("pelvis", "pelvis", Vec3::new(0.0, 0.96, -0.005), Quat::IDENTITY, Vec3::new(0.165, 0.11, 0.115)),
-        e("abdomen", "spine", Vec3::new(0.0, 1.12, 0.005), Quat::IDENTITY, Vec3::new(0.14, 0.12, 0.10)),
-        e("chest", "chest", Vec3::new(0.0, 1.32, 0.0), Quat::IDENTITY, Vec3::new(0.165, 0.15, 0.11)),
-        e("neck", "neck", Vec3::new(0.0, 1.50, -0.005), Quat::IDENTITY, Vec3::new(0.05, 0.075, 0.052)),
-        e("head", "head", Vec3::new(0.0, 1.655, 0.015), Quat::IDENTITY, Vec3::new(0.082, 0.112, 0.098)),
+        e(
+            "pelvis",
+            "pelvis",
+            Vec3::new(0.0, 0.96, -0.005),
+            Quat::IDENTITY,
+            Vec3::new(0.165, 0.11, 0.115),
+        ),
+        e(
+            "abdomen",
+            "spine",
+            Vec3::new(0.0, 1.12, 0.005),
+            Quat::IDENTITY,
+            Vec3::new(0.14, 0.12, 0.10),
+        ),
+        e(
+            "chest",
+            "chest",
+            Vec3::new(0.0, 1.32, 0.0),
+            Quat::IDENTITY,
+            Vec3::new(0.165, 0.15, 0.11),
+        ),
+        e(
+            "neck",
+            "neck",
+            Vec3::new(0.0, 1.50, -0.005),
+            Quat::IDENTITY,
+            Vec3::new(0.05, 0.075, 0.052),
+        ),
+        e(
+            "head",
+            "head",
+            Vec3::new(0.0, 1.655, 0.015),
+            Quat::IDENTITY,
+            Vec3::new(0.082, 0.112, 0.098),
+        ),
     ];
     for (side, s) in [(1.0f32, "l"), (-1.0, "r")] {
         let n = |b: &str| format!("{b}_{s}");
@@ -89,14 +165,56 @@ fn ellipsoids(js: &[Joint]) -> Vec<EllipsoidDesc> {
         let wrist = joint_pos(js, &n("hand"));
         let d = arm_dir(side);
         let a = along(d);
-        v.push(e(&n("shoulder"), "chest", Vec3::new(0.135 * side, 1.415, -0.01), Quat::IDENTITY, Vec3::new(0.08, 0.05, 0.06)));
-        v.push(e(&n("upperarm"), &n("upperarm"), shoulder + d * 0.14, a, Vec3::new(0.048, 0.165, 0.05)));
-        v.push(e(&n("forearm"), &n("forearm"), elbow + d * 0.125, a, Vec3::new(0.038, 0.145, 0.04)));
+        v.push(e(
+            &n("shoulder"),
+            "chest",
+            Vec3::new(0.135 * side, 1.415, -0.01),
+            Quat::IDENTITY,
+            Vec3::new(0.08, 0.05, 0.06),
+        ));
+        v.push(e(
+            &n("upperarm"),
+            &n("upperarm"),
+            shoulder + d * 0.14,
+            a,
+            Vec3::new(0.048, 0.165, 0.05),
+        ));
+        v.push(e(
+            &n("forearm"),
+            &n("forearm"),
+            elbow + d * 0.125,
+            a,
+            Vec3::new(0.038, 0.145, 0.04),
+        ));
         // The palm faces the thigh: thin across the arm's plane.
-        v.push(e(&n("hand"), &n("hand"), wrist + d * 0.085, a, Vec3::new(0.02, 0.09, 0.045)));
-        v.push(e(&n("thigh"), &n("thigh"), Vec3::new(0.095 * side, 0.74, 0.005), Quat::IDENTITY, Vec3::new(0.075, 0.25, 0.08)));
-        v.push(e(&n("calf"), &n("calf"), Vec3::new(0.095 * side, 0.31, -0.01), Quat::IDENTITY, Vec3::new(0.055, 0.23, 0.06)));
-        v.push(e(&n("foot"), &n("foot"), Vec3::new(0.095 * side, 0.045, 0.06), Quat::IDENTITY, Vec3::new(0.045, 0.04, 0.125)));
+        v.push(e(
+            &n("hand"),
+            &n("hand"),
+            wrist + d * 0.085,
+            a,
+            Vec3::new(0.02, 0.09, 0.045),
+        ));
+        v.push(e(
+            &n("thigh"),
+            &n("thigh"),
+            Vec3::new(0.095 * side, 0.74, 0.005),
+            Quat::IDENTITY,
+            Vec3::new(0.075, 0.25, 0.08),
+        ));
+        v.push(e(
+            &n("calf"),
+            &n("calf"),
+            Vec3::new(0.095 * side, 0.31, -0.01),
+            Quat::IDENTITY,
+            Vec3::new(0.055, 0.23, 0.06),
+        ));
+        v.push(e(
+            &n("foot"),
+            &n("foot"),
+            Vec3::new(0.095 * side, 0.045, 0.06),
+            Quat::IDENTITY,
+            Vec3::new(0.045, 0.04, 0.125),
+        ));
     }
     v
 }
@@ -166,7 +284,12 @@ fn frame(axis: Vec3) -> (Vec3, Vec3) {
 }
 
 /// Builds a tube mesh; `radius(ring, angle_dir)` gives each vertex position.
-fn build_tube(t: &Tube, mut place: impl FnMut(usize, Vec3, Vec3) -> Vec3, out: &mut TriMesh, group: &str) {
+fn build_tube(
+    t: &Tube,
+    mut place: impl FnMut(usize, Vec3, Vec3) -> Vec3,
+    out: &mut TriMesh,
+    group: &str,
+) {
     let base = out.positions.len() as u32;
     let s = t.segments;
     let rings = t.centres.len();
@@ -176,7 +299,10 @@ fn build_tube(t: &Tube, mut place: impl FnMut(usize, Vec3, Vec3) -> Vec3, out: &
             let a = TAU * k as f32 / s as f32;
             let dir = u * a.cos() + v * a.sin();
             out.positions.push(place(r, t.centres[r], dir));
-            out.uvs.push(Vec2::new(k as f32 / s as f32, r as f32 / (rings - 1).max(1) as f32));
+            out.uvs.push(Vec2::new(
+                k as f32 / s as f32,
+                r as f32 / (rings - 1).max(1) as f32,
+            ));
         }
     }
     let mut tris = Vec::new();
@@ -202,7 +328,8 @@ fn build_tube(t: &Tube, mut place: impl FnMut(usize, Vec3, Vec3) -> Vec3, out: &
     if t.cap_end {
         let pole = out.positions.len() as u32;
         let last = rings - 1;
-        out.positions.push(place(usize::MAX - 1, t.centres[last], t.axis[last]));
+        out.positions
+            .push(place(usize::MAX - 1, t.centres[last], t.axis[last]));
         out.uvs.push(Vec2::new(0.5, 1.0));
         for k in 0..s {
             let a = base + (last * s + k) as u32;
@@ -213,7 +340,11 @@ fn build_tube(t: &Tube, mut place: impl FnMut(usize, Vec3, Vec3) -> Vec3, out: &
     // Make the winding face outward: compare one side triangle's normal with the radial direction.
     let mid = (rings / 2) * s;
     let [a, b, c] = tris[2 * mid.min(tris.len() / 2 - 1)];
-    let (pa, pb, pc) = (out.positions[a as usize], out.positions[b as usize], out.positions[c as usize]);
+    let (pa, pb, pc) = (
+        out.positions[a as usize],
+        out.positions[b as usize],
+        out.positions[c as usize],
+    );
     let n = (pb - pa).cross(pc - pa);
     let radial = pa - t.centres[rings / 2];
     if n.dot(radial) < 0.0 {
@@ -223,18 +354,25 @@ fn build_tube(t: &Tube, mut place: impl FnMut(usize, Vec3, Vec3) -> Vec3, out: &
     }
     let first = out.triangles.len() as u32;
     out.triangles.extend(tris);
-    out.groups.push((group.to_string(), (first..out.triangles.len() as u32).collect()));
+    out.groups.push((
+        group.to_string(),
+        (first..out.triangles.len() as u32).collect(),
+    ));
 }
 
 fn cos_spacing(n: usize, lo: f32, hi: f32) -> Vec<f32> {
-    (0..n).map(|i| {
-        let t = (i + 1) as f32 / (n + 1) as f32;
-        lo + (hi - lo) * 0.5 * (1.0 - (PI * t).cos())
-    }).collect()
+    (0..n)
+        .map(|i| {
+            let t = (i + 1) as f32 / (n + 1) as f32;
+            lo + (hi - lo) * 0.5 * (1.0 - (PI * t).cos())
+        })
+        .collect()
 }
 
 fn lin_spacing(n: usize, lo: f32, hi: f32) -> Vec<f32> {
-    (0..n).map(|i| lo + (hi - lo) * i as f32 / (n - 1) as f32).collect()
+    (0..n)
+        .map(|i| lo + (hi - lo) * i as f32 / (n - 1) as f32)
+        .collect()
 }
 
 struct Body {
@@ -244,11 +382,21 @@ struct Body {
 
 impl Body {
     fn pick(&self, names: &[&str]) -> Vec<&Ellipsoid> {
-        names.iter().filter_map(|n| self.names.iter().position(|m| m == n).map(|i| &self.ell[i])).collect()
+        names
+            .iter()
+            .filter_map(|n| self.names.iter().position(|m| m == n).map(|i| &self.ell[i]))
+            .collect()
     }
 }
 
-fn vertical_tube(x: f32, z: f32, ys: &[f32], segments: usize, cap_start: bool, cap_end: bool) -> Tube {
+fn vertical_tube(
+    x: f32,
+    z: f32,
+    ys: &[f32],
+    segments: usize,
+    cap_start: bool,
+    cap_end: bool,
+) -> Tube {
     Tube {
         centres: ys.iter().map(|&y| Vec3::new(x, y, z)).collect(),
         axis: vec![Vec3::NEG_Y; ys.len()],
@@ -268,41 +416,111 @@ fn caster<'a>(field: &'a Field<'a>, max: f32) -> impl FnMut(usize, Vec3, Vec3) -
 
 fn skin(body: &Body, js: &[Joint]) -> TriMesh {
     let mut m = TriMesh::default();
-    let torso = Field { ell: body.pick(&["pelvis", "abdomen", "chest", "shoulder_l", "shoulder_r"]), offset: 0.0, side: 0.0 };
-    build_tube(&vertical_tube(0.0, 0.0, &cos_spacing(21, 1.468, 0.856), 24, true, true), caster(&torso, 0.4), &mut m, "torso");
-    let head = Field { ell: body.pick(&["neck", "head"]), offset: 0.0, side: 0.0 };
+    let torso = Field {
+        ell: body.pick(&["pelvis", "abdomen", "chest", "shoulder_l", "shoulder_r"]),
+        offset: 0.0,
+        side: 0.0,
+    };
+    build_tube(
+        &vertical_tube(0.0, 0.0, &cos_spacing(21, 1.468, 0.856), 24, true, true),
+        caster(&torso, 0.4),
+        &mut m,
+        "torso",
+    );
+    let head = Field {
+        ell: body.pick(&["neck", "head"]),
+        offset: 0.0,
+        side: 0.0,
+    };
     let mut ys = lin_spacing(6, 1.44, 1.58);
-    ys.extend(cos_spacing(17, 1.77, 1.50).into_iter().rev().skip(9).rev().collect::<Vec<_>>().iter().rev());
+    ys.extend(
+        cos_spacing(17, 1.77, 1.50)
+            .into_iter()
+            .rev()
+            .skip(9)
+            .rev()
+            .collect::<Vec<_>>()
+            .iter()
+            .rev(),
+    );
     ys.sort_by(|a, b| b.total_cmp(a));
     ys.dedup();
     let head_rings: Vec<f32> = {
         let mut v: Vec<f32> = lin_spacing(5, 1.44, 1.56);
-        v.extend(cos_spacing(9, 1.764, 1.56).into_iter().filter(|&y| y > 1.575));
+        v.extend(
+            cos_spacing(9, 1.764, 1.56)
+                .into_iter()
+                .filter(|&y| y > 1.575),
+        );
         v.sort_by(|a, b| b.total_cmp(a));
         v
     };
     let _ = ys;
-    build_tube(&vertical_tube(0.0, 0.01, &head_rings, 20, false, true), caster(&head, 0.3), &mut m, "head");
+    build_tube(
+        &vertical_tube(0.0, 0.01, &head_rings, 20, false, true),
+        caster(&head, 0.3),
+        &mut m,
+        "head",
+    );
     for (side, s) in [(1.0f32, "l"), (-1.0, "r")] {
         let n = |b: &str| format!("{b}_{s}");
         let d = arm_dir(side);
         let shoulder = joint_pos(js, &n("upperarm"));
-        let arm = Field { ell: body.pick(&[&n("upperarm"), &n("forearm")]), offset: 0.0, side: 0.0 };
+        let arm = Field {
+            ell: body.pick(&[&n("upperarm"), &n("forearm")]),
+            offset: 0.0,
+            side: 0.0,
+        };
         let ss = lin_spacing(16, -0.02, 0.50);
-        let tube = Tube { centres: ss.iter().map(|&t| shoulder + d * t).collect(), axis: vec![d; ss.len()], segments: 14, cap_start: false, cap_end: true };
+        let tube = Tube {
+            centres: ss.iter().map(|&t| shoulder + d * t).collect(),
+            axis: vec![d; ss.len()],
+            segments: 14,
+            cap_start: false,
+            cap_end: true,
+        };
         build_tube(&tube, caster(&arm, 0.2), &mut m, &n("arm"));
         let wrist = joint_pos(js, &n("hand"));
-        let hand = Field { ell: body.pick(&[&n("hand")]), offset: 0.0, side: 0.0 };
+        let hand = Field {
+            ell: body.pick(&[&n("hand")]),
+            offset: 0.0,
+            side: 0.0,
+        };
         let hs = lin_spacing(7, 0.005, 0.165);
-        let tube = Tube { centres: hs.iter().map(|&t| wrist + d * t).collect(), axis: vec![d; hs.len()], segments: 10, cap_start: true, cap_end: true };
+        let tube = Tube {
+            centres: hs.iter().map(|&t| wrist + d * t).collect(),
+            axis: vec![d; hs.len()],
+            segments: 10,
+            cap_start: true,
+            cap_end: true,
+        };
         build_tube(&tube, caster(&hand, 0.15), &mut m, &n("hand"));
-        let leg = Field { ell: body.pick(&["pelvis", &n("thigh"), &n("calf")]), offset: 0.0, side };
+        let leg = Field {
+            ell: body.pick(&["pelvis", &n("thigh"), &n("calf")]),
+            offset: 0.0,
+            side,
+        };
         let hip = joint_pos(js, &n("thigh"));
         let ys = lin_spacing(15, 0.95, 0.10);
-        build_tube(&vertical_tube(hip.x, 0.0, &ys, 14, false, true), caster(&leg, 0.3), &mut m, &n("leg"));
-        let foot = Field { ell: body.pick(&[&n("foot")]), offset: 0.0, side: 0.0 };
+        build_tube(
+            &vertical_tube(hip.x, 0.0, &ys, 14, false, true),
+            caster(&leg, 0.3),
+            &mut m,
+            &n("leg"),
+        );
+        let foot = Field {
+            ell: body.pick(&[&n("foot")]),
+            offset: 0.0,
+            side: 0.0,
+        };
         let zs = lin_spacing(7, -0.055, 0.175);
-        let tube = Tube { centres: zs.iter().map(|&z| Vec3::new(hip.x, 0.045, z)).collect(), axis: vec![Vec3::Z; zs.len()], segments: 10, cap_start: true, cap_end: true };
+        let tube = Tube {
+            centres: zs.iter().map(|&z| Vec3::new(hip.x, 0.045, z)).collect(),
+            axis: vec![Vec3::Z; zs.len()],
+            segments: 10,
+            cap_start: true,
+            cap_end: true,
+        };
         build_tube(&tube, caster(&foot, 0.15), &mut m, &n("foot"));
     }
     m
@@ -312,13 +530,21 @@ fn pants(body: &Body) -> TriMesh {
     let mut m = TriMesh::default();
     for (side, s) in [(1.0f32, "l"), (-1.0, "r")] {
         let n = |b: &str| format!("{b}_{s}");
-        let field = Field { ell: body.pick(&["pelvis", "abdomen", &n("thigh"), &n("calf")]), offset: 0.0, side };
+        let field = Field {
+            ell: body.pick(&["pelvis", "abdomen", &n("thigh"), &n("calf")]),
+            offset: 0.0,
+            side,
+        };
         let ys = lin_spacing(13, 1.03, 0.175);
         let tube = vertical_tube(0.095 * side, 0.0, &ys, 18, false, false);
         let place = |_r: usize, c: Vec3, dir: Vec3| {
             // Trousers loosen towards the ankle.
             let looseness = 0.012 + 0.018 * ((0.95 - c.y) / 0.8).clamp(0.0, 1.0);
-            let f = Field { ell: field.ell.clone(), offset: looseness, side };
+            let f = Field {
+                ell: field.ell.clone(),
+                offset: looseness,
+                side,
+            };
             let r = f.cast(c.into(), dir.into(), 0.35);
             c + dir * r
         };
@@ -329,9 +555,27 @@ fn pants(body: &Body) -> TriMesh {
 
 fn blouse(body: &Body, js: &[Joint]) -> (TriMesh, Vec<Behaviour>) {
     let mut m = TriMesh::default();
-    let field = Field { ell: body.pick(&["pelvis", "abdomen", "chest", "shoulder_l", "shoulder_r", "neck", "thigh_l", "thigh_r"]), offset: 0.028, side: 0.0 };
+    let field = Field {
+        ell: body.pick(&[
+            "pelvis",
+            "abdomen",
+            "chest",
+            "shoulder_l",
+            "shoulder_r",
+            "neck",
+            "thigh_l",
+            "thigh_r",
+        ]),
+        offset: 0.028,
+        side: 0.0,
+    };
     let ys = lin_spacing(15, 1.50, 0.90);
-    build_tube(&vertical_tube(0.0, 0.0, &ys, 24, false, false), caster(&field, 0.45), &mut m, "body");
+    build_tube(
+        &vertical_tube(0.0, 0.0, &ys, 24, false, false),
+        caster(&field, 0.45),
+        &mut m,
+        "body",
+    );
     let mut map = vec![Behaviour::Free; m.positions.len()];
     for b in map.iter_mut().take(2 * 24) {
         *b = Behaviour::Sticky;
@@ -340,18 +584,35 @@ fn blouse(body: &Body, js: &[Joint]) -> (TriMesh, Vec<Behaviour>) {
         let n = |b: &str| format!("{b}_{s}");
         let d = arm_dir(side);
         let shoulder = joint_pos(js, &n("upperarm"));
-        let arm = Field { ell: body.pick(&[&n("upperarm"), &n("shoulder")]), offset: 0.022, side: 0.0 };
+        let arm = Field {
+            ell: body.pick(&[&n("upperarm"), &n("shoulder")]),
+            offset: 0.022,
+            side: 0.0,
+        };
         let ss = lin_spacing(4, -0.01, 0.17);
         let start = m.positions.len();
-        let tube = Tube { centres: ss.iter().map(|&t| shoulder + d * t).collect(), axis: vec![d; ss.len()], segments: 12, cap_start: false, cap_end: false };
+        let tube = Tube {
+            centres: ss.iter().map(|&t| shoulder + d * t).collect(),
+            axis: vec![d; ss.len()],
+            segments: 12,
+            cap_start: false,
+            cap_end: false,
+        };
         // Sleeves ignore the shoulder for all but their first ring, so they hang round the arm.
-        let arm_only = Field { ell: body.pick(&[&n("upperarm")]), offset: 0.024, side: 0.0 };
+        let arm_only = Field {
+            ell: body.pick(&[&n("upperarm")]),
+            offset: 0.024,
+            side: 0.0,
+        };
         let place = |r: usize, c: Vec3, dir: Vec3| {
             let f = if r == 0 { &arm } else { &arm_only };
             c + dir * f.cast(c.into(), dir.into(), 0.2)
         };
         build_tube(&tube, place, &mut m, &n("sleeve"));
-        map.extend(std::iter::repeat_n(Behaviour::Free, m.positions.len() - start));
+        map.extend(std::iter::repeat_n(
+            Behaviour::Free,
+            m.positions.len() - start,
+        ));
         for b in &mut map[start..start + 12] {
             *b = Behaviour::Sticky;
         }
@@ -361,7 +622,11 @@ fn blouse(body: &Body, js: &[Joint]) -> (TriMesh, Vec<Behaviour>) {
 
 fn skirt(body: &Body) -> (TriMesh, Vec<Behaviour>) {
     let mut m = TriMesh::default();
-    let field = Field { ell: body.pick(&["pelvis", "abdomen", "thigh_l", "thigh_r"]), offset: 0.016, side: 0.0 };
+    let field = Field {
+        ell: body.pick(&["pelvis", "abdomen", "thigh_l", "thigh_r"]),
+        offset: 0.016,
+        side: 0.0,
+    };
     let ys = lin_spacing(13, 1.04, 0.56);
     let hip_y = 0.93;
     let place = |_r: usize, c: Vec3, dir: Vec3| {
@@ -370,7 +635,12 @@ fn skirt(body: &Body) -> (TriMesh, Vec<Behaviour>) {
         let flare = hip + 0.42 * (hip_y - c.y).max(0.0);
         c + dir * body_r.max(flare)
     };
-    build_tube(&vertical_tube(0.0, 0.0, &ys, 24, false, false), place, &mut m, "skirt");
+    build_tube(
+        &vertical_tube(0.0, 0.0, &ys, 24, false, false),
+        place,
+        &mut m,
+        "skirt",
+    );
     let mut map = vec![Behaviour::Free; m.positions.len()];
     for b in map.iter_mut().take(3 * 24) {
         *b = Behaviour::Sticky;
@@ -414,12 +684,23 @@ fn walk_pose(js: &[Joint], t: f32, period: f32) -> Pose {
         let stance = 0.6;
         let (thigh, knee) = if p < stance {
             let u = p / stance;
-            (a - 2.0 * a * u, deg(12.0) * (PI * u).sin().powi(2) * 0.6 + deg(10.0) * ((u - 0.8) / 0.2).clamp(0.0, 1.0))
+            (
+                a - 2.0 * a * u,
+                deg(12.0) * (PI * u).sin().powi(2) * 0.6
+                    + deg(10.0) * ((u - 0.8) / 0.2).clamp(0.0, 1.0),
+            )
         } else {
             let u = (p - stance) / (1.0 - stance);
-            (-a + 2.0 * a * 0.5 * (1.0 - (PI * u).cos()), deg(10.0) + deg(52.0) * (PI * u.powf(0.8)).sin())
+            (
+                -a + 2.0 * a * 0.5 * (1.0 - (PI * u).cos()),
+                deg(10.0) + deg(52.0) * (PI * u.powf(0.8)).sin(),
+            )
         };
-        let push = if p > 0.45 && p < stance { deg(18.0) * (PI * (p - 0.45) / (stance - 0.45)).sin() } else { 0.0 };
+        let push = if p > 0.45 && p < stance {
+            deg(18.0) * (PI * (p - 0.45) / (stance - 0.45)).sin()
+        } else {
+            0.0
+        };
         (thigh, knee, push)
     };
     let phase = t / period;
@@ -437,7 +718,8 @@ fn walk_pose(js: &[Joint], t: f32, period: f32) -> Pose {
         drop = drop.max(0.0);
         // Arms swing opposite the leg on their side.
         rot[idx(js, &format!("upperarm_{s}"))] = arm_rot(side, deg(16.0), -thigh * 0.8);
-        rot[idx(js, &format!("forearm_{s}"))] = elbow_rot(side, deg(18.0) + (-thigh).max(0.0) * 0.9);
+        rot[idx(js, &format!("forearm_{s}"))] =
+            elbow_rot(side, deg(18.0) + (-thigh).max(0.0) * 0.9);
         if side > 0.0 {
             pelvis_yaw = thigh * 0.25;
         }
@@ -445,13 +727,17 @@ fn walk_pose(js: &[Joint], t: f32, period: f32) -> Pose {
     let rest = l1 + l2;
     let root_y = rest + lowest;
     let sway = (TAU * phase).sin() * 0.012;
-    rot[idx(js, "pelvis")] = Quat::from_rotation_y(pelvis_yaw) * Quat::from_rotation_z(-(TAU * phase).sin() * deg(2.5));
+    rot[idx(js, "pelvis")] =
+        Quat::from_rotation_y(pelvis_yaw) * Quat::from_rotation_z(-(TAU * phase).sin() * deg(2.5));
     rot[idx(js, "spine")] = Quat::from_rotation_x(deg(3.0));
     rot[idx(js, "chest")] = Quat::from_rotation_y(-pelvis_yaw * 1.6);
     rot[idx(js, "neck")] = Quat::from_rotation_y(pelvis_yaw * 0.6);
     rot[idx(js, "head")] = Quat::from_rotation_x(deg(-3.0));
     let speed = 2.0 * (l1 + l2) * a.sin() / (0.6 * period);
-    Pose { rot, root: Vec3::new(sway, root_y, speed * t) }
+    Pose {
+        rot,
+        root: Vec3::new(sway, root_y, speed * t),
+    }
 }
 
 fn idle_pose(js: &[Joint], t: f32) -> Pose {
@@ -461,15 +747,24 @@ fn idle_pose(js: &[Joint], t: f32) -> Pose {
     rot[idx(js, "pelvis")] = Quat::from_rotation_z(sway * deg(2.0));
     rot[idx(js, "spine")] = Quat::from_rotation_z(-sway * deg(1.5));
     rot[idx(js, "chest")] = Quat::from_rotation_x(breath * deg(1.5));
-    rot[idx(js, "head")] = Quat::from_euler(EulerRot::YXZ, (TAU * t / 8.0).sin() * deg(10.0), deg(-2.0), 0.0);
+    rot[idx(js, "head")] = Quat::from_euler(
+        EulerRot::YXZ,
+        (TAU * t / 8.0).sin() * deg(10.0),
+        deg(-2.0),
+        0.0,
+    );
     for (side, s) in [(1.0f32, "l"), (-1.0, "r")] {
-        rot[idx(js, &format!("upperarm_{s}"))] = arm_rot(side, deg(14.0) + breath * deg(1.0), deg(3.0));
+        rot[idx(js, &format!("upperarm_{s}"))] =
+            arm_rot(side, deg(14.0) + breath * deg(1.0), deg(3.0));
         rot[idx(js, &format!("forearm_{s}"))] = elbow_rot(side, deg(14.0));
         // Keep both feet planted while the pelvis rolls.
         rot[idx(js, &format!("thigh_{s}"))] = Quat::from_rotation_z(-sway * deg(2.0));
         rot[idx(js, &format!("foot_{s}"))] = Quat::IDENTITY;
     }
-    Pose { rot, root: Vec3::new(sway * 0.015, -0.003 * (1.0 - sway.abs()), 0.0) }
+    Pose {
+        rot,
+        root: Vec3::new(sway * 0.015, -0.003 * (1.0 - sway.abs()), 0.0),
+    }
 }
 
 fn twirl_pose(js: &[Joint], t: f32) -> Pose {
@@ -481,7 +776,8 @@ fn twirl_pose(js: &[Joint], t: f32) -> Pose {
     p.rot[idx(js, "pelvis")] = Quat::from_rotation_y(yaw);
     for (side, name) in [(1.0f32, "l"), (-1.0, "r")] {
         // Arms rise away from the body while spinning.
-        p.rot[idx(js, &format!("upperarm_{name}"))] = arm_rot(side, deg(10.0) - spinning * deg(35.0), deg(5.0));
+        p.rot[idx(js, &format!("upperarm_{name}"))] =
+            arm_rot(side, deg(10.0) - spinning * deg(35.0), deg(5.0));
         p.rot[idx(js, &format!("forearm_{name}"))] = elbow_rot(side, deg(20.0));
     }
     p
@@ -495,7 +791,13 @@ fn clip(js: &[Joint], fps: f32, frames: usize, pose: impl Fn(f32) -> Pose) -> Cl
         rotations.push(p.rot.iter().map(|q| round_q(*q)).collect());
         root_translation.push(round_v(p.root));
     }
-    ClipFile { fps, looping: true, joints: js.iter().map(|j| j.name.to_string()).collect(), root_translation, rotations }
+    ClipFile {
+        fps,
+        looping: true,
+        joints: js.iter().map(|j| j.name.to_string()).collect(),
+        root_translation,
+        rotations,
+    }
 }
 
 fn round_q(q: Quat) -> Quat {
@@ -510,7 +812,15 @@ fn round_v(v: Vec3) -> Vec3 {
 
 // ---------------------------------------------------------------- scenes
 
-fn mesh_desc(name: &str, kind: MeshKind, obj: &str, behaviour: Behaviour, params: drape::sim::MeshParams, color: (f32, f32, f32), double_sided: bool) -> MeshDesc {
+fn mesh_desc(
+    name: &str,
+    kind: MeshKind,
+    obj: &str,
+    behaviour: Behaviour,
+    params: drape::sim::MeshParams,
+    color: (f32, f32, f32),
+    double_sided: bool,
+) -> MeshDesc {
     MeshDesc {
         name: name.into(),
         kind,
@@ -520,26 +830,62 @@ fn mesh_desc(name: &str, kind: MeshKind, obj: &str, behaviour: Behaviour, params
         behaviour_map: None,
         bind_joints: Vec::new(),
         params,
-        material: MaterialDesc { color, double_sided, roughness: if double_sided { 0.85 } else { 0.6 } },
+        material: MaterialDesc {
+            color,
+            double_sided,
+            roughness: if double_sided { 0.85 } else { 0.6 },
+        },
         visible: true,
     }
 }
 
 fn skin_desc() -> MeshDesc {
-    let mut d = mesh_desc("skin", MeshKind::Skin, "../characters/default/skin.obj", Behaviour::Sticky, sticky_params(), (0.62, 0.40, 0.30), false);
-    d.groups = ["hand_l", "hand_r", "foot_l", "foot_r"].iter().map(|g| (g.to_string(), Behaviour::Geometric)).collect();
+    let mut d = mesh_desc(
+        "skin",
+        MeshKind::Skin,
+        "../characters/default/skin.obj",
+        Behaviour::Sticky,
+        sticky_params(),
+        (0.62, 0.40, 0.30),
+        false,
+    );
+    d.groups = ["hand_l", "hand_r", "foot_l", "foot_r"]
+        .iter()
+        .map(|g| (g.to_string(), Behaviour::Geometric))
+        .collect();
     d
 }
 
 /// Sticky skin and pants: soft enough for one explicit-Euler step per frame (the stability
 /// bound of `ParticleMesh::stable_substep`), as the paper's mostly geometric method allows.
 fn sticky_params() -> drape::sim::MeshParams {
-    drape::sim::MeshParams { particle_mass: 0.05, stiffness: 10.0, damping: 0.25, distance_stiffness: 30.0, distance_damping: 0.6, drag: 0.5, ..Default::default() }
+    drape::sim::MeshParams {
+        particle_mass: 0.05,
+        stiffness: 10.0,
+        damping: 0.25,
+        distance_stiffness: 30.0,
+        distance_damping: 0.6,
+        drag: 0.5,
+        ..Default::default()
+    }
 }
 
 fn pants_desc() -> MeshDesc {
-    let p = drape::sim::MeshParams { collision_offset: 0.01, distance_stiffness: 20.0, distance_damping: 0.45, ..sticky_params() };
-    mesh_desc("pants", MeshKind::Garment, "../characters/default/pants.obj", Behaviour::Sticky, p, (0.06, 0.09, 0.2), true)
+    let p = drape::sim::MeshParams {
+        collision_offset: 0.01,
+        distance_stiffness: 20.0,
+        distance_damping: 0.45,
+        ..sticky_params()
+    };
+    mesh_desc(
+        "pants",
+        MeshKind::Garment,
+        "../characters/default/pants.obj",
+        Behaviour::Sticky,
+        p,
+        (0.06, 0.09, 0.2),
+        true,
+    )
 }
 
 fn cloth_params(follow: f32, offset: f32, attract: f32) -> drape::sim::MeshParams {
@@ -562,23 +908,62 @@ fn cloth_params(follow: f32, offset: f32, attract: f32) -> drape::sim::MeshParam
 }
 
 fn blouse_desc(follow: f32, offset: f32, attract: f32) -> MeshDesc {
-    let mut d = mesh_desc("blouse", MeshKind::Garment, "../characters/default/blouse.obj", Behaviour::Free, cloth_params(follow, offset, attract), (0.75, 0.72, 0.66), true);
+    let mut d = mesh_desc(
+        "blouse",
+        MeshKind::Garment,
+        "../characters/default/blouse.obj",
+        Behaviour::Free,
+        cloth_params(follow, offset, attract),
+        (0.75, 0.72, 0.66),
+        true,
+    );
     d.behaviour_map = Some("../characters/default/blouse.map.ron".into());
-    d.bind_joints = ["pelvis", "spine", "chest", "neck", "upperarm_l", "upperarm_r"].iter().map(|s| s.to_string()).collect();
+    d.bind_joints = [
+        "pelvis",
+        "spine",
+        "chest",
+        "neck",
+        "upperarm_l",
+        "upperarm_r",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
     d
 }
 
-fn scene(name: &str, clip: &str, meshes: Vec<MeshDesc>, forces: drape::sim::Forces, camera: CameraDesc, solver: drape::sim::SolverParams) -> SceneFile {
+fn scene(
+    name: &str,
+    clip: &str,
+    meshes: Vec<MeshDesc>,
+    forces: drape::sim::Forces,
+    camera: CameraDesc,
+    solver: drape::sim::SolverParams,
+) -> SceneFile {
     SceneFile {
         name: name.into(),
-        character: CharacterDesc { skeleton: "../characters/default/skeleton.ron".into(), meshes },
-        motion: MotionDesc { clip: clip.into(), speed: 1.0 },
+        character: CharacterDesc {
+            skeleton: "../characters/default/skeleton.ron".into(),
+            meshes,
+        },
+        motion: MotionDesc {
+            clip: clip.into(),
+            speed: 1.0,
+        },
         forces,
         solver,
         camera,
         lights: vec![
-            LightDesc { direction: Vec3::new(0.5, 1.0, 0.7), color: (1.0, 0.96, 0.9), intensity: 2.2 },
-            LightDesc { direction: Vec3::new(-0.7, 0.4, -0.5), color: (0.6, 0.7, 1.0), intensity: 0.6 },
+            LightDesc {
+                direction: Vec3::new(0.5, 1.0, 0.7),
+                color: (1.0, 0.96, 0.9),
+                intensity: 2.2,
+            },
+            LightDesc {
+                direction: Vec3::new(-0.7, 0.4, -0.5),
+                color: (0.6, 0.7, 1.0),
+                intensity: 0.6,
+            },
         ],
         render: RenderDesc::default(),
     }
@@ -599,7 +984,11 @@ fn write_mesh(path: &str, m: &TriMesh, what: &str) -> Res<()> {
     let mut n = vec![Vec3A::Y; pos.len()];
     compute_normals(&pos, &m.triangles, &mut n);
     let normals: Vec<Vec3> = n.iter().map(|&v| v.into()).collect();
-    let groups: Vec<String> = m.groups.iter().map(|(g, t)| format!("{g}: {} triangles", t.len())).collect();
+    let groups: Vec<String> = m
+        .groups
+        .iter()
+        .map(|(g, t)| format!("{g}: {} triangles", t.len()))
+        .collect();
     let header = format!("Drape default character: {what}.\nGenerated by `cargo run --example make_assets`; metres, Y up, rest pose.\n{} vertices, {} triangles.\nGroups: {}", m.positions.len(), m.triangles.len(), groups.join(", "));
     write(path, &write_obj(m, &normals, &header))
 }
@@ -608,23 +997,37 @@ fn main() -> Res<()> {
     let js = joints();
     let ells = ellipsoids(&js);
     let body = Body {
-        ell: ells.iter().map(|e| Ellipsoid::new(e.center, e.rotation, e.radii)).collect(),
+        ell: ells
+            .iter()
+            .map(|e| Ellipsoid::new(e.center, e.rotation, e.radii))
+            .collect(),
         names: ells.iter().map(|e| e.name.clone()).collect(),
     };
     let skel = SkeletonFile {
-        joints: js.iter().map(|j| JointDesc {
-            name: j.name.into(),
-            parent: j.parent.map(|p| p.to_string()),
-            offset: round_v(j.world - j.parent.map_or(Vec3::ZERO, |p| joint_pos(&js, p))),
-        }).collect(),
+        joints: js
+            .iter()
+            .map(|j| JointDesc {
+                name: j.name.into(),
+                parent: j.parent.map(|p| p.to_string()),
+                offset: round_v(j.world - j.parent.map_or(Vec3::ZERO, |p| joint_pos(&js, p))),
+            })
+            .collect(),
         ellipsoids: ells,
     };
     let c = "assets/characters/default";
     write(&format!("{c}/skeleton.ron"), &to_ron(&skel)?)?;
 
     let sk = skin(&body, &js);
-    let counts: Vec<String> = sk.groups.iter().map(|(g, _)| format!("{g} {}", sk.group_vertices(g).map_or(0, |v| v.len()))).collect();
-    println!("skin: {} vertices ({})", sk.positions.len(), counts.join(", "));
+    let counts: Vec<String> = sk
+        .groups
+        .iter()
+        .map(|(g, _)| format!("{g} {}", sk.group_vertices(g).map_or(0, |v| v.len())))
+        .collect();
+    println!(
+        "skin: {} vertices ({})",
+        sk.positions.len(),
+        counts.join(", ")
+    );
     write_mesh(&format!("{c}/skin.obj"), &sk, "skin")?;
     let p = pants(&body);
     println!("pants: {} vertices", p.positions.len());
@@ -632,37 +1035,110 @@ fn main() -> Res<()> {
     let (b, bmap) = blouse(&body, &js);
     println!("blouse: {} vertices", b.positions.len());
     write_mesh(&format!("{c}/blouse.obj"), &b, "blouse")?;
-    write(&format!("{c}/blouse.map.ron"), &to_ron(&BehaviourMapFile::encode(&bmap))?)?;
+    write(
+        &format!("{c}/blouse.map.ron"),
+        &to_ron(&BehaviourMapFile::encode(&bmap))?,
+    )?;
     let (s, smap) = skirt(&body);
     println!("skirt: {} vertices", s.positions.len());
     write_mesh(&format!("{c}/skirt.obj"), &s, "skirt")?;
-    write(&format!("{c}/skirt.map.ron"), &to_ron(&BehaviourMapFile::encode(&smap))?)?;
+    write(
+        &format!("{c}/skirt.map.ron"),
+        &to_ron(&BehaviourMapFile::encode(&smap))?,
+    )?;
 
     let period = 1.1;
-    write("assets/motions/walk.ron", &to_ron(&clip(&js, 30.0, 33, |t| walk_pose(&js, t, period)))?)?;
-    write("assets/motions/idle.ron", &to_ron(&clip(&js, 30.0, 240, |t| idle_pose(&js, t)))?)?;
-    write("assets/motions/twirl.ron", &to_ron(&clip(&js, 30.0, 120, |t| twirl_pose(&js, t)))?)?;
+    write(
+        "assets/motions/walk.ron",
+        &to_ron(&clip(&js, 30.0, 33, |t| walk_pose(&js, t, period)))?,
+    )?;
+    write(
+        "assets/motions/idle.ron",
+        &to_ron(&clip(&js, 30.0, 240, |t| idle_pose(&js, t)))?,
+    )?;
+    write(
+        "assets/motions/twirl.ron",
+        &to_ron(&clip(&js, 30.0, 120, |t| twirl_pose(&js, t)))?,
+    )?;
 
     // Symplectic (semi-implicit) Euler: as cheap as the paper's forward Euler and explicit too,
     // but forward Euler lets the pants' hem drift unstable after several hundred frames where
     // the distance force turns with the calf's curved tip (see ARCHITECTURE.md).
-    let solver = drape::sim::SolverParams { integrator: drape::sim::Integrator::SemiImplicitEuler, ..Default::default() };
-    let walk_cam = CameraDesc { eye: Vec3::new(2.4, 1.45, 3.0), target: Vec3::new(0.0, 0.95, 0.3), fov_deg: 35.0, follow: true };
-    let default = scene("Walk in trousers and blouse", "../motions/walk.ron", vec![skin_desc(), pants_desc(), blouse_desc(0.9, 0.028, 0.6)], drape::sim::Forces::default(), walk_cam, solver.clone());
+    let solver = drape::sim::SolverParams {
+        integrator: drape::sim::Integrator::SemiImplicitEuler,
+        ..Default::default()
+    };
+    let walk_cam = CameraDesc {
+        eye: Vec3::new(2.4, 1.45, 3.0),
+        target: Vec3::new(0.0, 0.95, 0.3),
+        fov_deg: 35.0,
+        follow: true,
+    };
+    let default = scene(
+        "Walk in trousers and blouse",
+        "../motions/walk.ron",
+        vec![skin_desc(), pants_desc(), blouse_desc(0.9, 0.028, 0.6)],
+        drape::sim::Forces::default(),
+        walk_cam,
+        solver.clone(),
+    );
     write("assets/scenes/default.ron", &to_ron(&default)?)?;
 
-    let mut skirt_d = mesh_desc("skirt", MeshKind::Garment, "../characters/default/skirt.obj", Behaviour::Free, cloth_params(0.5, 0.016, 0.4), (0.42, 0.06, 0.1), true);
+    let mut skirt_d = mesh_desc(
+        "skirt",
+        MeshKind::Garment,
+        "../characters/default/skirt.obj",
+        Behaviour::Free,
+        cloth_params(0.5, 0.016, 0.4),
+        (0.42, 0.06, 0.1),
+        true,
+    );
     skirt_d.behaviour_map = Some("../characters/default/skirt.map.ron".into());
     skirt_d.bind_joints = vec!["pelvis".into(), "spine".into()];
     let mut skirt_solver = solver.clone();
     skirt_solver.projection = drape::sim::ProjectionMode::All;
-    let breeze = drape::sim::Forces { wind: drape::sim::Wind { direction: Vec3::new(1.0, 0.0, 0.3), speed: 2.5, gust_amplitude: 0.6, gust_frequency: 0.4 }, ..Default::default() };
-    let still_cam = CameraDesc { eye: Vec3::new(1.9, 1.3, 2.6), target: Vec3::new(0.0, 0.9, 0.0), fov_deg: 35.0, follow: false };
-    let sc = scene("Twirl in a skirt", "../motions/twirl.ron", vec![skin_desc(), skirt_d, blouse_desc(0.9, 0.034, 0.6)], breeze, still_cam.clone(), skirt_solver);
+    let breeze = drape::sim::Forces {
+        wind: drape::sim::Wind {
+            direction: Vec3::new(1.0, 0.0, 0.3),
+            speed: 2.5,
+            gust_amplitude: 0.6,
+            gust_frequency: 0.4,
+        },
+        ..Default::default()
+    };
+    let still_cam = CameraDesc {
+        eye: Vec3::new(1.9, 1.3, 2.6),
+        target: Vec3::new(0.0, 0.9, 0.0),
+        fov_deg: 35.0,
+        follow: false,
+    };
+    let sc = scene(
+        "Twirl in a skirt",
+        "../motions/twirl.ron",
+        vec![skin_desc(), skirt_d, blouse_desc(0.9, 0.034, 0.6)],
+        breeze,
+        still_cam.clone(),
+        skirt_solver,
+    );
     write("assets/scenes/skirt.ron", &to_ron(&sc)?)?;
 
-    let gale = drape::sim::Forces { wind: drape::sim::Wind { direction: Vec3::new(1.0, 0.0, -0.2), speed: 9.0, gust_amplitude: 0.8, gust_frequency: 0.7 }, ..Default::default() };
-    let wind = scene("Blouse in a gusting wind", "../motions/idle.ron", vec![skin_desc(), pants_desc(), blouse_desc(0.6, 0.028, 0.25)], gale, still_cam, solver);
+    let gale = drape::sim::Forces {
+        wind: drape::sim::Wind {
+            direction: Vec3::new(1.0, 0.0, -0.2),
+            speed: 9.0,
+            gust_amplitude: 0.8,
+            gust_frequency: 0.7,
+        },
+        ..Default::default()
+    };
+    let wind = scene(
+        "Blouse in a gusting wind",
+        "../motions/idle.ron",
+        vec![skin_desc(), pants_desc(), blouse_desc(0.6, 0.028, 0.25)],
+        gale,
+        still_cam,
+        solver,
+    );
     write("assets/scenes/wind.ron", &to_ron(&wind)?)?;
     Ok(())
 }

@@ -44,7 +44,17 @@ pub fn stats_row(s: &FrameStats, render_ms: f64) -> String {
     let t = &s.times;
     format!(
         "{},{:.5},{:.4},{:.4},{:.4},{:.4},{:.3},{},{:.6},{:.4},{}",
-        s.frame, s.time, t.pose_ms, t.geometric_ms, t.springs_ms, t.projection_ms, render_ms, s.particles, s.max_penetration_m, s.max_stretch_ratio, s.nonfinite
+        s.frame,
+        s.time,
+        t.pose_ms,
+        t.geometric_ms,
+        t.springs_ms,
+        t.projection_ms,
+        render_ms,
+        s.particles,
+        s.max_penetration_m,
+        s.max_stretch_ratio,
+        s.nonfinite
     )
 }
 
@@ -62,7 +72,11 @@ pub struct DumpOptions {
 }
 
 /// Simulates and renders `opts.frames` frames of `scene` into `opts.out`.
-pub fn dump(ctx: &GpuContext, scene: &mut LoadedScene, opts: &DumpOptions) -> Result<Vec<FrameStats>, DumpError> {
+pub fn dump(
+    ctx: &GpuContext,
+    scene: &mut LoadedScene,
+    opts: &DumpOptions,
+) -> Result<Vec<FrameStats>, DumpError> {
     let werr = |path: &Path| {
         let path = path.to_path_buf();
         move |source| DumpError::Write { path, source }
@@ -83,7 +97,10 @@ pub fn dump(ctx: &GpuContext, scene: &mut LoadedScene, opts: &DumpOptions) -> Re
         let img = presenter.draw_offscreen(ctx, &mut target, &scene.world, camera)?;
         let render_ms = t0.elapsed().as_secs_f64() * 1e3;
         let path = opts.out.join(format!("frame_{f:04}.png"));
-        img.save(&path).map_err(|source| DumpError::Png { path: path.clone(), source })?;
+        img.save(&path).map_err(|source| DumpError::Png {
+            path: path.clone(),
+            source,
+        })?;
         if f % every == 0 || f == 1 {
             thumbs.push(img);
         }
@@ -98,7 +115,10 @@ pub fn dump(ctx: &GpuContext, scene: &mut LoadedScene, opts: &DumpOptions) -> Re
     }
     let sheet = image_compare::contact_sheet(&thumbs, 4, 320);
     let sheet_path = opts.out.join("contact_sheet.png");
-    sheet.save(&sheet_path).map_err(|source| DumpError::Png { path: sheet_path.clone(), source })?;
+    sheet.save(&sheet_path).map_err(|source| DumpError::Png {
+        path: sheet_path.clone(),
+        source,
+    })?;
     let csv_path = opts.out.join("stats.csv");
     std::fs::write(&csv_path, csv).map_err(werr(&csv_path))?;
     Ok(all)
@@ -109,6 +129,11 @@ fn progress_bar(done: u32, total: u32, secs: f64) {
     let filled = (done as usize * width) / total.max(1) as usize;
     let fps = done as f64 / secs.max(1e-9);
     let mut err = std::io::stderr();
-    let _ = write!(err, "\r[{}{}] {done}/{total} frames, {fps:.1} fps", "#".repeat(filled), " ".repeat(width - filled));
+    let _ = write!(
+        err,
+        "\r[{}{}] {done}/{total} frames, {fps:.1} fps",
+        "#".repeat(filled),
+        " ".repeat(width - filled)
+    );
     let _ = err.flush();
 }

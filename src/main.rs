@@ -37,7 +37,9 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("drape: {e:#}");
-            if e.downcast_ref::<BadInput>().is_some() || e.downcast_ref::<scene::LoadError>().is_some() {
+            if e.downcast_ref::<BadInput>().is_some()
+                || e.downcast_ref::<scene::LoadError>().is_some()
+            {
                 ExitCode::from(2)
             } else {
                 ExitCode::FAILURE
@@ -78,11 +80,21 @@ fn run(args: &[String]) -> Result<()> {
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s.split_once('x').ok_or_else(|| bad(format!("--size `{s}`: expected WIDTHxHEIGHT, e.g. 1280x720")))?;
-    let w: u32 = w.parse().map_err(|_| bad(format!("--size `{s}`: width is not a number")))?;
-    let h: u32 = h.parse().map_err(|_| bad(format!("--size `{s}`: height is not a number")))?;
+    let (w, h) = s.split_once('x').ok_or_else(|| {
+        bad(format!(
+            "--size `{s}`: expected WIDTHxHEIGHT, e.g. 1280x720"
+        ))
+    })?;
+    let w: u32 = w
+        .parse()
+        .map_err(|_| bad(format!("--size `{s}`: width is not a number")))?;
+    let h: u32 = h
+        .parse()
+        .map_err(|_| bad(format!("--size `{s}`: height is not a number")))?;
     if w == 0 || h == 0 || w > 8192 || h > 8192 {
-        return Err(bad(format!("--size `{s}`: expected each side between 1 and 8192 pixels")));
+        return Err(bad(format!(
+            "--size `{s}`: expected each side between 1 and 8192 pixels"
+        )));
     }
     Ok((w, h))
 }
@@ -94,11 +106,17 @@ fn render(args: &[String]) -> Result<()> {
     let mut size = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
-        let mut value = |name: &str| it.next().cloned().ok_or_else(|| bad(format!("{name} needs a value\n{USAGE}")));
+        let mut value = |name: &str| {
+            it.next()
+                .cloned()
+                .ok_or_else(|| bad(format!("{name} needs a value\n{USAGE}")))
+        };
         match a.as_str() {
             "--frames" => {
                 let v = value("--frames")?;
-                let n: u32 = v.parse().map_err(|_| bad(format!("--frames `{v}`: expected a whole number of frames")))?;
+                let n: u32 = v.parse().map_err(|_| {
+                    bad(format!("--frames `{v}`: expected a whole number of frames"))
+                })?;
                 if n == 0 {
                     return Err(bad("--frames must be at least 1"));
                 }
@@ -119,8 +137,15 @@ fn render(args: &[String]) -> Result<()> {
     let out = out.ok_or_else(|| bad(format!("render needs --out DIR\n{USAGE}")))?;
     let mut scene = load(scene_path.as_deref())?;
     let size = size.unwrap_or((scene.file.render.width, scene.file.render.height));
-    let ctx = drape::gpu::GpuContext::headless().context("no GPU adapter for offscreen rendering")?;
-    eprintln!("rendering {frames} frames of `{}` at {}x{} on {}", scene.file.name, size.0, size.1, ctx.describe());
+    let ctx =
+        drape::gpu::GpuContext::headless().context("no GPU adapter for offscreen rendering")?;
+    eprintln!(
+        "rendering {frames} frames of `{}` at {}x{} on {}",
+        scene.file.name,
+        size.0,
+        size.1,
+        ctx.describe()
+    );
     let opts = drape::dump::DumpOptions {
         frames,
         out: out.clone(),
@@ -129,7 +154,10 @@ fn render(args: &[String]) -> Result<()> {
     };
     let stats = drape::dump::dump(&ctx, &mut scene, &opts)?;
     let bad_frames = stats.iter().filter(|s| s.nonfinite > 0).count();
-    let worst = stats.iter().map(|s| s.max_penetration_m).fold(0.0, f32::max);
+    let worst = stats
+        .iter()
+        .map(|s| s.max_penetration_m)
+        .fold(0.0, f32::max);
     eprintln!("wrote {} frames, contact_sheet.png and stats.csv to {} (max penetration {:.2e} m, frames with non-finite values: {bad_frames})", frames, out.display(), worst);
     Ok(())
 }
@@ -175,11 +203,28 @@ fn check(args: &[String]) -> Result<()> {
         );
     } else {
         println!("{}: `{}` is valid", scene.path.display(), scene.file.name);
-        println!("  skeleton: {} joints, {} ellipsoids", w.body.skeleton.len(), w.body.ellipsoids.len());
-        println!("  {:<10} {:>9} {:>8} {:>9} {:>7} {:>5} {:>9} {:>8}", "mesh", "particles", "springs", "triangles", "sticky", "free", "geometric", "substeps");
+        println!(
+            "  skeleton: {} joints, {} ellipsoids",
+            w.body.skeleton.len(),
+            w.body.ellipsoids.len()
+        );
+        println!(
+            "  {:<10} {:>9} {:>8} {:>9} {:>7} {:>5} {:>9} {:>8}",
+            "mesh", "particles", "springs", "triangles", "sticky", "free", "geometric", "substeps"
+        );
         for (m, s) in w.meshes.iter().zip(&w.mesh_substeps) {
             let [st, fr, ge] = m.behaviour_counts();
-            println!("  {:<10} {:>9} {:>8} {:>9} {:>7} {:>5} {:>9} {:>8}", m.name, m.len(), m.springs.len(), m.triangles.len(), st, fr, ge, s);
+            println!(
+                "  {:<10} {:>9} {:>8} {:>9} {:>7} {:>5} {:>9} {:>8}",
+                m.name,
+                m.len(),
+                m.springs.len(),
+                m.triangles.len(),
+                st,
+                fr,
+                ge,
+                s
+            );
         }
         for u in &unstable {
             println!("  warning: mesh `{u}` needs more than max_substeps ({}) to be stable; lower its stiffness or raise max_substeps", w.solver.max_substeps);

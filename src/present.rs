@@ -2,14 +2,21 @@
 //! scene's camera. Shared by the window, `drape render` and the offscreen tests, so all three
 //! draw the same thing.
 
-use glam::{Mat3, Vec3};
+use glam::Vec3;
 
-use crate::render::{self, Camera, EllipsoidDraw, EllipsoidStyle, FrameInput, Light, LineVertex, MeshFrame, MeshStatic, RenderSettings, Renderer};
+use crate::render::{
+    self, Camera, EllipsoidDraw, EllipsoidStyle, FrameInput, Light, LineVertex, MeshFrame,
+    MeshStatic, RenderSettings, Renderer,
+};
 use crate::scene::{EllipsoidView, LoadedScene, SceneFile};
 use crate::sim::World;
 
 /// Particle colours by behaviour: sticky, free, geometric.
-pub const BEHAVIOUR_COLORS: [[f32; 4]; 3] = [[1.0, 0.55, 0.1, 1.0], [0.2, 0.85, 0.35, 1.0], [0.55, 0.55, 0.6, 1.0]];
+pub const BEHAVIOUR_COLORS: [[f32; 4]; 3] = [
+    [1.0, 0.55, 0.1, 1.0],
+    [0.2, 0.85, 0.35, 1.0],
+    [0.55, 0.55, 0.6, 1.0],
+];
 
 /// Per-frame draw state for one scene; owns the renderer and reusable scratch buffers.
 pub struct Presenter {
@@ -52,7 +59,13 @@ impl Presenter {
             ellipsoids: Vec::with_capacity(world.ellipsoids.len()),
             lines: Vec::new(),
             particle_colors: Vec::new(),
-            visible: scene.file.character.meshes.iter().map(|m| m.visible).collect(),
+            visible: scene
+                .file
+                .character
+                .meshes
+                .iter()
+                .map(|m| m.visible)
+                .collect(),
             settings: render_settings(&scene.file),
             show_springs: scene.file.render.springs,
             show_particles: scene.file.render.particles,
@@ -61,24 +74,44 @@ impl Presenter {
     }
 
     /// Records and submits the current frame of `world` into `view`.
-    pub fn draw(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, view: &wgpu::TextureView, size: (u32, u32), world: &World, camera: Camera) {
+    pub fn draw(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        view: &wgpu::TextureView,
+        size: (u32, u32),
+        world: &World,
+        camera: Camera,
+    ) {
         self.ellipsoids.clear();
-        self.ellipsoids.extend(world.ellipsoids.iter().map(|e| EllipsoidDraw {
-            center: e.center.into(),
-            axes: Mat3::from(e.axes()),
-        }));
+        self.ellipsoids
+            .extend(world.ellipsoids.iter().map(|e| EllipsoidDraw {
+                center: e.center.into(),
+                axes: e.axes(),
+            }));
         self.lines.clear();
         for (k, m) in world.meshes.iter().enumerate() {
             if !self.visible.get(k).copied().unwrap_or(true) {
                 continue;
             }
             if self.show_springs {
-                render::push_spring_lines(&m.pos, &m.springs[..m.structural_springs], [0.9, 0.9, 0.3, 0.6], &mut self.lines);
+                render::push_spring_lines(
+                    &m.pos,
+                    &m.springs[..m.structural_springs],
+                    [0.9, 0.9, 0.3, 0.6],
+                    &mut self.lines,
+                );
             }
             if self.show_particles {
                 self.particle_colors.clear();
-                self.particle_colors.extend(m.behaviour.iter().map(|b| BEHAVIOUR_COLORS[*b as usize]));
-                render::push_particle_crosses(&m.pos, &self.particle_colors, 0.006, &mut self.lines);
+                self.particle_colors
+                    .extend(m.behaviour.iter().map(|b| BEHAVIOUR_COLORS[*b as usize]));
+                render::push_particle_crosses(
+                    &m.pos,
+                    &self.particle_colors,
+                    0.006,
+                    &mut self.lines,
+                );
             }
         }
         let frames: Vec<MeshFrame<'_>> = world
@@ -100,13 +133,27 @@ impl Presenter {
             lines: &self.lines,
             settings: &self.settings,
         };
-        self.renderer.render(device, queue, view, size.0, size.1, &input);
+        self.renderer
+            .render(device, queue, view, size.0, size.1, &input);
     }
 
     /// The frame input for offscreen rendering (same content as [`Presenter::draw`]).
-    pub fn draw_offscreen(&mut self, ctx: &crate::gpu::GpuContext, target: &mut render::Offscreen, world: &World, camera: Camera) -> Result<image::RgbaImage, crate::gpu::GpuError> {
+    pub fn draw_offscreen(
+        &mut self,
+        ctx: &crate::gpu::GpuContext,
+        target: &mut render::Offscreen,
+        world: &World,
+        camera: Camera,
+    ) -> Result<image::RgbaImage, crate::gpu::GpuError> {
         let (w, h) = target.size();
-        self.draw(&ctx.device, &ctx.queue, target.view(), (w, h), world, camera);
+        self.draw(
+            &ctx.device,
+            &ctx.queue,
+            target.view(),
+            (w, h),
+            world,
+            camera,
+        );
         target.read(ctx)
     }
 }
@@ -148,7 +195,12 @@ pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
     let c = &file.camera;
     let shift = if c.follow {
         let r = world.root_position();
-        let r0 = world.body.skeleton.rest_world.first().map_or(Vec3::ZERO, |m| m.translation.into());
+        let r0 = world
+            .body
+            .skeleton
+            .rest_world
+            .first()
+            .map_or(Vec3::ZERO, |m| m.translation.into());
         Vec3::new(r.x - r0.x, 0.0, r.z - r0.z)
     } else {
         Vec3::ZERO

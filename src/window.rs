@@ -20,13 +20,15 @@ use winit::window::{Window, WindowId};
 /// Opens the window on a scene (the built-in default when `path` is `None`).
 pub fn run(path: Option<PathBuf>) -> Result<()> {
     let scene = crate::load(path.as_deref())?;
-    let has_display = std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    let has_display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
     if !has_display && cfg!(target_os = "linux") {
         return Err(crate::bad(
             "no display (neither DISPLAY nor WAYLAND_DISPLAY is set): use `drape render [SCENE.ron] --frames N --out DIR` to render offscreen",
         ));
     }
-    let event_loop = EventLoop::new().context("cannot open the window system; without a display use `drape render`")?;
+    let event_loop = EventLoop::new()
+        .context("cannot open the window system; without a display use `drape render`")?;
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App {
         scene,
@@ -40,7 +42,9 @@ pub fn run(path: Option<PathBuf>) -> Result<()> {
         cursor: None,
     };
     app.orbit = Orbit::from_camera(&scene_camera(&app.scene.file, &app.scene.world));
-    event_loop.run_app(&mut app).context("window event loop failed")?;
+    event_loop
+        .run_app(&mut app)
+        .context("window event loop failed")?;
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -77,7 +81,11 @@ impl Orbit {
     }
 
     fn camera(&self, target: Vec3) -> Camera {
-        let dir = Vec3::new(self.pitch.cos() * self.yaw.sin(), self.pitch.sin(), self.pitch.cos() * self.yaw.cos());
+        let dir = Vec3::new(
+            self.pitch.cos() * self.yaw.sin(),
+            self.pitch.sin(),
+            self.pitch.cos() * self.yaw.cos(),
+        );
         Camera {
             eye: target + dir * self.distance,
             target,
@@ -105,10 +113,22 @@ impl App {
     fn init(&mut self, event_loop: &ActiveEventLoop) -> Result<Gfx> {
         let attrs = Window::default_attributes()
             .with_title(format!("Drape — {}", self.scene.file.name))
-            .with_inner_size(winit::dpi::LogicalSize::new(self.scene.file.render.width, self.scene.file.render.height));
-        let window = Arc::new(event_loop.create_window(attrs).context("cannot create a window")?);
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(event_loop.owned_display_handle())));
-        let surface = instance.create_surface(window.clone()).context("cannot create a drawing surface for the window")?;
+            .with_inner_size(winit::dpi::LogicalSize::new(
+                self.scene.file.render.width,
+                self.scene.file.render.height,
+            ));
+        let window = Arc::new(
+            event_loop
+                .create_window(attrs)
+                .context("cannot create a window")?,
+        );
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
+                Box::new(event_loop.owned_display_handle()),
+            ));
+        let surface = instance
+            .create_surface(window.clone())
+            .context("cannot create a drawing surface for the window")?;
         let ctx = GpuContext::for_surface(instance, &surface)?;
         let size = window.inner_size();
         let caps = surface.get_capabilities(&ctx.adapter);
@@ -163,15 +183,25 @@ impl App {
         let camera = self.orbit.camera(target);
         let Some(g) = self.gfx.as_mut() else { return };
         let frame = match g.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(f) | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
+            wgpu::CurrentSurfaceTexture::Success(f)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 g.surface.configure(&g.ctx.device, &g.config);
                 return;
             }
             _ => return,
         };
-        let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
-        g.presenter.draw(&g.ctx.device, &g.ctx.queue, &view, (g.config.width, g.config.height), &self.scene.world, camera);
+        let view = frame
+            .texture
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        g.presenter.draw(
+            &g.ctx.device,
+            &g.ctx.queue,
+            &view,
+            (g.config.width, g.config.height),
+            &self.scene.world,
+            camera,
+        );
         g.ctx.queue.present(frame);
         g.window.request_redraw();
     }
@@ -207,18 +237,25 @@ impl ApplicationHandler for App {
                 }
             }
             WindowEvent::RedrawRequested => self.redraw(),
-            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => match event.logical_key {
-                Key::Named(NamedKey::Space) => self.paused = !self.paused,
-                Key::Named(NamedKey::Escape) => event_loop.exit(),
-                _ => {}
-            },
-            WindowEvent::MouseInput { state, button: MouseButton::Left | MouseButton::Middle, .. } => {
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+                match event.logical_key {
+                    Key::Named(NamedKey::Space) => self.paused = !self.paused,
+                    Key::Named(NamedKey::Escape) => event_loop.exit(),
+                    _ => {}
+                }
+            }
+            WindowEvent::MouseInput {
+                state,
+                button: MouseButton::Left | MouseButton::Middle,
+                ..
+            } => {
                 self.dragging = state == ElementState::Pressed;
             }
             WindowEvent::CursorMoved { position, .. } => {
                 if let (true, Some((x, y))) = (self.dragging, self.cursor) {
                     self.orbit.yaw -= ((position.x - x) * 0.008) as f32;
-                    self.orbit.pitch = (self.orbit.pitch + ((position.y - y) * 0.008) as f32).clamp(-1.4, 1.4);
+                    self.orbit.pitch =
+                        (self.orbit.pitch + ((position.y - y) * 0.008) as f32).clamp(-1.4, 1.4);
                 }
                 self.cursor = Some((position.x, position.y));
             }

@@ -1,6 +1,8 @@
 //! The simulation's promises on the shipped scenes: no penetration, garments stay put, cloth
 //! hangs and swings, determinism and long-run stability.
 
+#![allow(clippy::unwrap_used)]
+
 use std::path::Path;
 
 use drape::geometry::ellipsoid::local_fast_distance;
@@ -8,7 +10,9 @@ use drape::scene::{self, FsSource, LoadedScene};
 use drape::sim::{Behaviour, World};
 
 fn load(name: &str) -> LoadedScene {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/scenes")
+        .join(name);
     match scene::load_scene(&FsSource, &path) {
         Ok(s) => s,
         Err(e) => panic!("{e}"),
@@ -16,7 +20,10 @@ fn load(name: &str) -> LoadedScene {
 }
 
 fn mesh<'a>(w: &'a World, name: &str) -> &'a drape::sim::ParticleMesh {
-    w.meshes.iter().find(|m| m.name == name).unwrap_or_else(|| panic!("no mesh {name}"))
+    w.meshes
+        .iter()
+        .find(|m| m.name == name)
+        .unwrap_or_else(|| panic!("no mesh {name}"))
 }
 
 /// Penetration (metres, positive inside) of particle `i` into its parent ellipsoid.
@@ -35,7 +42,11 @@ fn walk_600_frames_no_sticky_or_skin_particle_inside_its_parent() {
                 let i = i as usize;
                 if m.behaviour[i] == Behaviour::Sticky || m.name == "skin" {
                     let p = penetration(&s.world, m, i);
-                    assert!(p <= 1e-5, "frame {frame}: {} particle {i} is {p} m inside its parent", m.name);
+                    assert!(
+                        p <= 1e-5,
+                        "frame {frame}: {} particle {i} is {p} m inside its parent",
+                        m.name
+                    );
                 }
             }
         }
@@ -58,13 +69,21 @@ fn pants_stay_on() {
         }
     }
     // Held within 4 cm of the fitted distance from the body through the whole walk.
-    assert!(worst < 0.04, "pants drifted {worst} m from their rest distance");
+    assert!(
+        worst < 0.04,
+        "pants drifted {worst} m from their rest distance"
+    );
 }
 
 #[test]
 fn skirt_waist_stays_while_the_hem_swings_in_wind() {
     let mut s = load("skirt.ron");
-    let k = s.world.meshes.iter().position(|m| m.name == "skirt").unwrap_or(0);
+    let k = s
+        .world
+        .meshes
+        .iter()
+        .position(|m| m.name == "skirt")
+        .unwrap_or(0);
     let mut waist_worst = 0.0f32;
     let mut hem_swing = 0.0f32;
     for _ in 0..300 {
@@ -80,8 +99,14 @@ fn skirt_waist_stays_while_the_hem_swings_in_wind() {
             }
         }
     }
-    assert!(waist_worst < 0.03, "waist moved {waist_worst} m off the body");
-    assert!(hem_swing > 0.08, "hem only swung {hem_swing} m: it should move visibly");
+    assert!(
+        waist_worst < 0.03,
+        "waist moved {waist_worst} m off the body"
+    );
+    assert!(
+        hem_swing > 0.08,
+        "hem only swung {hem_swing} m: it should move visibly"
+    );
 }
 
 #[test]
@@ -89,16 +114,31 @@ fn blouse_hangs_under_gravity() {
     let mut s = load("default.ron");
     let start: f32 = {
         let m = mesh(&s.world, "blouse");
-        let free: Vec<usize> = (0..m.len()).filter(|&i| m.behaviour[i] == Behaviour::Free).collect();
-        free.iter().map(|&i| m.pos[i].y - m.target[i].y).sum::<f32>() / free.len() as f32
+        let free: Vec<usize> = (0..m.len())
+            .filter(|&i| m.behaviour[i] == Behaviour::Free)
+            .collect();
+        free.iter()
+            .map(|&i| m.pos[i].y - m.target[i].y)
+            .sum::<f32>()
+            / free.len() as f32
     };
     for _ in 0..120 {
         s.world.step();
     }
     let m = mesh(&s.world, "blouse");
-    let free: Vec<usize> = (0..m.len()).filter(|&i| m.behaviour[i] == Behaviour::Free).collect();
-    let sag = free.iter().map(|&i| m.target[i].y - m.pos[i].y).sum::<f32>() / free.len() as f32 + start;
-    assert!(sag > 0.003, "free blouse particles should sit below their skinned place, sag {sag}");
+    let free: Vec<usize> = (0..m.len())
+        .filter(|&i| m.behaviour[i] == Behaviour::Free)
+        .collect();
+    let sag = free
+        .iter()
+        .map(|&i| m.target[i].y - m.pos[i].y)
+        .sum::<f32>()
+        / free.len() as f32
+        + start;
+    assert!(
+        sag > 0.003,
+        "free blouse particles should sit below their skinned place, sag {sag}"
+    );
     // Without gravity it does not sag.
     let mut s = load("default.ron");
     s.world.forces.gravity = glam::Vec3::ZERO;
@@ -106,7 +146,11 @@ fn blouse_hangs_under_gravity() {
         s.world.step();
     }
     let m = mesh(&s.world, "blouse");
-    let flat = free.iter().map(|&i| m.target[i].y - m.pos[i].y).sum::<f32>() / free.len() as f32;
+    let flat = free
+        .iter()
+        .map(|&i| m.target[i].y - m.pos[i].y)
+        .sum::<f32>()
+        / free.len() as f32;
     assert!(flat < sag * 0.5, "sag without gravity {flat} vs with {sag}");
 }
 
@@ -117,7 +161,11 @@ fn two_runs_are_bit_identical() {
         for _ in 0..200 {
             s.world.step();
         }
-        s.world.meshes.iter().flat_map(|m| m.pos.iter().flat_map(|p| p.to_array().map(f32::to_bits))).collect::<Vec<u32>>()
+        s.world
+            .meshes
+            .iter()
+            .flat_map(|m| m.pos.iter().flat_map(|p| p.to_array().map(f32::to_bits)))
+            .collect::<Vec<u32>>()
     };
     assert_eq!(run(), run());
 }
@@ -133,8 +181,17 @@ fn ten_thousand_walk_frames_stay_finite() {
     for m in &s.world.meshes {
         assert!(m.pos.iter().all(|p| p.is_finite()));
         // Nothing flew off: every particle within half a metre of where the skeleton puts it.
-        let worst = m.pos.iter().zip(&m.target).map(|(p, t)| p.distance(*t)).fold(0.0, f32::max);
-        assert!(worst < 0.5, "{} particle {worst} m from its target after 10000 frames", m.name);
+        let worst = m
+            .pos
+            .iter()
+            .zip(&m.target)
+            .map(|(p, t)| p.distance(*t))
+            .fold(0.0, f32::max);
+        assert!(
+            worst < 0.5,
+            "{} particle {worst} m from its target after 10000 frames",
+            m.name
+        );
     }
 }
 
@@ -148,7 +205,11 @@ fn nonfinite_values_are_detected_and_repaired() {
     assert!(st.nonfinite >= 1);
     let st = s.world.step();
     assert_eq!(st.nonfinite, 0);
-    assert!(s.world.meshes.iter().all(|m| m.pos.iter().all(|p| p.is_finite())));
+    assert!(s
+        .world
+        .meshes
+        .iter()
+        .all(|m| m.pos.iter().all(|p| p.is_finite())));
 }
 
 #[test]
@@ -161,7 +222,12 @@ fn paper_vertex_counts_within_five_percent() {
     assert!(near(count(&s, "blouse"), 454));
     assert!(near(count(&skirt, "skirt"), 312));
     assert!(near(count(&s, "skin"), 1965));
-    let k = s.world.meshes.iter().position(|m| m.name == "skin").unwrap_or(0);
+    let k = s
+        .world
+        .meshes
+        .iter()
+        .position(|m| m.name == "skin")
+        .unwrap_or(0);
     let tri = &s.trimeshes[k];
     let part = |g: &str| tri.group_vertices(g).map_or(0, |v| v.len());
     assert!(near(part("torso"), 511), "torso {}", part("torso"));
@@ -172,7 +238,12 @@ fn paper_vertex_counts_within_five_percent() {
 #[test]
 fn hands_and_feet_are_geometric_and_the_rest_of_the_skin_sticky() {
     let s = load("default.ron");
-    let k = s.world.meshes.iter().position(|m| m.name == "skin").unwrap_or(0);
+    let k = s
+        .world
+        .meshes
+        .iter()
+        .position(|m| m.name == "skin")
+        .unwrap_or(0);
     let m = &s.world.meshes[k];
     let tri = &s.trimeshes[k];
     for g in ["hand_l", "hand_r", "foot_l", "foot_r"] {
@@ -182,9 +253,16 @@ fn hands_and_feet_are_geometric_and_the_rest_of_the_skin_sticky() {
         }
     }
     let torso = tri.group_vertices("torso").unwrap_or_default();
-    let sticky = torso.iter().filter(|&&v| m.behaviour[v as usize] == Behaviour::Sticky).count();
+    let sticky = torso
+        .iter()
+        .filter(|&&v| m.behaviour[v as usize] == Behaviour::Sticky)
+        .count();
     // All but the few torso vertices buried inside the shoulders and arms are sticky.
-    assert!(sticky as f32 > torso.len() as f32 * 0.75, "{sticky} of {}", torso.len());
+    assert!(
+        sticky as f32 > torso.len() as f32 * 0.75,
+        "{sticky} of {}",
+        torso.len()
+    );
 }
 
 #[test]
@@ -201,7 +279,10 @@ fn garments_fit_outside_the_skin_at_rest() {
         for &i in &m.dynamic {
             for e in &rest {
                 let d = e.exact_distance(m.rest[i as usize]);
-                assert!(d > -0.002, "{name} particle {i} is {d} m inside the body at rest");
+                assert!(
+                    d > -0.002,
+                    "{name} particle {i} is {d} m inside the body at rest"
+                );
             }
         }
     }
@@ -217,6 +298,11 @@ fn every_stage_can_be_switched_off() {
     }
     // With only the geometric move, sticky particles sit exactly on their targets.
     let m = mesh(&s.world, "pants");
-    let worst = m.pos.iter().zip(&m.target).map(|(p, t)| p.distance(*t)).fold(0.0, f32::max);
+    let worst = m
+        .pos
+        .iter()
+        .zip(&m.target)
+        .map(|(p, t)| p.distance(*t))
+        .fold(0.0, f32::max);
     assert!(worst < 1e-4, "{worst}");
 }

@@ -177,11 +177,7 @@ pub fn local_closest_point(q: Vec3A, radii: Vec3A) -> (f32, Vec3A) {
     let mut order = [0usize, 1, 2];
     order.sort_by(|&a, &b| e[b].total_cmp(&e[a]));
     let es = [e[order[0]], e[order[1]], e[order[2]]];
-    let ys = [
-        y[order[0]].abs(),
-        y[order[1]].abs(),
-        y[order[2]].abs(),
-    ];
+    let ys = [y[order[0]].abs(), y[order[1]].abs(), y[order[2]].abs()];
     let xs = closest_sorted_octant(es, ys);
     let mut x = [0.0f64; 3];
     for k in 0..3 {
@@ -212,7 +208,11 @@ fn get_root<const N: usize>(r: [f64; N], z: [f64; N], g: f64) -> f64 {
     }
     let last = N - 1;
     let mut s0 = z[last] - 1.0;
-    let mut s1 = if g < 0.0 { 0.0 } else { robust_length(&n) - 1.0 };
+    let mut s1 = if g < 0.0 {
+        0.0
+    } else {
+        robust_length(&n) - 1.0
+    };
     let mut s = 0.0;
     for _ in 0..MAX_BISECTIONS {
         s = 0.5 * (s0 + s1);
@@ -355,7 +355,11 @@ mod tests {
                 let fast = e.fast_project(p);
                 assert!(e.level(fast).abs() < 1e-4, "fast projection off surface");
                 let (_, exact) = e.exact_closest(p);
-                assert!(e.level(exact).abs() < 1e-3, "exact projection off surface: {}", e.level(exact));
+                assert!(
+                    e.level(exact).abs() < 1e-3,
+                    "exact projection off surface: {}",
+                    e.level(exact)
+                );
             }
         }
     }
@@ -369,10 +373,20 @@ mod tests {
                 let fast = e.fast_distance(p);
                 let exact = e.exact_distance(p);
                 if exact.abs() > 1e-5 {
-                    assert_eq!(fast.signum(), exact.signum(), "p={p:?} fast={fast} exact={exact}");
-                    assert!(fast.abs() + 1e-5 >= exact.abs(), "fast distance shorter than exact");
+                    assert_eq!(
+                        fast.signum(),
+                        exact.signum(),
+                        "p={p:?} fast={fast} exact={exact}"
+                    );
+                    assert!(
+                        fast.abs() + 1e-5 >= exact.abs(),
+                        "fast distance shorter than exact"
+                    );
                 }
-                assert_eq!(e.contains(p), exact < 0.0 || (exact == 0.0 && e.level(p) < 0.0));
+                assert_eq!(
+                    e.contains(p),
+                    exact < 0.0 || (exact == 0.0 && e.level(p) < 0.0)
+                );
             }
         }
     }
@@ -388,7 +402,11 @@ mod tests {
                 let theta = std::f32::consts::PI * (i as f32 + 0.5) / n as f32;
                 for j in 0..n {
                     let phi = std::f32::consts::TAU * j as f32 / n as f32;
-                    let u = Vec3A::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
+                    let u = Vec3A::new(
+                        theta.sin() * phi.cos(),
+                        theta.sin() * phi.sin(),
+                        theta.cos(),
+                    );
                     surface.push(e.from_local(u * e.radii));
                 }
             }
@@ -400,7 +418,10 @@ mod tests {
                     .map(|s| s.distance(p))
                     .fold(f32::INFINITY, f32::min);
                 let exact = e.exact_distance(p).abs();
-                assert!(exact <= brute + 1e-5, "exact {exact} longer than a sampled point {brute}");
+                assert!(
+                    exact <= brute + 1e-5,
+                    "exact {exact} longer than a sampled point {brute}"
+                );
                 assert!(brute - exact < spacing, "exact {exact} vs brute {brute}");
             }
         }

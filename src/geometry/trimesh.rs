@@ -59,7 +59,11 @@ pub fn compute_normals(positions: &[Vec3A], triangles: &[[u32; 3]], normals: &mu
     normals.fill(Vec3A::ZERO);
     for t in triangles {
         let [a, b, c] = *t;
-        let (pa, pb, pc) = (positions[a as usize], positions[b as usize], positions[c as usize]);
+        let (pa, pb, pc) = (
+            positions[a as usize],
+            positions[b as usize],
+            positions[c as usize],
+        );
         // The cross product's length is twice the area, which is the weight we want.
         let n = (pb - pa).cross(pc - pa);
         normals[a as usize] += n;

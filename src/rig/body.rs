@@ -29,7 +29,10 @@ pub struct Body {
 impl Body {
     /// Index of the ellipsoid called `name`.
     pub fn find_ellipsoid(&self, name: &str) -> Option<u32> {
-        self.ellipsoids.iter().position(|e| e.name == name).map(|i| i as u32)
+        self.ellipsoids
+            .iter()
+            .position(|e| e.name == name)
+            .map(|i| i as u32)
     }
 
     /// Places every ellipsoid in the world for the given skinning matrices.

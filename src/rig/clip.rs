@@ -38,7 +38,9 @@ impl Clip {
     /// Horizontal root travel over one loop, so a looping walk moves forward instead of
     /// snapping back to its start each cycle.
     fn loop_travel(&self) -> Vec3A {
-        let (Some(first), Some(last)) = (self.root_translation.first(), self.root_translation.last()) else {
+        let (Some(first), Some(last)) =
+            (self.root_translation.first(), self.root_translation.last())
+        else {
             return Vec3A::ZERO;
         };
         let n = self.frames() as f32;
@@ -69,7 +71,13 @@ impl Clip {
             key_time = key_time.min((n - 1) as f32);
         }
         let k0 = (key_time.floor() as usize).min(n - 1);
-        let k1 = if k0 + 1 < n { k0 + 1 } else if self.looping { 0 } else { k0 };
+        let k1 = if k0 + 1 < n {
+            k0 + 1
+        } else if self.looping {
+            0
+        } else {
+            k0
+        };
         let a = key_time - k0 as f32;
         let joints = self.joints.min(rotations.len());
         for (j, out) in rotations.iter_mut().enumerate().take(joints) {

@@ -26,7 +26,12 @@ pub const NO_PARENT: u32 = u32::MAX;
 impl Skeleton {
     /// Builds a skeleton from parents-first joint data and derives the rest transforms.
     /// The caller guarantees every parent index is smaller than its child's index.
-    pub fn new(names: Vec<String>, parents: Vec<u32>, rest_offsets: Vec<Vec3>, rest_rotations: Vec<Quat>) -> Self {
+    pub fn new(
+        names: Vec<String>,
+        parents: Vec<u32>,
+        rest_offsets: Vec<Vec3>,
+        rest_rotations: Vec<Quat>,
+    ) -> Self {
         let mut s = Self {
             names,
             parents,
@@ -59,7 +64,12 @@ impl Skeleton {
 
     /// World transforms from local joint rotations; `root_translation` is added to the root's
     /// rest offset. Allocates nothing.
-    pub fn forward_kinematics(&self, local_rotations: &[Quat], root_translation: Vec3A, world: &mut [Affine3A]) {
+    pub fn forward_kinematics(
+        &self,
+        local_rotations: &[Quat],
+        root_translation: Vec3A,
+        world: &mut [Affine3A],
+    ) {
         for j in 0..self.len() {
             let parent = self.parents[j];
             let mut offset = self.rest_offsets[j];

@@ -68,7 +68,15 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
     let mut trimeshes = Vec::new();
     for (k, m) in file.character.meshes.iter().enumerate() {
         if file.character.meshes[..k].iter().any(|o| o.name == m.name) {
-            return Err(LoadError::near(&path, &text, &format!("\"{}\"", m.name), format!("mesh name `{}` is used twice: expected unique names", m.name)));
+            return Err(LoadError::near(
+                &path,
+                &text,
+                &format!("\"{}\"", m.name),
+                format!(
+                    "mesh name `{}` is used twice: expected unique names",
+                    m.name
+                ),
+            ));
         }
         let obj_path = source::resolve(&path, &m.obj);
         let obj_text = src.read(&obj_path)?;
@@ -79,10 +87,24 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
         for j in &m.bind_joints {
             match body.skeleton.find(j) {
                 Some(i) => joints.push(i),
-                None => return Err(LoadError::near(&path, &text, &format!("\"{j}\""), format!("mesh `{}` binds to unknown joint `{j}`", m.name))),
+                None => {
+                    return Err(LoadError::near(
+                        &path,
+                        &text,
+                        &format!("\"{j}\""),
+                        format!("mesh `{}` binds to unknown joint `{j}`", m.name),
+                    ))
+                }
             }
         }
-        meshes.push(ParticleMesh::build(&m.name, &tri, behaviour, m.params.clone(), &body, &BindOptions { joints }));
+        meshes.push(ParticleMesh::build(
+            &m.name,
+            &tri,
+            behaviour,
+            m.params.clone(),
+            &body,
+            &BindOptions { joints },
+        ));
         trimeshes.push(tri);
     }
     let mut world = World::new(body, clip, meshes, file.forces.clone(), file.solver.clone());
@@ -98,7 +120,12 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
 
 fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), LoadError> {
     let bad = |field: &str, expected: &str| {
-        LoadError::near(path, text, field, format!("`{field}` out of range: expected {expected}"))
+        LoadError::near(
+            path,
+            text,
+            field,
+            format!("`{field}` out of range: expected {expected}"),
+        )
     };
     if let Err((field, expected)) = file.solver.validate() {
         return Err(bad(field, expected));
@@ -108,9 +135,20 @@ fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), L
     }
     for m in &file.character.meshes {
         if let Err((field, expected)) = m.params.validate() {
-            let mut e = LoadError::near(path, text, &format!("\"{}\"", m.name), format!("mesh `{}`: `{field}` out of range: expected {expected}", m.name));
+            let mut e = LoadError::near(
+                path,
+                text,
+                &format!("\"{}\"", m.name),
+                format!(
+                    "mesh `{}`: `{field}` out of range: expected {expected}",
+                    m.name
+                ),
+            );
             // Point at the field itself when it appears after the mesh's name.
-            if let (Some((ml, _)), Some(off)) = (error::line_of(text, &format!("\"{}\"", m.name)), text.find(&format!("\"{}\"", m.name))) {
+            if let (Some((ml, _)), Some(off)) = (
+                error::line_of(text, &format!("\"{}\"", m.name)),
+                text.find(&format!("\"{}\"", m.name)),
+            ) {
                 if let Some((fl, fc)) = error::line_of(&text[off..], field) {
                     e.line = Some(ml + fl - 1);
                     e.col = Some(fc);
@@ -125,18 +163,30 @@ fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), L
     if !(file.camera.fov_deg > 1.0 && file.camera.fov_deg < 170.0) {
         return Err(bad("fov_deg", "a field of view between 1 and 170 degrees"));
     }
-    if !(file.camera.eye.is_finite() && file.camera.target.is_finite()) || file.camera.eye.distance(file.camera.target) < 1e-4 {
+    if !(file.camera.eye.is_finite() && file.camera.target.is_finite())
+        || file.camera.eye.distance(file.camera.target) < 1e-4
+    {
         return Err(bad("eye", "finite eye and target at different places"));
     }
     if file.render.msaa != 1 && file.render.msaa != 4 {
         return Err(bad("msaa", "1 or 4"));
     }
-    if file.render.width == 0 || file.render.height == 0 || file.render.width > 8192 || file.render.height > 8192 {
+    if file.render.width == 0
+        || file.render.height == 0
+        || file.render.width > 8192
+        || file.render.height > 8192
+    {
         return Err(bad("width", "an image size between 1 and 8192 pixels"));
     }
     for l in &file.lights {
-        if !l.direction.is_finite() || l.direction.length() < 1e-6 || !(l.intensity.is_finite() && l.intensity >= 0.0) {
-            return Err(bad("direction", "lights with a non-zero direction and non-negative intensity"));
+        if !l.direction.is_finite()
+            || l.direction.length() < 1e-6
+            || !(l.intensity.is_finite() && l.intensity >= 0.0)
+        {
+            return Err(bad(
+                "direction",
+                "lights with a non-zero direction and non-negative intensity",
+            ));
         }
     }
     Ok(())
@@ -154,7 +204,15 @@ fn mesh_behaviour(
     for (group, b) in &m.groups {
         let Some(verts) = tri.group_vertices(group) else {
             let known: Vec<&str> = tri.groups.iter().map(|(n, _)| n.as_str()).collect();
-            return Err(LoadError::near(scene_path, scene_text, &format!("\"{group}\""), format!("mesh `{}` has no group `{group}`: expected one of {known:?}", m.name)));
+            return Err(LoadError::near(
+                scene_path,
+                scene_text,
+                &format!("\"{group}\""),
+                format!(
+                    "mesh `{}` has no group `{group}`: expected one of {known:?}",
+                    m.name
+                ),
+            ));
         };
         for v in verts {
             map[v as usize] = *b;
@@ -166,7 +224,18 @@ fn mesh_behaviour(
         let f: BehaviourMapFile = parse_ron(&p, &text)?;
         let decoded = f.decode();
         if f.vertices != tri.positions.len() || decoded.len() != f.vertices {
-            return Err(LoadError::near(&p, &text, "vertices", format!("map covers {} vertices (runs add up to {}) but mesh `{}` has {}", f.vertices, decoded.len(), m.name, tri.positions.len())));
+            return Err(LoadError::near(
+                &p,
+                &text,
+                "vertices",
+                format!(
+                    "map covers {} vertices (runs add up to {}) but mesh `{}` has {}",
+                    f.vertices,
+                    decoded.len(),
+                    m.name,
+                    tri.positions.len()
+                ),
+            ));
         }
         map = decoded;
         files.push(p);
@@ -178,7 +247,10 @@ fn mesh_behaviour(
 pub fn build_body(path: &Path, text: &str) -> Result<Body, LoadError> {
     let f: SkeletonFile = parse_ron(path, text)?;
     if f.joints.is_empty() {
-        return Err(LoadError::file(path, "no joints: expected at least a root joint"));
+        return Err(LoadError::file(
+            path,
+            "no joints: expected at least a root joint",
+        ));
     }
     let mut names = Vec::new();
     let mut parents = Vec::new();
@@ -191,13 +263,21 @@ pub fn build_body(path: &Path, text: &str) -> Result<Body, LoadError> {
         let parent = match &j.parent {
             None => {
                 if !parents.is_empty() {
-                    return Err(here(format!("joint `{}` has no parent but only the first joint may be the root", j.name)));
+                    return Err(here(format!(
+                        "joint `{}` has no parent but only the first joint may be the root",
+                        j.name
+                    )));
                 }
                 NO_PARENT
             }
             Some(p) => match names.iter().position(|n| n == p) {
                 Some(i) => i as u32,
-                None => return Err(here(format!("joint `{}` names parent `{p}`, which is not defined before it", j.name))),
+                None => {
+                    return Err(here(format!(
+                        "joint `{}` names parent `{p}`, which is not defined before it",
+                        j.name
+                    )))
+                }
             },
         };
         if !j.offset.is_finite() {
@@ -216,13 +296,23 @@ pub fn build_body(path: &Path, text: &str) -> Result<Body, LoadError> {
             return Err(here(format!("ellipsoid `{}` is defined twice", e.name)));
         }
         let Some(joint) = skeleton.find(&e.joint) else {
-            return Err(here(format!("ellipsoid `{}` is carried by unknown joint `{}`", e.name, e.joint)));
+            return Err(here(format!(
+                "ellipsoid `{}` is carried by unknown joint `{}`",
+                e.name, e.joint
+            )));
         };
         if !(e.radii.is_finite() && e.radii.min_element() > 0.0) {
-            return Err(here(format!("ellipsoid `{}` has radii {:?}: expected three positive lengths in metres", e.name, e.radii.to_array())));
+            return Err(here(format!(
+                "ellipsoid `{}` has radii {:?}: expected three positive lengths in metres",
+                e.name,
+                e.radii.to_array()
+            )));
         }
         if !e.center.is_finite() || !e.rotation.is_finite() || e.rotation.length() < 1e-6 {
-            return Err(here(format!("ellipsoid `{}` needs a finite centre and a non-zero rotation quaternion", e.name)));
+            return Err(here(format!(
+                "ellipsoid `{}` needs a finite centre and a non-zero rotation quaternion",
+                e.name
+            )));
         }
         ellipsoids.push(BoneEllipsoid {
             name: e.name.clone(),
@@ -231,42 +321,85 @@ pub fn build_body(path: &Path, text: &str) -> Result<Body, LoadError> {
         });
     }
     if ellipsoids.is_empty() {
-        return Err(LoadError::file(path, "no ellipsoids: expected the body's anatomy"));
+        return Err(LoadError::file(
+            path,
+            "no ellipsoids: expected the body's anatomy",
+        ));
     }
-    Ok(Body { skeleton, ellipsoids })
+    Ok(Body {
+        skeleton,
+        ellipsoids,
+    })
 }
 
 /// Builds a clip from a clip file's text, mapping its joints onto `skeleton`.
 pub fn build_clip(path: &Path, text: &str, skeleton: &Skeleton) -> Result<Clip, LoadError> {
     let f: ClipFile = parse_ron(path, text)?;
     if !(f.fps.is_finite() && f.fps > 0.0) {
-        return Err(LoadError::near(path, text, "fps", format!("fps is {}: expected a positive key rate", f.fps)));
+        return Err(LoadError::near(
+            path,
+            text,
+            "fps",
+            format!("fps is {}: expected a positive key rate", f.fps),
+        ));
     }
     if f.root_translation.len() != f.rotations.len() || f.rotations.is_empty() {
-        return Err(LoadError::near(path, text, "root_translation", format!("{} root translations but {} rotation keys: expected the same non-zero number", f.root_translation.len(), f.rotations.len())));
+        return Err(LoadError::near(
+            path,
+            text,
+            "root_translation",
+            format!(
+                "{} root translations but {} rotation keys: expected the same non-zero number",
+                f.root_translation.len(),
+                f.rotations.len()
+            ),
+        ));
     }
     let mut map = Vec::with_capacity(f.joints.len());
     for name in &f.joints {
         match skeleton.find(name) {
             Some(j) => map.push(j as usize),
-            None => return Err(LoadError::near(path, text, &format!("\"{name}\""), format!("clip animates joint `{name}`, which the skeleton does not have"))),
+            None => {
+                return Err(LoadError::near(
+                    path,
+                    text,
+                    &format!("\"{name}\""),
+                    format!("clip animates joint `{name}`, which the skeleton does not have"),
+                ))
+            }
         }
     }
     let joints = skeleton.len();
     let mut rotations = vec![Quat::IDENTITY; joints * f.rotations.len()];
     for (k, key) in f.rotations.iter().enumerate() {
         if key.len() != f.joints.len() {
-            return Err(LoadError::file(path, format!("key {k} has {} rotations: expected one per joint ({})", key.len(), f.joints.len())));
+            return Err(LoadError::file(
+                path,
+                format!(
+                    "key {k} has {} rotations: expected one per joint ({})",
+                    key.len(),
+                    f.joints.len()
+                ),
+            ));
         }
         for (q, &j) in key.iter().zip(&map) {
             if !q.is_finite() || q.length() < 1e-6 {
-                return Err(LoadError::file(path, format!("key {k}: rotation of `{}` is not a valid quaternion", skeleton.names[j])));
+                return Err(LoadError::file(
+                    path,
+                    format!(
+                        "key {k}: rotation of `{}` is not a valid quaternion",
+                        skeleton.names[j]
+                    ),
+                ));
             }
             rotations[k * joints + j] = q.normalize();
         }
     }
     if let Some(k) = f.root_translation.iter().position(|t| !t.is_finite()) {
-        return Err(LoadError::file(path, format!("root translation of key {k} is not finite")));
+        return Err(LoadError::file(
+            path,
+            format!("root translation of key {k} is not finite"),
+        ));
     }
     Ok(Clip {
         fps: f.fps,
@@ -279,7 +412,9 @@ pub fn build_clip(path: &Path, text: &str, skeleton: &Skeleton) -> Result<Clip, 
 
 /// Writes RON text in the project's style.
 pub fn to_ron<T: serde::Serialize>(value: &T) -> Result<String, ron::Error> {
-    let cfg = ron::ser::PrettyConfig::new().depth_limit(4).struct_names(true);
+    let cfg = ron::ser::PrettyConfig::new()
+        .depth_limit(4)
+        .struct_names(true);
     ron::ser::to_string_pretty(value, cfg)
 }
 

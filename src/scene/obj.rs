@@ -12,11 +12,19 @@ use crate::geometry::TriMesh;
 pub fn parse_obj(path: &Path, text: &str) -> Result<TriMesh, LoadError> {
     // obj-rs reports what failed but not where, so locate bad lines ourselves first.
     prescan(path, text)?;
-    let raw = obj::raw::parse_obj(text.as_bytes()).map_err(|e| LoadError::file(path, format!("not a valid OBJ file: {e}")))?;
+    let raw = obj::raw::parse_obj(text.as_bytes())
+        .map_err(|e| LoadError::file(path, format!("not a valid OBJ file: {e}")))?;
     if raw.positions.is_empty() {
-        return Err(LoadError::file(path, "no vertices: expected `v x y z` lines"));
+        return Err(LoadError::file(
+            path,
+            "no vertices: expected `v x y z` lines",
+        ));
     }
-    let positions: Vec<Vec3> = raw.positions.iter().map(|&(x, y, z, _)| Vec3::new(x, y, z)).collect();
+    let positions: Vec<Vec3> = raw
+        .positions
+        .iter()
+        .map(|&(x, y, z, _)| Vec3::new(x, y, z))
+        .collect();
     if let Some(bad) = positions.iter().position(|p| !p.is_finite()) {
         let line = nth_line_starting(text, "v ", bad).unwrap_or(0);
         return Err(LoadError::at(path, line, None, format!("vertex {} is not finite (NaN or infinity): expected three finite coordinates in metres", bad + 1)));
@@ -52,15 +60,33 @@ pub fn parse_obj(path: &Path, text: &str) -> Result<TriMesh, LoadError> {
         };
         let line = nth_line_starting(text, "f ", pi).unwrap_or(0);
         if idx.len() < 3 {
-            return Err(LoadError::at(path, line, None, "face with fewer than three vertices"));
+            return Err(LoadError::at(
+                path,
+                line,
+                None,
+                "face with fewer than three vertices",
+            ));
         }
         if let Some(&bad) = idx.iter().find(|&&i| i >= n) {
-            return Err(LoadError::at(path, line, None, format!("face refers to vertex {} but the file has {n} vertices", bad + 1)));
+            return Err(LoadError::at(
+                path,
+                line,
+                None,
+                format!(
+                    "face refers to vertex {} but the file has {n} vertices",
+                    bad + 1
+                ),
+            ));
         }
         for k in 1..idx.len() - 1 {
             let t = [idx[0] as u32, idx[k] as u32, idx[k + 1] as u32];
             if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
-                return Err(LoadError::at(path, line, None, "degenerate face: a vertex appears twice"));
+                return Err(LoadError::at(
+                    path,
+                    line,
+                    None,
+                    "degenerate face: a vertex appears twice",
+                ));
             }
             triangles.push(t);
         }
@@ -96,7 +122,10 @@ pub fn parse_obj(path: &Path, text: &str) -> Result<TriMesh, LoadError> {
 
 /// Checks every `v`, `vt`, `vn` and `f` line's shape, so a malformed line is reported by number.
 fn prescan(path: &Path, text: &str) -> Result<(), LoadError> {
-    let vertices = text.lines().filter(|l| l.trim_start().starts_with("v ")).count() as i64;
+    let vertices = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("v "))
+        .count() as i64;
     for (k, line) in text.lines().enumerate() {
         let line_no = k + 1;
         let mut it = line.split_whitespace();
@@ -108,7 +137,12 @@ fn prescan(path: &Path, text: &str) -> Result<(), LoadError> {
             "vn" => (3, "`vn x y z` with three numbers"),
             "f" => {
                 if rest.len() < 3 {
-                    return Err(LoadError::at(path, line_no, None, "expected `f` with at least three vertex references"));
+                    return Err(LoadError::at(
+                        path,
+                        line_no,
+                        None,
+                        "expected `f` with at least three vertex references",
+                    ));
                 }
                 for r in &rest {
                     for part in r.split('/') {
@@ -117,7 +151,14 @@ fn prescan(path: &Path, text: &str) -> Result<(), LoadError> {
                         }
                     }
                     match r.split('/').next().and_then(|p| p.parse::<i64>().ok()) {
-                        Some(0) => return Err(LoadError::at(path, line_no, None, "vertex index 0: OBJ indices start at 1")),
+                        Some(0) => {
+                            return Err(LoadError::at(
+                                path,
+                                line_no,
+                                None,
+                                "vertex index 0: OBJ indices start at 1",
+                            ))
+                        }
                         Some(i) if i > vertices || -i > vertices => {
                             return Err(LoadError::at(path, line_no, None, format!("face refers to vertex {i} but the file has {vertices} vertices")));
                         }
@@ -129,11 +170,21 @@ fn prescan(path: &Path, text: &str) -> Result<(), LoadError> {
             _ => continue,
         };
         if rest.len() < min {
-            return Err(LoadError::at(path, line_no, None, format!("expected {what}")));
+            return Err(LoadError::at(
+                path,
+                line_no,
+                None,
+                format!("expected {what}"),
+            ));
         }
         for r in &rest {
             if r.parse::<f32>().is_err() {
-                return Err(LoadError::at(path, line_no, None, format!("`{r}` is not a number: expected {what}")));
+                return Err(LoadError::at(
+                    path,
+                    line_no,
+                    None,
+                    format!("`{r}` is not a number: expected {what}"),
+                ));
             }
         }
     }

@@ -15,7 +15,8 @@ pub struct FsSource;
 
 impl AssetSource for FsSource {
     fn read(&self, path: &Path) -> Result<String, LoadError> {
-        std::fs::read_to_string(path).map_err(|e| LoadError::file(path, format!("cannot read file: {e}")))
+        std::fs::read_to_string(path)
+            .map_err(|e| LoadError::file(path, format!("cannot read file: {e}")))
     }
 }
 
@@ -61,18 +62,41 @@ pub fn resolve(referrer: &Path, relative: &str) -> PathBuf {
 
 /// The built-in default scene and everything it names.
 pub fn builtin() -> EmbeddedSource {
-    EmbeddedSource { files: BUILTIN_FILES }
+    EmbeddedSource {
+        files: BUILTIN_FILES,
+    }
 }
 
 /// Path of the built-in default scene inside [`builtin`].
 pub const BUILTIN_SCENE: &str = "assets/scenes/default.ron";
 
 static BUILTIN_FILES: &[(&str, &str)] = &[
-    ("assets/scenes/default.ron", include_str!("../../assets/scenes/default.ron")),
-    ("assets/characters/default/skeleton.ron", include_str!("../../assets/characters/default/skeleton.ron")),
-    ("assets/characters/default/skin.obj", include_str!("../../assets/characters/default/skin.obj")),
-    ("assets/characters/default/pants.obj", include_str!("../../assets/characters/default/pants.obj")),
-    ("assets/characters/default/blouse.obj", include_str!("../../assets/characters/default/blouse.obj")),
-    ("assets/characters/default/blouse.map.ron", include_str!("../../assets/characters/default/blouse.map.ron")),
-    ("assets/motions/walk.ron", include_str!("../../assets/motions/walk.ron")),
+    (
+        "assets/scenes/default.ron",
+        include_str!("../../assets/scenes/default.ron"),
+    ),
+    (
+        "assets/characters/default/skeleton.ron",
+        include_str!("../../assets/characters/default/skeleton.ron"),
+    ),
+    (
+        "assets/characters/default/skin.obj",
+        include_str!("../../assets/characters/default/skin.obj"),
+    ),
+    (
+        "assets/characters/default/pants.obj",
+        include_str!("../../assets/characters/default/pants.obj"),
+    ),
+    (
+        "assets/characters/default/blouse.obj",
+        include_str!("../../assets/characters/default/blouse.obj"),
+    ),
+    (
+        "assets/characters/default/blouse.map.ron",
+        include_str!("../../assets/characters/default/blouse.map.ron"),
+    ),
+    (
+        "assets/motions/walk.ron",
+        include_str!("../../assets/motions/walk.ron"),
+    ),
 ];

@@ -145,7 +145,7 @@ impl ParticleMesh {
                     best = (d, k);
                 }
             }
-            parent[i] = best.0.is_finite().then_some(best.1 as u32).unwrap_or(0);
+            parent[i] = if best.0.is_finite() { best.1 as u32 } else { 0 };
             // A particle that starts inside an ellipsoid (the hidden inner side of a part that
             // overlaps another) would be thrown out by the first projection; it is buried in
             // the body, so it simply follows the skeleton.
@@ -154,9 +154,9 @@ impl ParticleMesh {
                 buried += 1;
             }
             // Measured as the distance force measures it (fast mode), so rest is equilibrium.
-            rest_distance[i] = ellipsoids
-                .get(parent[i] as usize)
-                .map_or(0.0, |e| crate::geometry::ellipsoid::local_level_distance(e.to_local(p), e.radii));
+            rest_distance[i] = ellipsoids.get(parent[i] as usize).map_or(0.0, |e| {
+                crate::geometry::ellipsoid::local_level_distance(e.to_local(p), e.radii)
+            });
 
             let mut first = (f32::INFINITY, usize::MAX);
             for &k in &carriers {
@@ -223,8 +223,15 @@ impl ParticleMesh {
             let bends = bend_pairs(&tri.triangles);
             spring_k.extend(std::iter::repeat_n(params.bend_stiffness, bends.len()));
             // Bend springs share the structural damping ratio.
-            let ratio = if params.stiffness > 0.0 { params.damping / params.stiffness } else { 0.0 };
-            spring_c.extend(std::iter::repeat_n(params.bend_stiffness * ratio, bends.len()));
+            let ratio = if params.stiffness > 0.0 {
+                params.damping / params.stiffness
+            } else {
+                0.0
+            };
+            spring_c.extend(std::iter::repeat_n(
+                params.bend_stiffness * ratio,
+                bends.len(),
+            ));
             springs.extend(bends);
         }
         let spring_rest: Vec<f32> = springs
@@ -351,7 +358,11 @@ impl ParticleMesh {
                 }
                 super::params::Integrator::SemiImplicitEuler => {
                     let omega2 = 2.0 * k / m;
-                    let a = if omega2 > 0.0 { 2.0 / omega2.sqrt() } else { f32::INFINITY };
+                    let a = if omega2 > 0.0 {
+                        2.0 / omega2.sqrt()
+                    } else {
+                        f32::INFINITY
+                    };
                     let b = if c > 0.0 { m / c } else { f32::INFINITY };
                     a.min(b)
                 }

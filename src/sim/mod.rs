@@ -6,5 +6,7 @@ pub mod step;
 pub mod world;
 
 pub use mesh::{BindOptions, ParticleMesh};
-pub use params::{Behaviour, DistanceMode, Forces, Integrator, MeshParams, ProjectionMode, SolverParams, Wind};
+pub use params::{
+    Behaviour, DistanceMode, Forces, Integrator, MeshParams, ProjectionMode, SolverParams, Wind,
+};
 pub use world::{FrameStats, StageTimes, World};

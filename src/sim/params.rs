@@ -253,7 +253,10 @@ impl SolverParams {
     /// Checks ranges; returns the name and a description of the first bad field.
     pub fn validate(&self) -> Result<(), (&'static str, &'static str)> {
         if !(self.frame_dt.is_finite() && self.frame_dt > 0.0 && self.frame_dt <= 0.1) {
-            return Err(("frame_dt", "a frame step in seconds, above 0 and at most 0.1"));
+            return Err((
+                "frame_dt",
+                "a frame step in seconds, above 0 and at most 0.1",
+            ));
         }
         if self.substeps == 0 || self.substeps > self.max_substeps {
             return Err(("substeps", "at least 1 and at most max_substeps"));
@@ -272,11 +275,13 @@ impl Forces {
             return Err(("gravity", "a finite acceleration in m/s²"));
         }
         let w = &self.wind;
-        if !w.direction.is_finite() || !(w.speed.is_finite() && w.speed >= 0.0) {
+        if !(w.direction.is_finite() && w.speed.is_finite() && w.speed >= 0.0) {
             return Err(("wind", "a finite direction and a non-negative speed in m/s"));
         }
-        if !(w.gust_amplitude.is_finite() && w.gust_amplitude >= 0.0)
-            || !(w.gust_frequency.is_finite() && w.gust_frequency >= 0.0)
+        if !(w.gust_amplitude.is_finite()
+            && w.gust_amplitude >= 0.0
+            && w.gust_frequency.is_finite()
+            && w.gust_frequency >= 0.0)
         {
             return Err(("wind", "non-negative gust amplitude and frequency"));
         }

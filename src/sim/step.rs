@@ -5,7 +5,10 @@ use glam::{Affine3A, Vec3A};
 
 use super::mesh::ParticleMesh;
 use super::params::{Behaviour, DistanceMode, Forces, Integrator, ProjectionMode, SolverParams};
-use crate::geometry::ellipsoid::{local_closest_point, local_fast_distance, local_level_distance, local_normal, local_radial_project};
+use crate::geometry::ellipsoid::{
+    local_closest_point, local_fast_distance, local_level_distance, local_normal,
+    local_radial_project,
+};
 use crate::geometry::EllipsoidFrame;
 
 /// Wind velocity (m/s) at a point and time: the mean wind plus gusts that travel downwind,
@@ -18,7 +21,8 @@ pub fn wind_velocity(forces: &Forces, dir: Vec3A, p: Vec3A, t: f32) -> Vec3A {
     }
     let along = dir.dot(p);
     let phase = std::f32::consts::TAU * w.gust_frequency * (t - along / w.speed.max(0.1));
-    let gust = 0.6 * phase.sin() + 0.3 * (1.73 * phase + 0.5).sin() + 0.1 * (3.1 * phase + 1.3).sin();
+    let gust =
+        0.6 * phase.sin() + 0.3 * (1.73 * phase + 0.5).sin() + 0.1 * (3.1 * phase + 1.3).sin();
     dir * (w.speed * (1.0 + w.gust_amplitude * gust)).max(0.0)
 }
 
@@ -55,7 +59,10 @@ pub fn geometric_move(mesh: &mut ParticleMesh, skinning: &[Affine3A], enabled: b
 fn distance_and_normal(e: &EllipsoidFrame, p: Vec3A, mode: DistanceMode) -> (f32, Vec3A) {
     let q = e.to_local(p);
     match mode {
-        DistanceMode::Fast => (local_level_distance(q, e.radii), e.rot * local_normal(q, e.radii)),
+        DistanceMode::Fast => (
+            local_level_distance(q, e.radii),
+            e.rot * local_normal(q, e.radii),
+        ),
         DistanceMode::Exact => {
             let (d, c) = local_closest_point(q, e.radii);
             (d, e.rot * local_normal(c, e.radii))
@@ -186,7 +193,12 @@ pub fn limit_strain(mesh: &mut ParticleMesh) {
 /// Projects a point out of one ellipsoid inflated by `offset`; returns the corrected point and
 /// outward normal when it was inside.
 #[inline]
-fn project_out(e: &EllipsoidFrame, offset: f32, p: Vec3A, mode: DistanceMode) -> Option<(Vec3A, Vec3A)> {
+fn project_out(
+    e: &EllipsoidFrame,
+    offset: f32,
+    p: Vec3A,
+    mode: DistanceMode,
+) -> Option<(Vec3A, Vec3A)> {
     let radii = e.radii + Vec3A::splat(offset);
     let q = e.to_local(p);
     if (q / radii).length_squared() >= 1.0 {
@@ -201,7 +213,12 @@ fn project_out(e: &EllipsoidFrame, offset: f32, p: Vec3A, mode: DistanceMode) ->
 
 /// Step (3): projects every non-geometric particle that penetrates an ellipsoid back to its
 /// surface and removes the inward part of its velocity.
-pub fn project(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame], mode: ProjectionMode, distance: DistanceMode) {
+pub fn project(
+    mesh: &mut ParticleMesh,
+    ellipsoids: &[EllipsoidFrame],
+    mode: ProjectionMode,
+    distance: DistanceMode,
+) {
     let offset = mesh.collision_offset;
     for &i in &mesh.dynamic {
         let i = i as usize;

@@ -81,7 +81,13 @@ pub struct World {
 
 impl World {
     /// Assembles a world and puts every mesh at its pose for time zero.
-    pub fn new(body: Body, clip: Clip, meshes: Vec<ParticleMesh>, forces: Forces, solver: SolverParams) -> Self {
+    pub fn new(
+        body: Body,
+        clip: Clip,
+        meshes: Vec<ParticleMesh>,
+        forces: Forces,
+        solver: SolverParams,
+    ) -> Self {
         let joints = body.skeleton.len();
         let n_ell = body.ellipsoids.len();
         let ellipsoids = body.rest_ellipsoids();
@@ -112,7 +118,11 @@ impl World {
     pub fn refresh_substeps(&mut self) {
         for (m, s) in self.meshes.iter().zip(self.mesh_substeps.iter_mut()) {
             let h = m.stable_substep(self.solver.integrator);
-            let need = if h > 0.0 { (self.solver.frame_dt / h).ceil() as u32 } else { u32::MAX };
+            let need = if h > 0.0 {
+                (self.solver.frame_dt / h).ceil() as u32
+            } else {
+                u32::MAX
+            };
             *s = need.max(self.solver.substeps).min(self.solver.max_substeps);
         }
     }
@@ -150,7 +160,8 @@ impl World {
         let sk = &self.body.skeleton;
         sk.forward_kinematics(&self.rotations, root, &mut self.joint_world);
         sk.skinning_matrices(&self.joint_world, &mut self.skinning);
-        self.body.pose_ellipsoids(&self.skinning, &mut self.ellipsoids);
+        self.body
+            .pose_ellipsoids(&self.skinning, &mut self.ellipsoids);
         for (f, e) in self.frames.iter_mut().zip(&self.ellipsoids) {
             *f = EllipsoidFrame::from(e);
         }
@@ -158,7 +169,9 @@ impl World {
 
     /// Root position of the current pose (for cameras that follow the character).
     pub fn root_position(&self) -> Vec3A {
-        self.joint_world.first().map_or(Vec3A::ZERO, |m| m.translation)
+        self.joint_world
+            .first()
+            .map_or(Vec3A::ZERO, |m| m.translation)
     }
 
     /// Advances one frame of `solver.frame_dt`. Allocates nothing.
@@ -179,13 +192,23 @@ impl World {
             ..Default::default()
         };
         for (mesh, &substeps) in self.meshes.iter_mut().zip(&self.mesh_substeps) {
-            let (g, s, p) = step_mesh(mesh, &self.skinning, &self.frames, &self.forces, &self.solver, substeps, t_start);
+            let (g, s, p) = step_mesh(
+                mesh,
+                &self.skinning,
+                &self.frames,
+                &self.forces,
+                &self.solver,
+                substeps,
+                t_start,
+            );
             times.geometric_ms += g;
             times.springs_ms += s;
             times.projection_ms += p;
             stats.nonfinite += step::repair_nonfinite(mesh);
             if self.diagnostics {
-                stats.max_penetration_m = stats.max_penetration_m.max(step::max_penetration(mesh, &self.frames));
+                stats.max_penetration_m = stats
+                    .max_penetration_m
+                    .max(step::max_penetration(mesh, &self.frames));
                 stats.max_stretch_ratio = stats.max_stretch_ratio.max(step::max_stretch(mesh));
             }
         }
