@@ -1131,13 +1131,18 @@ fn main() -> Res<()> {
         },
         ..Default::default()
     };
+    // A blouse pressed against the body by a gale must not sink into the trousers: check
+    // every ellipsoid, not just the parent.
     let wind = scene(
         "Blouse in a gusting wind",
         "../motions/idle.ron",
-        vec![skin_desc(), pants_desc(), blouse_desc(0.6, 0.028, 0.25)],
+        vec![skin_desc(), pants_desc(), blouse_desc(0.6, 0.034, 0.25)],
         gale,
         still_cam,
-        solver,
+        drape::sim::SolverParams {
+            projection: drape::sim::ProjectionMode::All,
+            ..solver.clone()
+        },
     );
     write("assets/scenes/wind.ron", &to_ron(&wind)?)?;
     Ok(())
