@@ -39,6 +39,9 @@ pub struct ParticleMesh {
     pub target: Vec<Vec3A>,
     /// 1 / mass (1/kg); zero for geometric particles, which forces cannot move.
     pub inv_mass: Vec<f32>,
+    /// Mass (kg) of dynamic particles, kept beside `inv_mass` so the force loop multiplies
+    /// instead of dividing.
+    pub mass: Vec<f32>,
     /// Behaviour per particle.
     pub behaviour: Vec<Behaviour>,
     /// Parent ellipsoid per particle (index into the body's ellipsoids).
@@ -212,6 +215,10 @@ impl ParticleMesh {
                 _ => 1.0 / (params.particle_mass * (v.max(1) as f32 / 6.0).max(1.0)),
             })
             .collect();
+        let mass: Vec<f32> = inv_mass
+            .iter()
+            .map(|&w| if w > 0.0 { 1.0 / w } else { 0.0 })
+            .collect();
         let dynamic: Vec<u32> = (0..n as u32)
             .filter(|&i| behaviour[i as usize] != Behaviour::Geometric)
             .collect();
@@ -251,6 +258,7 @@ impl ParticleMesh {
             target: rest.clone(),
             rest,
             inv_mass,
+            mass,
             behaviour,
             parent,
             rest_distance,

@@ -111,7 +111,7 @@ pub fn spring_pass(
             let i = i as usize;
             let v = mesh.vel[i];
             let inv_m = mesh.inv_mass[i];
-            let m = inv_m.recip();
+            let m = mesh.mass[i];
             let mut f = mesh.force[i] - v * (p.drag * m);
             let to_target = mesh.target[i] - mesh.pos[i];
             match mesh.behaviour[i] {
