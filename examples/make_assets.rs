@@ -953,18 +953,7 @@ fn scene(
         forces,
         solver,
         camera,
-        lights: vec![
-            LightDesc {
-                direction: Vec3::new(0.5, 1.0, 0.7),
-                color: (1.0, 0.96, 0.9),
-                intensity: 2.2,
-            },
-            LightDesc {
-                direction: Vec3::new(-0.7, 0.4, -0.5),
-                color: (0.6, 0.7, 1.0),
-                intensity: 0.6,
-            },
-        ],
+        lights: default_lights(),
         render: RenderDesc::default(),
     }
 }

@@ -162,7 +162,8 @@ pub struct LightDesc {
     pub intensity: f32,
 }
 
-fn default_lights() -> Vec<LightDesc> {
+/// The key and fill lights a scene gets when it names none.
+pub fn default_lights() -> Vec<LightDesc> {
     vec![
         LightDesc {
             direction: Vec3::new(0.5, 1.0, 0.7),
