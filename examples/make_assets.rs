@@ -432,19 +432,6 @@ fn skin(body: &Body, js: &[Joint]) -> TriMesh {
         offset: 0.0,
         side: 0.0,
     };
-    let mut ys = lin_spacing(6, 1.44, 1.58);
-    ys.extend(
-        cos_spacing(17, 1.77, 1.50)
-            .into_iter()
-            .rev()
-            .skip(9)
-            .rev()
-            .collect::<Vec<_>>()
-            .iter()
-            .rev(),
-    );
-    ys.sort_by(|a, b| b.total_cmp(a));
-    ys.dedup();
     let head_rings: Vec<f32> = {
         let mut v: Vec<f32> = lin_spacing(5, 1.44, 1.56);
         v.extend(
@@ -455,7 +442,6 @@ fn skin(body: &Body, js: &[Joint]) -> TriMesh {
         v.sort_by(|a, b| b.total_cmp(a));
         v
     };
-    let _ = ys;
     build_tube(
         &vertical_tube(0.0, 0.01, &head_rings, 20, false, true),
         caster(&head, 0.3),
