@@ -814,6 +814,7 @@ fn mesh_desc(
         behaviour,
         groups: Vec::new(),
         behaviour_map: None,
+        painted: None,
         bind_joints: Vec::new(),
         params,
         material: MaterialDesc {

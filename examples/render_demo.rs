@@ -288,6 +288,7 @@ fn main() -> anyhow::Result<()> {
         fov_y_deg: 36.0,
         near: 0.05,
         far: 100.0,
+        projection: Default::default(),
     };
     let frames_for = |visible: [bool; 3]| -> Vec<MeshFrame<'_>> {
         meshes

@@ -12,3 +12,4 @@ pub mod render;
 pub mod rig;
 pub mod scene;
 pub mod sim;
+pub mod view;

@@ -212,5 +212,6 @@ pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
         fov_y_deg: c.fov_deg,
         near: 0.05,
         far: 100.0,
+        projection: Default::default(),
     }
 }

@@ -93,6 +93,7 @@ impl Orbit {
             fov_y_deg: self.fov,
             near: 0.05,
             far: 100.0,
+            projection: Default::default(),
         }
     }
 }

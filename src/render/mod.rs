@@ -69,7 +69,20 @@ pub struct EllipsoidDraw {
     pub axes: glam::Mat3,
 }
 
-/// Perspective camera.
+/// How a camera maps view space to the image.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum Projection {
+    /// Perspective with the camera's vertical field of view.
+    #[default]
+    Perspective,
+    /// Parallel projection showing `half_height` metres above and below the view centre.
+    Orthographic {
+        /// Half the visible height, metres.
+        half_height: f32,
+    },
+}
+
+/// A camera: eye, target, up, and a perspective or orthographic projection.
 #[derive(Clone, Copy, Debug)]
 pub struct Camera {
     /// Eye position.
@@ -84,6 +97,8 @@ pub struct Camera {
     pub near: f32,
     /// Far clip distance (> near).
     pub far: f32,
+    /// Perspective or orthographic.
+    pub projection: Projection,
 }
 
 impl Camera {
@@ -98,7 +113,20 @@ impl Camera {
         let fov = self.fov_y_deg.clamp(1.0, 179.0).to_radians();
         let near = self.near.max(1e-4);
         let far = self.far.max(near * 1.001);
-        let proj = glam::camera::rh::proj::directx::perspective(fov, aspect, near, far);
+        let proj = match self.projection {
+            Projection::Perspective => {
+                glam::camera::rh::proj::directx::perspective(fov, aspect, near, far)
+            }
+            Projection::Orthographic { half_height } => {
+                let h = if half_height.is_finite() {
+                    half_height.max(1e-3)
+                } else {
+                    1.0
+                };
+                let w = h * aspect;
+                glam::camera::rh::proj::directx::orthographic(-w, w, -h, h, near, far)
+            }
+        };
         // A coincident eye/target or an up vector along the view direction would
         // give a NaN view matrix (blank frame); fall back to sane choices.
         let dir = (self.target - self.eye)
@@ -701,6 +729,7 @@ mod tests {
             fov_y_deg: 40.0,
             near: 0.1,
             far: 100.0,
+            projection: Default::default(),
         };
         let clip = cam.view_proj(16.0 / 9.0) * glam::Vec4::new(0.0, 1.0, 0.0, 1.0);
         let ndc = clip.truncate() / clip.w;
@@ -717,6 +746,7 @@ mod tests {
             fov_y_deg: 40.0,
             near: 0.1,
             far: 100.0,
+            projection: Default::default(),
         };
         let same = Camera {
             target: base.eye,

@@ -224,6 +224,7 @@ mod tests {
             fov_y_deg: 40.0,
             near: 0.05,
             far: 50.0,
+            projection: Default::default(),
         };
         let settings = RenderSettings {
             background: [0.2, 0.4, 0.6],
@@ -308,6 +309,7 @@ mod tests {
             fov_y_deg: 40.0,
             near: 0.05,
             far: 50.0,
+            projection: Default::default(),
         };
         let settings = RenderSettings {
             background: [0.0; 3],

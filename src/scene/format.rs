@@ -68,8 +68,12 @@ pub struct MeshDesc {
     #[serde(default)]
     pub groups: Vec<(String, Behaviour)>,
     /// Per-vertex behaviour map file ([`BehaviourMapFile`]), overriding both of the above.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub behaviour_map: Option<String>,
+    /// A per-vertex map painted in the viewer and saved inside the scene, overriding all of
+    /// the above.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub painted: Option<BehaviourMapFile>,
     /// Joints that may carry this mesh geometrically (empty: all).
     #[serde(default)]
     pub bind_joints: Vec<String>,

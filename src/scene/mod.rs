@@ -240,6 +240,24 @@ fn mesh_behaviour(
         map = decoded;
         files.push(p);
     }
+    if let Some(painted) = &m.painted {
+        let decoded = painted.decode();
+        if painted.vertices != tri.positions.len() || decoded.len() != painted.vertices {
+            return Err(LoadError::near(
+                scene_path,
+                scene_text,
+                "painted",
+                format!(
+                    "painted map of mesh `{}` covers {} vertices (runs add up to {}) but the mesh has {}",
+                    m.name,
+                    painted.vertices,
+                    decoded.len(),
+                    tri.positions.len()
+                ),
+            ));
+        }
+        map = decoded;
+    }
     Ok(map)
 }
 

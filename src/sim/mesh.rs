@@ -42,8 +42,13 @@ pub struct ParticleMesh {
     /// Mass (kg) of dynamic particles, kept beside `inv_mass` so the force loop multiplies
     /// instead of dividing.
     pub mass: Vec<f32>,
-    /// Behaviour per particle.
+    /// Behaviour per particle, as simulated: `requested`, except that buried particles are
+    /// geometric.
     pub behaviour: Vec<Behaviour>,
+    /// Behaviour per particle as the scene (or a paint stroke) asked for it.
+    pub requested: Vec<Behaviour>,
+    /// Particles inside an ellipsoid at rest; they only follow the skeleton.
+    pub is_buried: Vec<bool>,
     /// Parent ellipsoid per particle (index into the body's ellipsoids).
     pub parent: Vec<u32>,
     /// Fast distance to the parent ellipsoid at rest (metres), held by the distance force.
@@ -132,7 +137,8 @@ impl ParticleMesh {
             .filter(|&i| bind.joints.is_empty() || bind.joints.contains(&body.ellipsoids[i].joint))
             .collect();
 
-        let mut behaviour = behaviour;
+        let requested = behaviour;
+        let mut is_buried = vec![false; n];
         let mut buried = 0;
         let mut parent = vec![0u32; n];
         let mut rest_distance = vec![0.0f32; n];
@@ -152,9 +158,11 @@ impl ParticleMesh {
             // A particle that starts inside an ellipsoid (the hidden inner side of a part that
             // overlaps another) would be thrown out by the first projection; it is buried in
             // the body, so it simply follows the skeleton.
-            if best.0 < -BURIED_DEPTH && behaviour[i] != Behaviour::Geometric {
-                behaviour[i] = Behaviour::Geometric;
-                buried += 1;
+            if best.0 < -BURIED_DEPTH {
+                is_buried[i] = true;
+                if requested[i] != Behaviour::Geometric {
+                    buried += 1;
+                }
             }
             // Measured as the distance force measures it (fast mode), so rest is equilibrium.
             rest_distance[i] = ellipsoids.get(parent[i] as usize).map_or(0.0, |e| {
@@ -198,7 +206,67 @@ impl ParticleMesh {
             }
         }
 
-        let mut springs = unique_edges(&tri.triangles);
+        let mut normals = vec![Vec3A::Y; n];
+        compute_normals(&rest, &tri.triangles, &mut normals);
+        let mut mesh = Self {
+            name: name.to_string(),
+            collision_offset: params.collision_offset,
+            params,
+            pos: rest.clone(),
+            vel: vec![Vec3A::ZERO; n],
+            force: vec![Vec3A::ZERO; n],
+            target: rest.clone(),
+            rest,
+            inv_mass: Vec::new(),
+            mass: Vec::new(),
+            behaviour: Vec::new(),
+            requested,
+            is_buried,
+            parent,
+            rest_distance,
+            bones,
+            bone_weight,
+            springs: Vec::new(),
+            spring_rest: Vec::new(),
+            spring_k: Vec::new(),
+            spring_c: Vec::new(),
+            structural_springs: 0,
+            triangles: tri.triangles.clone(),
+            uvs: tri.uvs.clone(),
+            normals,
+            dynamic: Vec::new(),
+            buried,
+        };
+        mesh.derive();
+        mesh
+    }
+
+    /// Applies new parameters and requested behaviours (one per particle) without binding
+    /// the mesh to the skeleton again: masses, springs and the dynamic list are rebuilt,
+    /// positions and velocities are kept, so an edit takes effect mid-simulation. Buried
+    /// particles stay geometric whatever is asked.
+    pub fn reconfigure(&mut self, params: MeshParams, requested: &[Behaviour]) {
+        for (r, &b) in self.requested.iter_mut().zip(requested) {
+            *r = b;
+        }
+        self.collision_offset = params.collision_offset;
+        self.params = params;
+        self.derive();
+    }
+
+    /// Everything that follows from parameters, behaviours and triangles.
+    fn derive(&mut self) {
+        let n = self.rest.len();
+        let params = &self.params;
+        self.behaviour.clear();
+        self.behaviour.extend(
+            self.requested
+                .iter()
+                .zip(&self.is_buried)
+                .map(|(&b, &buried)| if buried { Behaviour::Geometric } else { b }),
+        );
+        let behaviour = &self.behaviour;
+        let mut springs = unique_edges(&self.triangles);
         // Mass grows with a particle's spring count (`particle_mass` is for six springs, a
         // regular grid vertex), so a pole with many springs is no stiffer per kilogram than
         // the rest and does not force the whole mesh onto a smaller time step.
@@ -207,7 +275,7 @@ impl ParticleMesh {
             valence[a as usize] += 1;
             valence[b as usize] += 1;
         }
-        let inv_mass: Vec<f32> = behaviour
+        self.inv_mass = behaviour
             .iter()
             .zip(&valence)
             .map(|(b, &v)| match b {
@@ -215,11 +283,12 @@ impl ParticleMesh {
                 _ => 1.0 / (params.particle_mass * (v.max(1) as f32 / 6.0).max(1.0)),
             })
             .collect();
-        let mass: Vec<f32> = inv_mass
+        self.mass = self
+            .inv_mass
             .iter()
             .map(|&w| if w > 0.0 { 1.0 / w } else { 0.0 })
             .collect();
-        let dynamic: Vec<u32> = (0..n as u32)
+        self.dynamic = (0..n as u32)
             .filter(|&i| behaviour[i as usize] != Behaviour::Geometric)
             .collect();
 
@@ -227,7 +296,7 @@ impl ParticleMesh {
         let mut spring_k = vec![params.stiffness; structural_springs];
         let mut spring_c = vec![params.damping; structural_springs];
         if params.bend {
-            let bends = bend_pairs(&tri.triangles);
+            let bends = bend_pairs(&self.triangles);
             spring_k.extend(std::iter::repeat_n(params.bend_stiffness, bends.len()));
             // Bend springs share the structural damping ratio.
             let ratio = if params.stiffness > 0.0 {
@@ -241,40 +310,14 @@ impl ParticleMesh {
             ));
             springs.extend(bends);
         }
-        let spring_rest: Vec<f32> = springs
+        self.spring_rest = springs
             .iter()
-            .map(|&[a, b]| rest[a as usize].distance(rest[b as usize]))
+            .map(|&[a, b]| self.rest[a as usize].distance(self.rest[b as usize]))
             .collect();
-
-        let mut normals = vec![Vec3A::Y; n];
-        compute_normals(&rest, &tri.triangles, &mut normals);
-        Self {
-            name: name.to_string(),
-            collision_offset: params.collision_offset,
-            params,
-            pos: rest.clone(),
-            vel: vec![Vec3A::ZERO; n],
-            force: vec![Vec3A::ZERO; n],
-            target: rest.clone(),
-            rest,
-            inv_mass,
-            mass,
-            behaviour,
-            parent,
-            rest_distance,
-            bones,
-            bone_weight,
-            springs,
-            spring_rest,
-            spring_k,
-            spring_c,
-            structural_springs,
-            triangles: tri.triangles.clone(),
-            uvs: tri.uvs.clone(),
-            normals,
-            dynamic,
-            buried,
-        }
+        self.springs = springs;
+        self.spring_k = spring_k;
+        self.spring_c = spring_c;
+        self.structural_springs = structural_springs;
     }
 
     /// Number of particles.

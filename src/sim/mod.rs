@@ -1,10 +1,12 @@
 //! The particle-spring simulation: meshes, the paper's three steps, and the whole world.
 
+pub mod cache;
 pub mod mesh;
 pub mod params;
 pub mod step;
 pub mod world;
 
+pub use cache::{seek, FrameCache};
 pub use mesh::{BindOptions, ParticleMesh};
 pub use params::{
     Behaviour, DistanceMode, Forces, Integrator, MeshParams, ProjectionMode, SolverParams, Wind,

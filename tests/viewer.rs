@@ -1,0 +1,508 @@
+#![allow(clippy::unwrap_used)]
+//! The viewer's pieces that are not pixels: camera maths, the frame cache, painting, the
+//! atomic save with its `.bak`, and reload after a bad edit.
+
+use std::path::{Path, PathBuf};
+
+use drape::render::{Camera, Projection};
+use drape::scene;
+use drape::sim::{seek, Behaviour, FrameCache, World};
+use drape::view::{
+    backup_path, pick, project_point, view_ray, write_atomic, Brush, Document, OrbitCamera,
+    Playback, Reload, Stroke, ViewPreset,
+};
+use glam::{Vec3, Vec3A};
+
+fn cam() -> OrbitCamera {
+    OrbitCamera::from_camera(&Camera {
+        eye: Vec3::new(0.0, 1.0, 4.0),
+        target: Vec3::new(0.0, 1.0, 0.0),
+        up: Vec3::Y,
+        fov_y_deg: 40.0,
+        near: 0.05,
+        far: 100.0,
+        projection: Projection::Perspective,
+    })
+}
+
+#[test]
+fn orbit_camera_round_trips_and_keeps_distance() {
+    let c = cam();
+    let r = c.camera(Vec3::ZERO);
+    assert!((r.eye - Vec3::new(0.0, 1.0, 4.0)).length() < 1e-5);
+    let mut o = c;
+    o.orbit(120.0, -40.0);
+    let e = o.camera(Vec3::ZERO);
+    assert!(((e.eye - e.target).length() - 4.0).abs() < 1e-4);
+    assert!(e.eye.y < 1.0, "dragging up lowers the eye");
+    // Orbiting can never cross the pole.
+    o.orbit(0.0, 1e6);
+    assert!(o.pitch < std::f32::consts::FRAC_PI_2);
+    assert!(o.camera(Vec3::ZERO).view_proj(1.5).is_finite());
+}
+
+#[test]
+fn pan_keeps_the_pivot_under_the_cursor() {
+    let mut o = cam();
+    let before = o.camera(Vec3::ZERO);
+    let (x0, y0) = project_point(&before, o.pivot, 800.0, 600.0).unwrap();
+    assert!((x0 - 400.0).abs() < 0.01 && (y0 - 300.0).abs() < 0.01);
+    let old_pivot = o.pivot;
+    o.pan(100.0, 50.0, 600.0);
+    // The old pivot follows the mouse: 100 px right and 50 px down.
+    let after = o.camera(Vec3::ZERO);
+    let (x1, y1) = project_point(&after, old_pivot, 800.0, 600.0).unwrap();
+    assert!((x1 - 500.0).abs() < 0.5, "x {x1}");
+    assert!((y1 - 350.0).abs() < 0.5, "y {y1}");
+    // The same in orthographic projection.
+    o.orthographic = true;
+    let before = o.camera(Vec3::ZERO);
+    let p = o.pivot;
+    o.pan(-80.0, 20.0, 600.0);
+    let (x, y) = project_point(&o.camera(Vec3::ZERO), p, 800.0, 600.0).unwrap();
+    let (xb, yb) = project_point(&before, p, 800.0, 600.0).unwrap();
+    assert!((x - xb + 80.0).abs() < 0.5 && (y - yb - 20.0).abs() < 0.5);
+}
+
+#[test]
+fn zoom_presets_and_orthographic() {
+    let mut o = cam();
+    o.zoom(1.0);
+    assert!((o.distance - 3.6).abs() < 1e-4);
+    o.zoom(-1.0);
+    assert!((o.distance - 4.0).abs() < 1e-4);
+    o.preset(ViewPreset::Front);
+    let c = o.camera(Vec3::ZERO);
+    assert!((c.eye - c.target).normalize().dot(Vec3::Z) > 0.9999);
+    o.preset(ViewPreset::Right);
+    let c = o.camera(Vec3::ZERO);
+    assert!((c.eye - c.target).normalize().dot(Vec3::X) > 0.9999);
+    o.preset(ViewPreset::Top);
+    let c = o.camera(Vec3::ZERO);
+    assert!((c.eye - c.target).normalize().dot(Vec3::Y) > 0.9999);
+    assert!(c.view_proj(1.0).is_finite());
+    // Orthographic keeps the framing at the pivot: a point one half-height above the pivot
+    // lands on the top edge in both projections.
+    o.preset(ViewPreset::Front);
+    for ortho in [false, true] {
+        o.orthographic = ortho;
+        let c = o.camera(Vec3::ZERO);
+        let top = o.pivot + Vec3::Y * o.half_height();
+        let (_, y) = project_point(&c, top, 640.0, 480.0).unwrap();
+        assert!(y.abs() < 0.5, "ortho {ortho}: y {y}");
+    }
+    // Orthographic rays are parallel; perspective ones are not.
+    let c = o.camera(Vec3::ZERO);
+    let (_, d1) = view_ray(&c, 10.0, 10.0, 640.0, 480.0).unwrap();
+    let (_, d2) = view_ray(&c, 600.0, 400.0, 640.0, 480.0).unwrap();
+    assert!(d1.dot(d2) > 0.99999);
+    o.orthographic = false;
+    let c = o.camera(Vec3::ZERO);
+    let (_, d1) = view_ray(&c, 10.0, 10.0, 640.0, 480.0).unwrap();
+    let (_, d2) = view_ray(&c, 600.0, 400.0, 640.0, 480.0).unwrap();
+    assert!(d1.dot(d2) < 0.999);
+}
+
+#[test]
+fn frame_fits_the_box() {
+    let mut o = cam();
+    let (lo, hi) = (Vec3::new(-0.3, 0.0, -0.2), Vec3::new(0.3, 1.8, 0.2));
+    o.frame(lo, hi, 16.0 / 9.0);
+    assert!((o.pivot - Vec3::new(0.0, 0.9, 0.0)).length() < 1e-5);
+    let c = o.camera(Vec3::ZERO);
+    for x in [lo.x, hi.x] {
+        for y in [lo.y, hi.y] {
+            for z in [lo.z, hi.z] {
+                let (px, py) = project_point(&c, Vec3::new(x, y, z), 1600.0, 900.0).unwrap();
+                assert!((0.0..=1600.0).contains(&px) && (0.0..=900.0).contains(&py));
+            }
+        }
+    }
+    // ... and not absurdly small: the box spans a good part of the view height.
+    let (_, top) = project_point(&c, Vec3::new(0.0, hi.y, 0.0), 1600.0, 900.0).unwrap();
+    let (_, bottom) = project_point(&c, Vec3::new(0.0, lo.y, 0.0), 1600.0, 900.0).unwrap();
+    assert!(bottom - top > 600.0, "{}", bottom - top);
+}
+
+#[test]
+fn view_ray_goes_through_the_pixel() {
+    let o = cam();
+    let c = o.camera(Vec3::ZERO);
+    let p = Vec3::new(0.2, 1.3, 0.1);
+    let (x, y) = project_point(&c, p, 640.0, 480.0).unwrap();
+    let (origin, dir) = view_ray(&c, x, y, 640.0, 480.0).unwrap();
+    let to_p = p - origin;
+    let off_ray = (to_p - dir * to_p.dot(dir)).length();
+    assert!(off_ray < 1e-4, "{off_ray}");
+}
+
+fn world() -> World {
+    scene::load_builtin().unwrap().world
+}
+
+fn snapshot(w: &World) -> Vec<Vec3A> {
+    w.meshes
+        .iter()
+        .flat_map(|m| m.pos.iter().chain(&m.vel).copied())
+        .collect()
+}
+
+#[test]
+fn cache_restores_frames_bit_identically_and_resumes() {
+    let mut straight = world();
+    let mut states = vec![snapshot(&straight)];
+    for _ in 0..40 {
+        straight.step();
+        states.push(snapshot(&straight));
+    }
+
+    let mut w = world();
+    let mut cache = FrameCache::new(&w, 1 << 30);
+    assert_eq!(seek(&mut w, &mut cache, 25), 25);
+    assert_eq!(cache.len(), 26);
+    assert_eq!(snapshot(&w), states[25]);
+    // Backwards is a restore, no simulation.
+    assert_eq!(seek(&mut w, &mut cache, 3), 0);
+    assert_eq!(w.frame, 3);
+    assert_eq!(snapshot(&w), states[3]);
+    // Forwards past the cache simulates only the missing frames, from the end of the cache,
+    // and matches a straight run exactly.
+    assert_eq!(seek(&mut w, &mut cache, 40), 15);
+    assert_eq!(snapshot(&w), states[40]);
+    assert_eq!(cache.len(), 41);
+    assert!(cache.bytes() > 0);
+}
+
+#[test]
+fn changing_a_parameter_invalidates_from_the_current_frame_on() {
+    let mut w = world();
+    let mut cache = FrameCache::new(&w, 1 << 30);
+    seek(&mut w, &mut cache, 30);
+    seek(&mut w, &mut cache, 10);
+    let at10 = snapshot(&w);
+    // A parameter change at frame 10: frames 0..=10 stay, later ones go.
+    w.forces.gravity *= 3.0;
+    cache.invalidate_after(10);
+    assert_eq!(cache.len(), 11);
+    assert!(cache.contains(10) && !cache.contains(11));
+    assert_eq!(seek(&mut w, &mut cache, 20), 10);
+    let new20 = snapshot(&w);
+    // The new history differs from the old one after frame 10, and scrubbing back to 10
+    // still shows the original frame.
+    let mut old = world();
+    for _ in 0..20 {
+        old.step();
+    }
+    assert_ne!(new20, snapshot(&old));
+    seek(&mut w, &mut cache, 10);
+    assert_eq!(snapshot(&w), at10);
+}
+
+#[test]
+fn cache_respects_its_memory_limit() {
+    let mut w = world();
+    let per_frame = w.particle_count() * 24;
+    let mut cache = FrameCache::new(&w, per_frame * 5);
+    assert_eq!(cache.capacity(), 5);
+    seek(&mut w, &mut cache, 12);
+    assert_eq!(cache.len(), 5);
+    assert_eq!(w.frame, 12);
+    // Past the cache, seeking forward continues from the world itself.
+    assert_eq!(seek(&mut w, &mut cache, 14), 2);
+    // And backwards beyond what is cached re-simulates from the last cached frame.
+    assert_eq!(seek(&mut w, &mut cache, 8), 4);
+    assert_eq!(w.frame, 8);
+}
+
+#[test]
+fn playback_loops_steps_and_stops() {
+    let mut p = Playback::new(10);
+    p.advance(5.0 / 60.0 + 1e-6, 1.0 / 60.0);
+    assert_eq!(p.frame, 5);
+    p.speed = 0.5;
+    p.advance(4.0 / 60.0 + 1e-6, 1.0 / 60.0);
+    assert_eq!(p.frame, 7);
+    p.speed = 1.0;
+    p.step(5);
+    assert_eq!(p.frame, 1, "wraps within 0..=10");
+    p.step(-3);
+    assert_eq!(p.frame, 9);
+    p.looping = false;
+    p.step(5);
+    assert_eq!(p.frame, 10);
+    assert!(!p.playing);
+    p.playing = true;
+    // A long stall advances a bounded number of frames.
+    p.looping = true;
+    p.set_frame(0);
+    p.advance(10.0, 1.0 / 60.0);
+    assert_eq!(p.frame, drape::view::playback::MAX_FRAMES_PER_ADVANCE);
+    p.set_range(3, 6);
+    assert_eq!(p.frame, 6);
+}
+
+fn grid(n: usize) -> Vec<Vec3A> {
+    (0..n * n)
+        .map(|i| Vec3A::new((i % n) as f32 * 0.01, (i / n) as f32 * 0.01, 0.0))
+        .collect()
+}
+
+#[test]
+fn a_hard_brush_paints_exactly_its_disc() {
+    let pos = grid(21);
+    let mut map = vec![Behaviour::Sticky; pos.len()];
+    let brush = Brush {
+        radius: 0.035,
+        falloff: 0.0,
+        strength: 1.0,
+        behaviour: Behaviour::Free,
+    };
+    let centre = Vec3::new(0.1, 0.1, 0.0);
+    let mut stroke = Stroke::new(pos.len());
+    let changed = stroke.dab(&brush, centre, &pos, &mut map);
+    let expected: Vec<usize> = (0..pos.len())
+        .filter(|&i| Vec3::from(pos[i]).distance(centre) < 0.035)
+        .collect();
+    assert_eq!(changed, expected.len());
+    for (i, b) in map.iter().enumerate() {
+        assert_eq!(*b == Behaviour::Free, expected.contains(&i), "vertex {i}");
+    }
+    // A second dab on the same spot changes nothing more.
+    assert_eq!(stroke.dab(&brush, centre, &pos, &mut map), 0);
+}
+
+#[test]
+fn a_soft_brush_paints_its_core_then_spreads() {
+    let pos = grid(21);
+    let mut map = vec![Behaviour::Sticky; pos.len()];
+    let brush = Brush {
+        radius: 0.05,
+        falloff: 0.6,
+        strength: 1.0,
+        behaviour: Behaviour::Geometric,
+    };
+    let centre = Vec3::new(0.1, 0.1, 0.0);
+    let mut stroke = Stroke::new(pos.len());
+    let first = stroke.dab(&brush, centre, &pos, &mut map);
+    let core = (0..pos.len())
+        .filter(|&i| Vec3::from(pos[i]).distance(centre) <= 0.05 * 0.4 + 1e-6)
+        .count();
+    assert_eq!(first, core);
+    let mut total = first;
+    for _ in 0..10 {
+        total += stroke.dab(&brush, centre, &pos, &mut map);
+    }
+    assert!(total > first, "held strokes spread towards the rim");
+    // Nothing outside the radius is ever touched.
+    for (i, b) in map.iter().enumerate() {
+        if Vec3::from(pos[i]).distance(centre) >= 0.05 {
+            assert_eq!(*b, Behaviour::Sticky);
+        }
+    }
+    // A half-strength brush needs two dabs for the core.
+    let mut map2 = vec![Behaviour::Sticky; pos.len()];
+    let half = Brush {
+        strength: 0.5,
+        ..brush
+    };
+    let mut s2 = Stroke::new(pos.len());
+    assert_eq!(s2.dab(&half, centre, &pos, &mut map2), 0);
+    assert_eq!(s2.dab(&half, centre, &pos, &mut map2), core);
+}
+
+#[test]
+fn pick_finds_the_nearest_triangle() {
+    let pos = vec![
+        Vec3A::new(-1.0, -1.0, 0.0),
+        Vec3A::new(1.0, -1.0, 0.0),
+        Vec3A::new(0.0, 1.0, 0.0),
+        Vec3A::new(-1.0, -1.0, -1.0),
+        Vec3A::new(1.0, -1.0, -1.0),
+        Vec3A::new(0.0, 1.0, -1.0),
+    ];
+    let tris = [[3, 4, 5], [0, 1, 2]];
+    let (t, p) = pick(&pos, &tris, Vec3::new(0.0, 0.0, 5.0), Vec3::NEG_Z).unwrap();
+    assert!((t - 5.0).abs() < 1e-5 && p.z.abs() < 1e-5);
+    assert!(pick(&pos, &tris, Vec3::new(3.0, 0.0, 5.0), Vec3::NEG_Z).is_none());
+}
+
+#[test]
+fn painting_a_garment_changes_its_simulation() {
+    let mut w = world();
+    let k = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
+    let m = &w.meshes[k];
+    let mut map = m.requested.clone();
+    let sticky_before = m.behaviour_counts()[0];
+    let centre = Vec3::from(m.pos[m.len() / 2]);
+    let brush = Brush {
+        radius: 0.1,
+        falloff: 0.0,
+        strength: 1.0,
+        behaviour: Behaviour::Sticky,
+    };
+    let changed = Stroke::new(m.len()).dab(&brush, centre, &m.pos, &mut map);
+    assert!(changed > 0);
+    let params = m.params.clone();
+    w.meshes[k].reconfigure(params, &map);
+    let m = &w.meshes[k];
+    assert!(m.behaviour_counts()[0] > sticky_before);
+    // Buried particles stay geometric and masses follow behaviour.
+    for i in 0..m.len() {
+        assert_eq!(m.inv_mass[i] == 0.0, m.behaviour[i] == Behaviour::Geometric);
+        if m.is_buried[i] {
+            assert_eq!(m.behaviour[i], Behaviour::Geometric);
+        }
+    }
+    w.refresh_substeps();
+    for _ in 0..30 {
+        assert_eq!(w.step().nonfinite, 0);
+    }
+}
+
+/// A scratch copy of the shipped default scene and its assets.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("drape-viewer-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    for (rel, text) in scene::builtin().files {
+        let p = dir.join(rel);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, text).unwrap();
+    }
+    dir.join(scene::BUILTIN_SCENE)
+}
+
+#[test]
+fn atomic_write_keeps_a_backup() {
+    let dir = std::env::temp_dir().join(format!("drape-atomic-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("scene.ron");
+    write_atomic(&p, b"first").unwrap();
+    assert!(
+        !backup_path(&p).exists(),
+        "nothing to back up the first time"
+    );
+    write_atomic(&p, b"second").unwrap();
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), "second");
+    assert_eq!(backup_path(&p), dir.join("scene.ron.bak"));
+    assert_eq!(std::fs::read_to_string(backup_path(&p)).unwrap(), "first");
+    // No temporary files left behind.
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+    // A write into a folder that does not exist fails and creates nothing.
+    assert!(write_atomic(&dir.join("missing/scene.ron"), b"x").is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn save_writes_live_parameters_and_paint_and_reloads_identically() {
+    let path = scratch("save");
+    let original = std::fs::read_to_string(&path).unwrap();
+    let mut doc = Document::open(&path).unwrap();
+    let k = doc
+        .scene
+        .world
+        .meshes
+        .iter()
+        .position(|m| m.name == "pants")
+        .unwrap();
+    let mut params = doc.scene.world.meshes[k].params.clone();
+    params.stiffness *= 0.5;
+    let mut map = doc.scene.world.meshes[k].requested.clone();
+    map[..40].fill(Behaviour::Free);
+    doc.scene.world.meshes[k].reconfigure(params.clone(), &map);
+    doc.scene.world.forces.wind.speed = 3.5;
+    assert!(doc.painted(k));
+    let saved = doc.save().unwrap();
+    assert_eq!(saved, path);
+    assert_eq!(
+        std::fs::read_to_string(backup_path(&path)).unwrap(),
+        original
+    );
+    assert!(
+        !doc.changed_on_disk(),
+        "our own save does not trigger a reload"
+    );
+    let again = Document::open(&path).unwrap();
+    let m = &again.scene.world.meshes[k];
+    assert_eq!(m.params, params);
+    assert_eq!(m.requested, map);
+    assert_eq!(again.scene.world.forces.wind.speed, 3.5);
+    std::fs::remove_dir_all(path.ancestors().nth(3).unwrap()).unwrap();
+}
+
+fn touch_write(path: &Path, text: &str) {
+    // Make sure the modification stamp moves even on coarse-grained file systems.
+    let before = std::fs::metadata(path).and_then(|m| m.modified()).ok();
+    loop {
+        std::fs::write(path, text).unwrap();
+        let after = std::fs::metadata(path).and_then(|m| m.modified()).ok();
+        if after != before || text.len() as u64 != std::fs::metadata(path).unwrap().len() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn reload_after_a_bad_edit_keeps_the_last_good_scene() {
+    let path = scratch("reload");
+    let good = std::fs::read_to_string(&path).unwrap();
+    let mut doc = Document::open(&path).unwrap();
+    assert_eq!(doc.poll(), Reload::Unchanged);
+    let meshes = doc.scene.world.meshes.len();
+
+    // A broken edit: the error names the file and line, the old scene stays.
+    let broken = good.replacen("name:", "name ", 1);
+    touch_write(&path, &broken);
+    assert_eq!(doc.poll(), Reload::Failed);
+    let e = doc.error.clone().unwrap();
+    assert_eq!(e.path, path);
+    assert!(e.line.is_some(), "{e}");
+    assert_eq!(doc.scene.world.meshes.len(), meshes);
+    // Not retried until the file changes again.
+    assert_eq!(doc.poll(), Reload::Unchanged);
+
+    // Fixing it (here: a different wind) reloads and clears the error.
+    let fixed = good.replacen(
+        "speed: 0.0,\n            gust_amplitude",
+        "speed: 2.25,\n            gust_amplitude",
+        1,
+    );
+    assert_ne!(fixed, good, "the scene has a forces block to edit");
+    touch_write(&path, &fixed);
+    assert_eq!(doc.poll(), Reload::Reloaded, "{:?}", doc.error);
+    assert!(doc.error.is_none());
+    assert_eq!(doc.scene.world.forces.wind.speed, 2.25);
+
+    // An asset the scene names changes: that reloads too; a broken asset fails with its
+    // own file named.
+    let skel = path
+        .parent()
+        .unwrap()
+        .join("../characters/default/skeleton.ron");
+    let skel = scene::source::normalize(&skel);
+    let text = std::fs::read_to_string(&skel).unwrap();
+    touch_write(&skel, &text.replacen("joints:", "joints: oops", 1));
+    assert_eq!(doc.poll(), Reload::Failed);
+    assert_eq!(doc.error.as_ref().unwrap().path, skel);
+    assert_eq!(doc.scene.world.forces.wind.speed, 2.25);
+    std::fs::remove_dir_all(path.ancestors().nth(3).unwrap()).unwrap();
+}
+
+#[test]
+fn the_builtin_scene_cannot_be_saved_but_exports() {
+    let mut doc = Document::builtin().unwrap();
+    assert!(doc.save().is_err());
+    let dir = std::env::temp_dir().join(format!("drape-export-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    doc.scene.world.forces.wind.speed = 1.25;
+    let p = doc.export_builtin(&dir).unwrap();
+    assert!(!doc.builtin);
+    let again = Document::open(&p).unwrap();
+    assert_eq!(again.scene.world.forces.wind.speed, 1.25);
+    assert!(!doc.changed_on_disk());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
