@@ -71,23 +71,90 @@ pub struct DumpOptions {
     pub progress: bool,
 }
 
+/// Writes frames in the layout of `drape render`: `frame_0001.png`…, `contact_sheet.png`
+/// and `stats.csv`. Used by [`dump`] and by the viewer's Record.
+pub struct Recorder {
+    out: PathBuf,
+    csv: String,
+    thumbs: Vec<image::RgbaImage>,
+    every: u32,
+    written: u32,
+}
+
+impl Recorder {
+    /// Creates `out` (and its parents) for a recording of about `frames` frames.
+    pub fn new(out: &Path, frames: u32) -> Result<Self, DumpError> {
+        std::fs::create_dir_all(out).map_err(|source| DumpError::Write {
+            path: out.to_path_buf(),
+            source,
+        })?;
+        let mut csv = String::from(STATS_HEADER);
+        csv.push('\n');
+        Ok(Self {
+            out: out.to_path_buf(),
+            csv,
+            thumbs: Vec::new(),
+            every: (frames / 12).max(1),
+            written: 0,
+        })
+    }
+
+    /// Frames written so far.
+    pub fn written(&self) -> u32 {
+        self.written
+    }
+
+    /// The output folder.
+    pub fn out(&self) -> &Path {
+        &self.out
+    }
+
+    /// Writes the next frame's image and its stats row.
+    pub fn add(
+        &mut self,
+        img: image::RgbaImage,
+        stats: &FrameStats,
+        render_ms: f64,
+    ) -> Result<(), DumpError> {
+        self.written += 1;
+        let f = self.written;
+        let path = self.out.join(format!("frame_{f:04}.png"));
+        img.save(&path).map_err(|source| DumpError::Png {
+            path: path.clone(),
+            source,
+        })?;
+        if f % self.every == 0 || f == 1 {
+            self.thumbs.push(img);
+        }
+        let _ = writeln!(self.csv, "{}", stats_row(stats, render_ms));
+        Ok(())
+    }
+
+    /// Writes the contact sheet and `stats.csv`.
+    pub fn finish(self) -> Result<(), DumpError> {
+        let sheet = image_compare::contact_sheet(&self.thumbs, 4, 320);
+        let sheet_path = self.out.join("contact_sheet.png");
+        sheet.save(&sheet_path).map_err(|source| DumpError::Png {
+            path: sheet_path.clone(),
+            source,
+        })?;
+        let csv_path = self.out.join("stats.csv");
+        std::fs::write(&csv_path, self.csv).map_err(|source| DumpError::Write {
+            path: csv_path,
+            source,
+        })
+    }
+}
+
 /// Simulates and renders `opts.frames` frames of `scene` into `opts.out`.
 pub fn dump(
     ctx: &GpuContext,
     scene: &mut LoadedScene,
     opts: &DumpOptions,
 ) -> Result<Vec<FrameStats>, DumpError> {
-    let werr = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| DumpError::Write { path, source }
-    };
-    std::fs::create_dir_all(&opts.out).map_err(werr(&opts.out))?;
+    let mut rec = Recorder::new(&opts.out, opts.frames)?;
     let mut presenter = Presenter::new(&ctx.device, Offscreen::format(), scene);
     let mut target = Offscreen::new(ctx, opts.size.0, opts.size.1);
-    let mut csv = String::from(STATS_HEADER);
-    csv.push('\n');
-    let mut thumbs = Vec::new();
-    let every = (opts.frames / 12).max(1);
     let mut all = Vec::with_capacity(opts.frames as usize);
     let started = Instant::now();
     for f in 1..=opts.frames {
@@ -96,15 +163,7 @@ pub fn dump(
         let camera = scene_camera(&scene.file, &scene.world);
         let img = presenter.draw_offscreen(ctx, &mut target, &scene.world, camera)?;
         let render_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let path = opts.out.join(format!("frame_{f:04}.png"));
-        img.save(&path).map_err(|source| DumpError::Png {
-            path: path.clone(),
-            source,
-        })?;
-        if f % every == 0 || f == 1 {
-            thumbs.push(img);
-        }
-        let _ = writeln!(csv, "{}", stats_row(&stats, render_ms));
+        rec.add(img, &stats, render_ms)?;
         all.push(stats);
         if opts.progress {
             progress_bar(f, opts.frames, started.elapsed().as_secs_f64());
@@ -113,14 +172,7 @@ pub fn dump(
     if opts.progress {
         eprintln!();
     }
-    let sheet = image_compare::contact_sheet(&thumbs, 4, 320);
-    let sheet_path = opts.out.join("contact_sheet.png");
-    sheet.save(&sheet_path).map_err(|source| DumpError::Png {
-        path: sheet_path.clone(),
-        source,
-    })?;
-    let csv_path = opts.out.join("stats.csv");
-    std::fs::write(&csv_path, csv).map_err(werr(&csv_path))?;
+    rec.finish()?;
     Ok(all)
 }
 

@@ -6,11 +6,14 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use drape::scene::{self, FsSource, LoadedScene};
 
-mod window;
+mod viewer;
 
 const USAGE: &str = "usage:
   drape                                   open a window playing the built-in default scene
-  drape view SCENE.ron                    open a window playing SCENE
+  drape view [SCENE.ron] [--exit-after-frames N] [--screenshot FILE]
+                                          open the viewer on SCENE (default: built-in);
+                                          with --exit-after-frames, close after N frames,
+                                          saving the window's last image to FILE
   drape render [SCENE.ron] --frames N --out DIR [--size WxH]
                                           render N frames offscreen into DIR
   drape check SCENE.ron [--json]          validate SCENE and print its meshes";
@@ -58,25 +61,62 @@ pub fn load(path: Option<&Path>) -> Result<LoadedScene> {
 
 fn run(args: &[String]) -> Result<()> {
     let Some(cmd) = args.first() else {
-        return window::run(None);
+        return viewer::run(viewer::ViewOptions::default());
     };
     match cmd.as_str() {
         "-h" | "--help" | "help" => {
             println!("{USAGE}");
             Ok(())
         }
-        "view" => {
-            let path = args.get(1).map(PathBuf::from);
-            if args.len() > 2 {
-                return Err(bad(format!("unexpected argument `{}`\n{USAGE}", args[2])));
-            }
-            window::run(path)
-        }
+        "view" => viewer::run(view_options(&args[1..])?),
         "render" => render(&args[1..]),
         "check" => check(&args[1..]),
-        other if other.ends_with(".ron") => window::run(Some(PathBuf::from(other))),
+        other if other.ends_with(".ron") => viewer::run(viewer::ViewOptions {
+            scene: Some(PathBuf::from(other)),
+            ..Default::default()
+        }),
         other => Err(bad(format!("unknown command `{other}`\n{USAGE}"))),
     }
+}
+
+fn view_options(args: &[String]) -> Result<viewer::ViewOptions> {
+    let mut opts = viewer::ViewOptions::default();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut value = |name: &str| {
+            it.next()
+                .cloned()
+                .ok_or_else(|| bad(format!("{name} needs a value\n{USAGE}")))
+        };
+        match a.as_str() {
+            "--exit-after-frames" => {
+                let v = value("--exit-after-frames")?;
+                let n: u64 = v.parse().map_err(|_| {
+                    bad(format!(
+                        "--exit-after-frames `{v}`: expected a whole number of frames"
+                    ))
+                })?;
+                if n == 0 {
+                    return Err(bad("--exit-after-frames must be at least 1"));
+                }
+                opts.exit_after_frames = Some(n);
+            }
+            "--screenshot" => opts.screenshot = Some(PathBuf::from(value("--screenshot")?)),
+            s if s.starts_with("--") => return Err(bad(format!("unknown option `{s}`\n{USAGE}"))),
+            s => {
+                if opts.scene.is_some() {
+                    return Err(bad(format!("unexpected argument `{s}`\n{USAGE}")));
+                }
+                opts.scene = Some(PathBuf::from(s));
+            }
+        }
+    }
+    if opts.screenshot.is_some() && opts.exit_after_frames.is_none() {
+        return Err(bad(
+            "--screenshot needs --exit-after-frames N (during a session press F12 instead)",
+        ));
+    }
+    Ok(opts)
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32)> {

@@ -10,6 +10,7 @@ use crate::render::{
 };
 use crate::scene::{EllipsoidView, LoadedScene, SceneFile};
 use crate::sim::World;
+use crate::view::heat::{self, Shading};
 
 /// Particle colours by behaviour: sticky, free, geometric.
 pub const BEHAVIOUR_COLORS: [[f32; 4]; 3] = [
@@ -34,6 +35,14 @@ pub struct Presenter {
     /// Draw particles.
     pub show_particles: bool,
     lights: Vec<Light>,
+    /// Debug colouring of the meshes.
+    pub shading: Shading,
+    /// Draw the skeleton's bones as lines.
+    pub show_skeleton: bool,
+    /// A paint brush outline to draw: centre and radius, metres.
+    pub brush: Option<(Vec3, f32)>,
+    colors: Vec<Vec<[f32; 3]>>,
+    scratch: Vec<f32>,
 }
 
 impl Presenter {
@@ -70,6 +79,11 @@ impl Presenter {
             show_springs: scene.file.render.springs,
             show_particles: scene.file.render.particles,
             lights: lights(&scene.file),
+            shading: Shading::Material,
+            show_skeleton: false,
+            brush: None,
+            colors: vec![Vec::new(); world.meshes.len()],
+            scratch: Vec::new(),
         }
     }
 
@@ -114,15 +128,39 @@ impl Presenter {
                 );
             }
         }
+        if self.show_skeleton {
+            let joints = world.joint_world();
+            for (j, &p) in world.body.skeleton.parents.iter().enumerate() {
+                if let (Some(a), Some(b)) = (joints.get(j), joints.get(p as usize)) {
+                    let color = [0.95, 0.95, 1.0, 0.9];
+                    self.lines.push(LineVertex {
+                        position: a.translation.into(),
+                        color,
+                    });
+                    self.lines.push(LineVertex {
+                        position: b.translation.into(),
+                        color,
+                    });
+                }
+            }
+        }
+        if let Some((centre, radius)) = self.brush {
+            push_circle(&mut self.lines, centre, radius, camera.eye - camera.target);
+        }
+        self.colors.resize_with(world.meshes.len(), Vec::new);
+        for (m, out) in world.meshes.iter().zip(self.colors.iter_mut()) {
+            heat::colors(self.shading, m, &world.frames, &mut self.scratch, out);
+        }
         let frames: Vec<MeshFrame<'_>> = world
             .meshes
             .iter()
+            .zip(&self.colors)
             .enumerate()
-            .map(|(k, m)| MeshFrame {
+            .map(|(k, (m, c))| MeshFrame {
                 positions: &m.pos,
                 normals: &m.normals,
                 visible: self.visible.get(k).copied().unwrap_or(true),
-                vertex_colors: None,
+                vertex_colors: (c.len() == m.len()).then_some(c.as_slice()),
             })
             .collect();
         let input = FrameInput {
@@ -158,6 +196,26 @@ impl Presenter {
     }
 }
 
+/// A circle of `radius` about `centre`, facing `towards` (drawn on top of the scene).
+fn push_circle(lines: &mut Vec<LineVertex>, centre: Vec3, radius: f32, towards: Vec3) {
+    let n = towards.try_normalize().unwrap_or(Vec3::Z);
+    let (u, v) = n.any_orthonormal_pair();
+    const SEGMENTS: usize = 40;
+    let color = [1.0, 1.0, 1.0, 0.95];
+    let at = |k: usize| {
+        let a = k as f32 / SEGMENTS as f32 * std::f32::consts::TAU;
+        centre + (u * a.cos() + v * a.sin()) * radius
+    };
+    for k in 0..SEGMENTS {
+        for p in [at(k), at(k + 1)] {
+            lines.push(LineVertex {
+                position: p.into(),
+                color,
+            });
+        }
+    }
+}
+
 fn bytemuck_indices(tris: &[[u32; 3]]) -> &[u32] {
     tris.as_flattened()
 }
@@ -189,19 +247,25 @@ pub fn lights(file: &SceneFile) -> Vec<Light> {
         .collect()
 }
 
+/// How far the character's root has travelled over the ground since the rest pose (the
+/// offset a following camera adds).
+pub fn follow_shift(world: &World) -> Vec3 {
+    let r = world.root_position();
+    let r0 = world
+        .body
+        .skeleton
+        .rest_world
+        .first()
+        .map_or(Vec3::ZERO, |m| m.translation.into());
+    Vec3::new(r.x - r0.x, 0.0, r.z - r0.z)
+}
+
 /// The scene's camera for the world's current pose: when `follow` is set, eye and target keep
 /// their offset to the character's root as it walks.
 pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
     let c = &file.camera;
     let shift = if c.follow {
-        let r = world.root_position();
-        let r0 = world
-            .body
-            .skeleton
-            .rest_world
-            .first()
-            .map_or(Vec3::ZERO, |m| m.translation.into());
-        Vec3::new(r.x - r0.x, 0.0, r.z - r0.z)
+        follow_shift(world)
     } else {
         Vec3::ZERO
     };

@@ -280,6 +280,10 @@ pub struct Renderer {
     line_staging: Vec<LineVertex>,
     instance_staging: Vec<EllipsoidInstance>,
     circle: Vec<[f32; 2]>,
+    /// CPU milliseconds of the last frame's uploads (vertices, lines, instances).
+    pub last_upload_ms: f64,
+    /// CPU milliseconds of the last frame's pass encoding and submission.
+    pub last_draw_ms: f64,
 }
 
 /// Bytes of a `[f32; 4]`-per-vertex buffer for `n` vertices (never zero: wgpu
@@ -351,6 +355,8 @@ impl Renderer {
             line_staging: Vec::new(),
             instance_staging: Vec::new(),
             circle: primitives::circle_table(WIRE_SEGMENTS),
+            last_upload_ms: 0.0,
+            last_draw_ms: 0.0,
         }
     }
 
@@ -474,11 +480,14 @@ impl Renderer {
         }
         self.ensure_targets(device, width, height);
 
+        let t0 = std::time::Instant::now();
         let frame = FrameUniform::from_input(input, width as f32 / height as f32);
         queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
         self.upload_meshes(queue, input.meshes);
         let (wire_count, line_count) = self.upload_lines(device, queue, input);
         let instance_count = self.upload_instances(device, queue, input);
+        let t1 = std::time::Instant::now();
+        self.last_upload_ms = (t1 - t0).as_secs_f64() * 1e3;
 
         let Some(targets) = &self.targets else {
             return;
@@ -566,6 +575,7 @@ impl Renderer {
             }
         }
         queue.submit(std::iter::once(encoder.finish()));
+        self.last_draw_ms = t1.elapsed().as_secs_f64() * 1e3;
     }
 
     fn upload_meshes(&mut self, queue: &wgpu::Queue, frames: &[MeshFrame<'_>]) {

@@ -10,6 +10,7 @@ pub struct Offscreen {
     height: u32,
     texture: wgpu::Texture,
     view: wgpu::TextureView,
+    format: wgpu::TextureFormat,
     readback: wgpu::Buffer,
     padded_bytes_per_row: u32,
 }
@@ -18,6 +19,18 @@ impl Offscreen {
     /// Allocates the colour target and readback buffer for `width` x `height`
     /// (each clamped to at least 1 pixel).
     pub fn new(ctx: &GpuContext, width: u32, height: u32) -> Offscreen {
+        Self::with_format(ctx, width, height, Self::format())
+    }
+
+    /// Like [`Offscreen::new`] with another colour format (e.g. a window's surface format,
+    /// to capture exactly what a window shows). 8-bit RGBA and BGRA formats read back as
+    /// RGBA. The texture can also be sampled, so a view can show it.
+    pub fn with_format(
+        ctx: &GpuContext,
+        width: u32,
+        height: u32,
+        format: wgpu::TextureFormat,
+    ) -> Offscreen {
         let width = width.max(1);
         let height = height.max(1);
         let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
@@ -30,8 +43,10 @@ impl Offscreen {
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: Self::format(),
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         });
         let view = texture.create_view(&Default::default());
@@ -49,6 +64,7 @@ impl Offscreen {
             height,
             texture,
             view,
+            format,
             readback,
             padded_bytes_per_row,
         }
@@ -57,6 +73,11 @@ impl Offscreen {
     /// The colour format of the offscreen target; build the [`Renderer`] with it.
     pub fn format() -> wgpu::TextureFormat {
         wgpu::TextureFormat::Rgba8UnormSrgb
+    }
+
+    /// The colour format of this target.
+    pub fn target_format(&self) -> wgpu::TextureFormat {
+        self.format
     }
 
     /// Target size in pixels.
@@ -151,6 +172,14 @@ impl Offscreen {
         // Unmap on every path: a buffer left mapped would fail the next readback too.
         self.readback.unmap();
         copied.map_err(|e| GpuError::Readback(format!("mapped range unavailable: {e}")))?;
+        if matches!(
+            self.format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        ) {
+            for px in pixels.chunks_exact_mut(4) {
+                px.swap(0, 2);
+            }
+        }
         image::RgbaImage::from_raw(self.width, self.height, pixels)
             .ok_or_else(|| GpuError::Readback("readback size mismatch".into()))
     }

@@ -75,6 +75,8 @@ pub struct World {
     pub frames: Vec<EllipsoidFrame>,
     /// Skinning matrices of the current frame.
     pub skinning: Vec<Affine3A>,
+    /// Milliseconds each mesh took in the last frame (all three steps and normals).
+    pub mesh_ms: Vec<f64>,
     rotations: Vec<Quat>,
     joint_world: Vec<Affine3A>,
 }
@@ -98,6 +100,7 @@ impl World {
             clip,
             clip_speed: 1.0,
             mesh_substeps: vec![1; meshes.len()],
+            mesh_ms: vec![0.0; meshes.len()],
             meshes,
             forces,
             solver,
@@ -167,6 +170,11 @@ impl World {
         }
     }
 
+    /// World transforms of the joints in the current pose.
+    pub fn joint_world(&self) -> &[Affine3A] {
+        &self.joint_world
+    }
+
     /// Root position of the current pose (for cameras that follow the character).
     pub fn root_position(&self) -> Vec3A {
         self.joint_world
@@ -191,7 +199,12 @@ impl World {
             particles: self.particle_count(),
             ..Default::default()
         };
-        for (mesh, &substeps) in self.meshes.iter_mut().zip(&self.mesh_substeps) {
+        for ((mesh, &substeps), mesh_ms) in self
+            .meshes
+            .iter_mut()
+            .zip(&self.mesh_substeps)
+            .zip(self.mesh_ms.iter_mut())
+        {
             let (g, s, p) = step_mesh(
                 mesh,
                 &self.skinning,
@@ -204,6 +217,7 @@ impl World {
             times.geometric_ms += g;
             times.springs_ms += s;
             times.projection_ms += p;
+            *mesh_ms = g + s + p;
             stats.nonfinite += step::repair_nonfinite(mesh);
             if self.diagnostics {
                 stats.max_penetration_m = stats

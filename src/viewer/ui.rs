@@ -1,0 +1,741 @@
+//! The viewer's panels: outliner, garment inspector, painting, forces, solver, debug views,
+//! timing, camera, the timeline and the 3D view itself.
+
+use drape::scene::EllipsoidView;
+use drape::sim::{Behaviour, DistanceMode, Integrator, MeshParams, ProjectionMode};
+use drape::view::{heat, view_ray, Shading, ViewPreset};
+use egui::{Color32, Key, PointerButton, Rect, Sense, Ui};
+
+use super::state::{GarmentMode, Viewer};
+
+/// The 16.7 ms a 60 Hz frame may take.
+const BUDGET_MS: f64 = 1000.0 / 60.0;
+
+const STAGE_COLORS: [Color32; 7] = [
+    Color32::from_rgb(120, 120, 220),
+    Color32::from_rgb(90, 190, 230),
+    Color32::from_rgb(240, 150, 60),
+    Color32::from_rgb(220, 80, 80),
+    Color32::from_rgb(150, 200, 90),
+    Color32::from_rgb(200, 200, 90),
+    Color32::from_rgb(200, 120, 200),
+];
+
+/// A colour swatch and its label (the bundled fonts have no square glyph).
+fn swatch(ui: &mut Ui, color: Color32, text: impl Into<egui::WidgetText>) {
+    ui.horizontal(|ui| {
+        let (rect, _) = ui.allocate_exact_size(egui::vec2(10.0, 10.0), Sense::hover());
+        ui.painter().rect_filled(rect, 2.0, color);
+        ui.label(text);
+    });
+}
+
+fn rgb(c: [f32; 3]) -> Color32 {
+    let g = |x: f32| (x.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0) as u8;
+    Color32::from_rgb(g(c[0]), g(c[1]), g(c[2]))
+}
+
+/// Builds the whole UI for one frame.
+pub fn build(ui: &mut Ui, v: &mut Viewer, view_texture: egui::TextureId) {
+    shortcuts(ui, v);
+    egui::Panel::top("menu").show(ui, |ui| menu(ui, v));
+    egui::Panel::bottom("timeline").show(ui, |ui| timeline(ui, v));
+    egui::Panel::left("outliner")
+        .resizable(true)
+        .default_size(270.0)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical().id_salt("left").show(ui, |ui| {
+                outliner(ui, v);
+                inspector(ui, v);
+                paint_panel(ui, v);
+            });
+        });
+    egui::Panel::right("panels")
+        .resizable(true)
+        .default_size(290.0)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical()
+                .id_salt("right")
+                .show(ui, |ui| {
+                    timing(ui, v);
+                    forces(ui, v);
+                    solver(ui, v);
+                    debug_views(ui, v);
+                    camera(ui, v);
+                });
+        });
+    egui::CentralPanel::no_frame().show(ui, |ui| view3d(ui, v, view_texture));
+}
+
+fn shortcuts(ui: &mut Ui, v: &mut Viewer) {
+    if ui.ctx().egui_wants_keyboard_input() {
+        return;
+    }
+    let (pressed, ctrl) = ui.input(|i| {
+        let keys = [
+            Key::Space,
+            Key::ArrowLeft,
+            Key::ArrowRight,
+            Key::F,
+            Key::Num1,
+            Key::Num3,
+            Key::Num7,
+            Key::Num5,
+            Key::F12,
+            Key::Home,
+            Key::P,
+        ];
+        (
+            keys.map(|k| i.key_pressed(k)),
+            i.modifiers.ctrl || i.modifiers.command,
+        )
+    });
+    let [space, left, right, f, n1, n3, n7, n5, f12, home, p] = pressed;
+    if space {
+        v.playback.playing = !v.playback.playing;
+    }
+    if left || right {
+        v.playback.playing = false;
+        v.playback.step(if left { -1 } else { 1 });
+        let f = v.playback.frame;
+        v.goto(f);
+    }
+    if home {
+        let s = v.playback.start;
+        v.goto(s);
+    }
+    if f {
+        v.frame_all();
+    }
+    if n1 {
+        v.orbit.preset(if ctrl {
+            ViewPreset::Back
+        } else {
+            ViewPreset::Front
+        });
+    }
+    if n3 {
+        v.orbit.preset(if ctrl {
+            ViewPreset::Left
+        } else {
+            ViewPreset::Right
+        });
+    }
+    if n7 {
+        v.orbit.preset(if ctrl {
+            ViewPreset::Bottom
+        } else {
+            ViewPreset::Top
+        });
+    }
+    if n5 {
+        v.orbit.orthographic = !v.orbit.orthographic;
+    }
+    if f12 {
+        v.screenshot = Some(super::screenshot_name(v.frames_drawn));
+    }
+    if p {
+        v.paint.enabled = !v.paint.enabled;
+    }
+}
+
+fn menu(ui: &mut Ui, v: &mut Viewer) {
+    ui.horizontal(|ui| {
+        let name = &v.doc.scene.file.name;
+        if v.doc.builtin {
+            ui.strong(format!("{name} (built-in)"));
+        } else {
+            ui.strong(name.clone());
+            ui.label(v.doc.path().display().to_string());
+        }
+        ui.separator();
+        ui.label("open:");
+        let edit = ui.add(
+            egui::TextEdit::singleline(&mut v.open_path)
+                .hint_text("scene.ron, or drop one on the window")
+                .desired_width(200.0),
+        );
+        let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(Key::Enter));
+        if (ui.button("Open").clicked() || enter) && !v.open_path.is_empty() {
+            let p = std::path::PathBuf::from(v.open_path.clone());
+            v.open(&p);
+        }
+        ui.separator();
+        if v.doc.builtin {
+            ui.label("export to:");
+            ui.add(egui::TextEdit::singleline(&mut v.export_dir).desired_width(110.0));
+            if ui
+                .button("Save as")
+                .on_hover_text("The built-in scene has no file: write it and its assets into this folder, with the current parameters")
+                .clicked()
+            {
+                v.save();
+            }
+        } else if ui
+            .button("Save")
+            .on_hover_text("Write the current parameters and painted maps back to the scene file (the previous version is kept as .bak)")
+            .clicked()
+        {
+            v.save();
+        }
+        if ui.button("Screenshot (F12)").clicked() {
+            v.screenshot = Some(super::screenshot_name(v.frames_drawn));
+        }
+        ui.separator();
+        match &v.recording {
+            Some(r) => {
+                let done = r.recorder.written();
+                ui.label(format!(
+                    "recording {done}/{} frames",
+                    r.end.saturating_sub(v.playback.start)
+                ));
+                if ui.button("Stop").clicked() {
+                    v.finish_recording();
+                }
+            }
+            None => {
+                ui.add(egui::TextEdit::singleline(&mut v.record_dir).desired_width(110.0));
+                if ui
+                    .button("Record")
+                    .on_hover_text("Write the playback range as PNG frames, a contact sheet and stats.csv, as `drape render` does")
+                    .clicked()
+                {
+                    v.start_recording();
+                }
+            }
+        }
+    });
+    let errors: Vec<String> = v
+        .doc
+        .error
+        .iter()
+        .map(|e| format!("{e}  (showing the last good scene)"))
+        .chain(v.open_error.clone())
+        .collect();
+    for e in errors {
+        ui.colored_label(Color32::from_rgb(255, 110, 100), e);
+    }
+    if let Some(s) = &v.status {
+        if s.at.elapsed().as_secs_f32() < 8.0 {
+            let c = if s.error {
+                Color32::from_rgb(255, 110, 100)
+            } else {
+                Color32::from_rgb(150, 210, 150)
+            };
+            ui.colored_label(c, &s.text);
+        }
+    }
+}
+
+fn timeline(ui: &mut Ui, v: &mut Viewer) {
+    ui.horizontal(|ui| {
+        if ui
+            .button(if v.playback.playing { "Pause" } else { "Play" })
+            .on_hover_text("Space")
+            .clicked()
+        {
+            v.playback.playing = !v.playback.playing;
+        }
+        for (label, d) in [("|<", i64::MIN), ("<", -1), (">", 1)] {
+            if ui.button(label).clicked() {
+                v.playback.playing = false;
+                if d == i64::MIN {
+                    let s = v.playback.start;
+                    v.goto(s);
+                } else {
+                    v.playback.step(d);
+                    let f = v.playback.frame;
+                    v.goto(f);
+                }
+            }
+        }
+        let mut frame = v.playback.frame;
+        let (start, end) = (v.playback.start, v.playback.end);
+        ui.spacing_mut().slider_width = (ui.available_width() - 600.0).max(120.0);
+        if ui
+            .add(egui::Slider::new(&mut frame, start..=end).text("frame"))
+            .changed()
+        {
+            v.playback.playing = false;
+            v.goto(frame);
+        }
+        ui.label(format!("{:.2} s", v.doc.scene.world.time));
+        ui.checkbox(&mut v.playback.looping, "loop");
+        ui.add(
+            egui::DragValue::new(&mut v.playback.speed)
+                .speed(0.01)
+                .range(0.05..=4.0)
+                .prefix("speed ×"),
+        );
+        let (mut s, mut e) = (v.playback.start, v.playback.end);
+        ui.label("range");
+        let a = ui.add(egui::DragValue::new(&mut s).range(0..=e.saturating_sub(1)));
+        let b = ui.add(egui::DragValue::new(&mut e).range(s + 1..=36_000));
+        if a.changed() || b.changed() {
+            v.playback.set_range(s, e);
+        }
+        ui.label(format!(
+            "cached {} frames ({:.0} MB)",
+            v.cache.len(),
+            v.cache.bytes() as f64 / 1e6
+        ));
+    });
+}
+
+fn outliner(ui: &mut Ui, v: &mut Viewer) {
+    egui::CollapsingHeader::new("Outliner")
+        .default_open(true)
+        .show(ui, |ui| {
+            let w = &v.doc.scene.world;
+            ui.checkbox(
+                &mut v.skeleton,
+                format!("skeleton ({} joints)", w.body.skeleton.len()),
+            );
+            ui.horizontal(|ui| {
+                let mut shown = v.ellipsoids != EllipsoidView::Hidden;
+                if ui
+                    .checkbox(
+                        &mut shown,
+                        format!("ellipsoids ({})", w.body.ellipsoids.len()),
+                    )
+                    .changed()
+                {
+                    v.ellipsoids = if shown {
+                        EllipsoidView::Wireframe
+                    } else {
+                        EllipsoidView::Hidden
+                    };
+                }
+                ui.radio_value(&mut v.ellipsoids, EllipsoidView::Wireframe, "wire");
+                ui.radio_value(&mut v.ellipsoids, EllipsoidView::Transparent, "glass");
+            });
+            let names: Vec<(String, usize, bool)> = w
+                .meshes
+                .iter()
+                .zip(&v.doc.scene.file.character.meshes)
+                .map(|(m, d)| {
+                    (
+                        m.name.clone(),
+                        m.len(),
+                        d.kind == drape::scene::MeshKind::Skin,
+                    )
+                })
+                .collect();
+            for (k, (name, n, skin)) in names.into_iter().enumerate() {
+                ui.horizontal(|ui| {
+                    if let Some(vis) = v.visible.get_mut(k) {
+                        ui.checkbox(vis, "");
+                    }
+                    let kind = if skin { "skin" } else { "garment" };
+                    if ui
+                        .selectable_label(v.selected == k, format!("{name}  ({kind}, {n})"))
+                        .clicked()
+                    {
+                        v.selected = k;
+                        v.paint.stroke = None;
+                    }
+                });
+            }
+        });
+}
+
+fn slider(ui: &mut Ui, value: &mut f32, range: std::ops::RangeInclusive<f32>, text: &str) {
+    ui.add(egui::Slider::new(value, range).logarithmic(true).text(text));
+}
+
+fn inspector(ui: &mut Ui, v: &mut Viewer) {
+    let k = v.selected;
+    let Some(m) = v.doc.scene.world.meshes.get(k) else {
+        return;
+    };
+    let title = format!("Inspector: {}", m.name);
+    let [st, fr, ge] = m.behaviour_counts();
+    let substeps = v.doc.scene.world.mesh_substeps.get(k).copied().unwrap_or(1);
+    let springs = m.springs.len();
+    let buried = m.buried;
+    let mut p: MeshParams = m.params.clone();
+    let mut mode = v.modes[k];
+    egui::CollapsingHeader::new(title)
+        .id_salt("inspector")
+        .default_open(true)
+        .show(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.label("behaviour");
+                ui.radio_value(&mut mode, GarmentMode::Sticky, "sticky");
+                ui.radio_value(&mut mode, GarmentMode::Free, "free");
+                ui.radio_value(&mut mode, GarmentMode::Mixed, "mixed");
+            });
+            ui.label(format!(
+                "{st} sticky, {fr} free, {ge} geometric ({buried} buried); {springs} springs; {substeps} substeps"
+            ));
+            slider(ui, &mut p.stiffness, 0.1..=200.0, "spring stiffness (N/m)");
+            slider(ui, &mut p.damping, 0.001..=5.0, "spring damping (N·s/m)");
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut p.bend, "bend springs");
+                ui.add_enabled(
+                    p.bend,
+                    egui::DragValue::new(&mut p.bend_stiffness)
+                        .speed(0.05)
+                        .range(0.0..=100.0)
+                        .suffix(" N/m"),
+                );
+            });
+            slider(ui, &mut p.particle_mass, 0.0005..=0.5, "particle mass (kg)");
+            slider(
+                ui,
+                &mut p.distance_stiffness,
+                0.01..=200.0,
+                "distance force (N/m)",
+            );
+            slider(
+                ui,
+                &mut p.distance_damping,
+                0.001..=10.0,
+                "distance damping (N·s/m)",
+            );
+            ui.add(
+                egui::Slider::new(&mut p.rest_offset, -0.05..=0.05)
+                    .text("rest-distance offset (m)"),
+            );
+            ui.add(
+                egui::Slider::new(&mut p.collision_offset, 0.0..=0.06)
+                    .text("collision offset (m)"),
+            );
+            ui.add(egui::Slider::new(&mut p.follow, 0.0..=1.0).text("follow (free)"));
+        });
+    let changed_params = p != v.doc.scene.world.meshes[k].params;
+    if mode != v.modes[k] {
+        v.modes[k] = mode;
+        v.apply_mode(k);
+    }
+    if changed_params {
+        let m = &mut v.doc.scene.world.meshes[k];
+        let requested = m.requested.clone();
+        m.reconfigure(p, &requested);
+        v.doc.scene.world.refresh_substeps();
+        v.invalidate();
+    }
+}
+
+fn paint_panel(ui: &mut Ui, v: &mut Viewer) {
+    egui::CollapsingHeader::new("Paint behaviour")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.checkbox(
+                &mut v.paint.enabled,
+                "paint with left drag (P); orbit with middle drag",
+            );
+            let b = &mut v.paint.brush;
+            ui.horizontal(|ui| {
+                ui.radio_value(&mut b.behaviour, Behaviour::Sticky, "sticky");
+                ui.radio_value(&mut b.behaviour, Behaviour::Free, "free");
+                ui.radio_value(&mut b.behaviour, Behaviour::Geometric, "geometric");
+            });
+            ui.add(egui::Slider::new(&mut b.radius, 0.005..=0.3).text("radius (m)"));
+            ui.add(egui::Slider::new(&mut b.falloff, 0.0..=1.0).text("falloff"));
+            ui.add(egui::Slider::new(&mut b.strength, 0.05..=1.0).text("strength"));
+            let k = v.selected;
+            let painted = v.doc.painted(k);
+            ui.label(if painted {
+                "this mesh has unsaved paint (Save writes it into the scene)"
+            } else {
+                "painting the mesh selected in the outliner"
+            });
+            if ui.button("Show behaviours").clicked() {
+                v.shading = Shading::Behaviour;
+            }
+        });
+}
+
+fn forces(ui: &mut Ui, v: &mut Viewer) {
+    let mut f = v.doc.scene.world.forces.clone();
+    egui::CollapsingHeader::new("Forces")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.label("gravity (m/s²)");
+                ui.add(
+                    egui::DragValue::new(&mut f.gravity.y)
+                        .speed(0.05)
+                        .range(-30.0..=30.0),
+                );
+            });
+            let w = &mut f.wind;
+            let mut azimuth = w.direction.z.atan2(w.direction.x).to_degrees();
+            if ui
+                .add(egui::Slider::new(&mut azimuth, -180.0..=180.0).text("wind direction (°)"))
+                .changed()
+            {
+                let a = azimuth.to_radians();
+                w.direction = glam::Vec3::new(a.cos(), w.direction.y, a.sin());
+            }
+            ui.add(egui::Slider::new(&mut w.speed, 0.0..=20.0).text("wind speed (m/s)"));
+            ui.add(egui::Slider::new(&mut w.gust_amplitude, 0.0..=1.0).text("gust strength"));
+            ui.add(egui::Slider::new(&mut w.gust_frequency, 0.0..=5.0).text("gust frequency (Hz)"));
+        });
+    if f != v.doc.scene.world.forces {
+        v.doc.scene.world.forces = f;
+        v.invalidate();
+    }
+}
+
+fn solver(ui: &mut Ui, v: &mut Viewer) {
+    let mut s = v.doc.scene.world.solver.clone();
+    egui::CollapsingHeader::new("Solver")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.add(egui::Slider::new(&mut s.substeps, 1..=64).text("min substeps"));
+            ui.add(egui::Slider::new(&mut s.max_substeps, 1..=256).text("max substeps"));
+            ui.horizontal(|ui| {
+                ui.label("integrator");
+                ui.radio_value(
+                    &mut s.integrator,
+                    Integrator::ExplicitEuler,
+                    "explicit Euler",
+                );
+                ui.radio_value(
+                    &mut s.integrator,
+                    Integrator::SemiImplicitEuler,
+                    "semi-implicit",
+                );
+            });
+            ui.horizontal(|ui| {
+                ui.label("project against");
+                ui.radio_value(&mut s.projection, ProjectionMode::ParentOnly, "parent");
+                ui.radio_value(&mut s.projection, ProjectionMode::All, "all");
+            });
+            ui.horizontal(|ui| {
+                ui.label("distance");
+                ui.radio_value(&mut s.distance, DistanceMode::Fast, "fast");
+                ui.radio_value(&mut s.distance, DistanceMode::Exact, "exact");
+            });
+            ui.label("the paper's three steps:");
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut s.geometric_step, "1 geometric");
+                ui.checkbox(&mut s.spring_step, "2 springs");
+                ui.checkbox(&mut s.projection_step, "3 projection");
+            });
+            let unstable = v.doc.scene.world.unstable_meshes();
+            if !unstable.is_empty() {
+                ui.colored_label(
+                    Color32::from_rgb(255, 170, 80),
+                    format!("needs more than max substeps: {}", unstable.join(", ")),
+                );
+            }
+        });
+    if s.substeps > s.max_substeps {
+        s.max_substeps = s.substeps;
+    }
+    if s != v.doc.scene.world.solver {
+        v.doc.scene.world.solver = s;
+        v.doc.scene.world.refresh_substeps();
+        v.invalidate();
+    }
+}
+
+fn debug_views(ui: &mut Ui, v: &mut Viewer) {
+    egui::CollapsingHeader::new("Debug views")
+        .default_open(true)
+        .show(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.radio_value(&mut v.shading, Shading::Material, "material");
+                ui.radio_value(&mut v.shading, Shading::Behaviour, "behaviour");
+                ui.radio_value(&mut v.shading, Shading::Distance, "distance");
+                ui.radio_value(&mut v.shading, Shading::Stretch, "stretch");
+            });
+            match v.shading {
+                Shading::Material => {}
+                Shading::Behaviour => {
+                    ui.horizontal(|ui| {
+                        for (name, c) in ["sticky", "free", "geometric"]
+                            .iter()
+                            .zip(heat::BEHAVIOUR_RGB)
+                        {
+                            swatch(ui, rgb(c), *name);
+                        }
+                    });
+                }
+                Shading::Distance => {
+                    ui.horizontal(|ui| {
+                        swatch(ui, rgb(heat::distance_color(-0.005)), "inside");
+                        for d in [0.0, 0.0167, 0.033, 0.05] {
+                            swatch(
+                                ui,
+                                rgb(heat::distance_color(d)),
+                                format!("{:.0} cm", d * 100.0),
+                            );
+                        }
+                    });
+                }
+                Shading::Stretch => {
+                    ui.horizontal(|ui| {
+                        for (s, t) in [(-0.1, "-10%"), (0.0, "rest"), (0.05, "+5%"), (0.1, "+10%")]
+                        {
+                            swatch(ui, rgb(heat::strain_color(s)), t);
+                        }
+                    });
+                }
+            }
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut v.springs, "springs");
+                ui.checkbox(&mut v.particles, "particles");
+            });
+        });
+}
+
+fn camera(ui: &mut Ui, v: &mut Viewer) {
+    egui::CollapsingHeader::new("Camera")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.horizontal(|ui| {
+                for (name, p) in [
+                    ("front (1)", ViewPreset::Front),
+                    ("side (3)", ViewPreset::Right),
+                    ("top (7)", ViewPreset::Top),
+                ] {
+                    if ui.button(name).clicked() {
+                        v.orbit.preset(p);
+                    }
+                }
+                if ui.button("frame (F)").clicked() {
+                    v.frame_all();
+                }
+            });
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut v.orbit.orthographic, "orthographic (5)");
+                let mut follow = v.follow;
+                if ui.checkbox(&mut follow, "follow character").changed() {
+                    // Keep the view where it is when toggling.
+                    let off = v.follow_offset();
+                    v.follow = follow;
+                    v.orbit.pivot += off - v.follow_offset();
+                }
+            });
+            ui.add(egui::Slider::new(&mut v.orbit.fov_deg, 10.0..=90.0).text("field of view (°)"));
+            ui.label("middle drag orbit · shift+middle pan · wheel zoom · left drag orbits when not painting");
+        });
+}
+
+fn timing(ui: &mut Ui, v: &mut Viewer) {
+    egui::CollapsingHeader::new("Timing")
+        .default_open(true)
+        .show(ui, |ui| {
+            let t = &v.shown_timings;
+            let stages = [
+                ("pose", t.pose),
+                ("geometric", t.geometric),
+                ("springs", t.springs),
+                ("projection", t.projection),
+                ("upload", t.upload),
+                ("draw", t.draw),
+                ("UI", t.ui),
+            ];
+            let total: f64 = stages.iter().map(|s| s.1).sum();
+            ui.label(format!(
+                "{:.0} fps · CPU {:.2} ms of the {:.1} ms budget",
+                t.fps, total, BUDGET_MS
+            ));
+            // One bar for the frame, split by stage, against the 60 Hz budget.
+            let width = ui.available_width().max(50.0);
+            let (rect, _) = ui.allocate_exact_size(egui::vec2(width, 14.0), Sense::hover());
+            let painter = ui.painter();
+            painter.rect_filled(rect, 2.0, Color32::from_gray(45));
+            let scale = rect.width() as f64 / BUDGET_MS.max(total);
+            let mut x = rect.left();
+            for ((_, ms), c) in stages.iter().zip(STAGE_COLORS) {
+                let w = (*ms * scale) as f32;
+                painter.rect_filled(
+                    Rect::from_min_size(egui::pos2(x, rect.top()), egui::vec2(w, rect.height())),
+                    0.0,
+                    c,
+                );
+                x += w;
+            }
+            let bx = rect.left() + (BUDGET_MS * scale) as f32;
+            painter.vline(bx, rect.y_range(), egui::Stroke::new(2.0, Color32::WHITE));
+            egui::Grid::new("stages").num_columns(2).show(ui, |ui| {
+                for ((name, ms), c) in stages.iter().zip(STAGE_COLORS) {
+                    swatch(ui, c, *name);
+                    ui.label(format!("{ms:.3} ms"));
+                    ui.end_row();
+                }
+            });
+            ui.label("per mesh (all three steps), like the paper's table 1:");
+            egui::Grid::new("meshes").num_columns(3).show(ui, |ui| {
+                for (m, ms) in v.doc.scene.world.meshes.iter().zip(&t.meshes) {
+                    ui.label(&m.name);
+                    ui.label(format!("{} particles", m.len()));
+                    ui.label(format!("{:.3} ms", ms));
+                    ui.end_row();
+                }
+            });
+            if v.last_simulated > 1 {
+                ui.label(format!("last seek simulated {} frames", v.last_simulated));
+            }
+        });
+}
+
+fn view3d(ui: &mut Ui, v: &mut Viewer, texture: egui::TextureId) {
+    let rect = ui.max_rect();
+    let ppp = ui.ctx().pixels_per_point();
+    v.view_px = (
+        ((rect.width() * ppp).round() as u32).max(1),
+        ((rect.height() * ppp).round() as u32).max(1),
+    );
+    v.view_origin = (rect.min.x * ppp, rect.min.y * ppp);
+    let response = ui.allocate_rect(rect, Sense::click_and_drag());
+    ui.painter().image(
+        texture,
+        rect,
+        Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)),
+        Color32::WHITE,
+    );
+    let shift = ui.input(|i| i.modifiers.shift);
+    let delta = response.drag_delta();
+    let painting = v.paint.enabled;
+    let navigate = response.dragged_by(PointerButton::Middle)
+        || (!painting && response.dragged_by(PointerButton::Primary));
+    if navigate && delta != egui::Vec2::ZERO {
+        if shift {
+            v.orbit.pan(delta.x, delta.y, rect.height());
+        } else {
+            v.orbit.orbit(delta.x, delta.y);
+        }
+    }
+    if response.hovered() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            v.orbit.zoom(scroll / 60.0);
+        }
+    }
+    v.paint.hover = None;
+    if painting {
+        if let Some(pos) = response.hover_pos().or(response.interact_pointer_pos()) {
+            let cam = v.camera();
+            let local = pos - rect.min;
+            if let Some((o, d)) = view_ray(&cam, local.x, local.y, rect.width(), rect.height()) {
+                let dab = response.dragged_by(PointerButton::Primary)
+                    || response.clicked_by(PointerButton::Primary);
+                v.paint_at(o, d, dab);
+            }
+        }
+        if !response.dragged_by(PointerButton::Primary) {
+            v.paint.stroke = None;
+        }
+    }
+    // A hint in the corner of the view.
+    let frame = v.playback.frame;
+    let mode = if v.orbit.orthographic {
+        "ortho"
+    } else {
+        "persp"
+    };
+    let paint = if painting { " · PAINT" } else { "" };
+    ui.painter().text(
+        rect.left_top() + egui::vec2(8.0, 6.0),
+        egui::Align2::LEFT_TOP,
+        format!("frame {frame} · {mode}{paint}"),
+        egui::FontId::proportional(13.0),
+        Color32::from_gray(230),
+    );
+}
