@@ -200,6 +200,9 @@ impl Presenter {
 fn push_circle(lines: &mut Vec<LineVertex>, centre: Vec3, radius: f32, towards: Vec3) {
     let n = towards.try_normalize().unwrap_or(Vec3::Z);
     let (u, v) = n.any_orthonormal_pair();
+    // Lifted towards the viewer by its radius so the surface it lies on does not hide half
+    // of it.
+    let centre = centre + n * radius;
     const SEGMENTS: usize = 40;
     let color = [1.0, 1.0, 1.0, 0.95];
     let at = |k: usize| {

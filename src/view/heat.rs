@@ -7,7 +7,7 @@ use crate::geometry::ellipsoid::local_level_distance;
 use crate::geometry::EllipsoidFrame;
 use crate::sim::ParticleMesh;
 
-/// Distance (metres above the collision surface) that maps to the top of the distance ramp.
+/// Distance (metres above the parent ellipsoid) that maps to the top of the distance ramp.
 pub const DISTANCE_SCALE_M: f32 = 0.05;
 /// Penetration depth (metres) at which the red saturates.
 pub const PENETRATION_SCALE_M: f32 = 0.01;
@@ -28,20 +28,20 @@ pub enum Shading {
     Material,
     /// Behaviour of each particle.
     Behaviour,
-    /// Distance to the parent ellipsoid's collision surface; penetration in red.
+    /// Distance to the parent ellipsoid; penetration in red.
     Distance,
     /// Stretch (red) and compression (blue) of the structural springs.
     Stretch,
 }
 
-/// Signed distance of each particle to its parent ellipsoid's collision surface (the
-/// ellipsoid inflated by the mesh's collision offset), metres; negative inside.
+/// Signed distance of each particle to its parent ellipsoid, metres; negative inside (the
+/// sign is exact, the magnitude first-order, as the distance force measures it).
 pub fn parent_distances(mesh: &ParticleMesh, frames: &[EllipsoidFrame], out: &mut Vec<f32>) {
     out.clear();
     out.extend(mesh.pos.iter().zip(&mesh.parent).map(|(&p, &e)| {
-        frames.get(e as usize).map_or(0.0, |f| {
-            local_level_distance(f.to_local(p), f.radii) - mesh.collision_offset
-        })
+        frames
+            .get(e as usize)
+            .map_or(0.0, |f| local_level_distance(f.to_local(p), f.radii))
     }));
 }
 
