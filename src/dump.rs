@@ -123,7 +123,7 @@ impl Recorder {
             path: path.clone(),
             source,
         })?;
-        if f % self.every == 0 || f == 1 {
+        if f.is_multiple_of(self.every) || f == 1 {
             self.thumbs.push(img);
         }
         let _ = writeln!(self.csv, "{}", stats_row(stats, render_ms));
