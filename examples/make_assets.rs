@@ -905,6 +905,8 @@ fn blouse_desc(follow: f32, offset: f32, attract: f32) -> MeshDesc {
         true,
     );
     d.behaviour_map = Some("../characters/default/blouse.map.ron".into());
+    // The hem swings over the thighs, which are not its parents.
+    d.params.projection = Some(drape::sim::ProjectionMode::All);
     d.bind_joints = [
         "pelvis",
         "spine",

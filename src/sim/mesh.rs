@@ -80,6 +80,15 @@ pub struct ParticleMesh {
     pub collision_offset: f32,
     /// Particles found inside an ellipsoid at rest and therefore made geometric.
     pub buried: usize,
+    /// Scratch for projection against every ellipsoid: bounding spheres (centre, squared
+    /// inflated radius) of the ellipsoids that can reach this mesh this frame, and their
+    /// indices. Sized once at build, so the step does not allocate.
+    pub near_spheres: Vec<glam::Vec4>,
+    /// Ellipsoid index of each entry of `near_spheres`.
+    pub near_ids: Vec<u32>,
+    /// Reciprocal inflated radii of each entry of `near_spheres`, for a divide-free inside
+    /// test.
+    pub near_inv_radii: Vec<Vec3A>,
 }
 
 /// Unique undirected edges of a triangle list, sorted.
@@ -236,6 +245,9 @@ impl ParticleMesh {
             normals,
             dynamic: Vec::new(),
             buried,
+            near_spheres: Vec::with_capacity(body.ellipsoids.len()),
+            near_ids: Vec::with_capacity(body.ellipsoids.len()),
+            near_inv_radii: Vec::with_capacity(body.ellipsoids.len()),
         };
         mesh.derive();
         mesh

@@ -34,7 +34,8 @@ pub enum ProjectionMode {
     /// Only the particle's parent ellipsoid (the paper: one distance evaluation per particle).
     #[default]
     ParentOnly,
-    /// Every ellipsoid of the body.
+    /// Every ellipsoid of the body, for free particles (sticky ones keep to their parent,
+    /// whose distance force holds them).
     All,
 }
 
@@ -176,6 +177,9 @@ pub struct MeshParams {
     /// Largest allowed spring stretch (length / rest). Springs past it are shortened after
     /// integration, as in Provot's strain limiting; `None` disables it.
     pub max_stretch: Option<f32>,
+    /// Projection for this mesh, overriding the solver's: a free garment that swings across
+    /// the body needs every ellipsoid, while skin and sticky garments only need their parent.
+    pub projection: Option<ProjectionMode>,
 }
 
 impl Default for MeshParams {
@@ -196,6 +200,7 @@ impl Default for MeshParams {
             drag: 0.5,
             collision_offset: 0.0,
             max_stretch: None,
+            projection: None,
         }
     }
 }

@@ -212,7 +212,8 @@ fn project_out(
 }
 
 /// Step (3): projects every non-geometric particle that penetrates an ellipsoid back to its
-/// surface and removes the inward part of its velocity.
+/// surface and removes the inward part of its velocity. With [`ProjectionMode::All`], free
+/// particles are tested against every ellipsoid and sticky ones against their parent.
 pub fn project(
     mesh: &mut ParticleMesh,
     ellipsoids: &[EllipsoidFrame],
@@ -220,12 +221,42 @@ pub fn project(
     distance: DistanceMode,
 ) {
     let offset = mesh.collision_offset;
+    if mode == ProjectionMode::All {
+        gather_near(mesh, ellipsoids);
+    }
     for &i in &mesh.dynamic {
         let i = i as usize;
-        match mode {
-            ProjectionMode::ParentOnly => {
-                let e = &ellipsoids[mesh.parent[i] as usize];
-                if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
+        // Sticky particles are held at their distance from the parent by the distance force;
+        // pushing them out of neighbouring ellipsoids would fight it at every joint, where
+        // skin legitimately lies inside the next part. Only free particles roam the body.
+        let all = mode == ProjectionMode::All && mesh.behaviour[i] == Behaviour::Free;
+        if !all {
+            let e = &ellipsoids[mesh.parent[i] as usize];
+            if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
+                mesh.pos[i] = c;
+                let vn = mesh.vel[i].dot(n);
+                if vn < 0.0 {
+                    mesh.vel[i] -= n * vn;
+                }
+            }
+        } else {
+            for ((s, &k), &inv_r) in mesh
+                .near_spheres
+                .iter()
+                .zip(&mesh.near_ids)
+                .zip(&mesh.near_inv_radii)
+            {
+                // Cheap rejects: bounding sphere, then the inside test without a divide.
+                let p = mesh.pos[i];
+                let d = p - Vec3A::from(s.truncate());
+                if d.length_squared() >= s.w {
+                    continue;
+                }
+                let e = &ellipsoids[k as usize];
+                if (e.to_local(p) * inv_r).length_squared() >= 1.0 {
+                    continue;
+                }
+                if let Some((c, n)) = project_out(e, offset, p, distance) {
                     mesh.pos[i] = c;
                     let vn = mesh.vel[i].dot(n);
                     if vn < 0.0 {
@@ -233,22 +264,34 @@ pub fn project(
                     }
                 }
             }
-            ProjectionMode::All => {
-                for e in ellipsoids {
-                    // Cheap reject by bounding sphere before the local transform.
-                    let r = e.max_radius + offset;
-                    if (mesh.pos[i] - e.center).length_squared() >= r * r {
-                        continue;
-                    }
-                    if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
-                        mesh.pos[i] = c;
-                        let vn = mesh.vel[i].dot(n);
-                        if vn < 0.0 {
-                            mesh.vel[i] -= n * vn;
-                        }
-                    }
-                }
-            }
+        }
+    }
+}
+
+/// Broad phase for projection against every ellipsoid: keeps the ellipsoids whose inflated
+/// bounding spheres overlap the box around the mesh's dynamic particles, as compact spheres
+/// the per-particle loop can reject against quickly.
+fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) {
+    let mut lo = Vec3A::splat(f32::INFINITY);
+    let mut hi = Vec3A::splat(f32::NEG_INFINITY);
+    for &i in &mesh.dynamic {
+        let p = mesh.pos[i as usize];
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    mesh.near_spheres.clear();
+    mesh.near_ids.clear();
+    mesh.near_inv_radii.clear();
+    let offset = mesh.collision_offset;
+    for (k, e) in ellipsoids.iter().enumerate() {
+        let r = e.max_radius + offset;
+        // Distance from the sphere's centre to the box, per axis.
+        let gap = (lo - e.center).max(e.center - hi).max(Vec3A::ZERO);
+        if gap.length_squared() < r * r {
+            mesh.near_spheres.push(e.center.extend(r * r));
+            mesh.near_ids.push(k as u32);
+            mesh.near_inv_radii
+                .push(Vec3A::ONE / (e.radii + Vec3A::splat(offset)));
         }
     }
 }

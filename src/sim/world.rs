@@ -254,7 +254,8 @@ pub fn step_mesh(
     }
     let t2 = Instant::now();
     if solver.projection_step {
-        step::project(mesh, ellipsoids, solver.projection, solver.distance);
+        let mode = mesh.params.projection.unwrap_or(solver.projection);
+        step::project(mesh, ellipsoids, mode, solver.distance);
     }
     compute_normals(&mesh.pos, &mesh.triangles, &mut mesh.normals);
     let t3 = Instant::now();

@@ -103,6 +103,8 @@ struct Gfx {
     presenter: Presenter,
     view: Offscreen,
     view_texture: egui::TextureId,
+    /// Target of the recording in progress, kept between its frames.
+    record_target: Option<Offscreen>,
 }
 
 struct App {
@@ -234,6 +236,7 @@ impl App {
             presenter,
             view,
             view_texture,
+            record_target: None,
         })
     }
 
@@ -447,17 +450,21 @@ fn record_step(g: &mut Gfx, v: &mut Viewer) {
         v.finish_recording();
         return;
     }
+    let size = rec.size;
     let stats = world.step();
     v.cache.store(world);
     v.playback.set_frame(world.frame);
     sync_presenter(&mut g.presenter, v);
     let camera = v.camera();
-    let (w, h) = v.view_px;
-    let mut target = Offscreen::new(&g.ctx, w, h);
+    let target = match g.record_target.take() {
+        Some(t) if t.size() == size => t,
+        _ => Offscreen::new(&g.ctx, size.0, size.1),
+    };
+    let target = g.record_target.insert(target);
     let t0 = Instant::now();
     let result = g
         .presenter
-        .draw_offscreen(&g.ctx, &mut target, &v.doc.scene.world, camera);
+        .draw_offscreen(&g.ctx, target, &v.doc.scene.world, camera);
     let render_ms = t0.elapsed().as_secs_f64() * 1e3;
     let written = match result {
         Ok(img) => v.recording.as_mut().map(|r| {

@@ -92,6 +92,8 @@ pub struct Paint {
 pub struct Recording {
     pub recorder: drape::dump::Recorder,
     pub end: u64,
+    /// Image size, fixed for the whole recording (the view's size when it started).
+    pub size: (u32, u32),
 }
 
 /// A message in the status bar.
@@ -418,7 +420,11 @@ impl Viewer {
             Ok(recorder) => {
                 self.playback.playing = false;
                 self.goto(start);
-                self.recording = Some(Recording { recorder, end });
+                self.recording = Some(Recording {
+                    recorder,
+                    end,
+                    size: self.view_px,
+                });
                 self.say(
                     format!("recording frames {start}..={end} to {}", dir.display()),
                     false,

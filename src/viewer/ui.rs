@@ -402,6 +402,12 @@ fn inspector(ui: &mut Ui, v: &mut Viewer) {
                     .text("collision offset (m)"),
             );
             ui.add(egui::Slider::new(&mut p.follow, 0.0..=1.0).text("follow (free)"));
+            ui.horizontal(|ui| {
+                ui.label("project against");
+                ui.radio_value(&mut p.projection, None, "solver's");
+                ui.radio_value(&mut p.projection, Some(ProjectionMode::ParentOnly), "parent");
+                ui.radio_value(&mut p.projection, Some(ProjectionMode::All), "all");
+            });
         });
     let changed_params = p != v.doc.scene.world.meshes[k].params;
     if mode != v.modes[k] {
