@@ -12,4 +12,5 @@ pub mod render;
 pub mod rig;
 pub mod scene;
 pub mod sim;
+pub mod ui;
 pub mod view;

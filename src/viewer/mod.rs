@@ -2,9 +2,6 @@
 //! rendered by the same [`Presenter`] as `drape render` into a texture that egui shows;
 //! the simulation advances in fixed 60 Hz frames through the frame cache.
 
-mod state;
-mod ui;
-
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
@@ -20,7 +17,7 @@ use winit::event::WindowEvent;
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::window::{Window, WindowId};
 
-use state::Viewer;
+use drape::ui::{self, install_fonts, Viewer};
 
 /// How the viewer was started.
 #[derive(Clone, Debug, Default)]
@@ -31,14 +28,6 @@ pub struct ViewOptions {
     pub exit_after_frames: Option<u64>,
     /// Save the window's last image here before exiting.
     pub screenshot: Option<PathBuf>,
-}
-
-/// A screenshot file name in the current folder, unique per second and frame.
-pub fn screenshot_name(frame: u64) -> PathBuf {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    PathBuf::from(format!("drape-screenshot-{secs}-{frame}.png"))
 }
 
 /// Opens the window.
@@ -133,40 +122,6 @@ fn thread_cpu_ms() -> f64 {
     START.get_or_init(Instant::now).elapsed().as_secs_f64() * 1e3
 }
 
-/// egui's bundled fonts, registered by hand (see `../shared/HEADLESS.md`).
-fn install_fonts(ctx: &egui::Context) {
-    let mut fonts = egui::FontDefinitions::empty();
-    let add = |fonts: &mut egui::FontDefinitions, name: &str, bytes: &'static [u8]| {
-        fonts.font_data.insert(
-            name.to_owned(),
-            Arc::new(egui::FontData::from_static(bytes)),
-        );
-    };
-    add(
-        &mut fonts,
-        "Ubuntu-Light",
-        epaint_default_fonts::UBUNTU_LIGHT,
-    );
-    add(&mut fonts, "Hack", epaint_default_fonts::HACK_REGULAR);
-    add(&mut fonts, "egui-icons", epaint_default_fonts::EGUI_ICONS);
-    let fallback = ["egui-icons"];
-    let family = |first: &[&str]| -> Vec<String> {
-        first
-            .iter()
-            .chain(&fallback)
-            .map(|s| (*s).to_owned())
-            .collect()
-    };
-    fonts
-        .families
-        .insert(egui::FontFamily::Proportional, family(&["Ubuntu-Light"]));
-    fonts.families.insert(
-        egui::FontFamily::Monospace,
-        family(&["Hack", "Ubuntu-Light"]),
-    );
-    ctx.set_fonts(fonts);
-}
-
 impl App {
     fn init(&mut self, event_loop: &ActiveEventLoop) -> Result<Gfx> {
         let render = &self.viewer.doc.scene.file.render;
@@ -257,9 +212,15 @@ impl App {
         let ectx = g.egui.egui_ctx().clone();
         let texture = g.view_texture;
         let out = ectx.run_ui(raw, |ui| ui::build(ui, v, texture));
-        g.egui
-            .handle_platform_output(&g.window, out.platform_output);
-        let prims = ectx.tessellate(out.shapes, out.pixels_per_point);
+        let egui::FullOutput {
+            platform_output,
+            mut textures_delta,
+            shapes,
+            pixels_per_point,
+            ..
+        } = out;
+        g.egui.handle_platform_output(&g.window, platform_output);
+        let prims = ectx.tessellate(shapes, pixels_per_point);
         let ui_ms = thread_cpu_ms() - t_ui;
         self.ui_total_ms += ui_ms;
 
@@ -299,7 +260,7 @@ impl App {
 
         // egui over the window.
         let t_draw = Instant::now();
-        for (id, deltas) in &out.textures_delta.set {
+        for (id, deltas) in &textures_delta.set {
             for delta in deltas {
                 g.egui_renderer
                     .update_texture(&g.ctx.device, &g.ctx.queue, *id, delta);
@@ -307,7 +268,7 @@ impl App {
         }
         let screen = egui_wgpu::ScreenDescriptor {
             size_in_pixels: [g.config.width, g.config.height],
-            pixels_per_point: out.pixels_per_point,
+            pixels_per_point,
         };
         let frame = match g.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f)
@@ -362,9 +323,11 @@ impl App {
             }
             let _ = &mut shot;
         }
-        for id in &out.textures_delta.free {
+        for id in &textures_delta.free {
             g.egui_renderer.free_texture(id);
         }
+        // Applied above; egui checks in debug builds that none is dropped unapplied.
+        textures_delta.clear();
         draw_ms += t_draw.elapsed().as_secs_f64() * 1e3;
         v.timings.render(upload_ms, draw_ms, ui_ms);
         if exit_now {

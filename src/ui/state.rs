@@ -4,11 +4,11 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use drape::present::scene_camera;
-use drape::render::Camera;
-use drape::scene::EllipsoidView;
-use drape::sim::{seek, Behaviour, FrameCache, FrameStats};
-use drape::view::{heat, Brush, Document, OrbitCamera, Playback, Reload, Shading, Stroke};
+use crate::present::scene_camera;
+use crate::render::Camera;
+use crate::scene::EllipsoidView;
+use crate::sim::{seek, Behaviour, FrameCache, FrameStats};
+use crate::view::{heat, Brush, Document, OrbitCamera, Playback, Reload, Shading, Stroke};
 use glam::Vec3;
 
 /// Most memory the frame cache may hold.
@@ -90,7 +90,7 @@ pub struct Paint {
 
 /// A recording in progress: one frame per redraw.
 pub struct Recording {
-    pub recorder: drape::dump::Recorder,
+    pub recorder: crate::dump::Recorder,
     pub end: u64,
     /// Image size, fixed for the whole recording (the view's size when it started).
     pub size: (u32, u32),
@@ -251,7 +251,7 @@ impl Viewer {
         if !self.follow {
             return Vec3::ZERO;
         }
-        drape::present::follow_shift(&self.doc.scene.world)
+        crate::present::follow_shift(&self.doc.scene.world)
     }
 
     pub fn camera(&self) -> Camera {
@@ -333,7 +333,7 @@ impl Viewer {
         let ahead = frame.saturating_sub(world.frame);
         let continues = world.frame + 1 >= self.cache.len() as u64;
         let simulated = if frame > world.frame
-            && ahead <= drape::view::playback::MAX_FRAMES_PER_ADVANCE
+            && ahead <= crate::view::playback::MAX_FRAMES_PER_ADVANCE
             && continues
             && !self.cache.contains(frame)
         {
@@ -376,7 +376,7 @@ impl Viewer {
         let Some(m) = self.doc.scene.world.meshes.get(k) else {
             return false;
         };
-        let hit = drape::view::pick(&m.pos, &m.triangles, origin, dir);
+        let hit = crate::view::pick(&m.pos, &m.triangles, origin, dir);
         self.paint.hover = hit.map(|(_, p)| p);
         let Some((_, p)) = hit else {
             return false;
@@ -416,7 +416,7 @@ impl Viewer {
         let start = self.playback.start;
         let end = self.playback.end;
         let dir = PathBuf::from(&self.record_dir);
-        match drape::dump::Recorder::new(&dir, (end - start) as u32) {
+        match crate::dump::Recorder::new(&dir, (end - start) as u32) {
             Ok(recorder) => {
                 self.playback.playing = false;
                 self.goto(start);
@@ -447,7 +447,7 @@ impl Viewer {
                 format!(
                     "saved {} (previous version in {})",
                     p.display(),
-                    drape::view::backup_path(&p).display()
+                    crate::view::backup_path(&p).display()
                 ),
                 false,
             ),

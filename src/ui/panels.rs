@@ -1,9 +1,9 @@
 //! The viewer's panels: outliner, garment inspector, painting, forces, solver, debug views,
 //! timing, camera, the timeline and the 3D view itself.
 
-use drape::scene::EllipsoidView;
-use drape::sim::{Behaviour, DistanceMode, Integrator, MeshParams, ProjectionMode};
-use drape::view::{heat, view_ray, Shading, ViewPreset};
+use crate::scene::EllipsoidView;
+use crate::sim::{Behaviour, DistanceMode, Integrator, MeshParams, ProjectionMode};
+use crate::view::{heat, view_ray, Shading, ViewPreset};
 use egui::{Color32, Key, PointerButton, Rect, Sense, Ui};
 
 use super::state::{GarmentMode, Viewer};
@@ -317,7 +317,7 @@ fn outliner(ui: &mut Ui, v: &mut Viewer) {
                     (
                         m.name.clone(),
                         m.len(),
-                        d.kind == drape::scene::MeshKind::Skin,
+                        d.kind == crate::scene::MeshKind::Skin,
                     )
                 })
                 .collect();
