@@ -944,6 +944,7 @@ fn scene(
         camera,
         lights: default_lights(),
         render: RenderDesc::default(),
+        face: None,
     }
 }
 

@@ -43,6 +43,134 @@ pub struct Presenter {
     pub brush: Option<(Vec3, f32)>,
     colors: Vec<Vec<[f32; 3]>>,
     scratch: Vec<f32>,
+    face: FaceDraw,
+    /// Draw the face (when the scene has one).
+    pub face_visible: bool,
+    /// Draw the face's feature points and muscles.
+    pub face_overlays: bool,
+}
+
+/// The face's meshes in face space, and scratch for their world-space copies.
+struct FaceDraw {
+    /// (triangles as indices, rest positions, rest normals, rides on the jaw, colour, roughness)
+    parts: Vec<FacePart>,
+    mask_indices: Vec<u32>,
+    mask_color: [f32; 3],
+    pos: Vec<Vec<glam::Vec3A>>,
+    nrm: Vec<Vec<glam::Vec3A>>,
+}
+
+struct FacePart {
+    name: String,
+    indices: Vec<u32>,
+    rest: Vec<glam::Vec3A>,
+    normals: Vec<glam::Vec3A>,
+    on_jaw: bool,
+    color: [f32; 3],
+    roughness: f32,
+}
+
+impl FaceDraw {
+    fn new(scene: &LoadedScene) -> Self {
+        let Some(f) = (scene.world.face.as_ref()).zip(scene.face.as_ref()) else {
+            return Self {
+                parts: Vec::new(),
+                mask_indices: Vec::new(),
+                mask_color: [0.0; 3],
+                pos: Vec::new(),
+                nrm: Vec::new(),
+            };
+        };
+        let (attached, loaded) = f;
+        let mut parts = Vec::new();
+        for look in &loaded.looks {
+            let Some(m) = loaded.parts.extract_group(&look.group) else {
+                continue;
+            };
+            let rest: Vec<glam::Vec3A> = m.positions.iter().map(|&p| p.into()).collect();
+            let mut normals = vec![glam::Vec3A::Y; rest.len()];
+            crate::geometry::compute_normals(&rest, &m.triangles, &mut normals);
+            parts.push(FacePart {
+                name: look.group.clone(),
+                indices: m.triangles.as_flattened().to_vec(),
+                rest,
+                normals,
+                on_jaw: look.on_jaw,
+                color: [look.color.0, look.color.1, look.color.2],
+                roughness: look.roughness,
+            });
+        }
+        let n = 1 + parts.len();
+        Self {
+            mask_indices: attached.sim.triangles.as_flattened().to_vec(),
+            mask_color: [0.8, 0.6, 0.48],
+            pos: vec![Vec::new(); n],
+            nrm: vec![Vec::new(); n],
+            parts,
+        }
+    }
+
+    fn statics(&self) -> Vec<MeshStatic<'_>> {
+        if self.mask_indices.is_empty() {
+            return Vec::new();
+        }
+        let mut v = vec![MeshStatic {
+            name: "face",
+            indices: &self.mask_indices,
+            vertex_count: (self.mask_indices.iter().max().map_or(0, |m| m + 1)),
+            color: self.mask_color,
+            double_sided: true,
+            roughness: 0.6,
+        }];
+        v.extend(self.parts.iter().map(|p| MeshStatic {
+            name: &p.name,
+            indices: &p.indices,
+            vertex_count: p.rest.len() as u32,
+            color: p.color,
+            double_sided: false,
+            roughness: p.roughness,
+        }));
+        v
+    }
+
+    /// World-space positions and normals of the mask and parts for the current frame.
+    fn update(&mut self, world: &World) {
+        let Some(f) = &world.face else {
+            return;
+        };
+        if self.pos.is_empty() {
+            return;
+        }
+        let to_world = f.to_world(&world.skinning);
+        let jaw = to_world * f.sim.jaw_transform();
+        let place = |pos: &mut Vec<glam::Vec3A>,
+                     nrm: &mut Vec<glam::Vec3A>,
+                     m: glam::Affine3A,
+                     p: &[glam::Vec3A],
+                     n: &[glam::Vec3A]| {
+            pos.clear();
+            pos.extend(p.iter().map(|&q| m.transform_point3a(q)));
+            nrm.clear();
+            nrm.extend(n.iter().map(|&q| m.transform_vector3a(q)));
+        };
+        place(
+            &mut self.pos[0],
+            &mut self.nrm[0],
+            to_world,
+            &f.sim.pos,
+            &f.sim.normals,
+        );
+        for (k, part) in self.parts.iter().enumerate() {
+            let m = if part.on_jaw { jaw } else { to_world };
+            place(
+                &mut self.pos[k + 1],
+                &mut self.nrm[k + 1],
+                m,
+                &part.rest,
+                &part.normals,
+            );
+        }
+    }
 }
 
 impl Presenter {
@@ -62,6 +190,9 @@ impl Presenter {
                 roughness: d.material.roughness,
             })
             .collect();
+        let face = FaceDraw::new(scene);
+        let mut statics = statics;
+        statics.extend(face.statics());
         let renderer = Renderer::new(device, format, scene.file.render.msaa, &statics);
         Self {
             renderer,
@@ -84,6 +215,9 @@ impl Presenter {
             brush: None,
             colors: vec![Vec::new(); world.meshes.len()],
             scratch: Vec::new(),
+            face_visible: scene.file.face.as_ref().is_some_and(|f| f.visible),
+            face_overlays: false,
+            face,
         }
     }
 
@@ -151,7 +285,30 @@ impl Presenter {
         for (m, out) in world.meshes.iter().zip(self.colors.iter_mut()) {
             heat::colors(self.shading, m, &world.frames, &mut self.scratch, out);
         }
-        let frames: Vec<MeshFrame<'_>> = world
+        self.face.update(world);
+        if self.face_overlays {
+            if let Some(f) = &world.face {
+                let m = f.to_world(&world.skinning);
+                let pts: Vec<glam::Vec3A> = f
+                    .sim
+                    .points
+                    .iter()
+                    .map(|(_, v)| m.transform_point3a(f.sim.pos[*v as usize]))
+                    .collect();
+                let colors = vec![[1.0, 0.2, 0.2, 1.0]; pts.len()];
+                render::push_particle_crosses(&pts, &colors, 0.003, &mut self.lines);
+                let muscle_springs = &f.sim.springs[f.sim.edge_springs..];
+                let world_pos: Vec<glam::Vec3A> =
+                    f.sim.pos.iter().map(|&p| m.transform_point3a(p)).collect();
+                render::push_spring_lines(
+                    &world_pos,
+                    muscle_springs,
+                    [0.3, 0.5, 1.0, 0.7],
+                    &mut self.lines,
+                );
+            }
+        }
+        let mut frames: Vec<MeshFrame<'_>> = world
             .meshes
             .iter()
             .zip(&self.colors)
@@ -163,6 +320,14 @@ impl Presenter {
                 vertex_colors: (c.len() == m.len()).then_some(c.as_slice()),
             })
             .collect();
+        for (p, n) in self.face.pos.iter().zip(&self.face.nrm) {
+            frames.push(MeshFrame {
+                positions: p,
+                normals: n,
+                visible: self.face_visible && !p.is_empty(),
+                vertex_colors: None,
+            });
+        }
         let input = FrameInput {
             camera,
             lights: &self.lights,

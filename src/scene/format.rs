@@ -31,6 +31,34 @@ pub struct SceneFile {
     /// Render settings.
     #[serde(default)]
     pub render: RenderDesc,
+    /// A talking face on the character's head.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub face: Option<FaceDesc>,
+}
+
+/// The face and what drives it. At most one of `track`, `fap` and `speech` is given; with
+/// none the face holds its neutral expression.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaceDesc {
+    /// Face description ([`crate::scene::face::FaceFile`]).
+    pub file: String,
+    /// Joint that carries the face.
+    pub joint: String,
+    /// Where the face's origin (the skull's centre) sits in the skeleton's rest pose, metres.
+    pub offset: Vec3,
+    /// A 60 Hz feature-point track (CSV, see the README).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub track: Option<String>,
+    /// An MPEG-4 FAP file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fap: Option<String>,
+    /// A sentence to speak (a generated track).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speech: Option<String>,
+    /// Whether it is drawn.
+    #[serde(default = "yes")]
+    pub visible: bool,
 }
 
 /// Skeleton, ellipsoids, skin and garments.

@@ -2,6 +2,7 @@
 //! a [`World`]. This is the only place the simulation meets files.
 
 pub mod error;
+pub mod face;
 pub mod format;
 pub mod obj;
 pub mod source;
@@ -32,6 +33,8 @@ pub struct LoadedScene {
     pub trimeshes: Vec<TriMesh>,
     /// Every file the scene read, for reload-on-change.
     pub files: Vec<PathBuf>,
+    /// The face's look (parts, texture), when the scene has a face.
+    pub face: Option<face::LoadedFace>,
 }
 
 /// Parses RON text into `T`, with file/line/column errors.
@@ -107,15 +110,91 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
         ));
         trimeshes.push(tri);
     }
+    let face_joint = match &file.face {
+        Some(d) => Some(body.skeleton.find(&d.joint).ok_or_else(|| {
+            LoadError::near(
+                &path,
+                &text,
+                &format!("\"{}\"", d.joint),
+                format!("the face rides on unknown joint `{}`", d.joint),
+            )
+        })?),
+        None => None,
+    };
     let mut world = World::new(body, clip, meshes, file.forces.clone(), file.solver.clone());
     world.clip_speed = file.motion.speed;
+    let mut loaded_face = None;
+    if let (Some(d), Some(joint)) = (&file.face, face_joint) {
+        let (lf, track) = load_face_and_track(src, &path, &text, d, &mut files)?;
+        let sim = crate::face::FaceSim::new(&lf.model, lf.params.clone(), track);
+        world.face = Some(crate::sim::AttachedFace {
+            sim,
+            joint,
+            offset: d.offset,
+            ms: 0.0,
+        });
+        world.reset();
+        loaded_face = Some(lf);
+    }
     Ok(LoadedScene {
         path,
         file,
         world,
         trimeshes,
         files,
+        face: loaded_face,
     })
+}
+
+/// The face a scene names and the track that drives it (from a track file, a FAP file or a
+/// sentence; neutral when none is given).
+fn load_face_and_track(
+    src: &dyn AssetSource,
+    scene_path: &Path,
+    scene_text: &str,
+    d: &FaceDesc,
+    files: &mut Vec<PathBuf>,
+) -> Result<(face::LoadedFace, crate::face::Track), LoadError> {
+    let fps = 60.0;
+    let given = [d.track.is_some(), d.fap.is_some(), d.speech.is_some()]
+        .iter()
+        .filter(|b| **b)
+        .count();
+    if given > 1 {
+        return Err(LoadError::near(
+            scene_path,
+            scene_text,
+            "face",
+            "the face names more than one of `track`, `fap` and `speech`: expected at most one",
+        ));
+    }
+    let face_path = source::resolve(scene_path, &d.file);
+    let lf = face::load_face(src, &face_path)?;
+    files.extend(lf.files.iter().cloned());
+    let model = &lf.model;
+    let neutral = model.neutral();
+    let track = if let Some(t) = &d.track {
+        let p = source::resolve(scene_path, t);
+        let text = src.read(&p)?;
+        let track = face::parse_track(&p, &text, fps)?;
+        files.push(p);
+        track
+    } else if let Some(f) = &d.fap {
+        let p = source::resolve(scene_path, f);
+        let text = src.read(&p)?;
+        let fap = face::parse_fap(&p, &text)?;
+        files.push(p);
+        face::fap_to_track(&fap, &neutral, &model.fapu(), fps)
+    } else if let Some(sentence) = &d.speech {
+        crate::face::speech::speech_track(sentence, &neutral, model.jaw_pivot, model.jaw_axis, fps)
+    } else {
+        crate::face::Track {
+            fps,
+            points: neutral.iter().map(|(id, _)| *id).collect(),
+            frames: vec![neutral.iter().map(|(_, p)| *p).collect()],
+        }
+    };
+    Ok((lf, track))
 }
 
 fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), LoadError> {

@@ -8,6 +8,14 @@ use super::error::LoadError;
 pub trait AssetSource {
     /// The file's text.
     fn read(&self, path: &Path) -> Result<String, LoadError>;
+
+    /// The file decoded as an image (PNG), as RGBA.
+    fn read_image(&self, path: &Path) -> Result<image::RgbaImage, LoadError> {
+        Err(LoadError::file(
+            path,
+            "images cannot be read from this source",
+        ))
+    }
 }
 
 /// The real file system.
@@ -17,6 +25,14 @@ impl AssetSource for FsSource {
     fn read(&self, path: &Path) -> Result<String, LoadError> {
         std::fs::read_to_string(path)
             .map_err(|e| LoadError::file(path, format!("cannot read file: {e}")))
+    }
+
+    fn read_image(&self, path: &Path) -> Result<image::RgbaImage, LoadError> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| LoadError::file(path, format!("cannot read file: {e}")))?;
+        image::load_from_memory(&bytes)
+            .map(|i| i.to_rgba8())
+            .map_err(|e| LoadError::file(path, format!("expected a PNG image: {e}")))
     }
 }
 

@@ -74,8 +74,14 @@ impl FrameCache {
         for m in &world.meshes {
             self.data.extend(m.pos.iter().map(|&p| Vec3::from(p)));
         }
+        if let Some(f) = &world.face {
+            self.data.extend(f.sim.pos.iter().map(|&p| Vec3::from(p)));
+        }
         for m in &world.meshes {
             self.data.extend(m.vel.iter().map(|&v| Vec3::from(v)));
+        }
+        if let Some(f) = &world.face {
+            self.data.extend(f.sim.vel.iter().map(|&v| Vec3::from(v)));
         }
         self.times.push(world.time);
         true
@@ -108,6 +114,14 @@ impl FrameCache {
             }
             crate::geometry::compute_normals(&m.pos, &m.triangles, &mut m.normals);
             offset += len;
+        }
+        if let Some(f) = &mut world.face {
+            let len = f.sim.len();
+            f.sim.restore(
+                frame as usize,
+                &pos[offset..offset + len],
+                &vel[offset..offset + len],
+            );
         }
         true
     }

@@ -11,4 +11,4 @@ pub use mesh::{BindOptions, ParticleMesh};
 pub use params::{
     Behaviour, DistanceMode, Forces, Integrator, MeshParams, ProjectionMode, SolverParams, Wind,
 };
-pub use world::{FrameStats, StageTimes, World};
+pub use world::{AttachedFace, FrameStats, StageTimes, World};

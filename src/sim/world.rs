@@ -24,6 +24,8 @@ pub struct StageTimes {
     pub springs_ms: f64,
     /// Step (3), projection, plus normals.
     pub projection_ms: f64,
+    /// The face's four steps.
+    pub face_ms: f64,
 }
 
 /// What one frame did.
@@ -79,6 +81,33 @@ pub struct World {
     pub mesh_ms: Vec<f64>,
     rotations: Vec<Quat>,
     joint_world: Vec<Affine3A>,
+    /// A talking face riding on a joint, stepped with the body.
+    pub face: Option<AttachedFace>,
+}
+
+/// A face and where it rides: face space is carried by a joint's skinning matrix after
+/// being placed at `offset` in the rest pose.
+#[derive(Clone, Debug)]
+pub struct AttachedFace {
+    /// The simulation.
+    pub sim: crate::face::FaceSim,
+    /// Carrying joint.
+    pub joint: u32,
+    /// Face origin in the rest pose, metres.
+    pub offset: glam::Vec3,
+    /// Milliseconds of the last face step.
+    pub ms: f64,
+}
+
+impl AttachedFace {
+    /// Face space → world space for the current pose.
+    pub fn to_world(&self, skinning: &[Affine3A]) -> Affine3A {
+        let s = skinning
+            .get(self.joint as usize)
+            .copied()
+            .unwrap_or(Affine3A::IDENTITY);
+        s * Affine3A::from_translation(self.offset)
+    }
 }
 
 impl World {
@@ -110,6 +139,7 @@ impl World {
             skinning: vec![Affine3A::IDENTITY; joints],
             rotations: vec![Quat::IDENTITY; joints],
             joint_world: vec![Affine3A::IDENTITY; joints],
+            face: None,
         };
         debug_assert_eq!(w.ellipsoids.len(), n_ell);
         w.refresh_substeps();
@@ -142,9 +172,10 @@ impl World {
             .collect()
     }
 
-    /// Total particle count.
+    /// Total particle count (meshes and face).
     pub fn particle_count(&self) -> usize {
-        self.meshes.iter().map(|m| m.len()).sum()
+        self.meshes.iter().map(|m| m.len()).sum::<usize>()
+            + self.face.as_ref().map_or(0, |f| f.sim.len())
     }
 
     /// Back to time zero, every particle at its geometric target.
@@ -154,6 +185,9 @@ impl World {
         self.pose(0.0);
         for m in &mut self.meshes {
             m.reset(&self.skinning);
+        }
+        if let Some(f) = &mut self.face {
+            f.sim.goto(0);
         }
     }
 
@@ -224,6 +258,15 @@ impl World {
                     .max_penetration_m
                     .max(step::max_penetration(mesh, &self.frames));
                 stats.max_stretch_ratio = stats.max_stretch_ratio.max(step::max_stretch(mesh));
+            }
+        }
+        if let Some(f) = &mut self.face {
+            let t = Instant::now();
+            f.sim.step();
+            f.ms = ms(t);
+            times.face_ms = f.ms;
+            if self.diagnostics {
+                stats.max_penetration_m = stats.max_penetration_m.max(f.sim.max_penetration());
             }
         }
         stats.times = times;

@@ -1,0 +1,636 @@
+//! The face as a particle-spring system driven by feature points, after section 4 of the
+//! paper. Set-up (once per speaker): influence weights, fitting of the generic mask to the
+//! speaker's neutral face. Per 60 Hz frame: (1) move particles by the feature points'
+//! displacements, (2) infer the jaw rotation and carry the jaw, (3) an explicit-Euler pass
+//! over edge and muscle springs, (4) project particles out of the skull and jaw ellipsoids.
+
+use glam::{Mat3, Quat, Vec3, Vec3A};
+
+use super::fdp::{self, FpId};
+use super::model::{FaceModel, FaceParams};
+use crate::geometry::ellipsoid::{local_normal, local_radial_project};
+use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
+use crate::sim::mesh::unique_edges;
+
+/// 3D feature-point positions over time (face space, metres).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Track {
+    /// Frames per second.
+    pub fps: f32,
+    /// The points, in the order of each frame's positions.
+    pub points: Vec<FpId>,
+    /// Per frame, one position per point.
+    pub frames: Vec<Vec<Vec3>>,
+}
+
+impl Track {
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Whether it has no frames.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// Position of point `id` in `frame`.
+    pub fn position(&self, frame: usize, id: FpId) -> Option<Vec3> {
+        let k = self.points.iter().position(|p| *p == id)?;
+        self.frames.get(frame).and_then(|f| f.get(k)).copied()
+    }
+}
+
+/// What fitting the generic face to a speaker did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FitReport {
+    /// Interpolation steps taken.
+    pub steps: u32,
+    /// Relaxation iterations over all steps.
+    pub iterations: u32,
+    /// Fastest particle speed at the end (m/s): the residual of the relaxation.
+    pub residual: f32,
+    /// Largest distance between a fitted feature point and the speaker's (metres).
+    pub max_point_error: f32,
+    /// Whether every step relaxed below the tolerance.
+    pub converged: bool,
+}
+
+/// Least-squares affine map `p ↦ m p + t` taking `from` onto `to` (identity when there are
+/// too few points).
+fn fit_affine(from: &[Vec3], to: &[Vec3]) -> (Mat3, Vec3) {
+    if from.len() < 4 {
+        return (Mat3::IDENTITY, Vec3::ZERO);
+    }
+    let n = from.len() as f32;
+    let cf = from.iter().copied().sum::<Vec3>() / n;
+    let ct = to.iter().copied().sum::<Vec3>() / n;
+    // m = (Σ t' f'ᵀ)(Σ f' f'ᵀ)⁻¹ with centred points.
+    let mut a = Mat3::ZERO;
+    let mut b = Mat3::ZERO;
+    for (f, t) in from.iter().zip(to) {
+        let f = *f - cf;
+        let t = *t - ct;
+        a += Mat3::from_cols(t * f.x, t * f.y, t * f.z);
+        b += Mat3::from_cols(f * f.x, f * f.y, f * f.z);
+    }
+    if b.determinant().abs() < 1e-18 {
+        return (Mat3::IDENTITY, ct - cf);
+    }
+    let m = a * b.inverse();
+    (m, ct - m * cf)
+}
+
+/// The simulated face.
+#[derive(Clone, Debug)]
+pub struct FaceSim {
+    /// Parameters.
+    pub params: FaceParams,
+    /// The individual face at rest (after fitting), face space.
+    pub rest: Vec<Vec3A>,
+    /// Current positions.
+    pub pos: Vec<Vec3A>,
+    /// Velocities.
+    pub vel: Vec<Vec3A>,
+    force: Vec<Vec3A>,
+    /// 1 / mass; zero for pinned particles (border and feature points).
+    pub inv_mass: Vec<f32>,
+    /// Springs: the mesh's edges first, then the muscles'.
+    pub springs: Vec<[u32; 2]>,
+    /// Rest length per spring, metres.
+    pub spring_rest: Vec<f32>,
+    /// Stiffness per spring, N/m.
+    pub spring_k: Vec<f32>,
+    /// Number of edge springs (the rest are muscle springs).
+    pub edge_springs: usize,
+    /// Triangles.
+    pub triangles: Vec<[u32; 3]>,
+    /// Vertex normals, refreshed every frame.
+    pub normals: Vec<Vec3A>,
+    /// Feature points with a mask vertex.
+    pub points: Vec<(FpId, u32)>,
+    /// Per vertex: start of its influences in `infl_point` / `infl_weight` (CSR).
+    infl_start: Vec<u32>,
+    /// Index into the track's points.
+    infl_point: Vec<u32>,
+    infl_weight: Vec<f32>,
+    /// Per track point: the vertex it pins, if the point has one.
+    track_vertex: Vec<u32>,
+    /// Vertices step 1 moves (influenced or pinned by a driven point).
+    moved: Vec<bool>,
+    /// Vertices the jaw carries.
+    jaw_vertex: Vec<bool>,
+    /// Skull ellipsoids (fitted), fixed.
+    pub skull: Vec<Ellipsoid>,
+    /// Jaw ellipsoids at rest (fitted).
+    pub jaw_rest: Vec<Ellipsoid>,
+    /// Jaw ellipsoids posed for the current frame.
+    pub jaw: Vec<Ellipsoid>,
+    frames: Vec<EllipsoidFrame>,
+    /// Jaw pivot (fitted).
+    pub jaw_pivot: Vec3,
+    /// Jaw axis.
+    pub jaw_axis: Vec3,
+    /// Current jaw rotation, radians (positive opens).
+    pub jaw_angle: f32,
+    /// The driving track (may be empty).
+    pub track: Track,
+    /// Track frame shown.
+    pub frame: usize,
+    /// What fitting did.
+    pub fit: FitReport,
+}
+
+impl FaceSim {
+    /// Sets the face up for `track`: fits the generic model to the speaker's neutral face
+    /// (the track's first frame), binds every vertex to the feature points near it, and
+    /// puts the face at frame 0. Points of the track the model does not define are ignored.
+    pub fn new(model: &FaceModel, params: FaceParams, track: Track) -> Self {
+        let n = model.positions.len();
+        let edges = unique_edges(&model.triangles);
+        let generic: Vec<Vec3A> = model.positions.iter().map(|&p| p.into()).collect();
+
+        // Speaker targets for every feature point: the track's neutral positions where it has
+        // them, the generic ones carried by a best-fit affine map elsewhere.
+        let tracked: Vec<(usize, Vec3)> = model
+            .points
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (id, _))| track.position(0, *id).map(|p| (k, p)))
+            .collect();
+        let from: Vec<Vec3> = tracked
+            .iter()
+            .map(|&(k, _)| model.positions[model.points[k].1 as usize])
+            .collect();
+        let to: Vec<Vec3> = tracked.iter().map(|&(_, p)| p).collect();
+        let (m, t) = fit_affine(&from, &to);
+        let targets: Vec<Vec3> = model
+            .points
+            .iter()
+            .enumerate()
+            .map(|(k, (_, v))| {
+                tracked
+                    .iter()
+                    .find(|(j, _)| *j == k)
+                    .map_or(m * model.positions[*v as usize] + t, |(_, p)| *p)
+            })
+            .collect();
+        let scale = Vec3::new(m.x_axis.length(), m.y_axis.length(), m.z_axis.length());
+        let carry = |e: &Ellipsoid| {
+            Ellipsoid::new(
+                m * Vec3::from(e.center) + t,
+                e.rotation,
+                Vec3::from(e.radii) * scale,
+            )
+        };
+        let skull: Vec<Ellipsoid> = model.skull.iter().map(carry).collect();
+        let jaw_rest: Vec<Ellipsoid> = model.jaw.iter().map(carry).collect();
+        let jaw_pivot = m * model.jaw_pivot + t;
+
+        let mut pinned = vec![false; n];
+        for &b in &model.border {
+            pinned[b as usize] = true;
+        }
+        for (_, v) in &model.points {
+            pinned[*v as usize] = true;
+        }
+        let inv_mass: Vec<f32> = pinned
+            .iter()
+            .map(|&p| if p { 0.0 } else { 1.0 / params.particle_mass })
+            .collect();
+
+        let mut sim = Self {
+            rest: generic.clone(),
+            pos: generic.clone(),
+            vel: vec![Vec3A::ZERO; n],
+            force: vec![Vec3A::ZERO; n],
+            inv_mass,
+            springs: edges.clone(),
+            spring_rest: vec![0.0; edges.len()],
+            spring_k: vec![params.stiffness; edges.len()],
+            edge_springs: edges.len(),
+            triangles: model.triangles.clone(),
+            normals: vec![Vec3A::Z; n],
+            points: model.points.clone(),
+            infl_start: Vec::new(),
+            infl_point: Vec::new(),
+            infl_weight: Vec::new(),
+            track_vertex: Vec::new(),
+            moved: vec![false; n],
+            jaw_vertex: vec![false; n],
+            frames: Vec::with_capacity(skull.len() + jaw_rest.len()),
+            skull,
+            jaw: jaw_rest.clone(),
+            jaw_rest,
+            jaw_pivot,
+            jaw_axis: model.jaw_axis.normalize_or(Vec3::X),
+            jaw_angle: 0.0,
+            frame: 0,
+            fit: FitReport::default(),
+            params,
+            track,
+        };
+        sim.fit_to(&generic, &model.points, &targets, m, t);
+        sim.bind(model);
+        sim.pose_jaw();
+        sim.goto(0);
+        sim
+    }
+
+    /// Fitting: interpolates the feature points from the generic face to the speaker's in
+    /// `fit_steps` steps and relaxes the mesh as a particle-spring system after each, with
+    /// spring rest lengths from the generic mesh carried by the same interpolated affine
+    /// map, until no particle moves faster than `fit_tolerance`.
+    fn fit_to(
+        &mut self,
+        generic: &[Vec3A],
+        points: &[(FpId, u32)],
+        targets: &[Vec3],
+        m: Mat3,
+        t: Vec3,
+    ) {
+        let steps = self.params.fit_steps.max(1);
+        let h = 1.0 / 600.0;
+        let mut report = FitReport {
+            converged: true,
+            ..Default::default()
+        };
+        for s in 1..=steps {
+            let a = s as f32 / steps as f32;
+            let ms = Mat3::IDENTITY * (1.0 - a) + m * a;
+            let ts = t * a;
+            for (k, &[i, j]) in self.springs.iter().enumerate().take(self.edge_springs) {
+                let d = generic[i as usize] - generic[j as usize];
+                self.spring_rest[k] = (ms * Vec3::from(d)).length();
+            }
+            // Free particles start from the affine guess; pinned ones go to their targets.
+            for (i, g) in generic.iter().enumerate() {
+                if s == 1 || self.inv_mass[i] == 0.0 {
+                    self.pos[i] = (ms * Vec3::from(*g) + ts).into();
+                }
+            }
+            for ((_, v), target) in points.iter().zip(targets) {
+                let g = Vec3::from(generic[*v as usize]);
+                self.pos[*v as usize] = g.lerp(*target, a).into();
+            }
+            let mut residual = f32::INFINITY;
+            let mut it = 0;
+            while it < self.params.fit_max_iterations {
+                it += 1;
+                self.spring_forces();
+                residual = 0.0;
+                for i in 0..self.pos.len() {
+                    let w = self.inv_mass[i];
+                    if w == 0.0 {
+                        continue;
+                    }
+                    // Heavily damped, so the relaxation settles instead of ringing.
+                    let v = (self.vel[i] + self.force[i] * w * h) * 0.9;
+                    self.vel[i] = v;
+                    self.pos[i] += v * h;
+                    residual = residual.max(v.length());
+                }
+                if residual < self.params.fit_tolerance && it > 2 {
+                    break;
+                }
+            }
+            report.iterations += it;
+            report.residual = residual;
+            report.converged &= residual < self.params.fit_tolerance;
+        }
+        report.steps = steps;
+        report.max_point_error = points
+            .iter()
+            .zip(targets)
+            .map(|((_, v), p)| Vec3::from(self.pos[*v as usize]).distance(*p))
+            .fold(0.0, f32::max);
+        self.fit = report;
+        // The fitted face is the individual's rest shape.
+        self.rest.clone_from(&self.pos);
+        for (k, &[i, j]) in self.springs.iter().enumerate().take(self.edge_springs) {
+            self.spring_rest[k] = self.rest[i as usize].distance(self.rest[j as usize]);
+        }
+        self.vel.iter_mut().for_each(|v| *v = Vec3A::ZERO);
+    }
+
+    /// Influence weights, lips, jaw binding and muscle springs, for the current track.
+    #[allow(clippy::needless_range_loop)]
+    fn bind(&mut self, model: &FaceModel) {
+        let n = self.rest.len();
+        let radius = self.params.influence_radius;
+        // Track point → the vertex it pins.
+        self.track_vertex = self
+            .track
+            .points
+            .iter()
+            .map(|id| model.vertex_of(*id).unwrap_or(u32::MAX))
+            .collect();
+        let driven: Vec<(u32, Vec3A)> = self
+            .track_vertex
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != u32::MAX)
+            .map(|(k, v)| (k as u32, self.rest[*v as usize]))
+            .collect();
+        let lip_of: Vec<Option<u32>> = (0..n)
+            .map(|v| {
+                model
+                    .lips
+                    .iter()
+                    .find(|(lv, _)| *lv as usize == v)
+                    .and_then(|(_, id)| self.track.points.iter().position(|p| p == id))
+                    .map(|k| k as u32)
+            })
+            .collect();
+        self.infl_start.clear();
+        self.infl_point.clear();
+        self.infl_weight.clear();
+        for v in 0..n {
+            self.infl_start.push(self.infl_point.len() as u32);
+            if self.inv_mass[v] == 0.0 {
+                continue;
+            }
+            if let Some(k) = lip_of[v] {
+                // Lips follow their point exactly.
+                self.infl_point.push(k);
+                self.infl_weight.push(1.0);
+                self.moved[v] = true;
+                continue;
+            }
+            let start = self.infl_point.len();
+            for &(k, p) in &driven {
+                let d = self.rest[v].distance(p);
+                if d < radius {
+                    let w = (1.0 - d / radius).powi(2);
+                    self.infl_point.push(k);
+                    self.infl_weight.push(w);
+                }
+            }
+            let total: f32 = self.infl_weight[start..].iter().sum();
+            if total > 1.0 {
+                for w in &mut self.infl_weight[start..] {
+                    *w /= total;
+                }
+            }
+            self.moved[v] = self.infl_point.len() > start;
+        }
+        self.infl_start.push(self.infl_point.len() as u32);
+        for &k in &self.track_vertex {
+            if k != u32::MAX {
+                self.moved[k as usize] = true;
+            }
+        }
+        for &v in &model.jaw_vertices {
+            self.jaw_vertex[v as usize] = true;
+        }
+        // Muscles: springs from head and tail to each vertex they move, sharing the muscle's
+        // stiffness by where the vertex lies between them.
+        let scale = self.params.muscle_scale;
+        for mu in &model.muscles {
+            let head = mu.head.and_then(|id| model.vertex_of(id));
+            let tail = mu.tail.and_then(|id| model.vertex_of(id));
+            let (hp, tp) = (
+                head.map(|h| self.rest[h as usize]),
+                tail.map(|t| self.rest[t as usize]),
+            );
+            for &v in &mu.vertices {
+                let p = self.rest[v as usize];
+                let s = match (hp, tp) {
+                    (Some(a), Some(b)) => {
+                        let ab = b - a;
+                        ((p - a).dot(ab) / ab.length_squared().max(1e-12)).clamp(0.0, 1.0)
+                    }
+                    (None, Some(_)) => 1.0,
+                    _ => 0.0,
+                };
+                for (end, share) in [(head, 1.0 - s), (tail, s)] {
+                    if let Some(e) = end {
+                        if e != v && share > 0.0 {
+                            self.springs.push([e, v]);
+                            self.spring_rest.push(self.rest[e as usize].distance(p));
+                            self.spring_k.push(mu.stiffness * scale * share);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Whether the face has no particles.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    fn spring_forces(&mut self) {
+        for f in &mut self.force {
+            *f = Vec3A::ZERO;
+        }
+        let c = self.params.damping;
+        for (s, &[a, b]) in self.springs.iter().enumerate() {
+            let (a, b) = (a as usize, b as usize);
+            let d = self.pos[b] - self.pos[a];
+            let len = d.length();
+            if len < 1e-9 {
+                continue;
+            }
+            let dir = d / len;
+            let rel = (self.vel[b] - self.vel[a]).dot(dir);
+            let f = dir * (self.spring_k[s] * (len - self.spring_rest[s]) + c * rel);
+            self.force[a] += f;
+            self.force[b] -= f;
+        }
+    }
+
+    /// The jaw angle the track's points give for `frame`: the rotation about the jaw pivot
+    /// that turns the vector from below the nose to the chin, as it was at start-up, into
+    /// the current one (the paper's angular difference, exact for a rigid jaw about its
+    /// pivot).
+    pub fn jaw_angle_at(&self, frame: usize) -> f32 {
+        let (Some(n0), Some(c0), Some(nt), Some(ct)) = (
+            self.track.position(0, fdp::JAW_TOP),
+            self.track.position(0, fdp::JAW_CHIN),
+            self.track.position(frame, fdp::JAW_TOP),
+            self.track.position(frame, fdp::JAW_CHIN),
+        ) else {
+            return 0.0;
+        };
+        let axis = self.jaw_axis;
+        // Signed angle of a vector about the axis, in the plane normal to it.
+        let (u, w) = axis.any_orthonormal_pair();
+        let angle = |v: Vec3| v.dot(w).atan2(v.dot(u));
+        let want = angle(ct - nt);
+        let rotated =
+            |a: f32| Quat::from_axis_angle(axis, a) * (c0 - self.jaw_pivot) + self.jaw_pivot - nt;
+        let wrap = |x: f32| {
+            (x + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI
+        };
+        let mut a = wrap(want - angle(c0 - n0));
+        // Newton on the residual angle; converges in a few steps.
+        for _ in 0..8 {
+            let r = wrap(angle(rotated(a)) - want);
+            if r.abs() < 1e-7 {
+                break;
+            }
+            let e = 1e-4;
+            let slope = wrap(angle(rotated(a + e)) - angle(rotated(a))) / e;
+            if slope.abs() < 1e-6 {
+                break;
+            }
+            a -= r / slope;
+        }
+        a
+    }
+
+    fn pose_jaw(&mut self) {
+        let q = Quat::from_axis_angle(self.jaw_axis, self.jaw_angle);
+        for (j, r) in self.jaw.iter_mut().zip(&self.jaw_rest) {
+            let c = q * (Vec3::from(r.center) - self.jaw_pivot) + self.jaw_pivot;
+            *j = Ellipsoid::new(c, q * r.rotation, r.radii.into());
+        }
+        self.frames.clear();
+        self.frames
+            .extend(self.skull.iter().chain(&self.jaw).map(EllipsoidFrame::from));
+    }
+
+    /// Puts the face at track frame `frame` at rest (no velocities), as the set-up does.
+    pub fn goto(&mut self, frame: usize) {
+        self.frame = 0;
+        self.jaw_angle = 0.0;
+        self.pos.clone_from(&self.rest);
+        self.vel.iter_mut().for_each(|v| *v = Vec3A::ZERO);
+        self.pose_jaw();
+        for _ in 0..frame.min(self.track.len().saturating_sub(1)) {
+            self.step();
+        }
+        compute_normals(&self.pos, &self.triangles, &mut self.normals);
+    }
+
+    /// One 60 Hz frame: the paper's four steps. Advances to the next track frame (holding
+    /// the last one at the end). Allocates nothing.
+    pub fn step(&mut self) {
+        let prev = self.frame;
+        let next = (prev + 1).min(self.track.len().saturating_sub(1));
+        self.frame = next;
+        // (1) Feature points: pinned points go exactly where the track puts them relative to
+        // the neutral frame; influenced vertices move by the weighted displacements.
+        if next != prev {
+            for v in 0..self.pos.len() {
+                let (a, b) = (self.infl_start[v] as usize, self.infl_start[v + 1] as usize);
+                let mut d = Vec3A::ZERO;
+                for k in a..b {
+                    let j = self.infl_point[k] as usize;
+                    let delta = self.track.frames[next][j] - self.track.frames[prev][j];
+                    d += Vec3A::from(delta) * self.infl_weight[k];
+                }
+                self.pos[v] += d;
+            }
+            for (j, &v) in self.track_vertex.iter().enumerate() {
+                if v != u32::MAX {
+                    let delta = self.track.frames[next][j] - self.track.frames[0][j];
+                    self.pos[v as usize] = self.rest[v as usize] + Vec3A::from(delta);
+                }
+            }
+        }
+        // (2) The jaw: rotate its ellipsoids, and carry the jaw vertices step 1 left alone.
+        let angle = self.jaw_angle_at(next);
+        let turn = Quat::from_axis_angle(self.jaw_axis, angle - self.jaw_angle);
+        self.jaw_angle = angle;
+        self.pose_jaw();
+        let pivot = Vec3A::from(self.jaw_pivot);
+        for v in 0..self.pos.len() {
+            if self.jaw_vertex[v] && !self.moved[v] && self.inv_mass[v] > 0.0 {
+                self.pos[v] = pivot + Vec3A::from(turn * Vec3::from(self.pos[v] - pivot));
+            }
+        }
+        // (3) Springs for every edge and muscle, explicit Euler.
+        let substeps = self.params.substeps.max(1);
+        let h = 1.0 / (self.track.fps.max(1.0) * substeps as f32);
+        let drag = self.params.drag;
+        for _ in 0..substeps {
+            self.spring_forces();
+            for i in 0..self.pos.len() {
+                let w = self.inv_mass[i];
+                if w == 0.0 {
+                    continue;
+                }
+                let v = self.vel[i];
+                let a = self.force[i] * w - v * drag;
+                self.pos[i] += v * h;
+                self.vel[i] = v + a * h;
+            }
+        }
+        // (4) No vertex stays inside the skull or the jaw.
+        self.project();
+        compute_normals(&self.pos, &self.triangles, &mut self.normals);
+    }
+
+    fn project(&mut self) {
+        let off = Vec3A::splat(self.params.collision_offset);
+        for i in 0..self.pos.len() {
+            for e in &self.frames {
+                let radii = e.radii + off;
+                let q = e.to_local(self.pos[i]);
+                if (q / radii).length_squared() < 1.0 {
+                    let c = local_radial_project(q, radii);
+                    self.pos[i] = e.from_local(c);
+                    let nrm = e.rot * local_normal(c, radii);
+                    let vn = self.vel[i].dot(nrm);
+                    if vn < 0.0 {
+                        self.vel[i] -= nrm * vn;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Deepest penetration (metres) of any vertex into a skull or jaw ellipsoid.
+    pub fn max_penetration(&self) -> f32 {
+        let mut worst = 0.0f32;
+        for p in &self.pos {
+            for e in &self.frames {
+                worst = worst.max(-crate::geometry::ellipsoid::local_fast_distance(
+                    e.to_local(*p),
+                    e.radii,
+                ));
+            }
+        }
+        worst
+    }
+
+    /// Puts the face in a saved state: track frame, positions and velocities (as a frame
+    /// cache stores them). The jaw follows from the track.
+    pub fn restore(&mut self, frame: usize, pos: &[Vec3], vel: &[Vec3]) {
+        self.frame = frame.min(self.track.len().saturating_sub(1));
+        for (d, s) in self.pos.iter_mut().zip(pos) {
+            *d = (*s).into();
+        }
+        for (d, s) in self.vel.iter_mut().zip(vel) {
+            *d = (*s).into();
+        }
+        self.jaw_angle = self.jaw_angle_at(self.frame);
+        self.pose_jaw();
+        compute_normals(&self.pos, &self.triangles, &mut self.normals);
+    }
+
+    /// Current position of feature point `id`, if it has a vertex.
+    pub fn point(&self, id: FpId) -> Option<Vec3> {
+        self.points
+            .iter()
+            .find(|(p, _)| *p == id)
+            .map(|(_, v)| self.pos[*v as usize].into())
+    }
+
+    /// Rotation that carries the lower teeth and tongue with the jaw.
+    pub fn jaw_transform(&self) -> glam::Affine3A {
+        let q = Quat::from_axis_angle(self.jaw_axis, self.jaw_angle);
+        let p = Vec3A::from(self.jaw_pivot);
+        glam::Affine3A::from_translation(p.into())
+            * glam::Affine3A::from_quat(q)
+            * glam::Affine3A::from_translation((-p).into())
+    }
+}
