@@ -399,7 +399,7 @@ fn hair(out: &mut TriMesh) {
     let c = Vec3::new(0.0, 0.006, -0.01);
     let keep = |theta: f32, phi: f32| {
         let front = phi.cos();
-        theta > 0.62 + 0.1 * front.max(0.0)
+        theta > 0.5 + 0.1 * front.max(0.0)
             || (front < -0.1 && theta > -0.7)
             || (front < 0.35 && theta > 0.2)
     };
@@ -438,12 +438,75 @@ fn hair(out: &mut TriMesh) {
     ));
 }
 
+/// The back of the head under the hair, so no gap between hair and mask shows the inside.
+fn scalp(out: &mut TriMesh) {
+    let start = out.triangles.len();
+    let base = out.positions.len() as u32;
+    let (rings, segs) = (14usize, 28usize);
+    let r = Vec3::new(0.081, 0.111, 0.097);
+    for i in 0..=rings {
+        let t = PI * i as f32 / rings as f32;
+        for j in 0..segs {
+            let a = 2.0 * PI * j as f32 / segs as f32;
+            out.positions.push(Vec3::new(t.sin() * a.sin(), t.cos(), t.sin() * a.cos()) * r);
+            out.uvs.push(Vec2::ZERO);
+        }
+    }
+    for i in 0..rings {
+        for j in 0..segs {
+            // The crown, and the back of the head below it; the face covers the front.
+            let t = PI * (i as f32 + 0.5) / rings as f32;
+            let a = 2.0 * PI * (j as f32 + 0.5) / segs as f32;
+            if !(t < 0.75 || a.cos() < 0.05) {
+                continue;
+            }
+            let j1 = (j + 1) % segs;
+            let w = segs as u32;
+            let (i, j, j1) = (i as u32, j as u32, j1 as u32);
+            let (a, b, c, d) = (base + i * w + j, base + i * w + j1, base + (i + 1) * w + j1, base + (i + 1) * w + j);
+            out.triangles.push([a, c, b]);
+            out.triangles.push([a, d, c]);
+        }
+    }
+    out.groups.push(("scalp".into(), (start..out.triangles.len()).map(|t| t as u32).collect()));
+}
+
+/// A neck under the face, reaching down into the collar (the skin's own head and neck are
+/// replaced by the face in face scenes).
+fn neck(out: &mut TriMesh) {
+    let start = out.triangles.len();
+    let base = out.positions.len() as u32;
+    let (rings, segs) = (6usize, 20usize);
+    for i in 0..=rings {
+        let y = -0.05 - 0.17 * i as f32 / rings as f32;
+        // Wider where it meets the shoulders.
+        let grow = 1.0 + 0.35 * ((i as f32 / rings as f32) - 0.6).max(0.0) / 0.4;
+        for j in 0..segs {
+            let a = 2.0 * PI * j as f32 / segs as f32;
+            out.positions.push(Vec3::new(0.047 * grow * a.sin(), y, -0.012 + 0.05 * grow * a.cos()));
+            out.uvs.push(Vec2::ZERO);
+        }
+    }
+    for i in 0..rings as u32 {
+        for j in 0..segs as u32 {
+            let j1 = (j + 1) % segs as u32;
+            let a = base + i * segs as u32 + j;
+            let b = base + i * segs as u32 + j1;
+            let c = base + (i + 1) * segs as u32 + j1;
+            let d = base + (i + 1) * segs as u32 + j;
+            out.triangles.push([a, c, b]);
+            out.triangles.push([a, d, c]);
+        }
+    }
+    out.groups.push(("neck".into(), (start..out.triangles.len()).map(|t| t as u32).collect()));
+}
+
 /// The default skin texture: skin tone with darker lips, brows, lid lines and a blush.
 fn texture(m: &Mask) -> image::RgbImage {
     let size = 256u32;
     let mut img = image::RgbImage::new(size, size);
-    let skin = [0.80f32, 0.60, 0.48];
-    let lip = [0.66f32, 0.32, 0.30];
+    let skin = [0.66f32, 0.45, 0.35];
+    let lip = [0.52f32, 0.2, 0.19];
     let brow = [0.28f32, 0.18, 0.12];
     for y in 0..size {
         for x in 0..size {
@@ -499,6 +562,16 @@ fn texture(m: &Mask) -> image::RgbImage {
     }
     let _ = m;
     img
+}
+
+fn part(group: &str, color: (f32, f32, f32), on_jaw: bool, roughness: f32, double_sided: bool) -> PartDesc {
+    PartDesc {
+        group: group.into(),
+        color,
+        on_jaw,
+        roughness,
+        double_sided,
+    }
 }
 
 fn main() -> Res<()> {
@@ -654,13 +727,13 @@ fn main() -> Res<()> {
         &all,
         0.006,
     );
-    let eye_r = 0.0118;
+    let eye_r = 0.0126;
     let mut eyes = Vec::new();
     for side in [1.0f32, -1.0] {
         let s = surface(EYE_PHI * side, ROWS[EYE_ROW]);
         let nrm = (s / (BASE * BASE)).normalize();
         eyes.push(Ellipsoid::new(
-            s - nrm * (eye_r + 0.0015),
+            s - nrm * (eye_r + 0.0006),
             Quat::IDENTITY,
             Vec3::splat(eye_r),
         ));
@@ -668,10 +741,11 @@ fn main() -> Res<()> {
     let mandible = fit_inside(
         Vec3::new(0.0, -0.082, 0.035),
         Vec3::new(0.05, 0.026, 0.055),
-        &lower_pts_pos,
+        &all,
         0.004,
     );
     let jaw_pivot = Vec3::new(0.0, -0.018, -0.012);
+    let _ = &lower_pts_pos;
 
     // Parts.
     let mut parts = TriMesh::default();
@@ -700,26 +774,23 @@ fn main() -> Res<()> {
         ROWS[MOUTH_ROW] - 0.055,
         0.013,
     );
-    let mouth_c = surface(0.0, ROWS[MOUTH_ROW]) - Vec3::new(0.0, 0.004, 0.035);
-    blob(
-        &mut parts,
-        "tongue",
-        mouth_c + Vec3::new(0.0, -0.012, 0.008),
-        Vec3::new(0.02, 0.007, 0.024),
-        8,
-        14,
-        false,
-    );
-    blob(
-        &mut parts,
-        "mouth",
-        mouth_c,
-        Vec3::new(0.03, 0.028, 0.03),
-        10,
-        16,
-        true,
-    );
+    let mouth_c = surface(0.0, ROWS[MOUTH_ROW]) - Vec3::new(0.0, 0.0, 0.04);
+    let tongue_c = mouth_c + Vec3::new(0.0, -0.011, 0.006);
+    blob(&mut parts, "tongue", tongue_c, Vec3::new(0.017, 0.006, 0.022), 8, 14, false);
+    blob(&mut parts, "mouth", mouth_c, Vec3::new(0.024, 0.02, 0.026), 10, 16, true);
+    for (k, e) in eyes.iter().enumerate() {
+        // Iris and pupil: a dark lens on the front of each eyeball.
+        let c = Vec3::from(e.center) + Vec3::new(0.0, 0.0, eye_r - 0.0012);
+        let name = if k == 0 { "iris_l" } else { "iris_r" };
+        blob(&mut parts, name, c, Vec3::new(0.0052, 0.0052, 0.0016), 6, 12, false);
+        // The socket around the eyeball fills the corners of the opening.
+        let socket = if k == 0 { "socket_l" } else { "socket_r" };
+        let sc = Vec3::from(e.center) - Vec3::new(0.0, 0.0, 0.002);
+        blob(&mut parts, socket, sc, Vec3::new(0.018, 0.012, 0.0125), 8, 16, false);
+    }
+    neck(&mut parts);
     hair(&mut parts);
+    scalp(&mut parts);
     let normals_of = |t: &TriMesh| -> Vec<Vec3> {
         let mut n = vec![Vec3A::ZERO; t.positions.len()];
         let pa: Vec<Vec3A> = t.positions.iter().map(|&p| p.into()).collect();
@@ -765,48 +836,19 @@ fn main() -> Res<()> {
         jaw_pivot,
         jaw_axis: Vec3::X,
         parts_look: vec![
-            PartDesc {
-                group: "eye_l".into(),
-                color: (0.92, 0.92, 0.9),
-                on_jaw: false,
-                roughness: 0.2,
-            },
-            PartDesc {
-                group: "eye_r".into(),
-                color: (0.92, 0.92, 0.9),
-                on_jaw: false,
-                roughness: 0.2,
-            },
-            PartDesc {
-                group: "teeth_upper".into(),
-                color: (0.9, 0.88, 0.8),
-                on_jaw: false,
-                roughness: 0.3,
-            },
-            PartDesc {
-                group: "teeth_lower".into(),
-                color: (0.9, 0.88, 0.8),
-                on_jaw: true,
-                roughness: 0.3,
-            },
-            PartDesc {
-                group: "tongue".into(),
-                color: (0.6, 0.2, 0.2),
-                on_jaw: true,
-                roughness: 0.4,
-            },
-            PartDesc {
-                group: "mouth".into(),
-                color: (0.18, 0.04, 0.04),
-                on_jaw: false,
-                roughness: 0.9,
-            },
-            PartDesc {
-                group: "hair".into(),
-                color: (0.12, 0.08, 0.05),
-                on_jaw: false,
-                roughness: 0.9,
-            },
+            part("eye_l", (0.92, 0.92, 0.9), false, 0.2, false),
+            part("eye_r", (0.92, 0.92, 0.9), false, 0.2, false),
+            part("teeth_upper", (0.9, 0.88, 0.8), false, 0.3, false),
+            part("teeth_lower", (0.9, 0.88, 0.8), true, 0.3, false),
+            part("tongue", (0.6, 0.2, 0.2), true, 0.4, false),
+            part("mouth", (0.18, 0.04, 0.04), false, 0.9, false),
+            part("hair", (0.12, 0.08, 0.05), false, 0.9, true),
+            part("scalp", (0.62, 0.4, 0.3), false, 0.7, false),
+            part("iris_l", (0.12, 0.07, 0.04), false, 0.2, false),
+            part("iris_r", (0.12, 0.07, 0.04), false, 0.2, false),
+            part("neck", (0.62, 0.4, 0.3), false, 0.6, false),
+            part("socket_l", (0.32, 0.16, 0.13), false, 0.8, false),
+            part("socket_r", (0.32, 0.16, 0.13), false, 0.8, false),
         ],
         params: FaceParams::default(),
     };
@@ -818,11 +860,8 @@ fn main() -> Res<()> {
     let face = load_face(&FsSource, std::path::Path::new("assets/face/face.ron"))?;
     let model = &face.model;
     let speaker = |p: Vec3| {
-        Vec3::new(
-            p.x * 1.05,
-            p.y * 1.03 - 0.001,
-            p.z * 0.98 + 0.002 * (p.y < -0.04) as i32 as f32,
-        )
+        let forward = 0.002 * smoothstep(-0.02, -0.08, p.y);
+        Vec3::new(p.x * 1.05, p.y * 1.03 - 0.001, p.z * 1.02 + forward)
     };
     let neutral: Vec<(FpId, Vec3)> = model
         .points

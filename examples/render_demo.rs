@@ -221,6 +221,8 @@ fn main() -> anyhow::Result<()> {
             color: [0.52, 0.32, 0.23],
             double_sided: false,
             roughness: 0.55,
+            uvs: None,
+            texture: None,
         },
         MeshStatic {
             name: "top",
@@ -229,6 +231,8 @@ fn main() -> anyhow::Result<()> {
             color: [0.10, 0.20, 0.38],
             double_sided: true,
             roughness: 0.8,
+            uvs: None,
+            texture: None,
         },
         MeshStatic {
             name: "skirt",
@@ -237,6 +241,8 @@ fn main() -> anyhow::Result<()> {
             color: [0.34, 0.035, 0.045],
             double_sided: true,
             roughness: 0.7,
+            uvs: None,
+            texture: None,
         },
     ];
     let ellipsoids = ellipsoids();

@@ -3,16 +3,19 @@
 struct Material {
     // rgb: base colour (linear), a: roughness.
     color: vec4<f32>,
-    // x: use vertex colour, y: double sided.
+    // x: use vertex colour, y: double sided, z: textured.
     flags: vec4<u32>,
 };
 
 @group(1) @binding(0) var<uniform> material: Material;
+@group(1) @binding(1) var albedo_tex: texture_2d<f32>;
+@group(1) @binding(2) var albedo_sampler: sampler;
 
 struct VsIn {
     @location(0) position: vec4<f32>,
     @location(1) normal: vec4<f32>,
     @location(2) color: vec3<f32>,
+    @location(3) uv: vec2<f32>,
 };
 
 struct VsOut {
@@ -20,6 +23,7 @@ struct VsOut {
     @location(0) world: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) color: vec3<f32>,
+    @location(3) uv: vec2<f32>,
 };
 
 @vertex
@@ -29,6 +33,7 @@ fn vs_main(v: VsIn) -> VsOut {
     out.clip = frame.view_proj * vec4<f32>(v.position.xyz, 1.0);
     out.normal = v.normal.xyz;
     out.color = v.color;
+    out.uv = v.uv;
     return out;
 }
 
@@ -43,7 +48,10 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f
         n = -n;
     }
     let v = normalize(frame.eye.xyz - in.world);
-    let albedo = select(material.color.rgb, in.color, material.flags.x != 0u);
+    // Sampled unconditionally: texture sampling must stay in uniform control flow.
+    let texel = textureSample(albedo_tex, albedo_sampler, in.uv).rgb;
+    let base = select(material.color.rgb, material.color.rgb * texel, material.flags.z != 0u);
+    let albedo = select(base, in.color, material.flags.x != 0u);
     let roughness = clamp(material.color.a, 0.0, 1.0);
     let gloss = 1.0 - roughness;
     let shininess = mix(8.0, 96.0, gloss * gloss);

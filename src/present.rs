@@ -56,6 +56,8 @@ struct FaceDraw {
     parts: Vec<FacePart>,
     mask_indices: Vec<u32>,
     mask_color: [f32; 3],
+    mask_uvs: Vec<glam::Vec2>,
+    texture: Option<image::RgbaImage>,
     pos: Vec<Vec<glam::Vec3A>>,
     nrm: Vec<Vec<glam::Vec3A>>,
 }
@@ -68,6 +70,7 @@ struct FacePart {
     on_jaw: bool,
     color: [f32; 3],
     roughness: f32,
+    double_sided: bool,
 }
 
 impl FaceDraw {
@@ -77,6 +80,8 @@ impl FaceDraw {
                 parts: Vec::new(),
                 mask_indices: Vec::new(),
                 mask_color: [0.0; 3],
+                mask_uvs: Vec::new(),
+                texture: None,
                 pos: Vec::new(),
                 nrm: Vec::new(),
             };
@@ -98,12 +103,19 @@ impl FaceDraw {
                 on_jaw: look.on_jaw,
                 color: [look.color.0, look.color.1, look.color.2],
                 roughness: look.roughness,
+                double_sided: look.double_sided,
             });
         }
         let n = 1 + parts.len();
         Self {
             mask_indices: attached.sim.triangles.as_flattened().to_vec(),
-            mask_color: [0.8, 0.6, 0.48],
+            mask_color: if loaded.texture.is_some() {
+                [1.0, 1.0, 1.0]
+            } else {
+                [0.62, 0.42, 0.32]
+            },
+            mask_uvs: attached.sim.uvs.clone(),
+            texture: loaded.texture.clone(),
             pos: vec![Vec::new(); n],
             nrm: vec![Vec::new(); n],
             parts,
@@ -121,14 +133,18 @@ impl FaceDraw {
             color: self.mask_color,
             double_sided: true,
             roughness: 0.6,
+            uvs: Some(&self.mask_uvs),
+            texture: self.texture.as_ref(),
         }];
         v.extend(self.parts.iter().map(|p| MeshStatic {
             name: &p.name,
             indices: &p.indices,
             vertex_count: p.rest.len() as u32,
             color: p.color,
-            double_sided: false,
+            double_sided: p.double_sided,
             roughness: p.roughness,
+            uvs: None,
+            texture: None,
         }));
         v
     }
@@ -177,17 +193,50 @@ impl Presenter {
     /// Creates the renderer for a scene's meshes.
     pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat, scene: &LoadedScene) -> Self {
         let world = &scene.world;
+        // Triangles of groups the face replaces are left out of their mesh.
+        let covered: Vec<Option<Vec<u32>>> = world
+            .meshes
+            .iter()
+            .zip(&scene.trimeshes)
+            .map(|(m, tri)| {
+                let face = scene.file.face.as_ref().filter(|f| f.visible)?;
+                let hidden: Vec<u32> = face
+                    .replaces
+                    .iter()
+                    .filter(|(mesh, _)| *mesh == m.name)
+                    .filter_map(|(_, g)| tri.groups.iter().find(|(n, _)| n == g))
+                    .flat_map(|(_, t)| t.iter().copied())
+                    .collect();
+                (!hidden.is_empty()).then(|| {
+                    let mut keep = vec![true; m.triangles.len()];
+                    for t in hidden {
+                        if let Some(k) = keep.get_mut(t as usize) {
+                            *k = false;
+                        }
+                    }
+                    m.triangles
+                        .iter()
+                        .zip(keep)
+                        .filter(|(_, k)| *k)
+                        .flat_map(|(t, _)| *t)
+                        .collect()
+                })
+            })
+            .collect();
         let statics: Vec<MeshStatic<'_>> = world
             .meshes
             .iter()
             .zip(&scene.file.character.meshes)
-            .map(|(m, d)| MeshStatic {
+            .zip(&covered)
+            .map(|((m, d), cov)| MeshStatic {
                 name: &m.name,
-                indices: bytemuck_indices(&m.triangles),
+                indices: cov.as_deref().unwrap_or(bytemuck_indices(&m.triangles)),
                 vertex_count: m.len() as u32,
                 color: [d.material.color.0, d.material.color.1, d.material.color.2],
                 double_sided: d.material.double_sided,
                 roughness: d.material.roughness,
+                uvs: None,
+                texture: None,
             })
             .collect();
         let face = FaceDraw::new(scene);

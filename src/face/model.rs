@@ -64,7 +64,7 @@ impl Default for FaceParams {
             substeps: 4,
             fit_steps: 8,
             fit_tolerance: 1e-4,
-            fit_max_iterations: 400,
+            fit_max_iterations: 3000,
             collision_offset: 0.001,
         }
     }

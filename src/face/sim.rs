@@ -56,28 +56,33 @@ pub struct FitReport {
     pub converged: bool,
 }
 
-/// Least-squares affine map `p ↦ m p + t` taking `from` onto `to` (identity when there are
-/// too few points).
+/// Least-squares axis-aligned scaling and translation `p ↦ m p + t` taking `from` onto `to`.
+/// Depth is scaled by the mean of the width and height scales: the tracked points lie
+/// nearly in one plane, so a depth scale fitted to them would be ill-conditioned.
 fn fit_affine(from: &[Vec3], to: &[Vec3]) -> (Mat3, Vec3) {
-    if from.len() < 4 {
+    if from.len() < 3 {
         return (Mat3::IDENTITY, Vec3::ZERO);
     }
     let n = from.len() as f32;
     let cf = from.iter().copied().sum::<Vec3>() / n;
     let ct = to.iter().copied().sum::<Vec3>() / n;
-    // m = (Σ t' f'ᵀ)(Σ f' f'ᵀ)⁻¹ with centred points.
-    let mut a = Mat3::ZERO;
-    let mut b = Mat3::ZERO;
+    let mut num = Vec3::ZERO;
+    let mut den = Vec3::ZERO;
     for (f, t) in from.iter().zip(to) {
         let f = *f - cf;
         let t = *t - ct;
-        a += Mat3::from_cols(t * f.x, t * f.y, t * f.z);
-        b += Mat3::from_cols(f * f.x, f * f.y, f * f.z);
+        num += f * t;
+        den += f * f;
     }
-    if b.determinant().abs() < 1e-18 {
-        return (Mat3::IDENTITY, ct - cf);
-    }
-    let m = a * b.inverse();
+    let axis = |k: usize| {
+        if den[k] > 1e-10 {
+            (num[k] / den[k]).clamp(0.5, 2.0)
+        } else {
+            1.0
+        }
+    };
+    let (sx, sy) = (axis(0), axis(1));
+    let m = Mat3::from_diagonal(Vec3::new(sx, sy, (sx * sy).sqrt()));
     (m, ct - m * cf)
 }
 
@@ -105,6 +110,8 @@ pub struct FaceSim {
     pub edge_springs: usize,
     /// Triangles.
     pub triangles: Vec<[u32; 3]>,
+    /// Texture coordinates.
+    pub uvs: Vec<glam::Vec2>,
     /// Vertex normals, refreshed every frame.
     pub normals: Vec<Vec3A>,
     /// Feature points with a mask vertex.
@@ -118,6 +125,9 @@ pub struct FaceSim {
     track_vertex: Vec<u32>,
     /// Vertices step 1 moves (influenced or pinned by a driven point).
     moved: Vec<bool>,
+    /// Per vertex, the total weight of the feature points that move it (1 for lips and
+    /// pinned points); the jaw carries the rest of a jaw vertex.
+    infl_total: Vec<f32>,
     /// Vertices the jaw carries.
     jaw_vertex: Vec<bool>,
     /// Skull ellipsoids (fitted), fixed.
@@ -210,6 +220,7 @@ impl FaceSim {
             spring_k: vec![params.stiffness; edges.len()],
             edge_springs: edges.len(),
             triangles: model.triangles.clone(),
+            uvs: model.uvs.clone(),
             normals: vec![Vec3A::Z; n],
             points: model.points.clone(),
             infl_start: Vec::new(),
@@ -217,6 +228,7 @@ impl FaceSim {
             infl_weight: Vec::new(),
             track_vertex: Vec::new(),
             moved: vec![false; n],
+            infl_total: vec![0.0; n],
             jaw_vertex: vec![false; n],
             frames: Vec::with_capacity(skull.len() + jaw_rest.len()),
             skull,
@@ -250,7 +262,15 @@ impl FaceSim {
         t: Vec3,
     ) {
         let steps = self.params.fit_steps.max(1);
-        let h = 1.0 / 600.0;
+        // The largest stable explicit step for the stiffest particle (Gershgorin bound on
+        // the spring modes), with margin: fitting wants equilibrium, not dynamics.
+        let mut k_sum = vec![0.0f32; self.pos.len()];
+        for (s, &[a, b]) in self.springs.iter().enumerate() {
+            k_sum[a as usize] += self.spring_k[s];
+            k_sum[b as usize] += self.spring_k[s];
+        }
+        let k_max = k_sum.iter().copied().fold(1e-6, f32::max);
+        let h = (0.8 / (4.0 * k_max / self.params.particle_mass).sqrt()).min(0.01);
         let mut report = FitReport {
             converged: true,
             ..Default::default()
@@ -284,8 +304,8 @@ impl FaceSim {
                     if w == 0.0 {
                         continue;
                     }
-                    // Heavily damped, so the relaxation settles instead of ringing.
-                    let v = (self.vel[i] + self.force[i] * w * h) * 0.9;
+                    // Damped, so the relaxation settles instead of ringing.
+                    let v = (self.vel[i] + self.force[i] * w * h) * 0.93;
                     self.vel[i] = v;
                     self.pos[i] += v * h;
                     residual = residual.max(v.length());
@@ -355,6 +375,7 @@ impl FaceSim {
                 self.infl_point.push(k);
                 self.infl_weight.push(1.0);
                 self.moved[v] = true;
+                self.infl_total[v] = 1.0;
                 continue;
             }
             let start = self.infl_point.len();
@@ -372,6 +393,7 @@ impl FaceSim {
                     *w /= total;
                 }
             }
+            self.infl_total[v] = total.min(1.0);
             self.moved[v] = self.infl_point.len() > start;
         }
         self.infl_start.push(self.infl_point.len() as u32);
@@ -543,8 +565,13 @@ impl FaceSim {
         self.pose_jaw();
         let pivot = Vec3A::from(self.jaw_pivot);
         for v in 0..self.pos.len() {
-            if self.jaw_vertex[v] && !self.moved[v] && self.inv_mass[v] > 0.0 {
-                self.pos[v] = pivot + Vec3A::from(turn * Vec3::from(self.pos[v] - pivot));
+            // The jaw carries what the feature points do not: all of an unbound jaw vertex,
+            // the remainder of a partly bound one.
+            let share = 1.0 - self.infl_total[v];
+            if self.jaw_vertex[v] && share > 0.0 && self.inv_mass[v] > 0.0 {
+                let p = self.pos[v];
+                let carried = pivot + Vec3A::from(turn * Vec3::from(p - pivot));
+                self.pos[v] = p + (carried - p) * share;
             }
         }
         // (3) Springs for every edge and muscle, explicit Euler.

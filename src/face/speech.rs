@@ -102,7 +102,7 @@ pub struct Segment {
 pub fn visemes(text: &str) -> Vec<Segment> {
     let chars: Vec<char> = text.to_lowercase().chars().collect();
     let mut out: Vec<Segment> = Vec::new();
-    let mut t = 0.25; // a breath of silence first
+    let mut t = 0.0;
     let mut push = |v: Viseme, d: f32, t: &mut f32| {
         out.push(Segment {
             viseme: v,
@@ -111,6 +111,9 @@ pub fn visemes(text: &str) -> Vec<Segment> {
         });
         *t += d;
     };
+    // A breath of silence first: the track's first frame is the speaker's neutral face,
+    // which fitting reads.
+    push(Viseme::Rest, 0.3, &mut t);
     let mut i = 0;
     while i < chars.len() {
         let c = chars[i];
@@ -263,7 +266,12 @@ pub fn speech_track(
     }
     for (f, lift) in brow_lift.iter().enumerate() {
         let t = f as f32 / fps;
-        let [jaw, width, round, closure, tuck] = articulation(&segments, t);
+        // Fade in from exactly neutral at frame 0.
+        let fade = {
+            let x = (t / 0.25).clamp(0.0, 1.0);
+            x * x * (3.0 - 2.0 * x)
+        };
+        let [jaw, width, round, closure, tuck] = articulation(&segments, t).map(|a| a * fade);
         let angle = jaw / chin_radius;
         let q = Quat::from_axis_angle(jaw_axis.normalize_or(Vec3::X), angle);
         let on_jaw = |p: Vec3| q * (p - jaw_pivot) + jaw_pivot;
@@ -331,6 +339,7 @@ mod tests {
         assert_eq!(
             v,
             [
+                Viseme::Rest,
                 Viseme::Pbm,
                 Viseme::A,
                 Viseme::Pbm,
@@ -351,8 +360,8 @@ mod tests {
     #[test]
     fn bilabials_close_the_mouth_and_vowels_open_it() {
         let s = visemes("papa");
-        let open = articulation(&s, s[1].start + 0.5 * s[1].duration);
-        let shut = articulation(&s, s[2].start + 0.5 * s[2].duration);
+        let open = articulation(&s, s[2].start + 0.5 * s[2].duration);
+        let shut = articulation(&s, s[3].start + 0.5 * s[3].duration);
         assert!(open[0] > 0.012, "{open:?}");
         assert!(shut[3] > 0.7, "{shut:?}");
     }

@@ -44,6 +44,10 @@ pub struct MeshStatic<'a> {
     pub double_sided: bool,
     /// 0 = glossy, 1 = fully matte (no specular highlight).
     pub roughness: f32,
+    /// Texture coordinates, one per vertex (needed with `texture`).
+    pub uvs: Option<&'a [glam::Vec2]>,
+    /// An sRGB colour texture multiplying the base colour.
+    pub texture: Option<&'a image::RgbaImage>,
 }
 
 /// Per-frame data of one mesh (same order as the MeshStatic list).
@@ -251,6 +255,10 @@ struct GpuMesh {
     material: MaterialUniform,
     bind_group: wgpu::BindGroup,
     double_sided: bool,
+    uvs: wgpu::Buffer,
+    texture: wgpu::Texture,
+    /// Texels still to upload (the renderer is built without a queue).
+    pending_texels: Option<image::RgbaImage>,
 }
 
 /// Depth and (optional) MSAA colour targets for one output size.
@@ -383,10 +391,48 @@ impl Renderer {
         let positions = vertex_buffer(vec4_bytes(m.vertex_count));
         let normals = vertex_buffer(vec4_bytes(m.vertex_count));
         let colors = vertex_buffer(m.vertex_count.max(1) as u64 * 12);
+        let textured = m.texture.is_some() && m.uvs.is_some_and(|u| u.len() >= m.vertex_count as usize);
         let material = MaterialUniform {
             color: [m.color[0], m.color[1], m.color[2], m.roughness],
-            flags: [0, u32::from(m.double_sided), 0, 0],
+            flags: [0, u32::from(m.double_sided), u32::from(textured), 0],
         };
+        let mut uv_data = vec![[0.0f32; 2]; m.vertex_count.max(1) as usize];
+        if let Some(u) = m.uvs {
+            for (d, s) in uv_data.iter_mut().zip(u) {
+                *d = s.to_array();
+            }
+        }
+        let uvs = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(m.name),
+            contents: bytemuck::cast_slice(&uv_data),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        // Untextured meshes sample a white texel.
+        let texels = match (textured, m.texture) {
+            (true, Some(img)) => img.clone(),
+            _ => image::RgbaImage::from_pixel(1, 1, image::Rgba([255, 255, 255, 255])),
+        };
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(m.name),
+            size: wgpu::Extent3d {
+                width: texels.width().max(1),
+                height: texels.height().max(1),
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8UnormSrgb,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        let texture_view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some(m.name),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
         let material_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(m.name),
             contents: bytemuck::bytes_of(&material),
@@ -395,10 +441,20 @@ impl Renderer {
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(m.name),
             layout: &pipelines.material_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: material_buffer.as_entire_binding(),
-            }],
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: material_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&texture_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
+            ],
         });
         GpuMesh {
             index_buffer,
@@ -411,6 +467,9 @@ impl Renderer {
             material,
             bind_group,
             double_sided: m.double_sided,
+            uvs,
+            texture,
+            pending_texels: Some(texels),
         }
     }
 
@@ -483,6 +542,29 @@ impl Renderer {
         let t0 = std::time::Instant::now();
         let frame = FrameUniform::from_input(input, width as f32 / height as f32);
         queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
+        for gpu in &mut self.meshes {
+            if let Some(t) = gpu.pending_texels.take() {
+                queue.write_texture(
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &gpu.texture,
+                        mip_level: 0,
+                        origin: wgpu::Origin3d::ZERO,
+                        aspect: wgpu::TextureAspect::All,
+                    },
+                    t.as_raw(),
+                    wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(4 * t.width()),
+                        rows_per_image: Some(t.height()),
+                    },
+                    wgpu::Extent3d {
+                        width: t.width(),
+                        height: t.height(),
+                        depth_or_array_layers: 1,
+                    },
+                );
+            }
+        }
         self.upload_meshes(queue, input.meshes);
         let (wire_count, line_count) = self.upload_lines(device, queue, input);
         let instance_count = self.upload_instances(device, queue, input);
@@ -550,6 +632,7 @@ impl Renderer {
                 pass.set_vertex_buffer(0, gpu.positions.slice(..));
                 pass.set_vertex_buffer(1, gpu.normals.slice(..));
                 pass.set_vertex_buffer(2, gpu.colors.slice(..));
+                pass.set_vertex_buffer(3, gpu.uvs.slice(..));
                 pass.set_index_buffer(gpu.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..gpu.index_count, 0, 0..1);
             }

@@ -244,6 +244,8 @@ mod tests {
             color: [0.8, 0.2, 0.1],
             double_sided: false,
             roughness: 0.5,
+            uvs: None,
+            texture: None,
         }];
         let colors = vec![[0.0, 1.0, 0.0]; pos.len()];
         let camera = Camera {

@@ -87,12 +87,37 @@ impl Pipelines {
             wgpu::ShaderStages::VERTEX_FRAGMENT,
             size_of::<FrameUniform>(),
         );
-        let material_layout = uniform_layout(
-            device,
-            "drape material layout",
-            wgpu::ShaderStages::FRAGMENT,
-            size_of::<MaterialUniform>(),
-        );
+        let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("drape material layout"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: NonZeroU64::new(size_of::<MaterialUniform>() as u64),
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
         let frame_only = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("drape frame-only pipeline layout"),
             bind_group_layouts: &[Some(&frame_layout)],
@@ -116,6 +141,7 @@ impl Pipelines {
         let pos_attr = wgpu::vertex_attr_array![0 => Float32x4];
         let nrm_attr = wgpu::vertex_attr_array![1 => Float32x4];
         let col_attr = wgpu::vertex_attr_array![2 => Float32x3];
+        let uv_attr = wgpu::vertex_attr_array![3 => Float32x2];
         let mesh_buffers = [
             Some(wgpu::VertexBufferLayout {
                 array_stride: 16,
@@ -131,6 +157,11 @@ impl Pipelines {
                 array_stride: 12,
                 step_mode: wgpu::VertexStepMode::Vertex,
                 attributes: &col_attr,
+            }),
+            Some(wgpu::VertexBufferLayout {
+                array_stride: 8,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &uv_attr,
             }),
         ];
         let line_attr = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4];

@@ -95,6 +95,9 @@ pub struct PartDesc {
     pub on_jaw: bool,
     /// 0 glossy … 1 matte.
     pub roughness: f32,
+    /// Drawn from both sides (thin shells such as hair).
+    #[serde(default)]
+    pub double_sided: bool,
 }
 
 /// A loaded face: the model, its parts and texture, and the files it read.
@@ -284,6 +287,14 @@ pub fn load_face(src: &dyn AssetSource, path: &Path) -> Result<LoadedFace, LoadE
             let m = obj::parse_obj(&pp, &t)?;
             files.push(pp.clone());
             for look in &f.parts_look {
+                if !(look.roughness.is_finite() && (0.0..=1.0).contains(&look.roughness)) {
+                    return Err(LoadError::near(
+                        &path,
+                        &text,
+                        &format!("\"{}\"", look.group),
+                        format!("part `{}`: expected a roughness between 0 and 1", look.group),
+                    ));
+                }
                 if m.group_vertices(&look.group).is_none() {
                     return Err(LoadError::near(
                         &path,

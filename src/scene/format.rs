@@ -59,6 +59,9 @@ pub struct FaceDesc {
     /// Whether it is drawn.
     #[serde(default = "yes")]
     pub visible: bool,
+    /// (mesh, OBJ group) pairs the face covers and replaces: not drawn while the face is.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub replaces: Vec<(String, String)>,
 }
 
 /// Skeleton, ellipsoids, skin and garments.
@@ -114,6 +117,9 @@ pub struct MeshDesc {
     /// Whether it is drawn.
     #[serde(default = "yes")]
     pub visible: bool,
+    /// (mesh, OBJ group) pairs the face covers and replaces: not drawn while the face is.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub replaces: Vec<(String, String)>,
 }
 
 fn yes() -> bool {
