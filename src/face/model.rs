@@ -55,15 +55,15 @@ pub struct FaceParams {
 impl Default for FaceParams {
     fn default() -> Self {
         Self {
-            particle_mass: 0.002,
+            particle_mass: 0.004,
             stiffness: 6.0,
-            damping: 0.05,
+            damping: 0.04,
             muscle_scale: 1.0,
             drag: 4.0,
             influence_radius: 0.022,
-            substeps: 4,
+            substeps: 3,
             fit_steps: 8,
-            fit_tolerance: 1e-4,
+            fit_tolerance: 2e-4,
             fit_max_iterations: 3000,
             collision_offset: 0.001,
         }

@@ -316,7 +316,7 @@ impl FaceSim {
             }
             report.iterations += it;
             report.residual = residual;
-            report.converged &= residual < self.params.fit_tolerance;
+            report.converged &= residual <= self.params.fit_tolerance;
         }
         report.steps = steps;
         report.max_point_error = points

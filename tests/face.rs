@@ -1,0 +1,256 @@
+#![allow(clippy::unwrap_used)]
+//! The MPEG-4 face: feature points follow the track, the jaw angle is recovered, no vertex
+//! ends a frame inside the skull or jaw, fitting converges, FAP files round-trip, and bad
+//! tracks and FAP files get errors with file and line.
+
+use std::path::Path;
+
+use drape::face::fdp::{self, FpId};
+use drape::face::speech::speech_track;
+use drape::face::{FaceSim, Track};
+use drape::scene::face::{
+    fap_to_track, load_face, parse_fap, parse_track, write_fap, write_track, FapFile,
+    LoadedFace,
+};
+use drape::scene::{load_scene, FsSource};
+use glam::{Quat, Vec3};
+
+fn face() -> LoadedFace {
+    load_face(
+        &FsSource,
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/face/face.ron"),
+    )
+    .unwrap()
+}
+
+fn sample_track() -> Track {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/face/hello.track.csv");
+    parse_track(&p, &std::fs::read_to_string(&p).unwrap(), 60.0).unwrap()
+}
+
+#[test]
+fn the_generic_face_matches_the_paper() {
+    let f = face();
+    let m = &f.model;
+    let (v, t) = (m.positions.len() as f32, m.triangles.len() as f32);
+    assert!((v / 526.0 - 1.0).abs() < 0.05, "{v} vertices");
+    assert!((t / 876.0 - 1.0).abs() < 0.1, "{t} triangles");
+    assert_eq!(m.muscles.len(), 28);
+    assert!(m.muscles.iter().all(|mu| !mu.vertices.is_empty()), "every muscle moves vertices");
+    // 62 feature points on the mask; the pupils sit on the eyeballs.
+    assert_eq!(m.points.len(), 62);
+    for id in fdp::TRACKED {
+        assert!(m.vertex_of(id).is_some(), "tracked point {id} has a vertex");
+    }
+    // The lips can part: the inner lip points are distinct vertices at the same place.
+    let (up, down) = (
+        m.vertex_of(FpId::new(2, 2)).unwrap(),
+        m.vertex_of(FpId::new(2, 3)).unwrap(),
+    );
+    assert_ne!(up, down);
+    assert!(m.positions[up as usize].distance(m.positions[down as usize]) < 1e-6);
+    assert!(f.texture.is_some());
+    for part in ["eye_l", "eye_r", "teeth_upper", "teeth_lower", "tongue", "hair"] {
+        assert!(f.parts.group_vertices(part).is_some(), "{part}");
+    }
+}
+
+#[test]
+fn fitting_converges_and_reproduces_the_speakers_neutral_points() {
+    let f = face();
+    let track = sample_track();
+    let sim = FaceSim::new(&f.model, f.params.clone(), track.clone());
+    assert!(sim.fit.converged, "{:?}", sim.fit);
+    assert!(sim.fit.residual <= f.params.fit_tolerance);
+    // Every tracked point of the fitted face is where the speaker's neutral face has it.
+    for (k, id) in track.points.iter().enumerate() {
+        let fitted = Vec3::from(sim.rest[f.model.vertex_of(*id).unwrap() as usize]);
+        assert!(fitted.distance(track.frames[0][k]) < 1e-5, "{id}");
+    }
+    // And the speaker differs from the generic face, so this was a real fit.
+    let generic = f.model.point(FpId::new(8, 3)).unwrap();
+    assert!(generic.distance(track.position(0, FpId::new(8, 3)).unwrap()) > 1e-3);
+}
+
+#[test]
+fn lip_points_follow_the_track_exactly_and_nothing_enters_skull_or_jaw() {
+    let f = face();
+    let track = sample_track();
+    let mut sim = FaceSim::new(&f.model, f.params.clone(), track.clone());
+    let lips: Vec<FpId> = track
+        .points
+        .iter()
+        .copied()
+        .filter(|p| p.group == 2 || p.group == 8)
+        .collect();
+    assert!(lips.len() >= 12);
+    let mut opened = 0.0f32;
+    for frame in 1..track.len() {
+        sim.step();
+        assert_eq!(sim.frame, frame);
+        for &id in &lips {
+            let want = track.position(frame, id).unwrap();
+            let got = sim.point(id).unwrap();
+            assert!(got.distance(want) < 1e-4, "frame {frame} {id}: {got} vs {want}");
+        }
+        assert!(sim.max_penetration() < 1e-4, "frame {frame}: {}", sim.max_penetration());
+        assert!(sim.pos.iter().all(|p| p.is_finite()));
+        opened = opened.max(sim.jaw_angle);
+    }
+    assert!(opened.to_degrees() > 3.0, "the jaw opens while speaking: {opened}");
+}
+
+#[test]
+fn the_jaw_angle_of_a_known_rotation_is_recovered() {
+    let f = face();
+    let m = &f.model;
+    let neutral = m.neutral();
+    let pivot = m.jaw_pivot;
+    // A synthetic track: the chin and lower lip turn about the jaw pivot by a known angle;
+    // the point below the nose stays.
+    let angles: Vec<f32> = (0..60).map(|k| (k as f32 * 0.4).to_radians()).collect();
+    let points: Vec<FpId> = vec![fdp::JAW_TOP, fdp::JAW_CHIN, FpId::new(2, 3)];
+    let at = |id| neutral.iter().find(|(p, _)| *p == id).unwrap().1;
+    let frames = angles
+        .iter()
+        .map(|&a| {
+            let q = Quat::from_axis_angle(m.jaw_axis, a);
+            points
+                .iter()
+                .map(|&id| {
+                    let p = at(id);
+                    if id == fdp::JAW_TOP {
+                        p
+                    } else {
+                        q * (p - pivot) + pivot
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let track = Track {
+        fps: 60.0,
+        points,
+        frames,
+    };
+    let sim = FaceSim::new(m, f.params.clone(), track);
+    for (k, &a) in angles.iter().enumerate() {
+        let got = sim.jaw_angle_at(k);
+        assert!(
+            (got - a).abs().to_degrees() < 1.0,
+            "frame {k}: {} vs {}",
+            got.to_degrees(),
+            a.to_degrees()
+        );
+    }
+}
+
+#[test]
+fn fap_files_round_trip_and_drive_the_face() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/face/smile.fap");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let fap = parse_fap(&p, &text).unwrap();
+    assert_eq!(fap.fps, 25.0);
+    assert_eq!(fap.frames.len(), 100);
+    let again = parse_fap(&p, &write_fap(&fap)).unwrap();
+    assert_eq!(again, fap);
+    // Converted through the FAPU and resampled to 60 Hz: the jaw opens (FAP 3) by
+    // value × MNS.
+    let f = face();
+    let fapu = f.model.fapu();
+    let track = fap_to_track(&fap, &f.model.neutral(), &fapu, 60.0);
+    assert_eq!(track.len(), (99.0 / 25.0 * 60.0) as usize + 1);
+    let k = 12; // t = 0.2 s, on a 25 Hz sample
+    let chin0 = track.position(0, fdp::JAW_CHIN).unwrap();
+    let chin = track.position(k, fdp::JAW_CHIN).unwrap();
+    let open = fap.frames[5][2].unwrap() as f32;
+    assert!(((chin0.y - chin.y) - open * fapu.mns).abs() < 1e-6);
+    // Tracks round-trip through their CSV too.
+    let csv = write_track(&track);
+    let back = parse_track(Path::new("t.csv"), &csv, 60.0).unwrap();
+    assert_eq!(back.len(), track.len());
+    assert!((back.frames[7][3] - track.frames[7][3]).length() < 1e-4);
+}
+
+fn track_err(text: &str) -> String {
+    parse_track(Path::new("bad.csv"), text, 60.0)
+        .unwrap_err()
+        .to_string()
+}
+
+#[test]
+fn bad_tracks_name_file_line_and_what_was_expected() {
+    let head = "# fps: 60\nframe,fp,x,y,z\n";
+    let e = track_err(&format!("{head}0,2.1,0,0\n"));
+    assert!(e.contains("bad.csv:3") && e.contains("5 columns"), "{e}");
+    let e = track_err(&format!("{head}0,7.7,0,0,0\n"));
+    assert!(e.contains("bad.csv:3") && e.contains("unknown feature point `7.7`"), "{e}");
+    let e = track_err("# fps: 30\nframe,fp,x,y,z\n0,2.1,0,0,0\n");
+    assert!(e.contains("frame rate 30") && e.contains("60"), "{e}");
+    let e = track_err(&format!("{head}0,2.1,0,0,0\n0,2.2,0,0,0\n1,2.1,0,0,0\n"));
+    assert!(e.contains("missing feature points 2.2") && e.contains("truncated"), "{e}");
+    let e = track_err(&format!("{head}0,2.1,0,0,0\n2,2.1,0,0,0\n"));
+    assert!(e.contains("bad.csv:4") && e.contains("expected frame 1"), "{e}");
+    let e = track_err(&format!("{head}0,2.1,x,0,0\n"));
+    assert!(e.contains("not a finite number"), "{e}");
+    let e = track_err("frame,fp,x,y,z\n0,2.1,0,0,0\n");
+    assert!(e.contains("fps"), "{e}");
+}
+
+#[test]
+fn bad_fap_files_name_file_line_and_what_was_expected() {
+    let ok = FapFile {
+        version: "2.1".into(),
+        name: "t".into(),
+        fps: 25.0,
+        frames: vec![vec![None; 68], vec![None; 68]],
+    };
+    let good = write_fap(&ok);
+    let err = |t: &str| parse_fap(Path::new("bad.fap"), t).unwrap_err().to_string();
+    let e = err("2.1 t 25\n");
+    assert!(e.contains("bad.fap:1") && e.contains("header"), "{e}");
+    let e = err(&good.replacen("2.1 t 25 2", "2.1 t 25 3", 1));
+    assert!(e.contains("promises 3 frames") && e.contains("truncated"), "{e}");
+    let mut lines: Vec<&str> = good.lines().collect();
+    lines.truncate(4);
+    let e = err(&lines.join("\n"));
+    assert!(e.contains("bad.fap:4") && e.contains("truncated"), "{e}");
+    let e = err(&good.replacen("0 0 0 0", "0 0 0", 1));
+    assert!(e.contains("bad.fap:2") && e.contains("68"), "{e}");
+    let masked = good.replacen("\n0 0 0", "\n0 0 1", 1);
+    let e = err(&masked);
+    assert!(e.contains("bad.fap:3") && e.contains("1 values"), "{e}");
+    let e = err("2.1 t zero 2\n");
+    assert!(e.contains("frame rate `zero`"), "{e}");
+}
+
+#[test]
+fn the_face_scenes_load_and_play() {
+    for scene in ["assets/scenes/face.ron", "assets/scenes/complete.ron"] {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(scene);
+        let mut s = load_scene(&FsSource, &p).unwrap();
+        assert!(s.world.face.is_some(), "{scene}");
+        for _ in 0..90 {
+            let st = s.world.step();
+            assert_eq!(st.nonfinite, 0);
+        }
+        let f = s.world.face.as_ref().unwrap();
+        assert_eq!(f.sim.frame, 90);
+        assert!(f.sim.max_penetration() < 1e-4);
+    }
+}
+
+#[test]
+fn speech_tracks_blink_and_start_neutral() {
+    let f = face();
+    let m = &f.model;
+    let t = speech_track("Hello there.", &m.neutral(), m.jaw_pivot, m.jaw_axis, 60.0);
+    assert_eq!(t.points.len(), 27);
+    for (k, id) in t.points.iter().enumerate() {
+        assert!(t.frames[0][k].distance(m.point(*id).unwrap()) < 1e-6, "{id}");
+    }
+    let lid = FpId::new(3, 1);
+    let open = m.point(lid).unwrap().y - m.point(FpId::new(3, 3)).unwrap().y;
+    let closed = (0..t.len()).any(|k| m.point(lid).unwrap().y - t.position(k, lid).unwrap().y > 0.8 * open);
+    assert!(closed, "the eyes blink");
+}
