@@ -600,6 +600,10 @@ impl FaceSim {
         let off = Vec3A::splat(self.params.collision_offset);
         for i in 0..self.pos.len() {
             for e in &self.frames {
+                let r = e.max_radius + self.params.collision_offset;
+                if (self.pos[i] - e.center).length_squared() >= r * r {
+                    continue;
+                }
                 let radii = e.radii + off;
                 let q = e.to_local(self.pos[i]);
                 if (q / radii).length_squared() < 1.0 {
