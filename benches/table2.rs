@@ -42,7 +42,11 @@ fn table2(c: &mut Criterion) {
         .sample_size(30);
     let mut report = Vec::new();
     for &(id, paper_vertices, paper_s) in ROWS {
-        let track = if id == "mask" { still.clone() } else { speech.clone() };
+        let track = if id == "mask" {
+            still.clone()
+        } else {
+            speech.clone()
+        };
         let mut sim = FaceSim::new(&face.model, face.params.clone(), track);
         let len = sim.track.len();
         let mut frames = 0u64;
@@ -62,7 +66,9 @@ fn table2(c: &mut Criterion) {
         report.push((id, paper_vertices, sim.len(), paper_s, per_frame));
     }
     group.finish();
-    println!("\ntable2: face simulation time per frame (mean over all iterations, including warm-up)");
+    println!(
+        "\ntable2: face simulation time per frame (mean over all iterations, including warm-up)"
+    );
     println!(
         "{:<12} {:>6} {:>6} {:>10} {:>10} {:>10}",
         "row", "paper", "ours", "paper PC2", "budget", "measured"
@@ -74,7 +80,11 @@ fn table2(c: &mut Criterion) {
             paper * 1e6,
             budget * 1e6,
             t * 1e6,
-            if t <= budget { "within budget" } else { "OVER BUDGET" }
+            if t <= budget {
+                "within budget"
+            } else {
+                "OVER BUDGET"
+            }
         );
     }
 }

@@ -448,7 +448,8 @@ fn scalp(out: &mut TriMesh) {
         let t = PI * i as f32 / rings as f32;
         for j in 0..segs {
             let a = 2.0 * PI * j as f32 / segs as f32;
-            out.positions.push(Vec3::new(t.sin() * a.sin(), t.cos(), t.sin() * a.cos()) * r);
+            out.positions
+                .push(Vec3::new(t.sin() * a.sin(), t.cos(), t.sin() * a.cos()) * r);
             out.uvs.push(Vec2::ZERO);
         }
     }
@@ -463,12 +464,20 @@ fn scalp(out: &mut TriMesh) {
             let j1 = (j + 1) % segs;
             let w = segs as u32;
             let (i, j, j1) = (i as u32, j as u32, j1 as u32);
-            let (a, b, c, d) = (base + i * w + j, base + i * w + j1, base + (i + 1) * w + j1, base + (i + 1) * w + j);
+            let (a, b, c, d) = (
+                base + i * w + j,
+                base + i * w + j1,
+                base + (i + 1) * w + j1,
+                base + (i + 1) * w + j,
+            );
             out.triangles.push([a, c, b]);
             out.triangles.push([a, d, c]);
         }
     }
-    out.groups.push(("scalp".into(), (start..out.triangles.len()).map(|t| t as u32).collect()));
+    out.groups.push((
+        "scalp".into(),
+        (start..out.triangles.len()).map(|t| t as u32).collect(),
+    ));
 }
 
 /// A neck under the face, reaching down into the collar (the skin's own head and neck are
@@ -483,7 +492,11 @@ fn neck(out: &mut TriMesh) {
         let grow = 1.0 + 0.35 * ((i as f32 / rings as f32) - 0.6).max(0.0) / 0.4;
         for j in 0..segs {
             let a = 2.0 * PI * j as f32 / segs as f32;
-            out.positions.push(Vec3::new(0.047 * grow * a.sin(), y, -0.012 + 0.05 * grow * a.cos()));
+            out.positions.push(Vec3::new(
+                0.047 * grow * a.sin(),
+                y,
+                -0.012 + 0.05 * grow * a.cos(),
+            ));
             out.uvs.push(Vec2::ZERO);
         }
     }
@@ -498,7 +511,10 @@ fn neck(out: &mut TriMesh) {
             out.triangles.push([a, d, c]);
         }
     }
-    out.groups.push(("neck".into(), (start..out.triangles.len()).map(|t| t as u32).collect()));
+    out.groups.push((
+        "neck".into(),
+        (start..out.triangles.len()).map(|t| t as u32).collect(),
+    ));
 }
 
 /// The default skin texture: skin tone with darker lips, brows, lid lines and a blush.
@@ -564,7 +580,13 @@ fn texture(m: &Mask) -> image::RgbImage {
     img
 }
 
-fn part(group: &str, color: (f32, f32, f32), on_jaw: bool, roughness: f32, double_sided: bool) -> PartDesc {
+fn part(
+    group: &str,
+    color: (f32, f32, f32),
+    on_jaw: bool,
+    roughness: f32,
+    double_sided: bool,
+) -> PartDesc {
     PartDesc {
         group: group.into(),
         color,
@@ -776,17 +798,49 @@ fn main() -> Res<()> {
     );
     let mouth_c = surface(0.0, ROWS[MOUTH_ROW]) - Vec3::new(0.0, 0.0, 0.04);
     let tongue_c = mouth_c + Vec3::new(0.0, -0.011, 0.006);
-    blob(&mut parts, "tongue", tongue_c, Vec3::new(0.017, 0.006, 0.022), 8, 14, false);
-    blob(&mut parts, "mouth", mouth_c, Vec3::new(0.024, 0.02, 0.026), 10, 16, true);
+    blob(
+        &mut parts,
+        "tongue",
+        tongue_c,
+        Vec3::new(0.017, 0.006, 0.022),
+        8,
+        14,
+        false,
+    );
+    blob(
+        &mut parts,
+        "mouth",
+        mouth_c,
+        Vec3::new(0.024, 0.02, 0.026),
+        10,
+        16,
+        true,
+    );
     for (k, e) in eyes.iter().enumerate() {
         // Iris and pupil: a dark lens on the front of each eyeball.
         let c = Vec3::from(e.center) + Vec3::new(0.0, 0.0, eye_r - 0.0012);
         let name = if k == 0 { "iris_l" } else { "iris_r" };
-        blob(&mut parts, name, c, Vec3::new(0.0052, 0.0052, 0.0016), 6, 12, false);
+        blob(
+            &mut parts,
+            name,
+            c,
+            Vec3::new(0.0052, 0.0052, 0.0016),
+            6,
+            12,
+            false,
+        );
         // The socket around the eyeball fills the corners of the opening.
         let socket = if k == 0 { "socket_l" } else { "socket_r" };
         let sc = Vec3::from(e.center) - Vec3::new(0.0, 0.0, 0.002);
-        blob(&mut parts, socket, sc, Vec3::new(0.018, 0.012, 0.0125), 8, 16, false);
+        blob(
+            &mut parts,
+            socket,
+            sc,
+            Vec3::new(0.018, 0.012, 0.0125),
+            8,
+            16,
+            false,
+        );
     }
     neck(&mut parts);
     hair(&mut parts);

@@ -9,8 +9,7 @@ use drape::face::fdp::{self, FpId};
 use drape::face::speech::speech_track;
 use drape::face::{FaceSim, Track};
 use drape::scene::face::{
-    fap_to_track, load_face, parse_fap, parse_track, write_fap, write_track, FapFile,
-    LoadedFace,
+    fap_to_track, load_face, parse_fap, parse_track, write_fap, write_track, FapFile, LoadedFace,
 };
 use drape::scene::{load_scene, FsSource};
 use glam::{Quat, Vec3};
@@ -36,7 +35,10 @@ fn the_generic_face_matches_the_paper() {
     assert!((v / 526.0 - 1.0).abs() < 0.05, "{v} vertices");
     assert!((t / 876.0 - 1.0).abs() < 0.1, "{t} triangles");
     assert_eq!(m.muscles.len(), 28);
-    assert!(m.muscles.iter().all(|mu| !mu.vertices.is_empty()), "every muscle moves vertices");
+    assert!(
+        m.muscles.iter().all(|mu| !mu.vertices.is_empty()),
+        "every muscle moves vertices"
+    );
     // 62 feature points on the mask; the pupils sit on the eyeballs.
     assert_eq!(m.points.len(), 62);
     for id in fdp::TRACKED {
@@ -50,7 +52,14 @@ fn the_generic_face_matches_the_paper() {
     assert_ne!(up, down);
     assert!(m.positions[up as usize].distance(m.positions[down as usize]) < 1e-6);
     assert!(f.texture.is_some());
-    for part in ["eye_l", "eye_r", "teeth_upper", "teeth_lower", "tongue", "hair"] {
+    for part in [
+        "eye_l",
+        "eye_r",
+        "teeth_upper",
+        "teeth_lower",
+        "tongue",
+        "hair",
+    ] {
         assert!(f.parts.group_vertices(part).is_some(), "{part}");
     }
 }
@@ -91,13 +100,23 @@ fn lip_points_follow_the_track_exactly_and_nothing_enters_skull_or_jaw() {
         for &id in &lips {
             let want = track.position(frame, id).unwrap();
             let got = sim.point(id).unwrap();
-            assert!(got.distance(want) < 1e-4, "frame {frame} {id}: {got} vs {want}");
+            assert!(
+                got.distance(want) < 1e-4,
+                "frame {frame} {id}: {got} vs {want}"
+            );
         }
-        assert!(sim.max_penetration() < 1e-4, "frame {frame}: {}", sim.max_penetration());
+        assert!(
+            sim.max_penetration() < 1e-4,
+            "frame {frame}: {}",
+            sim.max_penetration()
+        );
         assert!(sim.pos.iter().all(|p| p.is_finite()));
         opened = opened.max(sim.jaw_angle);
     }
-    assert!(opened.to_degrees() > 3.0, "the jaw opens while speaking: {opened}");
+    assert!(
+        opened.to_degrees() > 3.0,
+        "the jaw opens while speaking: {opened}"
+    );
 }
 
 #[test]
@@ -184,13 +203,22 @@ fn bad_tracks_name_file_line_and_what_was_expected() {
     let e = track_err(&format!("{head}0,2.1,0,0\n"));
     assert!(e.contains("bad.csv:3") && e.contains("5 columns"), "{e}");
     let e = track_err(&format!("{head}0,7.7,0,0,0\n"));
-    assert!(e.contains("bad.csv:3") && e.contains("unknown feature point `7.7`"), "{e}");
+    assert!(
+        e.contains("bad.csv:3") && e.contains("unknown feature point `7.7`"),
+        "{e}"
+    );
     let e = track_err("# fps: 30\nframe,fp,x,y,z\n0,2.1,0,0,0\n");
     assert!(e.contains("frame rate 30") && e.contains("60"), "{e}");
     let e = track_err(&format!("{head}0,2.1,0,0,0\n0,2.2,0,0,0\n1,2.1,0,0,0\n"));
-    assert!(e.contains("missing feature points 2.2") && e.contains("truncated"), "{e}");
+    assert!(
+        e.contains("missing feature points 2.2") && e.contains("truncated"),
+        "{e}"
+    );
     let e = track_err(&format!("{head}0,2.1,0,0,0\n2,2.1,0,0,0\n"));
-    assert!(e.contains("bad.csv:4") && e.contains("expected frame 1"), "{e}");
+    assert!(
+        e.contains("bad.csv:4") && e.contains("expected frame 1"),
+        "{e}"
+    );
     let e = track_err(&format!("{head}0,2.1,x,0,0\n"));
     assert!(e.contains("not a finite number"), "{e}");
     let e = track_err("frame,fp,x,y,z\n0,2.1,0,0,0\n");
@@ -210,7 +238,10 @@ fn bad_fap_files_name_file_line_and_what_was_expected() {
     let e = err("2.1 t 25\n");
     assert!(e.contains("bad.fap:1") && e.contains("header"), "{e}");
     let e = err(&good.replacen("2.1 t 25 2", "2.1 t 25 3", 1));
-    assert!(e.contains("promises 3 frames") && e.contains("truncated"), "{e}");
+    assert!(
+        e.contains("promises 3 frames") && e.contains("truncated"),
+        "{e}"
+    );
     let mut lines: Vec<&str> = good.lines().collect();
     lines.truncate(4);
     let e = err(&lines.join("\n"));
@@ -247,10 +278,14 @@ fn speech_tracks_blink_and_start_neutral() {
     let t = speech_track("Hello there.", &m.neutral(), m.jaw_pivot, m.jaw_axis, 60.0);
     assert_eq!(t.points.len(), 27);
     for (k, id) in t.points.iter().enumerate() {
-        assert!(t.frames[0][k].distance(m.point(*id).unwrap()) < 1e-6, "{id}");
+        assert!(
+            t.frames[0][k].distance(m.point(*id).unwrap()) < 1e-6,
+            "{id}"
+        );
     }
     let lid = FpId::new(3, 1);
     let open = m.point(lid).unwrap().y - m.point(FpId::new(3, 3)).unwrap().y;
-    let closed = (0..t.len()).any(|k| m.point(lid).unwrap().y - t.position(k, lid).unwrap().y > 0.8 * open);
+    let closed =
+        (0..t.len()).any(|k| m.point(lid).unwrap().y - t.position(k, lid).unwrap().y > 0.8 * open);
     assert!(closed, "the eyes blink");
 }

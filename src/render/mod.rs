@@ -391,7 +391,8 @@ impl Renderer {
         let positions = vertex_buffer(vec4_bytes(m.vertex_count));
         let normals = vertex_buffer(vec4_bytes(m.vertex_count));
         let colors = vertex_buffer(m.vertex_count.max(1) as u64 * 12);
-        let textured = m.texture.is_some() && m.uvs.is_some_and(|u| u.len() >= m.vertex_count as usize);
+        let textured =
+            m.texture.is_some() && m.uvs.is_some_and(|u| u.len() >= m.vertex_count as usize);
         let material = MaterialUniform {
             color: [m.color[0], m.color[1], m.color[2], m.roughness],
             flags: [0, u32::from(m.double_sided), u32::from(textured), 0],

@@ -292,7 +292,10 @@ pub fn load_face(src: &dyn AssetSource, path: &Path) -> Result<LoadedFace, LoadE
                         &path,
                         &text,
                         &format!("\"{}\"", look.group),
-                        format!("part `{}`: expected a roughness between 0 and 1", look.group),
+                        format!(
+                            "part `{}`: expected a roughness between 0 and 1",
+                            look.group
+                        ),
                     ));
                 }
                 if m.group_vertices(&look.group).is_none() {

@@ -117,9 +117,6 @@ pub struct MeshDesc {
     /// Whether it is drawn.
     #[serde(default = "yes")]
     pub visible: bool,
-    /// (mesh, OBJ group) pairs the face covers and replaces: not drawn while the face is.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub replaces: Vec<(String, String)>,
 }
 
 fn yes() -> bool {

@@ -11,11 +11,12 @@ use super::state::{GarmentMode, Viewer};
 /// The 16.7 ms a 60 Hz frame may take.
 const BUDGET_MS: f64 = 1000.0 / 60.0;
 
-const STAGE_COLORS: [Color32; 7] = [
+const STAGE_COLORS: [Color32; 8] = [
     Color32::from_rgb(120, 120, 220),
     Color32::from_rgb(90, 190, 230),
     Color32::from_rgb(240, 150, 60),
     Color32::from_rgb(220, 80, 80),
+    Color32::from_rgb(240, 200, 200),
     Color32::from_rgb(150, 200, 90),
     Color32::from_rgb(200, 200, 90),
     Color32::from_rgb(200, 120, 200),
@@ -58,6 +59,7 @@ pub fn build(ui: &mut Ui, v: &mut Viewer, view_texture: egui::TextureId) {
                 .id_salt("right")
                 .show(ui, |ui| {
                     timing(ui, v);
+                    face_panel(ui, v);
                     forces(ui, v);
                     solver(ui, v);
                     debug_views(ui, v);
@@ -453,6 +455,61 @@ fn paint_panel(ui: &mut Ui, v: &mut Viewer) {
         });
 }
 
+fn face_panel(ui: &mut Ui, v: &mut Viewer) {
+    let Some(f) = v.doc.scene.world.face.as_ref() else {
+        return;
+    };
+    let fit = f.sim.fit;
+    let frames = f.sim.track.len();
+    let frame = f.sim.frame;
+    let jaw = f.sim.jaw_angle.to_degrees();
+    let ms = f.ms;
+    egui::CollapsingHeader::new("Face")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.label(format!(
+                "track frame {frame} of {frames} · jaw {jaw:.1}° · {ms:.3} ms a frame"
+            ));
+            ui.label(format!(
+                "fit: {} steps, {} iterations, residual {:.1e} m/s{}",
+                fit.steps,
+                fit.iterations,
+                fit.residual,
+                if fit.converged {
+                    ""
+                } else {
+                    " (not converged)"
+                }
+            ));
+            let mut visible = v.doc.scene.file.face.as_ref().is_some_and(|d| d.visible);
+            ui.horizontal(|ui| {
+                if ui.checkbox(&mut visible, "show").changed() {
+                    if let Some(d) = v.doc.scene.file.face.as_mut() {
+                        d.visible = visible;
+                    }
+                }
+                ui.checkbox(&mut v.face_overlays, "points and muscles");
+                ui.checkbox(&mut v.face_labels, "labels");
+            });
+            ui.horizontal(|ui| {
+                ui.add(egui::TextEdit::singleline(&mut v.speech_text).desired_width(190.0));
+                if ui.button("Speak").clicked() {
+                    v.speak();
+                }
+            });
+            ui.horizontal(|ui| {
+                ui.add(
+                    egui::TextEdit::singleline(&mut v.track_path)
+                        .hint_text("track.csv")
+                        .desired_width(190.0),
+                );
+                if ui.button("Load track").clicked() {
+                    v.load_track();
+                }
+            });
+        });
+}
+
 fn forces(ui: &mut Ui, v: &mut Viewer) {
     let mut f = v.doc.scene.world.forces.clone();
     egui::CollapsingHeader::new("Forces")
@@ -632,6 +689,7 @@ fn timing(ui: &mut Ui, v: &mut Viewer) {
                 ("geometric", t.geometric),
                 ("springs", t.springs),
                 ("projection", t.projection),
+                ("face", t.face),
                 ("upload", t.upload),
                 ("draw", t.draw),
                 ("UI", t.ui),
@@ -672,6 +730,12 @@ fn timing(ui: &mut Ui, v: &mut Viewer) {
                     ui.label(&m.name);
                     ui.label(format!("{} particles", m.len()));
                     ui.label(format!("{:.3} ms", ms));
+                    ui.end_row();
+                }
+                if let Some(f) = &v.doc.scene.world.face {
+                    ui.label("face");
+                    ui.label(format!("{} particles", f.sim.len()));
+                    ui.label(format!("{:.3} ms", t.face));
                     ui.end_row();
                 }
             });
@@ -727,6 +791,28 @@ fn view3d(ui: &mut Ui, v: &mut Viewer, texture: egui::TextureId) {
         }
         if !response.dragged_by(PointerButton::Primary) {
             v.paint.stroke = None;
+        }
+    }
+    // Feature point labels over the face.
+    if v.face_labels {
+        if let Some(f) = v.doc.scene.world.face.as_ref() {
+            let cam = v.camera();
+            let m = f.to_world(&v.doc.scene.world.skinning);
+            let painter = ui.painter();
+            for (id, vert) in &f.sim.points {
+                let p = m.transform_point3a(f.sim.pos[*vert as usize]);
+                if let Some((x, y)) =
+                    crate::view::project_point(&cam, p.into(), rect.width(), rect.height())
+                {
+                    painter.text(
+                        rect.min + egui::vec2(x + 3.0, y - 3.0),
+                        egui::Align2::LEFT_BOTTOM,
+                        id.to_string(),
+                        egui::FontId::proportional(10.0),
+                        Color32::from_rgb(255, 220, 120),
+                    );
+                }
+            }
         }
     }
     // A hint in the corner of the view.

@@ -36,6 +36,7 @@ pub struct Timings {
     pub geometric: f64,
     pub springs: f64,
     pub projection: f64,
+    pub face: f64,
     pub upload: f64,
     pub draw: f64,
     pub ui: f64,
@@ -59,6 +60,7 @@ impl Timings {
         smooth(&mut self.geometric, s.times.geometric_ms);
         smooth(&mut self.springs, s.times.springs_ms);
         smooth(&mut self.projection, s.times.projection_ms);
+        smooth(&mut self.face, s.times.face_ms);
         self.meshes.resize(meshes.len(), 0.0);
         for (a, &b) in self.meshes.iter_mut().zip(meshes) {
             smooth(a, b);
@@ -147,6 +149,12 @@ pub struct Viewer {
     pub last_simulated: u64,
     pub frames_drawn: u64,
     last_poll: Instant,
+    /// Face panel: draw feature points and muscles, and label the points.
+    pub face_overlays: bool,
+    pub face_labels: bool,
+    /// Face panel: the sentence to speak and a track file to load.
+    pub speech_text: String,
+    pub track_path: String,
 }
 
 impl Viewer {
@@ -188,6 +196,10 @@ impl Viewer {
             last_simulated: 0,
             frames_drawn: 0,
             last_poll: Instant::now(),
+            face_overlays: false,
+            face_labels: false,
+            speech_text: "Hello! I am Drape, and I can talk.".into(),
+            track_path: String::new(),
             doc,
         };
         v.adopt_scene();
@@ -477,6 +489,83 @@ impl Viewer {
                 Ok(()) => self.say(format!("recorded {n} frames to {}", out.display()), false),
                 Err(e) => self.say(format!("recording failed: {e}"), true),
             }
+        }
+    }
+}
+
+impl Viewer {
+    /// Drives the face with a new track: the face is set up again for it (fitted to the
+    /// track's first frame) and the simulation restarts from frame 0.
+    pub fn set_face_track(&mut self, track: crate::face::Track, what: &str) {
+        let Some(model) = self
+            .doc
+            .scene
+            .face
+            .as_ref()
+            .map(|f| (f.model.clone(), f.params.clone()))
+        else {
+            self.say("this scene has no face", true);
+            return;
+        };
+        let world = &mut self.doc.scene.world;
+        let Some(face) = world.face.as_mut() else {
+            return;
+        };
+        face.sim = crate::face::FaceSim::new(&model.0, model.1, track);
+        let frames = face.sim.track.len();
+        world.reset();
+        self.cache.clear();
+        self.playback.set_frame(0);
+        self.playback.playing = true;
+        self.say(
+            format!("the face now plays {what} ({frames} frames)"),
+            false,
+        );
+    }
+
+    /// Speaks `speech_text` with the current speaker's neutral face.
+    pub fn speak(&mut self) {
+        let Some(f) = self.doc.scene.world.face.as_ref() else {
+            self.say("this scene has no face", true);
+            return;
+        };
+        // The speaker's neutral face: the current track's first frame, completed by the
+        // fitted rest positions for points the track does not carry.
+        let neutral: Vec<(crate::face::fdp::FpId, Vec3)> = f
+            .sim
+            .points
+            .iter()
+            .map(|(id, v)| {
+                let p = f
+                    .sim
+                    .track
+                    .position(0, *id)
+                    .unwrap_or(f.sim.rest[*v as usize].into());
+                (*id, p)
+            })
+            .collect();
+        let track = crate::face::speech::speech_track(
+            &self.speech_text,
+            &neutral,
+            f.sim.jaw_pivot,
+            f.sim.jaw_axis,
+            60.0,
+        );
+        let text = self.speech_text.clone();
+        self.set_face_track(track, &format!("\"{text}\""));
+    }
+
+    /// Loads a track file for the face; errors go to the status line.
+    pub fn load_track(&mut self) {
+        let path = PathBuf::from(&self.track_path);
+        let result = std::fs::read_to_string(&path)
+            .map_err(|e| format!("{}: cannot read file: {e}", path.display()))
+            .and_then(|text| {
+                crate::scene::face::parse_track(&path, &text, 60.0).map_err(|e| e.to_string())
+            });
+        match result {
+            Ok(track) => self.set_face_track(track, &path.display().to_string()),
+            Err(e) => self.say(e, true),
         }
     }
 }

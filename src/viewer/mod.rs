@@ -396,6 +396,8 @@ fn sync_presenter(p: &mut Presenter, v: &Viewer) {
     p.show_particles = v.particles;
     p.show_skeleton = v.skeleton;
     p.shading = v.shading;
+    p.face_visible = v.doc.scene.file.face.as_ref().is_some_and(|f| f.visible);
+    p.face_overlays = v.face_overlays;
     p.brush = if v.paint.enabled {
         v.paint.hover.map(|h| (h, v.paint.brush.radius))
     } else {
