@@ -876,6 +876,16 @@ fn main() -> Res<()> {
         parts: Some("parts.obj".into()),
         texture: Some("skin.png".into()),
         points,
+        fixed_points: eyes
+            .iter()
+            .zip(["3.5", "3.6"])
+            .map(|(e, id)| {
+                (
+                    id.to_string(),
+                    round_v(Vec3::from(e.center) + Vec3::new(0.0, 0.0, eye_r)),
+                )
+            })
+            .collect(),
         lips,
         jaw_vertices,
         border,

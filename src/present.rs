@@ -338,6 +338,15 @@ impl Presenter {
         if self.face_overlays {
             if let Some(f) = &world.face {
                 let m = f.to_world(&world.skinning);
+                // The skull and jaw ellipsoids join the ellipsoid overlay.
+                for e in f.sim.skull.iter().chain(&f.sim.jaw) {
+                    let axes = glam::Mat3::from_quat(e.rotation)
+                        * glam::Mat3::from_diagonal(e.radii.into());
+                    self.ellipsoids.push(EllipsoidDraw {
+                        center: m.transform_point3a(e.center).into(),
+                        axes: glam::Mat3::from(m.matrix3) * axes,
+                    });
+                }
                 let pts: Vec<glam::Vec3A> = f
                     .sim
                     .points

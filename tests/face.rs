@@ -39,8 +39,18 @@ fn the_generic_face_matches_the_paper() {
         m.muscles.iter().all(|mu| !mu.vertices.is_empty()),
         "every muscle moves vertices"
     );
-    // 62 feature points on the mask; the pupils sit on the eyeballs.
+    // 62 feature points on the mask; the pupils sit on the eyeballs: 64 in all.
     assert_eq!(m.points.len(), 62);
+    assert_eq!(m.fixed_points.len(), 2);
+    let mut all: Vec<FpId> = m
+        .points
+        .iter()
+        .map(|p| p.0)
+        .chain(m.fixed_points.iter().map(|p| p.0))
+        .collect();
+    all.sort();
+    all.dedup();
+    assert_eq!(all.len(), fdp::FEATURE_POINTS.len());
     for id in fdp::TRACKED {
         assert!(m.vertex_of(id).is_some(), "tracked point {id} has a vertex");
     }

@@ -29,6 +29,9 @@ pub struct FaceFile {
     pub texture: Option<String>,
     /// Feature point id (`"2.1"`) → mask vertex.
     pub points: Vec<(String, u32)>,
+    /// Feature points with no mask vertex (the pupils), at fixed face-space positions.
+    #[serde(default)]
+    pub fixed_points: Vec<(String, Vec3)>,
     /// Lip vertex → the feature point it follows exactly.
     pub lips: Vec<(u32, String)>,
     /// Vertices carried by the jaw.
@@ -159,6 +162,16 @@ fn ellipsoid(path: &Path, text: &str, e: &FaceEllipsoid) -> Result<Ellipsoid, Lo
 
 /// Loads a face description and its mask, parts and texture.
 pub fn load_face(src: &dyn AssetSource, path: &Path) -> Result<LoadedFace, LoadError> {
+    load_face_with(src, path, None)
+}
+
+/// Like [`load_face`], with the skin texture replaced by another image (a photograph of
+/// the speaker mapped by the mask's UVs), given relative to `path`'s folder or absolute.
+pub fn load_face_with(
+    src: &dyn AssetSource,
+    path: &Path,
+    texture_override: Option<&Path>,
+) -> Result<LoadedFace, LoadError> {
     let path = source::normalize(path);
     let text = src.read(&path)?;
     let f: FaceFile = parse_ron(&path, &text)?;
@@ -214,6 +227,19 @@ pub fn load_face(src: &dyn AssetSource, path: &Path) -> Result<LoadedFace, LoadE
                 format!("the face needs feature point {req} (the jaw angle is measured from it)"),
             ));
         }
+    }
+    let mut fixed_points = Vec::new();
+    for (id, p) in &f.fixed_points {
+        let fp = fp_of(&path, &text, id)?;
+        if points.iter().any(|(q, _)| *q == fp) || !p.is_finite() {
+            return Err(LoadError::near(
+                &path,
+                &text,
+                &format!("\"{id}\""),
+                format!("fixed feature point `{id}`: expected a finite position for a point without a vertex"),
+            ));
+        }
+        fixed_points.push((fp, *p));
     }
     let mut lips = Vec::new();
     for (v, id) in &f.lips {
@@ -315,9 +341,16 @@ pub fn load_face(src: &dyn AssetSource, path: &Path) -> Result<LoadedFace, LoadE
         }
         None => TriMesh::default(),
     };
-    let texture = match &f.texture {
+    let texture = match texture_override
+        .map(|p| p.to_string_lossy().into_owned())
+        .or(f.texture.clone())
+    {
         Some(t) => {
-            let tp = source::resolve(&path, t);
+            let tp = if texture_override.is_some() {
+                PathBuf::from(&t)
+            } else {
+                source::resolve(&path, &t)
+            };
             let img = src.read_image(&tp)?;
             files.push(tp);
             Some(img)
@@ -329,7 +362,7 @@ pub fn load_face(src: &dyn AssetSource, path: &Path) -> Result<LoadedFace, LoadE
         triangles: mask.triangles.clone(),
         uvs: mask.uvs.clone(),
         points,
-        fixed_points: Vec::new(),
+        fixed_points,
         lips,
         jaw_vertices,
         border,

@@ -56,6 +56,10 @@ pub struct FaceDesc {
     /// A sentence to speak (a generated track).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speech: Option<String>,
+    /// A photograph of the speaker (PNG) to use as the face texture instead of the face's
+    /// own, mapped by the mask's UVs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub photo: Option<String>,
     /// Whether it is drawn.
     #[serde(default = "yes")]
     pub visible: bool,

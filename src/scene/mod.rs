@@ -169,7 +169,8 @@ fn load_face_and_track(
         ));
     }
     let face_path = source::resolve(scene_path, &d.file);
-    let lf = face::load_face(src, &face_path)?;
+    let photo = d.photo.as_ref().map(|p| source::resolve(scene_path, p));
+    let lf = face::load_face_with(src, &face_path, photo.as_deref())?;
     files.extend(lf.files.iter().cloned());
     let model = &lf.model;
     let neutral = model.neutral();
