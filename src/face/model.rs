@@ -60,7 +60,7 @@ impl Default for FaceParams {
             damping: 0.05,
             muscle_scale: 1.0,
             drag: 4.0,
-            influence_radius: 0.022,
+            influence_radius: 0.032,
             substeps: 2,
             fit_steps: 8,
             fit_tolerance: 2e-4,
