@@ -125,6 +125,8 @@ pub struct FaceSim {
     track_vertex: Vec<u32>,
     /// Vertices step 1 moves (influenced or pinned by a driven point).
     moved: Vec<bool>,
+    /// Scratch: this frame's displacement of each track point.
+    deltas: Vec<Vec3A>,
     /// Per vertex, the total weight of the feature points that move it (1 for lips and
     /// pinned points); the jaw carries the rest of a jaw vertex.
     infl_total: Vec<f32>,
@@ -228,6 +230,7 @@ impl FaceSim {
             infl_weight: Vec::new(),
             track_vertex: Vec::new(),
             moved: vec![false; n],
+            deltas: Vec::new(),
             infl_total: vec![0.0; n],
             jaw_vertex: vec![false; n],
             frames: Vec::with_capacity(skull.len() + jaw_rest.len()),
@@ -449,22 +452,27 @@ impl FaceSim {
     }
 
     fn spring_forces(&mut self) {
-        for f in &mut self.force {
-            *f = Vec3A::ZERO;
-        }
+        self.force.fill(Vec3A::ZERO);
         let c = self.params.damping;
-        for (s, &[a, b]) in self.springs.iter().enumerate() {
+        let (pos, vel, force) = (&self.pos, &self.vel, &mut self.force);
+        for ((&[a, b], &k), &rest) in self
+            .springs
+            .iter()
+            .zip(&self.spring_k)
+            .zip(&self.spring_rest)
+        {
             let (a, b) = (a as usize, b as usize);
-            let d = self.pos[b] - self.pos[a];
-            let len = d.length();
-            if len < 1e-9 {
+            let d = pos[b] - pos[a];
+            let len2 = d.length_squared();
+            if len2 < 1e-18 {
                 continue;
             }
-            let dir = d / len;
-            let rel = (self.vel[b] - self.vel[a]).dot(dir);
-            let f = dir * (self.spring_k[s] * (len - self.spring_rest[s]) + c * rel);
-            self.force[a] += f;
-            self.force[b] -= f;
+            let inv = len2.sqrt().recip();
+            let dir = d * inv;
+            let rel = (vel[b] - vel[a]).dot(dir);
+            let f = dir * (k * (len2 * inv - rest) + c * rel);
+            force[a] += f;
+            force[b] -= f;
         }
     }
 
@@ -541,13 +549,18 @@ impl FaceSim {
         // (1) Feature points: pinned points go exactly where the track puts them relative to
         // the neutral frame; influenced vertices move by the weighted displacements.
         if next != prev {
+            self.deltas.clear();
+            self.deltas.extend(
+                self.track.frames[next]
+                    .iter()
+                    .zip(&self.track.frames[prev])
+                    .map(|(a, b)| Vec3A::from(*a - *b)),
+            );
             for v in 0..self.pos.len() {
                 let (a, b) = (self.infl_start[v] as usize, self.infl_start[v + 1] as usize);
                 let mut d = Vec3A::ZERO;
-                for k in a..b {
-                    let j = self.infl_point[k] as usize;
-                    let delta = self.track.frames[next][j] - self.track.frames[prev][j];
-                    d += Vec3A::from(delta) * self.infl_weight[k];
+                for (&j, &w) in self.infl_point[a..b].iter().zip(&self.infl_weight[a..b]) {
+                    d += self.deltas[j as usize] * w;
                 }
                 self.pos[v] += d;
             }
@@ -559,19 +572,26 @@ impl FaceSim {
             }
         }
         // (2) The jaw: rotate its ellipsoids, and carry the jaw vertices step 1 left alone.
-        let angle = self.jaw_angle_at(next);
+        let angle = if next != prev {
+            self.jaw_angle_at(next)
+        } else {
+            self.jaw_angle
+        };
+        let turned = angle != self.jaw_angle;
         let turn = Quat::from_axis_angle(self.jaw_axis, angle - self.jaw_angle);
         self.jaw_angle = angle;
-        self.pose_jaw();
-        let pivot = Vec3A::from(self.jaw_pivot);
-        for v in 0..self.pos.len() {
-            // The jaw carries what the feature points do not: all of an unbound jaw vertex,
-            // the remainder of a partly bound one.
-            let share = 1.0 - self.infl_total[v];
-            if self.jaw_vertex[v] && share > 0.0 && self.inv_mass[v] > 0.0 {
-                let p = self.pos[v];
-                let carried = pivot + Vec3A::from(turn * Vec3::from(p - pivot));
-                self.pos[v] = p + (carried - p) * share;
+        if turned {
+            self.pose_jaw();
+            let pivot = Vec3A::from(self.jaw_pivot);
+            for v in 0..self.pos.len() {
+                // The jaw carries what the feature points do not: all of an unbound jaw vertex,
+                // the remainder of a partly bound one.
+                let share = 1.0 - self.infl_total[v];
+                if self.jaw_vertex[v] && share > 0.0 && self.inv_mass[v] > 0.0 {
+                    let p = self.pos[v];
+                    let carried = pivot + Vec3A::from(turn * Vec3::from(p - pivot));
+                    self.pos[v] = p + (carried - p) * share;
+                }
             }
         }
         // (3) Springs for every edge and muscle, explicit Euler.
