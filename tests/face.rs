@@ -299,3 +299,27 @@ fn speech_tracks_blink_and_start_neutral() {
         (0..t.len()).any(|k| m.point(lid).unwrap().y - t.position(k, lid).unwrap().y > 0.8 * open);
     assert!(closed, "the eyes blink");
 }
+
+#[test]
+fn the_frame_cache_restores_the_face_exactly() {
+    use drape::sim::{seek, FrameCache};
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/face.ron");
+    let snapshot = |w: &drape::sim::World| {
+        let f = w.face.as_ref().unwrap();
+        (f.sim.frame, f.sim.jaw_angle, f.sim.pos.clone(), f.sim.vel.clone())
+    };
+    let mut straight = load_scene(&FsSource, &p).unwrap().world;
+    let mut states = vec![snapshot(&straight)];
+    for _ in 0..40 {
+        straight.step();
+        states.push(snapshot(&straight));
+    }
+    let mut w = load_scene(&FsSource, &p).unwrap().world;
+    let mut cache = FrameCache::new(&w, 1 << 30);
+    seek(&mut w, &mut cache, 30);
+    assert_eq!(snapshot(&w), states[30]);
+    seek(&mut w, &mut cache, 10);
+    assert_eq!(snapshot(&w), states[10]);
+    seek(&mut w, &mut cache, 40);
+    assert_eq!(snapshot(&w), states[40]);
+}
