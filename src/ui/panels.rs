@@ -739,9 +739,8 @@ fn timing(ui: &mut Ui, v: &mut Viewer) {
                     ui.end_row();
                 }
             });
-            if v.last_simulated > 1 {
-                ui.label(format!("last seek simulated {} frames", v.last_simulated));
-            }
+            // Always shown, so the panels below do not jump as it changes.
+            ui.label(format!("frames simulated for the last redraw: {}", v.last_simulated));
         });
 }
 
