@@ -60,6 +60,8 @@ struct FaceDraw {
     texture: Option<image::RgbaImage>,
     pos: Vec<Vec<glam::Vec3A>>,
     nrm: Vec<Vec<glam::Vec3A>>,
+    /// The mask's normals in face space (the face step leaves normals to drawing).
+    mask_normals: Vec<glam::Vec3A>,
 }
 
 struct FacePart {
@@ -84,6 +86,7 @@ impl FaceDraw {
                 texture: None,
                 pos: Vec::new(),
                 nrm: Vec::new(),
+                mask_normals: Vec::new(),
             };
         };
         let (attached, loaded) = f;
@@ -118,6 +121,7 @@ impl FaceDraw {
             texture: loaded.texture.clone(),
             pos: vec![Vec::new(); n],
             nrm: vec![Vec::new(); n],
+            mask_normals: Vec::new(),
             parts,
         }
     }
@@ -169,12 +173,14 @@ impl FaceDraw {
             nrm.clear();
             nrm.extend(n.iter().map(|&q| m.transform_vector3a(q)));
         };
+        self.mask_normals.resize(f.sim.pos.len(), glam::Vec3A::Z);
+        crate::geometry::compute_normals(&f.sim.pos, &f.sim.triangles, &mut self.mask_normals);
         place(
             &mut self.pos[0],
             &mut self.nrm[0],
             to_world,
             &f.sim.pos,
-            &f.sim.normals,
+            &self.mask_normals,
         );
         for (k, part) in self.parts.iter().enumerate() {
             let m = if part.on_jaw { jaw } else { to_world };

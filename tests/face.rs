@@ -306,7 +306,12 @@ fn the_frame_cache_restores_the_face_exactly() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/face.ron");
     let snapshot = |w: &drape::sim::World| {
         let f = w.face.as_ref().unwrap();
-        (f.sim.frame, f.sim.jaw_angle, f.sim.pos.clone(), f.sim.vel.clone())
+        (
+            f.sim.frame,
+            f.sim.jaw_angle,
+            f.sim.pos.clone(),
+            f.sim.vel.clone(),
+        )
     };
     let mut straight = load_scene(&FsSource, &p).unwrap().world;
     let mut states = vec![snapshot(&straight)];

@@ -55,13 +55,13 @@ pub struct FaceParams {
 impl Default for FaceParams {
     fn default() -> Self {
         Self {
-            particle_mass: 0.006,
+            particle_mass: 0.025,
             stiffness: 6.0,
-            damping: 0.05,
+            damping: 0.11,
             muscle_scale: 1.0,
             drag: 4.0,
             influence_radius: 0.032,
-            substeps: 2,
+            substeps: 1,
             fit_steps: 8,
             fit_tolerance: 2e-4,
             fit_max_iterations: 3000,

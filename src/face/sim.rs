@@ -112,7 +112,7 @@ pub struct FaceSim {
     pub triangles: Vec<[u32; 3]>,
     /// Texture coordinates.
     pub uvs: Vec<glam::Vec2>,
-    /// Vertex normals, refreshed every frame.
+    /// Vertex normals, as of the last [`FaceSim::refresh_normals`] (or set-up / restore).
     pub normals: Vec<Vec3A>,
     /// Feature points with a mask vertex.
     pub points: Vec<(FpId, u32)>,
@@ -613,6 +613,11 @@ impl FaceSim {
         }
         // (4) No vertex stays inside the skull or the jaw.
         self.project();
+    }
+
+    /// Recomputes `normals` from the current positions. Drawing needs them; the simulation
+    /// does not, so [`FaceSim::step`] leaves them to whoever draws.
+    pub fn refresh_normals(&mut self) {
         compute_normals(&self.pos, &self.triangles, &mut self.normals);
     }
 

@@ -740,7 +740,10 @@ fn timing(ui: &mut Ui, v: &mut Viewer) {
                 }
             });
             // Always shown, so the panels below do not jump as it changes.
-            ui.label(format!("frames simulated for the last redraw: {}", v.last_simulated));
+            ui.label(format!(
+                "frames simulated for the last redraw: {}",
+                v.last_simulated
+            ));
         });
 }
 
