@@ -142,7 +142,7 @@ fn shortcuts(ui: &mut Ui, v: &mut Viewer) {
 }
 
 fn menu(ui: &mut Ui, v: &mut Viewer) {
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         let name = &v.doc.scene.file.name;
         if v.doc.builtin {
             ui.strong(format!("{name} (built-in)"));
