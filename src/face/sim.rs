@@ -246,7 +246,31 @@ impl FaceSim {
             track,
         };
         sim.fit_to(&generic, &model.points, &targets, m, t);
+        // Fitting held every feature point; animation pins only the points the track
+        // drives (and the border). The others move with the mesh like any vertex, so a lip
+        // or chin point the track does not carry cannot hold its neighbours back.
+        let w = 1.0 / sim.params.particle_mass;
+        for (id, v) in &model.points {
+            let border = model.border.contains(v);
+            if !border && !sim.track.points.contains(id) {
+                sim.inv_mass[*v as usize] = w;
+            }
+        }
         sim.bind(model);
+        // Mass grows with the stiffness a particle carries (`particle_mass` is for six edge
+        // springs), so a muscle end with many springs is no stiffer per kilogram than the
+        // rest and stays inside the explicit-Euler bound at one substep.
+        let mut k_sum = vec![0.0f32; n];
+        for (s, &[a, b]) in sim.springs.iter().enumerate() {
+            k_sum[a as usize] += sim.spring_k[s];
+            k_sum[b as usize] += sim.spring_k[s];
+        }
+        let typical = 6.0 * sim.params.stiffness.max(1e-6);
+        for (w, k) in sim.inv_mass.iter_mut().zip(&k_sum) {
+            if *w > 0.0 {
+                *w = 1.0 / (sim.params.particle_mass * (k / typical).max(1.0));
+            }
+        }
         sim.pose_jaw();
         sim.goto(0);
         sim
@@ -403,6 +427,7 @@ impl FaceSim {
         for &k in &self.track_vertex {
             if k != u32::MAX {
                 self.moved[k as usize] = true;
+                self.infl_total[k as usize] = 1.0;
             }
         }
         for &v in &model.jaw_vertices {
@@ -624,7 +649,9 @@ impl FaceSim {
     fn project(&mut self) {
         let off = Vec3A::splat(self.params.collision_offset);
         for i in 0..self.pos.len() {
-            for e in &self.frames {
+            // Where ellipsoids overlap (a lid between eyeball and cranium), leaving one can
+            // enter another: a few passes settle on a point outside all of them.
+            for e in self.frames.iter().chain(&self.frames).chain(&self.frames) {
                 let r = e.max_radius + self.params.collision_offset;
                 if (self.pos[i] - e.center).length_squared() >= r * r {
                     continue;
