@@ -648,24 +648,32 @@ impl FaceSim {
 
     fn project(&mut self) {
         let off = Vec3A::splat(self.params.collision_offset);
+        let margin = self.params.collision_offset;
         for i in 0..self.pos.len() {
             // Where ellipsoids overlap (a lid between eyeball and cranium), leaving one can
-            // enter another: a few passes settle on a point outside all of them.
-            for e in self.frames.iter().chain(&self.frames).chain(&self.frames) {
-                let r = e.max_radius + self.params.collision_offset;
-                if (self.pos[i] - e.center).length_squared() >= r * r {
-                    continue;
-                }
-                let radii = e.radii + off;
-                let q = e.to_local(self.pos[i]);
-                if (q / radii).length_squared() < 1.0 {
-                    let c = local_radial_project(q, radii);
-                    self.pos[i] = e.from_local(c);
-                    let nrm = e.rot * local_normal(c, radii);
-                    let vn = self.vel[i].dot(nrm);
-                    if vn < 0.0 {
-                        self.vel[i] -= nrm * vn;
+            // enter another: passes repeat, but only for a vertex the last pass moved.
+            for _ in 0..3 {
+                let mut moved = false;
+                for e in &self.frames {
+                    let r = e.max_radius + margin;
+                    if (self.pos[i] - e.center).length_squared() >= r * r {
+                        continue;
                     }
+                    let radii = e.radii + off;
+                    let q = e.to_local(self.pos[i]);
+                    if (q / radii).length_squared() < 1.0 {
+                        let c = local_radial_project(q, radii);
+                        self.pos[i] = e.from_local(c);
+                        let nrm = e.rot * local_normal(c, radii);
+                        let vn = self.vel[i].dot(nrm);
+                        if vn < 0.0 {
+                            self.vel[i] -= nrm * vn;
+                        }
+                        moved = true;
+                    }
+                }
+                if !moved {
+                    break;
                 }
             }
         }
