@@ -266,6 +266,20 @@ fn check(args: &[String]) -> Result<()> {
                 s
             );
         }
+        if let Some(f) = &w.face {
+            let fit = f.sim.fit;
+            println!(
+                "  face: {} particles, {} springs ({} muscle), {} feature points, track {} frames; fit {} steps, residual {:.1e} m/s{}",
+                f.sim.len(),
+                f.sim.springs.len(),
+                f.sim.springs.len() - f.sim.edge_springs,
+                f.sim.points.len(),
+                f.sim.track.len(),
+                fit.steps,
+                fit.residual,
+                if fit.converged { "" } else { " (not converged)" }
+            );
+        }
         for u in &unstable {
             println!("  warning: mesh `{u}` needs more than max_substeps ({}) to be stable; lower its stiffness or raise max_substeps", w.solver.max_substeps);
         }

@@ -328,3 +328,34 @@ fn the_frame_cache_restores_the_face_exactly() {
     seek(&mut w, &mut cache, 40);
     assert_eq!(snapshot(&w), states[40]);
 }
+
+#[test]
+fn a_face_scene_naming_a_missing_group_or_joint_is_an_error() {
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    // The scene with its paths made absolute, so the broken copies can live in a temp folder.
+    let text = std::fs::read_to_string(assets.join("scenes/face.ron"))
+        .unwrap()
+        .replace("\"../", &format!("\"{}/", assets.display()));
+    let tmp = std::env::temp_dir().join(format!("drape_bad_face_{}.ron", std::process::id()));
+    let try_load = |t: &str| {
+        std::fs::write(&tmp, t).unwrap();
+        let r = load_scene(&FsSource, &tmp)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        r
+    };
+    let e = try_load(&text.replace("(\"skin\", \"head\")", "(\"skin\", \"hat\")"));
+    assert!(e.contains("group `hat`") && e.contains("head"), "{e}");
+    let e = try_load(&text.replace("joint: \"head\"", "joint: \"noggin\""));
+    assert!(
+        e.contains("unknown joint `noggin`") && e.contains(":"),
+        "{e}"
+    );
+    let e = try_load(&text.replace("face/hello.track.csv", "face/missing.csv"));
+    assert!(
+        e.contains("missing.csv") && e.contains("cannot read"),
+        "{e}"
+    );
+    let _ = std::fs::remove_file(&tmp);
+}

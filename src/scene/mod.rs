@@ -121,6 +121,33 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
         })?),
         None => None,
     };
+    if let Some(d) = &file.face {
+        for (mesh, group) in &d.replaces {
+            let tri = file
+                .character
+                .meshes
+                .iter()
+                .position(|m| m.name == *mesh)
+                .and_then(|k| trimeshes.get(k));
+            let Some(tri) = tri else {
+                return Err(LoadError::near(
+                    &path,
+                    &text,
+                    &format!("(\"{mesh}\""),
+                    format!("the face replaces a group of mesh `{mesh}`, but the scene has no such mesh"),
+                ));
+            };
+            if tri.group_vertices(group).is_none() {
+                let known: Vec<&str> = tri.groups.iter().map(|(n, _)| n.as_str()).collect();
+                return Err(LoadError::near(
+                    &path,
+                    &text,
+                    &format!("\"{group}\")"),
+                    format!("the face replaces group `{group}` of mesh `{mesh}`: expected one of {known:?}"),
+                ));
+            }
+        }
+    }
     let mut world = World::new(body, clip, meshes, file.forces.clone(), file.solver.clone());
     world.clip_speed = file.motion.speed;
     let mut loaded_face = None;
