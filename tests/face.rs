@@ -339,11 +339,10 @@ fn a_face_scene_naming_a_missing_group_or_joint_is_an_error() {
     let tmp = std::env::temp_dir().join(format!("drape_bad_face_{}.ron", std::process::id()));
     let try_load = |t: &str| {
         std::fs::write(&tmp, t).unwrap();
-        let r = load_scene(&FsSource, &tmp)
+        load_scene(&FsSource, &tmp)
             .map(|_| ())
             .unwrap_err()
-            .to_string();
-        r
+            .to_string()
     };
     let e = try_load(&text.replace("(\"skin\", \"head\")", "(\"skin\", \"hat\")"));
     assert!(e.contains("group `hat`") && e.contains("head"), "{e}");
