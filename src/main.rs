@@ -91,15 +91,7 @@ fn view_options(args: &[String]) -> Result<viewer::ViewOptions> {
         match a.as_str() {
             "--exit-after-frames" => {
                 let v = value("--exit-after-frames")?;
-                let n: u64 = v.parse().map_err(|_| {
-                    bad(format!(
-                        "--exit-after-frames `{v}`: expected a whole number of frames"
-                    ))
-                })?;
-                if n == 0 {
-                    return Err(bad("--exit-after-frames must be at least 1"));
-                }
-                opts.exit_after_frames = Some(n);
+                opts.exit_after_frames = Some(parse_frames("--exit-after-frames", &v)?.into());
             }
             "--screenshot" => opts.screenshot = Some(PathBuf::from(value("--screenshot")?)),
             s if s.starts_with("--") => return Err(bad(format!("unknown option `{s}`\n{USAGE}"))),
@@ -117,6 +109,17 @@ fn view_options(args: &[String]) -> Result<viewer::ViewOptions> {
         ));
     }
     Ok(opts)
+}
+
+/// A frame count given to `flag`: a whole number, at least 1.
+fn parse_frames(flag: &str, v: &str) -> Result<u32> {
+    let n: u32 = v
+        .parse()
+        .map_err(|_| bad(format!("{flag} `{v}`: expected a whole number of frames")))?;
+    if n == 0 {
+        return Err(bad(format!("{flag} must be at least 1")));
+    }
+    Ok(n)
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32)> {
@@ -154,13 +157,7 @@ fn render(args: &[String]) -> Result<()> {
         match a.as_str() {
             "--frames" => {
                 let v = value("--frames")?;
-                let n: u32 = v.parse().map_err(|_| {
-                    bad(format!("--frames `{v}`: expected a whole number of frames"))
-                })?;
-                if n == 0 {
-                    return Err(bad("--frames must be at least 1"));
-                }
-                frames = Some(n);
+                frames = Some(parse_frames("--frames", &v)?);
             }
             "--out" => out = Some(PathBuf::from(value("--out")?)),
             "--size" => size = Some(parse_size(&value("--size")?)?),
