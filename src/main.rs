@@ -1,22 +1,95 @@
-//! The `drape` binary: a window playing a scene, headless frame dumps, and scene checks.
+//! The `drape` binary: a window playing a scene, headless frame dumps, scene checks and
+//! simulation soaks.
+//!
+//! Exit codes: 0 success, 1 the machine failed (no GPU, no display, a file could not be
+//! written), 2 bad input (a bad argument, or a scene or asset that does not load).
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use drape::scene::{self, FsSource, LoadedScene};
+use clap::{CommandFactory, Parser, Subcommand};
+use drape::scene::{self, FsSource, LoadError, LoadedScene};
 
 mod viewer;
 
-const USAGE: &str = "usage:
-  drape                                   open a window playing the built-in default scene
-  drape view [SCENE.ron] [--exit-after-frames N] [--screenshot FILE]
-                                          open the viewer on SCENE (default: built-in);
-                                          with --exit-after-frames, close after N frames,
-                                          saving the window's last image to FILE
-  drape render [SCENE.ron] --frames N --out DIR [--size WxH]
-                                          render N frames offscreen into DIR
-  drape check SCENE.ron [--json]          validate SCENE and print its meshes";
+/// Interactive preview of clothed, talking characters: ellipsoid distance fields under
+/// particle-spring skin and cloth.
+#[derive(Debug, Parser)]
+#[command(
+    name = "drape",
+    version,
+    about,
+    args_conflicts_with_subcommands = true,
+    after_help = "Exit codes: 0 success, 1 the machine failed (no GPU, no display, cannot write), 2 bad input.\nRUST_LOG (e.g. RUST_LOG=debug) overrides -v and -q."
+)]
+struct Cli {
+    /// Scene to open in the viewer (the built-in default scene when none is given).
+    scene: Option<PathBuf>,
+    /// More log output (-v info, -vv debug, -vvv trace).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Only errors.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Open the viewer on a scene.
+    View {
+        /// Scene file (the built-in default scene when none is given).
+        scene: Option<PathBuf>,
+        /// Close after drawing this many frames (for tests and CI under Xvfb).
+        #[arg(long, value_name = "N", value_parser = frames)]
+        exit_after_frames: Option<u64>,
+        /// With --exit-after-frames: save the window's last image here.
+        #[arg(long, value_name = "FILE", requires = "exit_after_frames")]
+        screenshot: Option<PathBuf>,
+    },
+    /// Simulate and render frames offscreen: DIR/frame_0001.png…, contact_sheet.png, stats.csv.
+    Render {
+        /// Scene file (the built-in default scene when none is given).
+        scene: Option<PathBuf>,
+        /// Frames to simulate and render.
+        #[arg(long, value_name = "N", default_value = "60", value_parser = frames)]
+        frames: u64,
+        /// Output folder (created when missing).
+        #[arg(long, value_name = "DIR", default_value = "drape-render")]
+        out: PathBuf,
+        /// Image size (default: the scene's render size).
+        #[arg(long, value_name = "WxH", value_parser = size)]
+        size: Option<(u32, u32)>,
+    },
+    /// Validate scenes and print their meshes; every scene is checked and reported.
+    Check {
+        /// Scene files.
+        #[arg(required = true)]
+        scenes: Vec<PathBuf>,
+        /// One JSON object per scene, one per line.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Simulate without rendering and report the simulation's quality every 600 frames.
+    Soak {
+        /// Scene file (the built-in default scene when none is given).
+        scene: Option<PathBuf>,
+        /// Frames to simulate (216000 is an hour at 60 Hz).
+        #[arg(long, value_name = "N", default_value = "36000", value_parser = frames)]
+        frames: u64,
+        /// Print one JSON object with the whole run's numbers instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a shell completion script.
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
+}
 
 /// Errors in what the user gave us (exit code 2), as opposed to failures of the machine.
 #[derive(Debug)]
@@ -30,25 +103,123 @@ impl std::fmt::Display for BadInput {
 
 impl std::error::Error for BadInput {}
 
+/// An error caused by bad input: exit code 2.
 fn bad(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(BadInput(msg.into()))
 }
 
+/// Stdout was closed by its reader (`drape check … | head -1`): a normal end, not an error.
+#[derive(Debug)]
+struct ClosedPipe;
+
+impl std::fmt::Display for ClosedPipe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("standard output closed")
+    }
+}
+
+impl std::error::Error for ClosedPipe {}
+
+/// Writes a line to stdout; a closed pipe ends the program quietly.
+fn out(line: impl std::fmt::Display) -> Result<()> {
+    let mut stdout = std::io::stdout().lock();
+    match writeln!(stdout, "{line}").and_then(|()| stdout.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(anyhow::Error::new(ClosedPipe)),
+        Err(e) => Err(anyhow::Error::new(e).context("cannot write to standard output")),
+    }
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
         Err(e) => {
-            eprintln!("drape: {e:#}");
-            if e.downcast_ref::<BadInput>().is_some()
-                || e.downcast_ref::<scene::LoadError>().is_some()
-            {
+            // clap prints help and version to stdout (exit 0) and usage errors to stderr
+            // (exit 2); a closed pipe while printing help is not worth a panic.
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    init_logging(cli.verbose, cli.quiet);
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<ClosedPipe>().is_some() => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("drape: {}", chain(&e));
+            if e.downcast_ref::<BadInput>().is_some() || e.downcast_ref::<LoadError>().is_some() {
                 ExitCode::from(2)
             } else {
                 ExitCode::FAILURE
             }
         }
     }
+}
+
+/// The error and its causes, each said once: a cause whose text its parent already
+/// includes (an I/O error quoted in a load error) is not repeated.
+fn chain(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if text.contains(&s) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&s);
+    }
+    text
+}
+
+/// Logs to stderr. wgpu, naga and winit are kept at warnings unless asked for, as the wgpu
+/// examples do, since their info level reports every resource.
+fn init_logging(verbose: u8, quiet: bool) {
+    let level = match (quiet, verbose) {
+        (true, _) => "error",
+        (false, 0) => "warn",
+        (false, 1) => "info",
+        (false, 2) => "debug",
+        _ => "trace",
+    };
+    let noisy = if verbose >= 2 { level } else { "warn" };
+    let filter = format!(
+        "{level},wgpu_core={noisy},wgpu_hal={noisy},naga={noisy},winit={noisy},calloop={noisy},sctk={noisy},egui_wgpu={noisy}"
+    );
+    let env = env_logger::Env::default().default_filter_or(filter);
+    let _ = env_logger::Builder::from_env(env)
+        .format_timestamp(None)
+        .try_init();
+}
+
+/// Parses a frame count: a whole number, at least 1.
+fn frames(v: &str) -> Result<u64, String> {
+    let n: u64 = v
+        .parse()
+        .map_err(|_| format!("`{v}`: expected a whole number of frames"))?;
+    if n == 0 {
+        return Err("expected at least 1 frame".into());
+    }
+    Ok(n)
+}
+
+/// Parses `WIDTHxHEIGHT`.
+fn size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let w: u32 = w
+        .parse()
+        .map_err(|_| format!("`{s}`: width is not a whole number"))?;
+    let h: u32 = h
+        .parse()
+        .map_err(|_| format!("`{s}`: height is not a whole number"))?;
+    if w == 0 || h == 0 || w > 8192 || h > 8192 {
+        return Err(format!(
+            "`{s}`: expected each side between 1 and 8192 pixels"
+        ));
+    }
+    Ok((w, h))
 }
 
 /// Loads a scene from disk, or the built-in default when no path is given.
@@ -59,124 +230,57 @@ pub fn load(path: Option<&Path>) -> Result<LoadedScene> {
     })
 }
 
-fn run(args: &[String]) -> Result<()> {
-    let Some(cmd) = args.first() else {
-        return viewer::run(viewer::ViewOptions::default());
-    };
-    match cmd.as_str() {
-        "-h" | "--help" | "help" => {
-            println!("{USAGE}");
-            Ok(())
-        }
-        "view" => viewer::run(view_options(&args[1..])?),
-        "render" => render(&args[1..]),
-        "check" => check(&args[1..]),
-        other if other.ends_with(".ron") => viewer::run(viewer::ViewOptions {
-            scene: Some(PathBuf::from(other)),
+fn run(cli: Cli) -> Result<()> {
+    let Some(command) = cli.command else {
+        return viewer::run(viewer::ViewOptions {
+            scene: cli.scene,
             ..Default::default()
+        });
+    };
+    match command {
+        Command::View {
+            scene,
+            exit_after_frames,
+            screenshot,
+        } => viewer::run(viewer::ViewOptions {
+            scene,
+            exit_after_frames,
+            screenshot,
         }),
-        other => Err(bad(format!("unknown command `{other}`\n{USAGE}"))),
-    }
-}
-
-fn view_options(args: &[String]) -> Result<viewer::ViewOptions> {
-    let mut opts = viewer::ViewOptions::default();
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        let mut value = |name: &str| {
-            it.next()
-                .cloned()
-                .ok_or_else(|| bad(format!("{name} needs a value\n{USAGE}")))
-        };
-        match a.as_str() {
-            "--exit-after-frames" => {
-                let v = value("--exit-after-frames")?;
-                opts.exit_after_frames = Some(parse_frames("--exit-after-frames", &v)?.into());
-            }
-            "--screenshot" => opts.screenshot = Some(PathBuf::from(value("--screenshot")?)),
-            s if s.starts_with("--") => return Err(bad(format!("unknown option `{s}`\n{USAGE}"))),
-            s => {
-                if opts.scene.is_some() {
-                    return Err(bad(format!("unexpected argument `{s}`\n{USAGE}")));
-                }
-                opts.scene = Some(PathBuf::from(s));
-            }
+        Command::Render {
+            scene,
+            frames,
+            out,
+            size,
+        } => render(scene.as_deref(), frames, &out, size),
+        Command::Check { scenes, json } => check(&scenes, json),
+        Command::Soak {
+            scene,
+            frames,
+            json,
+        } => soak(scene.as_deref(), frames, json),
+        Command::Completions { shell } => {
+            let mut cmd = Cli::command();
+            let mut buf = Vec::new();
+            clap_complete::generate(shell, &mut cmd, "drape", &mut buf);
+            out(String::from_utf8_lossy(&buf).trim_end())
         }
     }
-    if opts.screenshot.is_some() && opts.exit_after_frames.is_none() {
-        return Err(bad(
-            "--screenshot needs --exit-after-frames N (during a session press F12 instead)",
-        ));
-    }
-    Ok(opts)
 }
 
-/// A frame count given to `flag`: a whole number, at least 1.
-fn parse_frames(flag: &str, v: &str) -> Result<u32> {
-    let n: u32 = v
-        .parse()
-        .map_err(|_| bad(format!("{flag} `{v}`: expected a whole number of frames")))?;
-    if n == 0 {
-        return Err(bad(format!("{flag} must be at least 1")));
-    }
-    Ok(n)
-}
-
-fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s.split_once('x').ok_or_else(|| {
-        bad(format!(
-            "--size `{s}`: expected WIDTHxHEIGHT, e.g. 1280x720"
-        ))
-    })?;
-    let w: u32 = w
-        .parse()
-        .map_err(|_| bad(format!("--size `{s}`: width is not a number")))?;
-    let h: u32 = h
-        .parse()
-        .map_err(|_| bad(format!("--size `{s}`: height is not a number")))?;
-    if w == 0 || h == 0 || w > 8192 || h > 8192 {
-        return Err(bad(format!(
-            "--size `{s}`: expected each side between 1 and 8192 pixels"
-        )));
-    }
-    Ok((w, h))
-}
-
-fn render(args: &[String]) -> Result<()> {
-    let mut scene_path = None;
-    let mut frames = None;
-    let mut out = None;
-    let mut size = None;
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        let mut value = |name: &str| {
-            it.next()
-                .cloned()
-                .ok_or_else(|| bad(format!("{name} needs a value\n{USAGE}")))
-        };
-        match a.as_str() {
-            "--frames" => {
-                let v = value("--frames")?;
-                frames = Some(parse_frames("--frames", &v)?);
-            }
-            "--out" => out = Some(PathBuf::from(value("--out")?)),
-            "--size" => size = Some(parse_size(&value("--size")?)?),
-            s if s.starts_with("--") => return Err(bad(format!("unknown option `{s}`\n{USAGE}"))),
-            s => {
-                if scene_path.is_some() {
-                    return Err(bad(format!("unexpected argument `{s}`\n{USAGE}")));
-                }
-                scene_path = Some(PathBuf::from(s));
-            }
-        }
-    }
-    let frames = frames.ok_or_else(|| bad(format!("render needs --frames N\n{USAGE}")))?;
-    let out = out.ok_or_else(|| bad(format!("render needs --out DIR\n{USAGE}")))?;
-    let mut scene = load(scene_path.as_deref())?;
+fn render(
+    scene_path: Option<&Path>,
+    frames: u64,
+    out_dir: &Path,
+    size: Option<(u32, u32)>,
+) -> Result<()> {
+    let frames = u32::try_from(frames)
+        .map_err(|_| bad(format!("--frames {frames}: expected at most {}", u32::MAX)))?;
+    let mut scene = load(scene_path)?;
     let size = size.unwrap_or((scene.file.render.width, scene.file.render.height));
     let ctx =
         drape::gpu::GpuContext::headless().context("no GPU adapter for offscreen rendering")?;
-    eprintln!(
+    log::info!(
         "rendering {frames} frames of `{}` at {}x{} on {}",
         scene.file.name,
         size.0,
@@ -185,7 +289,7 @@ fn render(args: &[String]) -> Result<()> {
     );
     let opts = drape::dump::DumpOptions {
         frames,
-        out: out.clone(),
+        out: out_dir.to_path_buf(),
         size,
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
@@ -195,91 +299,216 @@ fn render(args: &[String]) -> Result<()> {
         .iter()
         .map(|s| s.max_penetration_m)
         .fold(0.0, f32::max);
-    eprintln!("wrote {} frames, contact_sheet.png and stats.csv to {} (max penetration {:.2e} m, frames with non-finite values: {bad_frames})", frames, out.display(), worst);
+    eprintln!(
+        "wrote {frames} frames, contact_sheet.png and stats.csv to {} (max penetration {worst:.2e} m, frames with non-finite values: {bad_frames})",
+        out_dir.display()
+    );
     Ok(())
 }
 
-fn check(args: &[String]) -> Result<()> {
-    let mut path = None;
-    let mut json = false;
-    for a in args {
-        match a.as_str() {
-            "--json" => json = true,
-            s if s.starts_with("--") => return Err(bad(format!("unknown option `{s}`\n{USAGE}"))),
-            s => path = Some(PathBuf::from(s)),
-        }
-    }
-    let path = path.ok_or_else(|| bad(format!("check needs a scene file\n{USAGE}")))?;
-    let scene = load(Some(&path))?;
+/// What `drape check --json` prints for one scene.
+#[derive(serde::Serialize)]
+struct CheckReport {
+    scene: String,
+    valid: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<ErrorReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    name: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    joints: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ellipsoids: Option<usize>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    meshes: Vec<MeshReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    face: Option<FaceReport>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    unstable: Vec<String>,
+}
+
+#[derive(serde::Serialize)]
+struct ErrorReport {
+    file: String,
+    line: Option<usize>,
+    col: Option<usize>,
+    message: String,
+}
+
+#[derive(serde::Serialize)]
+struct MeshReport {
+    name: String,
+    particles: usize,
+    springs: usize,
+    triangles: usize,
+    sticky: usize,
+    free: usize,
+    geometric: usize,
+    substeps: u32,
+}
+
+#[derive(serde::Serialize)]
+struct FaceReport {
+    particles: usize,
+    springs: usize,
+    muscle_springs: usize,
+    feature_points: usize,
+    track_frames: usize,
+    fit_steps: u32,
+    fit_residual: f32,
+    fit_converged: bool,
+}
+
+fn report(path: &Path, scene: &LoadedScene) -> CheckReport {
     let w = &scene.world;
-    let unstable = w.unstable_meshes();
-    if json {
-        let meshes: Vec<String> = w
+    CheckReport {
+        scene: path.display().to_string(),
+        valid: true,
+        error: None,
+        name: Some(scene.file.name.clone()),
+        joints: Some(w.body.skeleton.len()),
+        ellipsoids: Some(w.body.ellipsoids.len()),
+        meshes: w
             .meshes
             .iter()
             .zip(&w.mesh_substeps)
-            .map(|(m, s)| {
-                let [st, fr, ge] = m.behaviour_counts();
-                format!(
-                    "{{\"name\":{:?},\"particles\":{},\"springs\":{},\"triangles\":{},\"sticky\":{st},\"free\":{fr},\"geometric\":{ge},\"substeps\":{s}}}",
-                    m.name,
-                    m.len(),
-                    m.springs.len(),
-                    m.triangles.len()
-                )
+            .map(|(m, &substeps)| {
+                let [sticky, free, geometric] = m.behaviour_counts();
+                MeshReport {
+                    name: m.name.clone(),
+                    particles: m.len(),
+                    springs: m.springs.len(),
+                    triangles: m.triangles.len(),
+                    sticky,
+                    free,
+                    geometric,
+                    substeps,
+                }
             })
-            .collect();
-        println!(
-            "{{\"scene\":{:?},\"name\":{:?},\"joints\":{},\"ellipsoids\":{},\"meshes\":[{}],\"unstable\":{:?}}}",
-            scene.path.display().to_string(),
-            scene.file.name,
-            w.body.skeleton.len(),
-            w.body.ellipsoids.len(),
-            meshes.join(","),
-            unstable
-        );
-    } else {
-        println!("{}: `{}` is valid", scene.path.display(), scene.file.name);
-        println!(
-            "  skeleton: {} joints, {} ellipsoids",
-            w.body.skeleton.len(),
-            w.body.ellipsoids.len()
-        );
-        println!(
+            .collect(),
+        face: w.face.as_ref().map(|f| FaceReport {
+            particles: f.sim.len(),
+            springs: f.sim.springs.len(),
+            muscle_springs: f.sim.springs.len() - f.sim.edge_springs,
+            feature_points: f.sim.points.len(),
+            track_frames: f.sim.track.len(),
+            fit_steps: f.sim.fit.steps,
+            fit_residual: f.sim.fit.residual,
+            fit_converged: f.sim.fit.converged,
+        }),
+        unstable: w.unstable_meshes().into_iter().map(String::from).collect(),
+    }
+}
+
+fn check(paths: &[PathBuf], json: bool) -> Result<()> {
+    let mut failed = 0usize;
+    for path in paths {
+        match scene::load_scene(&FsSource, path) {
+            Ok(scene) => {
+                let r = report(path, &scene);
+                if json {
+                    out(serde_json::to_string(&r)?)?;
+                } else {
+                    print_check(&r, scene.world.solver.max_substeps)?;
+                }
+            }
+            Err(e) => {
+                failed += 1;
+                if json {
+                    let r = CheckReport {
+                        scene: path.display().to_string(),
+                        valid: false,
+                        error: Some(ErrorReport {
+                            file: e.path.display().to_string(),
+                            line: e.line,
+                            col: e.col,
+                            message: e.message.clone(),
+                        }),
+                        name: None,
+                        joints: None,
+                        ellipsoids: None,
+                        meshes: Vec::new(),
+                        face: None,
+                        unstable: Vec::new(),
+                    };
+                    out(serde_json::to_string(&r)?)?;
+                }
+                if paths.len() == 1 {
+                    return Err(e.into());
+                }
+                eprintln!("drape: {e}");
+            }
+        }
+    }
+    if failed > 0 {
+        return Err(bad(format!(
+            "{failed} of {} scenes did not load",
+            paths.len()
+        )));
+    }
+    Ok(())
+}
+
+fn print_check(r: &CheckReport, max_substeps: u32) -> Result<()> {
+    out(format_args!(
+        "{}: `{}` is valid",
+        r.scene,
+        r.name.as_deref().unwrap_or("")
+    ))?;
+    out(format_args!(
+        "  skeleton: {} joints, {} ellipsoids",
+        r.joints.unwrap_or(0),
+        r.ellipsoids.unwrap_or(0)
+    ))?;
+    out(format_args!(
+        "  {:<10} {:>9} {:>8} {:>9} {:>7} {:>5} {:>9} {:>8}",
+        "mesh", "particles", "springs", "triangles", "sticky", "free", "geometric", "substeps"
+    ))?;
+    for m in &r.meshes {
+        out(format_args!(
             "  {:<10} {:>9} {:>8} {:>9} {:>7} {:>5} {:>9} {:>8}",
-            "mesh", "particles", "springs", "triangles", "sticky", "free", "geometric", "substeps"
-        );
-        for (m, s) in w.meshes.iter().zip(&w.mesh_substeps) {
-            let [st, fr, ge] = m.behaviour_counts();
-            println!(
-                "  {:<10} {:>9} {:>8} {:>9} {:>7} {:>5} {:>9} {:>8}",
-                m.name,
-                m.len(),
-                m.springs.len(),
-                m.triangles.len(),
-                st,
-                fr,
-                ge,
-                s
-            );
+            m.name, m.particles, m.springs, m.triangles, m.sticky, m.free, m.geometric, m.substeps
+        ))?;
+    }
+    if let Some(f) = &r.face {
+        out(format_args!(
+            "  face: {} particles, {} springs ({} muscle), {} feature points, track {} frames; fit {} steps, residual {:.1e} m/s{}",
+            f.particles,
+            f.springs,
+            f.muscle_springs,
+            f.feature_points,
+            f.track_frames,
+            f.fit_steps,
+            f.fit_residual,
+            if f.fit_converged { "" } else { " (not converged)" }
+        ))?;
+    }
+    for u in &r.unstable {
+        out(format_args!("  warning: mesh `{u}` needs more than max_substeps ({max_substeps}) to be stable; lower its stiffness or raise max_substeps"))?;
+    }
+    Ok(())
+}
+
+fn soak(scene_path: Option<&Path>, frames: u64, json: bool) -> Result<()> {
+    let mut scene = load(scene_path)?;
+    let name = scene.path.display().to_string();
+    let opts = drape::soak::SoakOptions {
+        frames,
+        window: 600,
+    };
+    let mut failed = None;
+    let report = drape::soak::soak(&mut scene.world, &name, &opts, |w| {
+        if !json && failed.is_none() {
+            if let Err(e) = out(drape::soak::format_window(w)) {
+                failed = Some(e);
+            }
         }
-        if let Some(f) = &w.face {
-            let fit = f.sim.fit;
-            println!(
-                "  face: {} particles, {} springs ({} muscle), {} feature points, track {} frames; fit {} steps, residual {:.1e} m/s{}",
-                f.sim.len(),
-                f.sim.springs.len(),
-                f.sim.springs.len() - f.sim.edge_springs,
-                f.sim.points.len(),
-                f.sim.track.len(),
-                fit.steps,
-                fit.residual,
-                if fit.converged { "" } else { " (not converged)" }
-            );
-        }
-        for u in &unstable {
-            println!("  warning: mesh `{u}` needs more than max_substeps ({}) to be stable; lower its stiffness or raise max_substeps", w.solver.max_substeps);
-        }
+    });
+    if let Some(e) = failed {
+        return Err(e);
+    }
+    if json {
+        out(serde_json::to_string(&report)?)?;
     }
     Ok(())
 }

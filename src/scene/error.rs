@@ -74,3 +74,39 @@ pub fn line_of(text: &str, needle: &str) -> Option<(usize, usize)> {
     let col = offset - before.rfind('\n').map_or(0, |p| p + 1) + 1;
     Some((line, col))
 }
+
+/// 1-based line and column of the first `field:` in `text` written as a RON field (the name
+/// standing alone, followed by a colon), so `substeps` does not match `max_substeps` and
+/// `drag` does not match `wind_drag`.
+pub fn field_of(text: &str, field: &str) -> Option<(usize, usize)> {
+    field_offset(text, field).map(|o| position(text, o))
+}
+
+/// Byte offset of the first `field:` in `text`, as [`field_of`] finds it.
+pub fn field_offset(text: &str, field: &str) -> Option<usize> {
+    let bytes = text.as_bytes();
+    let ident = |b: u8| b.is_ascii_alphanumeric() || b == b'_';
+    let mut from = 0;
+    while let Some(k) = text[from..].find(field) {
+        let start = from + k;
+        let end = start + field.len();
+        let before_ok = start == 0 || !ident(bytes[start - 1]);
+        let after = text[end..].trim_start();
+        let after_ok = (end == bytes.len() || !ident(bytes[end]))
+            && after.starts_with(':')
+            && !after.starts_with("::");
+        if before_ok && after_ok {
+            return Some(start);
+        }
+        from = end;
+    }
+    None
+}
+
+/// 1-based line and column (in characters) of a byte offset.
+pub fn position(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |p| p + 1);
+    (line, before[line_start..].chars().count() + 1)
+}

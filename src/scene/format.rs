@@ -46,6 +46,7 @@ pub struct FaceDesc {
     /// Joint that carries the face.
     pub joint: String,
     /// Where the face's origin (the skull's centre) sits in the skeleton's rest pose, metres.
+    #[serde(deserialize_with = "crate::range::de::position")]
     pub offset: Vec3,
     /// A 60 Hz feature-point track (CSV, see the README).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -123,6 +124,18 @@ pub struct MeshDesc {
     pub visible: bool,
 }
 
+/// Multisampling: 1 (off) or 4.
+fn msaa<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u32, D::Error> {
+    let v = u32::deserialize(d)?;
+    if v == 1 || v == 4 {
+        Ok(v)
+    } else {
+        Err(serde::de::Error::custom(format!(
+            "msaa {v} is not supported: expected 1 or 4"
+        )))
+    }
+}
+
 fn yes() -> bool {
     true
 }
@@ -132,10 +145,12 @@ fn yes() -> bool {
 #[serde(deny_unknown_fields, default)]
 pub struct MaterialDesc {
     /// Linear RGB base colour, each 0..1.
+    #[serde(deserialize_with = "crate::range::de::color")]
     pub color: (f32, f32, f32),
     /// Draw back faces too, lit from the viewer's side (cloth).
     pub double_sided: bool,
     /// 0 = glossy, 1 = matte.
+    #[serde(deserialize_with = "crate::range::de::fraction")]
     pub roughness: f32,
 }
 
@@ -157,6 +172,7 @@ pub struct MotionDesc {
     pub clip: String,
     /// Playback speed multiplier (> 0).
     #[serde(default = "one")]
+    #[serde(deserialize_with = "crate::range::de::playback_speed")]
     pub speed: f32,
 }
 
@@ -169,10 +185,13 @@ fn one() -> f32 {
 #[serde(deny_unknown_fields, default)]
 pub struct CameraDesc {
     /// Eye position in metres.
+    #[serde(deserialize_with = "crate::range::de::position")]
     pub eye: Vec3,
     /// Look-at point in metres.
+    #[serde(deserialize_with = "crate::range::de::position")]
     pub target: Vec3,
     /// Vertical field of view in degrees.
+    #[serde(deserialize_with = "crate::range::de::fov")]
     pub fov_deg: f32,
     /// Keep the same offset to the character's root as it moves.
     pub follow: bool,
@@ -194,10 +213,13 @@ impl Default for CameraDesc {
 #[serde(deny_unknown_fields)]
 pub struct LightDesc {
     /// Direction from the scene towards the light.
+    #[serde(deserialize_with = "crate::range::de::direction")]
     pub direction: Vec3,
     /// Linear RGB colour.
+    #[serde(deserialize_with = "crate::range::de::light_color")]
     pub color: (f32, f32, f32),
     /// Intensity multiplier.
+    #[serde(deserialize_with = "crate::range::de::light_intensity")]
     pub intensity: f32,
 }
 
@@ -234,12 +256,16 @@ pub enum EllipsoidView {
 #[serde(deny_unknown_fields, default)]
 pub struct RenderDesc {
     /// Default image width in pixels.
+    #[serde(deserialize_with = "crate::range::de::image_side")]
     pub width: u32,
     /// Default image height in pixels.
+    #[serde(deserialize_with = "crate::range::de::image_side")]
     pub height: u32,
     /// Multisample count: 1 or 4.
+    #[serde(deserialize_with = "msaa")]
     pub msaa: u32,
     /// Linear RGB background.
+    #[serde(deserialize_with = "crate::range::de::color")]
     pub background: (f32, f32, f32),
     /// Draw the ground plane.
     pub ground: bool,
@@ -285,6 +311,7 @@ pub struct JointDesc {
     /// Parent joint name; `None` for the root.
     pub parent: Option<String>,
     /// Rest translation from the parent, metres.
+    #[serde(deserialize_with = "crate::range::de::joint_offset")]
     pub offset: Vec3,
 }
 
@@ -297,11 +324,14 @@ pub struct EllipsoidDesc {
     /// Carrying joint.
     pub joint: String,
     /// Centre in rest space, metres.
+    #[serde(deserialize_with = "crate::range::de::position")]
     pub center: Vec3,
     /// Orientation as a quaternion (x, y, z, w).
     #[serde(default = "identity")]
+    #[serde(deserialize_with = "crate::range::de::rotation")]
     pub rotation: Quat,
     /// Semi-axes along the rotated x, y, z, metres (> 0).
+    #[serde(deserialize_with = "crate::range::de::radii")]
     pub radii: Vec3,
 }
 
@@ -314,14 +344,17 @@ fn identity() -> Quat {
 #[serde(deny_unknown_fields)]
 pub struct ClipFile {
     /// Keys per second (> 0).
+    #[serde(deserialize_with = "crate::range::de::key_rate")]
     pub fps: f32,
     /// Whether the clip loops.
     pub looping: bool,
     /// Joint names, in the order of each key's rotations.
     pub joints: Vec<String>,
     /// Root translation per key, metres, added to the root's rest offset.
+    #[serde(deserialize_with = "crate::range::de::root_translations")]
     pub root_translation: Vec<Vec3>,
     /// Per key, one local rotation (x, y, z, w) per joint.
+    #[serde(deserialize_with = "crate::range::de::key_rotations")]
     pub rotations: Vec<Vec<Quat>>,
 }
 
@@ -330,6 +363,7 @@ pub struct ClipFile {
 #[serde(deny_unknown_fields)]
 pub struct BehaviourMapFile {
     /// Vertex count of the mesh it belongs to.
+    #[serde(deserialize_with = "crate::range::de::vertex_count")]
     pub vertices: usize,
     /// (behaviour, how many consecutive vertices) pairs.
     pub runs: Vec<(Behaviour, usize)>,
@@ -351,11 +385,33 @@ impl BehaviourMapFile {
         }
     }
 
-    /// Expands to one behaviour per vertex.
-    pub fn decode(&self) -> Vec<Behaviour> {
-        self.runs
-            .iter()
-            .flat_map(|&(b, n)| std::iter::repeat_n(b, n))
-            .collect()
+    /// Expands to one behaviour per vertex. The runs must add up to exactly `vertices`
+    /// (itself bounded when the file is read); they are summed with overflow checks before
+    /// anything is allocated, so a hostile run length costs nothing.
+    pub fn decode(&self) -> Result<Vec<Behaviour>, String> {
+        let mut total: usize = 0;
+        for (k, &(_, n)) in self.runs.iter().enumerate() {
+            total = match total.checked_add(n) {
+                Some(t) if t <= self.vertices => t,
+                _ => {
+                    return Err(format!(
+                        "run {} ({n} vertices) takes the runs past the map's {} vertices: expected runs adding up to `vertices`",
+                        k + 1,
+                        self.vertices
+                    ))
+                }
+            };
+        }
+        if total != self.vertices {
+            return Err(format!(
+                "runs add up to {total} vertices but the map has {}: expected runs adding up to `vertices`",
+                self.vertices
+            ));
+        }
+        let mut out = Vec::with_capacity(total);
+        for &(b, n) in &self.runs {
+            out.extend(std::iter::repeat_n(b, n));
+        }
+        Ok(out)
     }
 }

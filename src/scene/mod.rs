@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 
 pub use error::LoadError;
 pub use format::*;
-pub use source::{builtin, AssetSource, FsSource, BUILTIN_SCENE};
+pub use source::{builtin, AssetSource, FsSource, MemorySource, BUILTIN_SCENE};
 
 use crate::geometry::{Ellipsoid, TriMesh};
 use crate::rig::{Body, BoneEllipsoid, Clip, Skeleton, NO_PARENT};
@@ -58,12 +58,12 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
     check_scene_values(&path, &text, &file)?;
 
     let skel_path = source::resolve(&path, &file.character.skeleton);
-    let skel_text = src.read(&skel_path)?;
+    let skel_text = read_ref(src, &path, &text, &file.character.skeleton, &skel_path)?;
     let body = build_body(&skel_path, &skel_text)?;
     files.push(skel_path);
 
     let clip_path = source::resolve(&path, &file.motion.clip);
-    let clip_text = src.read(&clip_path)?;
+    let clip_text = read_ref(src, &path, &text, &file.motion.clip, &clip_path)?;
     let clip = build_clip(&clip_path, &clip_text, &body.skeleton)?;
     files.push(clip_path);
 
@@ -82,7 +82,7 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
             ));
         }
         let obj_path = source::resolve(&path, &m.obj);
-        let obj_text = src.read(&obj_path)?;
+        let obj_text = read_ref(src, &path, &text, &m.obj, &obj_path)?;
         let tri = obj::parse_obj(&obj_path, &obj_text)?;
         files.push(obj_path);
         let behaviour = mesh_behaviour(src, &path, &text, m, &tri, &mut files)?;
@@ -225,78 +225,99 @@ fn load_face_and_track(
     Ok((lf, track))
 }
 
+/// Checks what the field-level limits (checked while parsing, see [`crate::range`]) cannot:
+/// relations between fields.
 fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), LoadError> {
-    let bad = |field: &str, expected: &str| {
-        LoadError::near(
-            path,
-            text,
-            field,
-            format!("`{field}` out of range: expected {expected}"),
-        )
+    let at_field = |block: &str, field: &str, msg: String| {
+        let (line, col) = error::field_offset(text, block)
+            .and_then(|b| Some(b + error::field_offset(&text[b..], field)?))
+            .map_or((1, 1), |o| error::position(text, o));
+        LoadError::at(path, line, Some(col), msg)
     };
-    if let Err((field, expected)) = file.solver.validate() {
-        return Err(bad(field, expected));
+    if let Err((field, msg)) = file.solver.validate() {
+        return Err(at_field("solver", field, format!("`{field}`: {msg}")));
     }
-    if let Err((field, expected)) = file.forces.validate() {
-        return Err(bad(field, expected));
+    if let Err((field, msg)) = file.forces.validate() {
+        return Err(at_field("forces", field, format!("`{field}`: {msg}")));
     }
     for m in &file.character.meshes {
-        if let Err((field, expected)) = m.params.validate() {
-            let mut e = LoadError::near(
-                path,
-                text,
-                &format!("\"{}\"", m.name),
-                format!(
-                    "mesh `{}`: `{field}` out of range: expected {expected}",
-                    m.name
-                ),
-            );
-            // Point at the field itself when it appears after the mesh's name.
-            if let (Some((ml, _)), Some(off)) = (
-                error::line_of(text, &format!("\"{}\"", m.name)),
-                text.find(&format!("\"{}\"", m.name)),
-            ) {
-                if let Some((fl, fc)) = error::line_of(&text[off..], field) {
-                    e.line = Some(ml + fl - 1);
-                    e.col = Some(fc);
-                }
-            }
-            return Err(e);
-        }
-    }
-    if !(file.motion.speed.is_finite() && file.motion.speed > 0.0) {
-        return Err(bad("speed", "a positive playback speed"));
-    }
-    if !(file.camera.fov_deg > 1.0 && file.camera.fov_deg < 170.0) {
-        return Err(bad("fov_deg", "a field of view between 1 and 170 degrees"));
-    }
-    if !(file.camera.eye.is_finite() && file.camera.target.is_finite())
-        || file.camera.eye.distance(file.camera.target) < 1e-4
-    {
-        return Err(bad("eye", "finite eye and target at different places"));
-    }
-    if file.render.msaa != 1 && file.render.msaa != 4 {
-        return Err(bad("msaa", "1 or 4"));
-    }
-    if file.render.width == 0
-        || file.render.height == 0
-        || file.render.width > 8192
-        || file.render.height > 8192
-    {
-        return Err(bad("width", "an image size between 1 and 8192 pixels"));
-    }
-    for l in &file.lights {
-        if !l.direction.is_finite()
-            || l.direction.length() < 1e-6
-            || !(l.intensity.is_finite() && l.intensity >= 0.0)
-        {
-            return Err(bad(
-                "direction",
-                "lights with a non-zero direction and non-negative intensity",
+        if let Err((field, msg)) = m.params.validate() {
+            return Err(at_field(
+                "meshes",
+                field,
+                format!("mesh `{}`: `{field}`: {msg}", m.name),
             ));
         }
     }
+    if file.camera.eye.distance(file.camera.target) < 1e-4 {
+        return Err(at_field(
+            "camera",
+            "target",
+            "the camera's eye and target are at the same place: expected a target away from the eye".into(),
+        ));
+    }
     Ok(())
+}
+
+/// Reads a file the scene names; a file that cannot be read at all (missing, a folder, too
+/// large) is reported at the place in the scene that names it.
+fn read_ref(
+    src: &dyn AssetSource,
+    scene_path: &Path,
+    scene_text: &str,
+    written: &str,
+    resolved: &Path,
+) -> Result<String, LoadError> {
+    src.read(resolved)
+        .map_err(|e| refer(scene_path, scene_text, written, e))
+}
+
+/// Re-points a file-level error about a named file at the scene line that names it.
+pub(crate) fn refer(scene_path: &Path, scene_text: &str, written: &str, e: LoadError) -> LoadError {
+    if e.line.is_some() {
+        return e;
+    }
+    let quoted = ron::to_string(written).unwrap_or_else(|_| format!("\"{written}\""));
+    match error::line_of(scene_text, &quoted) {
+        Some((line, col)) => LoadError::at(
+            scene_path,
+            line,
+            Some(col),
+            format!("`{}`: {}", e.path.display(), e.message),
+        ),
+        None => e,
+    }
+}
+
+/// The most keys × joints a clip may hold (8M rotations, 128 MB).
+pub const MAX_CLIP_ROTATIONS: usize = 8 * 1024 * 1024;
+/// The most joints a skeleton may have.
+pub const MAX_JOINTS: usize = 1024;
+/// The most ellipsoids a body may have.
+pub const MAX_ELLIPSOIDS: usize = 1024;
+
+/// Reads a behaviour map file for mesh `mesh` of `vertices` vertices.
+pub fn load_behaviour_map(
+    path: &Path,
+    text: &str,
+    mesh: &str,
+    vertices: usize,
+) -> Result<Vec<Behaviour>, LoadError> {
+    let f: BehaviourMapFile = parse_ron(path, text)?;
+    let at = |field: &str, msg: String| {
+        let (line, col) = error::field_of(text, field).unwrap_or((1, 1));
+        LoadError::at(path, line, Some(col), msg)
+    };
+    if f.vertices != vertices {
+        return Err(at(
+            "vertices",
+            format!(
+                "map covers {} vertices but mesh `{mesh}` has {vertices}: expected {vertices}",
+                f.vertices
+            ),
+        ));
+    }
+    f.decode().map_err(|e| at("runs", e))
 }
 
 fn mesh_behaviour(
@@ -327,43 +348,30 @@ fn mesh_behaviour(
     }
     if let Some(map_file) = &m.behaviour_map {
         let p = source::resolve(scene_path, map_file);
-        let text = src.read(&p)?;
-        let f: BehaviourMapFile = parse_ron(&p, &text)?;
-        let decoded = f.decode();
-        if f.vertices != tri.positions.len() || decoded.len() != f.vertices {
-            return Err(LoadError::near(
-                &p,
-                &text,
-                "vertices",
-                format!(
-                    "map covers {} vertices (runs add up to {}) but mesh `{}` has {}",
-                    f.vertices,
-                    decoded.len(),
-                    m.name,
-                    tri.positions.len()
-                ),
-            ));
-        }
-        map = decoded;
+        let text = read_ref(src, scene_path, scene_text, map_file, &p)?;
+        map = load_behaviour_map(&p, &text, &m.name, tri.positions.len())?;
         files.push(p);
     }
     if let Some(painted) = &m.painted {
-        let decoded = painted.decode();
-        if painted.vertices != tri.positions.len() || decoded.len() != painted.vertices {
-            return Err(LoadError::near(
-                scene_path,
-                scene_text,
-                "painted",
-                format!(
-                    "painted map of mesh `{}` covers {} vertices (runs add up to {}) but the mesh has {}",
-                    m.name,
-                    painted.vertices,
-                    decoded.len(),
-                    tri.positions.len()
-                ),
-            ));
+        let at_painted = |msg: String| {
+            let quoted = format!("\"{}\"", m.name);
+            let (line, col) = scene_text
+                .find(&quoted)
+                .and_then(|b| Some(b + error::field_offset(&scene_text[b..], "painted")?))
+                .map_or((1, 1), |o| error::position(scene_text, o));
+            LoadError::at(scene_path, line, Some(col), msg)
+        };
+        if painted.vertices != tri.positions.len() {
+            return Err(at_painted(format!(
+                "painted map of mesh `{}` covers {} vertices but the mesh has {}",
+                m.name,
+                painted.vertices,
+                tri.positions.len()
+            )));
         }
-        map = decoded;
+        map = painted
+            .decode()
+            .map_err(|e| at_painted(format!("painted map of mesh `{}`: {e}", m.name)))?;
     }
     Ok(map)
 }
@@ -371,6 +379,25 @@ fn mesh_behaviour(
 /// Builds the body from a skeleton file's text.
 pub fn build_body(path: &Path, text: &str) -> Result<Body, LoadError> {
     let f: SkeletonFile = parse_ron(path, text)?;
+    let count_at = |field: &str, msg: String| {
+        let (line, col) = error::field_of(text, field).unwrap_or((1, 1));
+        LoadError::at(path, line, Some(col), msg)
+    };
+    if f.joints.len() > MAX_JOINTS {
+        return Err(count_at(
+            "joints",
+            format!("{} joints: expected at most {MAX_JOINTS}", f.joints.len()),
+        ));
+    }
+    if f.ellipsoids.len() > MAX_ELLIPSOIDS {
+        return Err(count_at(
+            "ellipsoids",
+            format!(
+                "{} ellipsoids: expected at most {MAX_ELLIPSOIDS}",
+                f.ellipsoids.len()
+            ),
+        ));
+    }
     if f.joints.is_empty() {
         return Err(LoadError::file(
             path,
@@ -495,6 +522,17 @@ pub fn build_clip(path: &Path, text: &str, skeleton: &Skeleton) -> Result<Clip, 
         }
     }
     let joints = skeleton.len();
+    if joints.saturating_mul(f.rotations.len()) > MAX_CLIP_ROTATIONS {
+        return Err(LoadError::near(
+            path,
+            text,
+            "rotations",
+            format!(
+                "{} keys of a {joints}-joint skeleton: expected at most {MAX_CLIP_ROTATIONS} rotations in all",
+                f.rotations.len()
+            ),
+        ));
+    }
     let mut rotations = vec![Quat::IDENTITY; joints * f.rotations.len()];
     for (k, key) in f.rotations.iter().enumerate() {
         if key.len() != f.joints.len() {

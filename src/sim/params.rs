@@ -21,10 +21,11 @@ pub enum Behaviour {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum Integrator {
     /// Forward (explicit) Euler, as in the paper: positions advance with the old velocity.
-    #[default]
     ExplicitEuler,
     /// Semi-implicit (symplectic) Euler: velocity first, then positions with the new velocity.
-    /// Stable for stiffer springs at the same step.
+    /// Stable for stiffer springs at the same step, so it is the default: a scene that names
+    /// no integrator must not blow up.
+    #[default]
     SemiImplicitEuler,
 }
 
@@ -54,11 +55,14 @@ pub enum DistanceMode {
 #[serde(deny_unknown_fields, default)]
 pub struct SolverParams {
     /// Frame step in seconds; the simulation always advances by this much per frame.
+    #[serde(deserialize_with = "crate::range::de::frame_dt")]
     pub frame_dt: f32,
     /// Minimum substeps per frame; more are taken when a mesh's stability bound asks for it.
+    #[serde(deserialize_with = "crate::range::de::substeps")]
     pub substeps: u32,
     /// Upper limit on substeps, so an impossible stiffness costs bounded time (and shows up
     /// as a warning in `drape check`) instead of stalling the frame.
+    #[serde(deserialize_with = "crate::range::de::substeps")]
     pub max_substeps: u32,
     /// Time integrator.
     pub integrator: Integrator,
@@ -80,7 +84,7 @@ impl Default for SolverParams {
             frame_dt: 1.0 / 60.0,
             substeps: 1,
             max_substeps: 64,
-            integrator: Integrator::ExplicitEuler,
+            integrator: Integrator::SemiImplicitEuler,
             projection: ProjectionMode::ParentOnly,
             distance: DistanceMode::Fast,
             geometric_step: true,
@@ -95,12 +99,16 @@ impl Default for SolverParams {
 #[serde(deny_unknown_fields, default)]
 pub struct Wind {
     /// Direction the wind blows towards (normalised on use; zero means no wind).
+    #[serde(deserialize_with = "crate::range::de::wind_direction")]
     pub direction: Vec3,
     /// Mean wind speed in m/s.
+    #[serde(deserialize_with = "crate::range::de::wind_speed")]
     pub speed: f32,
     /// Gust strength as a fraction of `speed` (0 = steady wind).
+    #[serde(deserialize_with = "crate::range::de::gust_amplitude")]
     pub gust_amplitude: f32,
     /// Gust frequency in Hz.
+    #[serde(deserialize_with = "crate::range::de::gust_frequency")]
     pub gust_frequency: f32,
 }
 
@@ -120,6 +128,7 @@ impl Default for Wind {
 #[serde(deny_unknown_fields, default)]
 pub struct Forces {
     /// Gravitational acceleration in m/s².
+    #[serde(deserialize_with = "crate::range::de::gravity")]
     pub gravity: Vec3,
     /// Wind.
     pub wind: Wind,
@@ -139,43 +148,57 @@ impl Default for Forces {
 #[serde(deny_unknown_fields, default)]
 pub struct MeshParams {
     /// Mass of one particle in kg.
+    #[serde(deserialize_with = "crate::range::de::particle_mass")]
     pub particle_mass: f32,
     /// Stiffness of the structural (edge) springs in N/m.
+    #[serde(deserialize_with = "crate::range::de::stiffness")]
     pub stiffness: f32,
     /// Viscous damping of each spring on its ends' relative velocity, in N·s/m.
+    #[serde(deserialize_with = "crate::range::de::spring_damping")]
     pub damping: f32,
     /// Whether bend springs join the far vertices of triangles sharing an edge.
     pub bend: bool,
     /// Stiffness of bend springs in N/m.
+    #[serde(deserialize_with = "crate::range::de::stiffness")]
     pub bend_stiffness: f32,
     /// Stiffness of the force holding sticky particles at their rest distance, in N/m.
+    #[serde(deserialize_with = "crate::range::de::stiffness")]
     pub distance_stiffness: f32,
     /// Damping of that force along the ellipsoid normal, in N·s/m.
+    #[serde(deserialize_with = "crate::range::de::distance_damping")]
     pub distance_damping: f32,
     /// Added to every sticky particle's rest distance, in metres (loosens or tightens a fit).
+    #[serde(deserialize_with = "crate::range::de::rest_offset")]
     pub rest_offset: f32,
     /// Fraction of the skeleton's motion free particles follow geometrically each frame
     /// (1 = the paper's fully geometric move; lower lets cloth lag and swing).
+    #[serde(deserialize_with = "crate::range::de::fraction")]
     pub follow: f32,
     /// Pull towards the particle's geometric target (where the skeleton puts it), in N/m,
     /// like the goal or input-mesh attraction of cloth tools. Zero leaves the garment to its
     /// springs and collisions alone; a little keeps a free blouse from sliding off the body
     /// while it still sags and flaps.
+    #[serde(deserialize_with = "crate::range::de::stiffness")]
     pub attract: f32,
     /// Pull of sticky particles towards their geometric target, in N/m. The distance force
     /// only acts along the ellipsoid's normal, so a waistband carrying a hanging skirt would
     /// otherwise slide down the body.
+    #[serde(deserialize_with = "crate::range::de::stiffness")]
     pub hold: f32,
     /// Air drag on free particles in N·s/m (force = drag × relative wind velocity along the
     /// surface normal, plus a tenth of that tangentially).
+    #[serde(deserialize_with = "crate::range::de::wind_drag")]
     pub wind_drag: f32,
     /// Velocity damping of every dynamic particle in 1/s (air resistance, numerical calm).
+    #[serde(deserialize_with = "crate::range::de::drag")]
     pub drag: f32,
     /// Ellipsoids are inflated by this many metres for this mesh's projection, so an outer
     /// garment stays outside the layers beneath it.
+    #[serde(deserialize_with = "crate::range::de::collision_offset")]
     pub collision_offset: f32,
     /// Largest allowed spring stretch (length / rest). Springs past it are shortened after
     /// integration, as in Provot's strain limiting; `None` disables it.
+    #[serde(deserialize_with = "crate::range::de::max_stretch")]
     pub max_stretch: Option<f32>,
     /// Projection for this mesh, overriding the solver's: a free garment that swings across
     /// the body needs every ellipsoid, while skin and sticky garments only need their parent.
@@ -206,90 +229,77 @@ impl Default for MeshParams {
 }
 
 impl MeshParams {
-    /// Checks ranges; returns the name and a description of the first bad field.
-    pub fn validate(&self) -> Result<(), (&'static str, &'static str)> {
-        let finite_nonneg = |v: f32| v.is_finite() && v >= 0.0;
-        if !(self.particle_mass.is_finite() && self.particle_mass > 0.0) {
-            return Err(("particle_mass", "a positive mass in kg"));
-        }
-        if !finite_nonneg(self.stiffness) {
-            return Err(("stiffness", "a non-negative stiffness in N/m"));
-        }
-        if !finite_nonneg(self.damping) {
-            return Err(("damping", "a non-negative damping in N·s/m"));
-        }
-        if !finite_nonneg(self.bend_stiffness) {
-            return Err(("bend_stiffness", "a non-negative stiffness in N/m"));
-        }
-        if !finite_nonneg(self.distance_stiffness) {
-            return Err(("distance_stiffness", "a non-negative stiffness in N/m"));
-        }
-        if !finite_nonneg(self.distance_damping) {
-            return Err(("distance_damping", "a non-negative damping in N·s/m"));
-        }
-        if !self.rest_offset.is_finite() {
-            return Err(("rest_offset", "a finite offset in metres"));
-        }
-        if !(self.follow.is_finite() && (0.0..=1.0).contains(&self.follow)) {
-            return Err(("follow", "a fraction between 0 and 1"));
-        }
-        if !finite_nonneg(self.hold) {
-            return Err(("hold", "a non-negative stiffness in N/m"));
-        }
-        if !finite_nonneg(self.attract) {
-            return Err(("attract", "a non-negative stiffness in N/m"));
-        }
-        if !finite_nonneg(self.wind_drag) || !finite_nonneg(self.drag) {
-            return Err(("drag", "non-negative drag coefficients"));
-        }
-        if !finite_nonneg(self.collision_offset) {
-            return Err(("collision_offset", "a non-negative offset in metres"));
+    /// Checks ranges (the same [`crate::range`] limits files are read with); returns the
+    /// name of the first bad field and what is expected.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        use crate::range::*;
+        let scalars: [(&'static str, f32, &Limit); 13] = [
+            ("particle_mass", self.particle_mass, &PARTICLE_MASS),
+            ("stiffness", self.stiffness, &STIFFNESS),
+            ("damping", self.damping, &SPRING_DAMPING),
+            ("bend_stiffness", self.bend_stiffness, &STIFFNESS),
+            ("distance_stiffness", self.distance_stiffness, &STIFFNESS),
+            ("distance_damping", self.distance_damping, &DISTANCE_DAMPING),
+            ("rest_offset", self.rest_offset, &REST_OFFSET),
+            ("follow", self.follow, &FRACTION),
+            ("attract", self.attract, &STIFFNESS),
+            ("hold", self.hold, &STIFFNESS),
+            ("wind_drag", self.wind_drag, &WIND_DRAG),
+            ("drag", self.drag, &DRAG),
+            ("collision_offset", self.collision_offset, &COLLISION_OFFSET),
+        ];
+        for (name, v, limit) in scalars {
+            limit.check(v as f64).map_err(|e| (name, e))?;
         }
         if let Some(s) = self.max_stretch {
-            if !(s.is_finite() && s >= 1.0) {
-                return Err(("max_stretch", "a stretch ratio of at least 1.0"));
-            }
+            MAX_STRETCH
+                .check(s as f64)
+                .map_err(|e| ("max_stretch", e))?;
         }
         Ok(())
     }
 }
 
 impl SolverParams {
-    /// Checks ranges; returns the name and a description of the first bad field.
-    pub fn validate(&self) -> Result<(), (&'static str, &'static str)> {
-        if !(self.frame_dt.is_finite() && self.frame_dt > 0.0 && self.frame_dt <= 0.1) {
+    /// Checks ranges; returns the name of the first bad field and what is expected.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        use crate::range::*;
+        FRAME_DT
+            .check(self.frame_dt as f64)
+            .map_err(|e| ("frame_dt", e))?;
+        SUBSTEPS
+            .check(self.substeps as f64)
+            .map_err(|e| ("substeps", e))?;
+        SUBSTEPS
+            .check(self.max_substeps as f64)
+            .map_err(|e| ("max_substeps", e))?;
+        if self.substeps > self.max_substeps {
             return Err((
-                "frame_dt",
-                "a frame step in seconds, above 0 and at most 0.1",
+                "substeps",
+                format!(
+                    "{} substeps exceed max_substeps ({}): expected substeps at most max_substeps",
+                    self.substeps, self.max_substeps
+                ),
             ));
-        }
-        if self.substeps == 0 || self.substeps > self.max_substeps {
-            return Err(("substeps", "at least 1 and at most max_substeps"));
-        }
-        if self.max_substeps == 0 || self.max_substeps > 4096 {
-            return Err(("max_substeps", "between 1 and 4096"));
         }
         Ok(())
     }
 }
 
 impl Forces {
-    /// Checks ranges; returns the name and a description of the first bad field.
-    pub fn validate(&self) -> Result<(), (&'static str, &'static str)> {
-        if !self.gravity.is_finite() {
-            return Err(("gravity", "a finite acceleration in m/s²"));
-        }
+    /// Checks ranges; returns the name of the first bad field and what is expected.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        use crate::range::*;
+        check_vec3(&GRAVITY, self.gravity).map_err(|e| ("gravity", e))?;
         let w = &self.wind;
-        if !(w.direction.is_finite() && w.speed.is_finite() && w.speed >= 0.0) {
-            return Err(("wind", "a finite direction and a non-negative speed in m/s"));
-        }
-        if !(w.gust_amplitude.is_finite()
-            && w.gust_amplitude >= 0.0
-            && w.gust_frequency.is_finite()
-            && w.gust_frequency >= 0.0)
-        {
-            return Err(("wind", "non-negative gust amplitude and frequency"));
-        }
+        check_vec3(&DIRECTION, w.direction).map_err(|e| ("direction", e))?;
+        WIND_SPEED.check(w.speed as f64).map_err(|e| ("speed", e))?;
+        GUST_AMPLITUDE
+            .check(w.gust_amplitude as f64)
+            .map_err(|e| ("gust_amplitude", e))?;
+        GUST_FREQUENCY
+            .check(w.gust_frequency as f64)
+            .map_err(|e| ("gust_frequency", e))?;
         Ok(())
     }
 }

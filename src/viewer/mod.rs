@@ -39,7 +39,8 @@ pub fn run(opts: ViewOptions) -> Result<()> {
     let has_display =
         std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
     if !has_display && cfg!(target_os = "linux") {
-        return Err(crate::bad(
+        // The machine lacks a display; the input was fine, so this is exit 1, not 2.
+        return Err(anyhow::anyhow!(
             "no display (neither DISPLAY nor WAYLAND_DISPLAY is set): use `drape render [SCENE.ron] --frames N --out DIR` to render offscreen, or run under Xvfb",
         ));
     }
