@@ -29,7 +29,12 @@ impl Limit {
 
     /// The sentence that says what is allowed.
     pub fn expected(&self) -> String {
-        format!("expected {} from {} to {}", self.what, self.min, self.max)
+        format!(
+            "expected {} from {} to {}",
+            self.what,
+            num(self.min),
+            num(self.max)
+        )
     }
 
     /// `Ok(v)` inside the range, else a message naming the value and the range.
@@ -37,7 +42,7 @@ impl Limit {
         if self.contains(v) {
             Ok(())
         } else {
-            Err(format!("{v} is out of range: {}", self.expected()))
+            Err(format!("{} is out of range: {}", num(v), self.expected()))
         }
     }
 }
@@ -120,15 +125,30 @@ limits! {
 /// body Drape is for, low enough that a count read from a file cannot ask for gigabytes.
 pub const MAX_VERTICES: usize = 16 * 1024 * 1024;
 
+/// A number as a person writes it: plain for everyday magnitudes, in exponent form for huge
+/// or tiny ones (1e30, not thirty-one digits).
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    let exp = v.is_finite() && a != 0.0 && !(1e-4..1e6).contains(&a);
+    // Values read as f32 print with f32's shortest digits (0.3, not 0.30000001192092896).
+    let single = v as f32;
+    match (exp, single as f64 == v) {
+        (true, true) => format!("{single:e}"),
+        (true, false) => format!("{v:e}"),
+        (false, true) => format!("{single}"),
+        (false, false) => format!("{v}"),
+    }
+}
+
 /// A `Vec3` every component of which is inside `limit`.
 pub fn check_vec3(limit: &Limit, v: Vec3) -> Result<(), String> {
     for c in v.to_array() {
         if !limit.contains(c as f64) {
             return Err(format!(
                 "({}, {}, {}) is out of range: {} in every component",
-                v.x,
-                v.y,
-                v.z,
+                num(v.x as f64),
+                num(v.y as f64),
+                num(v.z as f64),
                 limit.expected()
             ));
         }

@@ -38,7 +38,9 @@ fn load_edited(
     )
 }
 
-fn expect_error(tag: &str, file: &str, edit: impl Fn(&str) -> String, want_line: bool, want: &str) {
+/// Expects an error in the edited file at `at` ("line:col", or "line" when the message has
+/// no column) that mentions `want`.
+fn expect_error(tag: &str, file: &str, edit: impl Fn(&str) -> String, at: &str, want: &str) {
     let (target, r) = load_edited(tag, file, edit);
     let e = match r {
         Ok(_) => panic!("{tag}: expected an error"),
@@ -51,9 +53,12 @@ fn expect_error(tag: &str, file: &str, edit: impl Fn(&str) -> String, want_line:
         e.path.display(),
         target.display()
     );
-    if want_line {
-        assert!(e.line.is_some(), "{tag}: no line in `{msg}`");
-    }
+    let got = match (e.line, e.col) {
+        (Some(l), Some(c)) => format!("{l}:{c}"),
+        (Some(l), None) => format!("{l}"),
+        _ => String::new(),
+    };
+    assert_eq!(got, at, "{tag}: wrong place in `{msg}`");
     assert!(
         msg.contains(want),
         "{tag}: `{msg}` does not mention `{want}`"
@@ -66,7 +71,7 @@ fn unknown_field_in_scene() {
         "unknown",
         "assets/scenes/default.ron",
         |t| t.replacen("name:", "nmae:", 1),
-        true,
+        "2:5",
         "nmae",
     );
 }
@@ -77,7 +82,7 @@ fn wrong_type_in_scene() {
         "type",
         "assets/scenes/default.ron",
         |t| t.replacen("substeps: 1", "substeps: \"many\"", 1),
-        true,
+        "57:18",
         "",
     );
 }
@@ -88,8 +93,10 @@ fn missing_obj_file() {
         t.replacen("pants.obj", "trousers.obj", 1)
     });
     let e = r.expect_err("a missing OBJ must be an error");
-    assert!(e.path.ends_with("trousers.obj"), "{e}");
-    assert!(e.to_string().contains("cannot read"), "{e}");
+    // The scene names the file, so the error points at that line of the scene.
+    assert!(e.path.ends_with("default.ron"), "{e}");
+    assert_eq!((e.line, e.col), (Some(20), Some(22)), "{e}");
+    assert!(e.to_string().contains("trousers.obj`: cannot read file: no such file"), "{e}");
 }
 
 #[test]
@@ -101,8 +108,8 @@ fn zero_radius_ellipsoid() {
             let at = t.find("radii: Vec3(").unwrap() + "radii: Vec3(".len();
             format!("{}0.0{}", &t[..at], &t[at + t[at..].find(',').unwrap()..])
         },
-        true,
-        "positive",
+        "95:20",
+        "semi-axis in metres from 0.0001 to 10",
     );
 }
 
@@ -115,8 +122,8 @@ fn negative_radius_ellipsoid() {
             let at = t.find("radii: Vec3(").unwrap() + "radii: Vec3(".len();
             format!("{}-{}", &t[..at], &t[at..])
         },
-        true,
-        "radii",
+        "95:20",
+        "(-0.165, 0.11, 0.115) is out of range",
     );
 }
 
@@ -126,7 +133,7 @@ fn face_index_past_the_mesh() {
         "index",
         "assets/characters/default/pants.obj",
         |t| format!("{t}f 1 2 99999\n"),
-        true,
+        "2275",
         "vertices",
     );
 }
@@ -137,8 +144,8 @@ fn nan_in_obj() {
         "nan",
         "assets/characters/default/pants.obj",
         |t| t.replacen("\nv ", "\nv NaN 0 0\nv ", 1),
-        true,
-        "not finite",
+        "5:3",
+        "NaN is out of range",
     );
 }
 
@@ -148,7 +155,7 @@ fn malformed_obj_line() {
         "malformed",
         "assets/characters/default/pants.obj",
         |t| t.replacen("\nv ", "\nv 1.0 abc 2.0\nv ", 1),
-        true,
+        "5:7",
         "abc",
     );
 }
@@ -159,8 +166,8 @@ fn out_of_range_parameter() {
         "param",
         "assets/scenes/default.ron",
         |t| t.replacen("particle_mass: 0.05", "particle_mass: -1.0", 1),
-        true,
-        "particle_mass",
+        "13:51",
+        "particle mass in kg from 1e-5 to 10",
     );
 }
 
@@ -170,7 +177,7 @@ fn impossible_solver_setting() {
         "solver",
         "assets/scenes/default.ron",
         |t| t.replacen("substeps: 1", "substeps: 0", 1),
-        true,
+        "57:19",
         "substeps",
     );
 }
@@ -181,7 +188,7 @@ fn clip_with_unknown_joint() {
         "clip",
         "assets/motions/walk.ron",
         |t| t.replacen("\"spine\"", "\"tail\"", 1),
-        true,
+        "6:9",
         "tail",
     );
 }
@@ -192,7 +199,7 @@ fn behaviour_map_of_the_wrong_size() {
         "map",
         "assets/characters/default/blouse.map.ron",
         |t| t.replacen("vertices: 456", "vertices: 400", 1),
-        true,
+        "2:5",
         "400",
     );
 }

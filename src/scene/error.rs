@@ -64,6 +64,23 @@ impl LoadError {
         let pos = e.span.start;
         Self::at(path, pos.line, Some(pos.col), format!("{}", e.code))
     }
+
+    /// Like [`LoadError::ron`], with the source at hand: a value rejected by a range check
+    /// (a custom error) that spans several tokens, such as `Vec3(0, 1e9, 0)`, is reported
+    /// where the value starts rather than at its closing parenthesis, where the parser stands.
+    pub fn ron_in(path: &Path, text: &str, e: &ron::error::SpannedError) -> Self {
+        let mut err = Self::ron(path, e);
+        if let ron::Error::Message(_) = e.code {
+            if let Some(start) = offset_of(text, e.span.start.line, e.span.start.col)
+                .and_then(|o| value_start(text, o))
+            {
+                let (line, col) = position(text, start);
+                err.line = Some(line);
+                err.col = Some(col);
+            }
+        }
+        err
+    }
 }
 
 /// 1-based line and column of the first occurrence of `needle`.
@@ -109,4 +126,45 @@ pub fn position(text: &str, offset: usize) -> (usize, usize) {
     let line = before.matches('\n').count() + 1;
     let line_start = before.rfind('\n').map_or(0, |p| p + 1);
     (line, before[line_start..].chars().count() + 1)
+}
+
+/// Byte offset of a 1-based line and column (in characters).
+pub fn offset_of(text: &str, line: usize, col: usize) -> Option<usize> {
+    let mut start = 0;
+    for _ in 1..line {
+        start += text[start..].find('\n')? + 1;
+    }
+    let rest = &text[start..];
+    let k = rest.char_indices().nth(col.checked_sub(1)?).map_or(rest.len(), |(k, _)| k);
+    Some(start + k)
+}
+
+/// When `close` is a value's closing `)` or `]`, the offset where that value starts (its
+/// type name, if any, before the opening bracket); `None` otherwise.
+fn value_start(text: &str, close: usize) -> Option<usize> {
+    let bytes = text.as_bytes();
+    let (open_b, close_b) = match bytes.get(close)? {
+        b')' => (b'(', b')'),
+        b']' => (b'[', b']'),
+        _ => return None,
+    };
+    let mut depth = 0usize;
+    let mut k = close + 1;
+    while k > 0 {
+        k -= 1;
+        let b = bytes[k];
+        if b == close_b {
+            depth += 1;
+        } else if b == open_b {
+            depth -= 1;
+            if depth == 0 {
+                let mut s = k;
+                while s > 0 && (bytes[s - 1].is_ascii_alphanumeric() || bytes[s - 1] == b'_') {
+                    s -= 1;
+                }
+                return Some(s);
+            }
+        }
+    }
+    None
 }

@@ -41,7 +41,7 @@ pub struct LoadedScene {
 pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, LoadError> {
     ron::Options::default()
         .from_str(text)
-        .map_err(|e| LoadError::ron(path, &e))
+        .map_err(|e| LoadError::ron_in(path, text, &e))
 }
 
 /// Loads the built-in default scene.

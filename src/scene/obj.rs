@@ -70,10 +70,18 @@ struct Parser<'a> {
     /// Indices into `groups` that new faces join.
     current: Vec<u32>,
     poly: Vec<[i64; 2]>,
+    /// For a statement continued over several lines: (first column in the joined text,
+    /// physical line) of each piece.
+    cont: Vec<(usize, usize)>,
 }
 
 impl<'a> Parser<'a> {
     fn err(&self, line: usize, col: usize, msg: impl Into<String>) -> LoadError {
+        // In a continued statement, a column counts along the joined text: map it back to
+        // the physical line it is on.
+        if let Some(&(start, phys)) = self.cont.iter().rev().find(|(start, _)| *start <= col) {
+            return LoadError::at(self.path, phys, Some(col - start + 1), msg);
+        }
         LoadError::at(self.path, line, Some(col), msg)
     }
 
@@ -257,21 +265,28 @@ pub fn parse_obj(path: &Path, text: &str) -> Result<TriMesh, LoadError> {
         groups: Vec::new(),
         current: Vec::new(),
         poly: Vec::new(),
+        cont: Vec::new(),
     };
     let mut lines = text.split('\n').enumerate();
     while let Some((k, raw)) = lines.next() {
         let mut joined = String::new();
         let line_no = k + 1;
         let mut line = raw.strip_suffix('\r').unwrap_or(raw);
-        // A trailing backslash continues the statement on the next line.
+        // A trailing backslash continues the statement on the next line. The backslash
+        // becomes a space, so every character keeps its column within its own line.
+        p.cont.clear();
         if line.ends_with('\\') {
-            joined.clear();
             joined.push_str(&line[..line.len() - 1]);
-            for (_, next) in lines.by_ref() {
+            joined.push(' ');
+            p.cont.push((1, line_no));
+            for (k, next) in lines.by_ref() {
                 let next = next.strip_suffix('\r').unwrap_or(next);
-                joined.push(' ');
+                p.cont.push((joined.chars().count() + 1, k + 1));
                 match next.strip_suffix('\\') {
-                    Some(more) => joined.push_str(more),
+                    Some(more) => {
+                        joined.push_str(more);
+                        joined.push(' ');
+                    }
                     None => {
                         joined.push_str(next);
                         break;

@@ -2,22 +2,26 @@
 //! (keeping the last good scene when a reload fails), and saving the live parameters back
 //! atomically with a `.bak` of the previous version.
 
+use std::ffi::OsString;
 use std::fs;
-use std::io::Write;
+use std::io::{self, ErrorKind, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::SystemTime;
 
 use crate::scene::{self, BehaviourMapFile, FsSource, LoadError, LoadedScene};
 use crate::sim::Behaviour;
 
 /// Why a save failed. The file on disk is untouched in every case.
-#[derive(Debug, thiserror::Error)]
+///
+/// `Display` already carries the I/O reason (the viewer prints only `{e}`), so
+/// [`std::error::Error::source`] is `None`: reporters that walk the chain (`{e:#}`) would
+/// otherwise print the OS error twice. Match [`SaveError::Io`] to reach the `io::Error`.
+#[derive(Debug)]
 pub enum SaveError {
     /// The built-in scene has no file of its own; export it to a folder first.
-    #[error("the built-in scene has no file to save to: export it to a folder first")]
     Builtin,
     /// Serialising the scene failed.
-    #[error("{path}: cannot write the scene as RON: {message}")]
     Serialize {
         /// The scene file.
         path: PathBuf,
@@ -25,7 +29,6 @@ pub enum SaveError {
         message: String,
     },
     /// The file system refused.
-    #[error("{path}: {source}")]
     Io {
         /// The file being written.
         path: PathBuf,
@@ -33,6 +36,26 @@ pub enum SaveError {
         source: std::io::Error,
     },
 }
+
+impl std::fmt::Display for SaveError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Builtin => f.write_str(
+                "the built-in scene has no file to save to: export it to a folder first",
+            ),
+            Self::Serialize { path, message } => write!(
+                f,
+                "{}: cannot write the scene as RON: {message}",
+                path.display()
+            ),
+            // The refusal already names the file.
+            Self::Io { source, .. } if is_read_only_error(source) => write!(f, "{source}"),
+            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for SaveError {}
 
 /// What [`Document::poll`] found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -240,36 +263,247 @@ impl Document {
     }
 }
 
-/// Replaces `path` with `bytes` so that a reader sees either the old file or the new one,
-/// never a part: the bytes go to a temporary file in the same folder, are flushed to disk,
-/// the old file is copied to `NAME.bak` (e.g. `scene.ron.bak`), and the temporary file is
-/// renamed over `path`. On error the old file is left as it was.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .ok_or_else(|| std::io::Error::other("expected a file path, got a folder"))?;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
-    let tmp = dir
-        .unwrap_or(Path::new("."))
-        .join(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        if path.exists() {
-            fs::copy(path, backup_path(path))?;
+/// Replaces `path` with `bytes` so that a reader, or a crash at any moment, sees either the
+/// old file or the new one, never a part, and the previous version survives as
+/// [`backup_path`]`(path)` (e.g. `scene.ron.bak`).
+///
+/// - The bytes go to a temporary file beside the file actually replaced, because a rename is
+///   atomic only within one folder. It takes the old file's mode (and, where allowed, owner)
+///   before the rename, so a save neither exposes a private scene nor locks its owner out.
+/// - The `.bak` is written the same way ([`write_backup`]), so a full disk halfway through
+///   leaves the previous backup whole rather than empty or cut short.
+/// - A symlinked `path` is saved through: the link stays a link and its final target gets the
+///   bytes, so a scene shared by links is not silently forked into a private copy. The `.bak`
+///   goes beside the link, not the target, because the link is the name the user opened and
+///   the one the viewer reports the backup under.
+/// - A file without write permission is refused with [`ErrorKind::PermissionDenied`] before
+///   anything is written. The bits are checked here rather than left to the OS because root,
+///   which the OS lets write anyway, should respect the user's read-only mark too.
+///
+/// On error the file is as it was, no temporary file remains, and the `.bak` holds either its
+/// previous content or a copy of the unchanged file. The folders are flushed after the
+/// renames so that a save reported as done survives a power cut.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let target = resolve_links(path)?;
+    let old = match fs::metadata(&target) {
+        Ok(meta) => Some(meta),
+        Err(e) if e.kind() == ErrorKind::NotFound => None,
+        Err(e) => return Err(e),
+    };
+    if let Some(meta) = &old {
+        if !meta.is_file() {
+            return Err(io::Error::other(format!(
+                "{} is not a regular file",
+                shown(path, &target)
+            )));
         }
-        fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+        if meta.permissions().readonly() {
+            return Err(io::Error::new(
+                ErrorKind::PermissionDenied,
+                ReadOnly(shown(path, &target)),
+            ));
+        }
     }
-    result
+    let (tmp, mut file) = create_temp_beside(&target)?;
+    file.write_all(bytes)?;
+    if let Some(meta) = &old {
+        copy_owner_and_mode(&file, meta)?;
+    }
+    file.sync_all()?;
+    drop(file);
+    if old.is_some() {
+        write_backup(path)?;
+    }
+    tmp.rename_to(&target)?;
+    sync_folder(&target)
 }
 
-/// Where [`write_atomic`] keeps the previous version of `path`.
+/// Copies the current contents of `path` (through a symlink) to [`backup_path`]`(path)`
+/// (beside the link) and returns that path. The copy goes to a temporary file that is
+/// renamed over the old backup only once complete and flushed, so a full disk or a read
+/// error mid-copy leaves the old backup exactly as it was.
+pub fn write_backup(path: &Path) -> io::Result<PathBuf> {
+    let bak = backup_path(path);
+    let mut src = fs::File::open(path)?;
+    let meta = src.metadata()?;
+    let (tmp, mut file) = create_temp_beside(&bak)?;
+    io::copy(&mut src, &mut file)?;
+    // A backup of a private scene must stay private.
+    copy_owner_and_mode(&file, &meta)?;
+    file.sync_all()?;
+    drop(file);
+    tmp.rename_to(&bak)?;
+    sync_folder(&bak)?;
+    Ok(bak)
+}
+
+/// The payload of the refusal to save over a read-only file, told apart from the OS's own
+/// `PermissionDenied` so that [`SaveError`] does not name the file twice.
+#[derive(Debug)]
+struct ReadOnly(String);
+
+impl std::fmt::Display for ReadOnly {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} is read-only; nothing was saved (make it writable to save over it)",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for ReadOnly {}
+
+fn is_read_only_error(e: &io::Error) -> bool {
+    e.get_ref().is_some_and(|inner| inner.is::<ReadOnly>())
+}
+
+/// `path`, and where it really leads when that differs.
+fn shown(path: &Path, target: &Path) -> String {
+    if path == target {
+        path.display().to_string()
+    } else {
+        format!("{} (-> {})", path.display(), target.display())
+    }
+}
+
+/// Follows `path` through symlinks to the file they end at, which need not exist yet.
+/// Only the last component matters (a rename through a linked folder lands in the real
+/// folder), and unlike `fs::canonicalize` this works for a link to a file not yet written.
+fn resolve_links(path: &Path) -> io::Result<PathBuf> {
+    // Linux's own limit; beyond it the links surely loop.
+    const MAX_HOPS: usize = 40;
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_HOPS {
+        match fs::symlink_metadata(&p) {
+            Ok(meta) if meta.file_type().is_symlink() => {
+                // A relative link is relative to the folder holding it.
+                p = folder_of(&p).join(fs::read_link(&p)?);
+            }
+            Ok(_) => return Ok(p),
+            Err(e) if e.kind() == ErrorKind::NotFound => return Ok(p),
+            Err(e) => return Err(e),
+        }
+    }
+    Err(io::Error::other(format!(
+        "{}: too many levels of symbolic links",
+        path.display()
+    )))
+}
+
+fn folder_of(file: &Path) -> &Path {
+    file.parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+}
+
+/// A temporary file's name, removed when dropped unless [`TempPath::rename_to`] moved it
+/// into place, so that no error (or panic) between creating and renaming leaves one behind.
+struct TempPath {
+    path: PathBuf,
+    renamed: bool,
+}
+
+impl TempPath {
+    fn rename_to(mut self, dest: &Path) -> io::Result<()> {
+        fs::rename(&self.path, dest)?;
+        self.renamed = true;
+        Ok(())
+    }
+}
+
+impl Drop for TempPath {
+    fn drop(&mut self) {
+        if !self.renamed {
+            let _ = fs::remove_file(&self.path);
+        }
+    }
+}
+
+/// Creates a new hidden temporary file in `file`'s folder. The name carries the process id
+/// and a per-process counter so that two saves at once, from this process or another, never
+/// share a file; `create_new` guards against leftovers of a crashed process with the same id.
+fn create_temp_beside(file: &Path) -> io::Result<(TempPath, fs::File)> {
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let name = file.file_name().ok_or_else(|| {
+        io::Error::other(format!(
+            "{}: expected a file path, got a folder",
+            file.display()
+        ))
+    })?;
+    let dir = folder_of(file);
+    for _ in 0..100 {
+        let mut tmp_name = OsString::from(".");
+        tmp_name.push(name);
+        tmp_name.push(format!(
+            ".{}.{}.tmp",
+            std::process::id(),
+            NEXT.fetch_add(1, Ordering::Relaxed)
+        ));
+        let path = dir.join(tmp_name);
+        match fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+        {
+            Ok(f) => {
+                let tmp = TempPath {
+                    path,
+                    renamed: false,
+                };
+                return Ok((tmp, f));
+            }
+            Err(e) if e.kind() == ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(io::Error::new(
+        ErrorKind::AlreadyExists,
+        format!("{}: no free temporary file name", file.display()),
+    ))
+}
+
+/// Gives `file` the owner and exact mode bits of the file it will replace.
+#[cfg(unix)]
+fn copy_owner_and_mode(file: &fs::File, old: &fs::Metadata) -> io::Result<()> {
+    use std::os::unix::fs::{fchown, MetadataExt, PermissionsExt};
+    let new = file.metadata()?;
+    if (new.uid(), new.gid()) != (old.uid(), old.gid()) {
+        // Only root may give a file back to another user, and only a member may give it its
+        // group; failing that the saver owns the new file, as with any editor.
+        if fchown(file, Some(old.uid()), Some(old.gid())).is_err() {
+            let _ = fchown(file, None, Some(old.gid()));
+        }
+    }
+    // After the chown, which clears the set-id bits.
+    file.set_permissions(fs::Permissions::from_mode(old.mode() & 0o7777))
+}
+
+/// Gives `file` the permissions of the file it will replace.
+#[cfg(not(unix))]
+fn copy_owner_and_mode(file: &fs::File, old: &fs::Metadata) -> io::Result<()> {
+    file.set_permissions(old.permissions())
+}
+
+/// Makes a rename into `file`'s folder durable: until the folder itself is flushed, a power
+/// cut can bring the old entry back.
+#[cfg(unix)]
+fn sync_folder(file: &Path) -> io::Result<()> {
+    match fs::File::open(folder_of(file)).and_then(|d| d.sync_all()) {
+        // Some file systems cannot flush a folder; their renames are as durable as they get.
+        Err(e) if matches!(e.kind(), ErrorKind::InvalidInput | ErrorKind::Unsupported) => Ok(()),
+        r => r,
+    }
+}
+
+/// Folders cannot be opened as files here; the rename is as durable as the OS makes it.
+#[cfg(not(unix))]
+fn sync_folder(_file: &Path) -> io::Result<()> {
+    Ok(())
+}
+
+/// Where [`write_atomic`] keeps the previous version of `path`: beside `path` itself, even
+/// when `path` is a symlink to a file elsewhere.
 pub fn backup_path(path: &Path) -> PathBuf {
     let mut s = path.as_os_str().to_owned();
     s.push(".bak");
