@@ -180,11 +180,12 @@ fn view_reports_bad_arguments_and_scenes_without_a_window() {
     assert!(err.contains("no/such/scene.ron"), "{err}");
     let (code, err) = run(&["view", "--exit-after-frames", "zero"]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("--exit-after-frames `zero`"), "{err}");
+    assert!(err.contains("`zero`: expected a whole number of frames"), "{err}");
     let (code, err) = run(&["view", "--screenshot", "x.png"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("--exit-after-frames"), "{err}");
+    // A missing display is the machine's failure (1), not bad input (2).
     let (code, err) = run(&["view", "--exit-after-frames", "3"]);
-    assert_eq!(code, Some(2));
+    assert_eq!(code, Some(1));
     assert!(err.contains("no display"), "{err}");
 }
