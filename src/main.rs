@@ -499,7 +499,7 @@ fn soak(scene_path: Option<&Path>, frames: u64, json: bool) -> Result<()> {
     let mut failed = None;
     let report = drape::soak::soak(&mut scene.world, &name, &opts, |w| {
         if !json && failed.is_none() {
-            if let Err(e) = out(drape::soak::format_window(w)) {
+            if let Err(e) = out(drape::soak::format_window(w).trim_end()) {
                 failed = Some(e);
             }
         }

@@ -79,6 +79,9 @@ pub struct World {
     pub skinning: Vec<Affine3A>,
     /// Milliseconds each mesh took in the last frame (all three steps and normals).
     pub mesh_ms: Vec<f64>,
+    /// Non-finite particles each mesh had reset in the last frame (their sum is
+    /// [`FrameStats::nonfinite`]).
+    pub mesh_nonfinite: Vec<u32>,
     rotations: Vec<Quat>,
     joint_world: Vec<Affine3A>,
     /// A talking face riding on a joint, stepped with the body.
@@ -130,6 +133,7 @@ impl World {
             clip_speed: 1.0,
             mesh_substeps: vec![1; meshes.len()],
             mesh_ms: vec![0.0; meshes.len()],
+            mesh_nonfinite: vec![0; meshes.len()],
             meshes,
             forces,
             solver,
@@ -233,11 +237,12 @@ impl World {
             particles: self.particle_count(),
             ..Default::default()
         };
-        for ((mesh, &substeps), mesh_ms) in self
+        for (((mesh, &substeps), mesh_ms), mesh_nonfinite) in self
             .meshes
             .iter_mut()
             .zip(&self.mesh_substeps)
             .zip(self.mesh_ms.iter_mut())
+            .zip(self.mesh_nonfinite.iter_mut())
         {
             let (g, s, p) = step_mesh(
                 mesh,
@@ -252,7 +257,8 @@ impl World {
             times.springs_ms += s;
             times.projection_ms += p;
             *mesh_ms = g + s + p;
-            stats.nonfinite += step::repair_nonfinite(mesh);
+            *mesh_nonfinite = step::repair_nonfinite(mesh);
+            stats.nonfinite += *mesh_nonfinite;
             if self.diagnostics {
                 stats.max_penetration_m = stats
                     .max_penetration_m
