@@ -55,6 +55,7 @@ impl GpuContext {
             &instance, None,
         ))
         .map_err(GpuError::NoAdapter)?;
+        log::info!("headless adapter: {}", describe_adapter(&adapter));
         Self::from_adapter(instance, adapter)
     }
 
@@ -69,6 +70,7 @@ impl GpuContext {
             Some(surface),
         ))
         .map_err(GpuError::NoAdapter)?;
+        log::info!("window adapter: {}", describe_adapter(&adapter));
         Self::from_adapter(instance, adapter)
     }
 

@@ -21,7 +21,6 @@ mod viewer;
     name = "drape",
     version,
     about,
-    args_conflicts_with_subcommands = true,
     after_help = "Exit codes: 0 success, 1 the machine failed (no GPU, no display, cannot write), 2 bad input.\nRUST_LOG (e.g. RUST_LOG=debug) overrides -v and -q."
 )]
 struct Cli {

@@ -166,3 +166,15 @@ fn completions_for_each_shell() {
         assert!(out.contains("soak"), "{shell}");
     }
 }
+
+#[test]
+fn verbosity_flags_control_the_log() {
+    let (code, _, err) = run(&["-v", "check", "assets/scenes/default.ron"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("[INFO  drape::scene] loaded assets/scenes/default.ron: 3 meshes"), "{err}");
+    let (code, _, err) = run(&["check", "assets/scenes/default.ron"]);
+    assert_eq!(code, Some(0));
+    assert_eq!(err, "", "warn level is quiet on a good scene");
+    let (code, _, err) = run(&["check", "-q", "-v", "assets/scenes/default.ron"]);
+    assert_eq!(code, Some(2), "-q and -v conflict: {err}");
+}

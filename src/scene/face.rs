@@ -1,17 +1,61 @@
 //! The face's files: the face description (RON), speech tracks (CSV) and MPEG-4 FAP files,
 //! read and checked with file and line in every error, and assembled into a [`FaceModel`].
+//!
+//! Every number a file gives is bounded before it is used: the face description's values
+//! are range-checked while ron deserialises them (see [`crate::range`]), so ron reports the
+//! value's own line and column; tracks and FAP files are checked field by field, with the
+//! column of the bad field, and no count read from a file is allocated before it is bounded
+//! (by [`MAX_FRAMES`] and by what the file's remaining lines can hold).
 
 use std::path::{Path, PathBuf};
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
-use super::error::LoadError;
+use super::error::{self, LoadError};
 use super::source::{self, AssetSource};
-use super::{obj, parse_ron};
+use super::{obj, parse_ron, refer};
 use crate::face::fdp::{self, Fapu, FpId, FAP_COUNT, FAP_MOTIONS};
 use crate::face::{FaceModel, FaceParams, Muscle, Track};
 use crate::geometry::{Ellipsoid, TriMesh};
+use crate::range::Limit;
+
+/// The most frames a track may have, read from a CSV track or resampled from a FAP file:
+/// 5 hours at 60 Hz (a 64-point track of this length is about 830 MB).
+pub const MAX_FRAMES: usize = 1_080_000;
+
+/// The rate FAP files are resampled to when a scene loads them: the face simulation's.
+/// [`parse_fap`] refuses files whose resampled length at this rate would pass
+/// [`MAX_FRAMES`].
+pub const TRACK_FPS: f32 = 60.0;
+
+/// The most feature points one track frame may list: the 84 feature points of MPEG-4.
+pub const MAX_TRACK_POINTS: usize = 84;
+
+/// A FAP file's frame rate.
+pub const FAP_RATE: Limit = Limit {
+    min: 1.0,
+    max: 1000.0,
+    what: "a frame rate in frames per second",
+};
+
+/// A FAP value (FAP units are 1/1024 of a facial distance, so this is a hundred times the
+/// face's own proportions).
+pub const FAP_VALUE: Limit = Limit {
+    min: -100_000.0,
+    max: 100_000.0,
+    what: "a FAP value in FAP units",
+};
+
+/// A position in face space (face description and tracks).
+pub const FACE_COORD: Limit = Limit {
+    min: -10.0,
+    max: 10.0,
+    what: "a face-space coordinate in metres",
+};
+
+/// A muscle's stiffness per vertex.
+pub const MUSCLE_STIFFNESS: Limit = crate::range::STIFFNESS;
 
 /// A face description: the mask, its feature points, lips, jaw, muscles and ellipsoids.
 /// Paths are relative to this file; positions are in face space (origin at the skull's
@@ -27,16 +71,20 @@ pub struct FaceFile {
     /// Skin texture PNG, mapped by the mask's UVs.
     #[serde(default)]
     pub texture: Option<String>,
-    /// Feature point id (`"2.1"`) → mask vertex.
+    /// Feature point id (`"2.1"`) → mask vertex; each point once.
+    #[serde(deserialize_with = "de::points")]
     pub points: Vec<(String, u32)>,
     /// Feature points with no mask vertex (the pupils), at fixed face-space positions.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de::fixed_points")]
     pub fixed_points: Vec<(String, Vec3)>,
     /// Lip vertex → the feature point it follows exactly.
+    #[serde(deserialize_with = "de::lips")]
     pub lips: Vec<(u32, String)>,
     /// Vertices carried by the jaw.
+    #[serde(deserialize_with = "de::vertices")]
     pub jaw_vertices: Vec<u32>,
     /// Vertices joined to the head, which do not move.
+    #[serde(deserialize_with = "de::vertices")]
     pub border: Vec<u32>,
     /// Pseudo-muscles.
     pub muscles: Vec<MuscleDesc>,
@@ -44,14 +92,16 @@ pub struct FaceFile {
     pub skull: Vec<FaceEllipsoid>,
     /// Ellipsoids carried by the jaw.
     pub jaw: Vec<FaceEllipsoid>,
-    /// Jaw pivot, metres.
+    /// Jaw pivot, metres (inside [`FACE_COORD`]).
+    #[serde(deserialize_with = "de::face_position")]
     pub jaw_pivot: Vec3,
-    /// Jaw rotation axis.
+    /// Jaw rotation axis (non-zero).
+    #[serde(deserialize_with = "crate::range::de::direction")]
     pub jaw_axis: Vec3,
     /// How each part group looks and whether it rides on the jaw.
     #[serde(default)]
     pub parts_look: Vec<PartDesc>,
-    /// Simulation parameters.
+    /// Simulation parameters (each inside its [`crate::face::model::limits`]).
     #[serde(default)]
     pub params: FaceParams,
 }
@@ -63,12 +113,16 @@ pub struct MuscleDesc {
     /// Name.
     pub name: String,
     /// Attachment feature point.
+    #[serde(default, deserialize_with = "de::opt_point")]
     pub head: Option<String>,
     /// Moving feature point.
+    #[serde(default, deserialize_with = "de::opt_point")]
     pub tail: Option<String>,
     /// Vertices it moves.
+    #[serde(deserialize_with = "de::vertices")]
     pub vertices: Vec<u32>,
-    /// Stiffness per vertex, N/m (≥ 0).
+    /// Stiffness per vertex, N/m (inside [`MUSCLE_STIFFNESS`]).
+    #[serde(deserialize_with = "de::muscle_stiffness")]
     pub stiffness: f32,
 }
 
@@ -78,11 +132,14 @@ pub struct MuscleDesc {
 pub struct FaceEllipsoid {
     /// Name.
     pub name: String,
-    /// Centre, metres.
+    /// Centre, metres (inside [`FACE_COORD`]).
+    #[serde(deserialize_with = "de::face_position")]
     pub center: Vec3,
-    /// Orientation (x, y, z, w).
+    /// Orientation (x, y, z, w), non-zero.
+    #[serde(deserialize_with = "crate::range::de::rotation")]
     pub rotation: Quat,
-    /// Semi-axes, metres (> 0).
+    /// Semi-axes, metres (inside [`crate::range::RADIUS`]).
+    #[serde(deserialize_with = "crate::range::de::radii")]
     pub radii: Vec3,
 }
 
@@ -93,14 +150,207 @@ pub struct PartDesc {
     /// OBJ group name in the parts file.
     pub group: String,
     /// Linear RGB.
+    #[serde(deserialize_with = "crate::range::de::color")]
     pub color: (f32, f32, f32),
     /// Rotates with the jaw (lower teeth, tongue) instead of staying with the skull.
     pub on_jaw: bool,
     /// 0 glossy … 1 matte.
+    #[serde(deserialize_with = "crate::range::de::fraction")]
     pub roughness: f32,
     /// Drawn from both sides (thin shells such as hair).
     #[serde(default)]
     pub double_sided: bool,
+}
+
+/// `deserialize_with` functions of [`FaceFile`]: each value is checked while ron stands on
+/// it, so an error carries ron's line and column of the value.
+mod de {
+    use std::cell::Cell;
+    use std::fmt;
+    use std::marker::PhantomData;
+
+    use glam::Vec3;
+    use serde::de::{DeserializeSeed, Error as _, SeqAccess, Visitor};
+    use serde::{Deserialize, Deserializer};
+
+    use super::{FACE_COORD, MUSCLE_STIFFNESS};
+    use crate::face::fdp::FpId;
+
+    thread_local! {
+        /// The mask's vertex count while a face file is read again to locate a vertex index
+        /// out of range ([`VertexLimit`]); `None` otherwise (any `u32` is accepted).
+        static MASK_VERTICES: Cell<Option<u32>> = const { Cell::new(None) };
+    }
+
+    /// While alive, vertex indices are checked against a mask of `n` vertices.
+    pub(super) struct VertexLimit(Option<u32>);
+
+    impl VertexLimit {
+        pub(super) fn set(n: u32) -> Self {
+            Self(MASK_VERTICES.with(|c| c.replace(Some(n))))
+        }
+    }
+
+    impl Drop for VertexLimit {
+        fn drop(&mut self) {
+            MASK_VERTICES.with(|c| c.set(self.0));
+        }
+    }
+
+    /// A mask vertex index.
+    struct Vertex(u32);
+
+    impl<'de> Deserialize<'de> for Vertex {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let v = i64::deserialize(d)?;
+            let n = MASK_VERTICES.with(Cell::get);
+            let end = n.map_or(u32::MAX as i64, i64::from);
+            if (0..end).contains(&v) {
+                return Ok(Self(v as u32));
+            }
+            Err(D::Error::custom(match n {
+                Some(0) => format!("vertex {v} is out of range: the mask has no vertices"),
+                Some(n) => format!(
+                    "vertex {v} is out of range: expected a vertex of the {n}-vertex mask, from 0 to {}",
+                    n - 1
+                ),
+                None => format!(
+                    "vertex {v} is out of range: expected a vertex index from 0 to {}",
+                    u32::MAX - 1
+                ),
+            }))
+        }
+    }
+
+    /// A feature point id the face defines, as written and parsed.
+    struct Point(String, FpId);
+
+    impl<'de> Deserialize<'de> for Point {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let s = String::deserialize(d)?;
+            match super::check_point(&s) {
+                Ok(id) => Ok(Self(s, id)),
+                Err(msg) => Err(D::Error::custom(msg)),
+            }
+        }
+    }
+
+    /// A face-space position.
+    struct FacePosition(Vec3);
+
+    impl<'de> Deserialize<'de> for FacePosition {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let v = Vec3::deserialize(d)?;
+            crate::range::check_vec3(&FACE_COORD, v).map_err(D::Error::custom)?;
+            Ok(Self(v))
+        }
+    }
+
+    /// A feature point not among those already listed (`seen`).
+    struct NewPoint<'a>(&'a [FpId]);
+
+    impl<'de> DeserializeSeed<'de> for NewPoint<'_> {
+        type Value = Point;
+
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Point, D::Error> {
+            let p = Point::deserialize(d)?;
+            if self.0.contains(&p.1) {
+                return Err(D::Error::custom(format!(
+                    "feature point `{}` is listed twice: expected each point once",
+                    p.0
+                )));
+            }
+            Ok(p)
+        }
+    }
+
+    /// A `(feature point, value)` pair whose point is not among `seen`, so a repeated point
+    /// is reported where its id is written.
+    struct NewPair<'a, T>(&'a [FpId], PhantomData<T>);
+
+    impl<'de, T: Deserialize<'de>> DeserializeSeed<'de> for NewPair<'_, T> {
+        type Value = (Point, T);
+
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+            d.deserialize_tuple(2, self)
+        }
+    }
+
+    impl<'de, T: Deserialize<'de>> Visitor<'de> for NewPair<'_, T> {
+        type Value = (Point, T);
+
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a (feature point id, value) pair")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let p = seq
+                .next_element_seed(NewPoint(self.0))?
+                .ok_or_else(|| A::Error::invalid_length(0, &self))?;
+            let v = seq
+                .next_element::<T>()?
+                .ok_or_else(|| A::Error::invalid_length(1, &self))?;
+            Ok((p, v))
+        }
+    }
+
+    /// A list of (feature point, value) pairs, each point at most once.
+    struct PointList<T>(PhantomData<T>);
+
+    impl<'de, T: Deserialize<'de>> Visitor<'de> for PointList<T> {
+        type Value = Vec<(Point, T)>;
+
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a list of (feature point id, value) pairs")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut out: Vec<(Point, T)> = Vec::new();
+            // At most the 64 distinct ids the face defines, so the checks stay linear.
+            let mut seen: Vec<FpId> = Vec::new();
+            while let Some((p, v)) = seq.next_element_seed(NewPair::<T>(&seen, PhantomData))? {
+                seen.push(p.1);
+                out.push((p, v));
+            }
+            Ok(out)
+        }
+    }
+
+    pub(super) fn points<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(String, u32)>, D::Error> {
+        let v = d.deserialize_seq(PointList::<Vertex>(PhantomData))?;
+        Ok(v.into_iter().map(|(p, v)| (p.0, v.0)).collect())
+    }
+
+    pub(super) fn fixed_points<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Vec<(String, Vec3)>, D::Error> {
+        let v = d.deserialize_seq(PointList::<FacePosition>(PhantomData))?;
+        Ok(v.into_iter().map(|(p, v)| (p.0, v.0)).collect())
+    }
+
+    pub(super) fn lips<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(u32, String)>, D::Error> {
+        let v = Vec::<(Vertex, Point)>::deserialize(d)?;
+        Ok(v.into_iter().map(|(v, p)| (v.0, p.0)).collect())
+    }
+
+    pub(super) fn vertices<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u32>, D::Error> {
+        let v = Vec::<Vertex>::deserialize(d)?;
+        Ok(v.into_iter().map(|v| v.0).collect())
+    }
+
+    pub(super) fn opt_point<'de, D: Deserializer<'de>>(d: D) -> Result<Option<String>, D::Error> {
+        Ok(Option::<Point>::deserialize(d)?.map(|p| p.0))
+    }
+
+    pub(super) fn face_position<'de, D: Deserializer<'de>>(d: D) -> Result<Vec3, D::Error> {
+        Ok(FacePosition::deserialize(d)?.0)
+    }
+
+    pub(super) fn muscle_stiffness<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+        let v = f64::deserialize(d)?;
+        MUSCLE_STIFFNESS.check(v).map_err(D::Error::custom)?;
+        Ok(v as f32)
+    }
 }
 
 /// A loaded face: the model, its parts and texture, and the files it read.
@@ -120,44 +370,64 @@ pub struct LoadedFace {
     pub files: Vec<PathBuf>,
 }
 
-fn fp_of(path: &Path, text: &str, s: &str) -> Result<FpId, LoadError> {
+/// The feature point `s` names, or what was expected.
+fn check_point(s: &str) -> Result<FpId, String> {
     let id = FpId::parse(s).ok_or_else(|| {
-        LoadError::near(
-            path,
-            text,
-            &format!("\"{s}\""),
-            format!("`{s}` is not a feature point id: expected `group.index`, e.g. \"2.1\""),
+        format!(
+            "`{}` is not a feature point id: expected `group.index`, e.g. \"2.1\"",
+            shown(s)
         )
     })?;
     if !fdp::is_feature_point(id) {
-        return Err(LoadError::near(
-            path,
-            text,
-            &format!("\"{s}\""),
-            format!("unknown feature point `{s}`: expected one of the 64 ids the face defines"),
+        return Err(format!(
+            "unknown feature point `{}`: expected one of the 64 ids the face defines",
+            shown(s)
         ));
     }
     Ok(id)
 }
 
-fn ellipsoid(path: &Path, text: &str, e: &FaceEllipsoid) -> Result<Ellipsoid, LoadError> {
-    if !(e.radii.is_finite() && e.radii.min_element() > 0.0 && e.center.is_finite()) {
-        return Err(LoadError::near(
-            path,
-            text,
-            &format!("\"{}\"", e.name),
-            format!(
-                "ellipsoid `{}`: expected a finite centre and radii above zero",
-                e.name
-            ),
-        ));
+/// The feature point `s` names (checked while parsing; this is the fallback).
+fn fp_of(path: &Path, text: &str, s: &str) -> Result<FpId, LoadError> {
+    check_point(s).map_err(|msg| LoadError::near(path, text, &format!("\"{s}\""), msg))
+}
+
+/// At most 40 characters of a token a file gave, for messages.
+fn shown(s: &str) -> String {
+    match s.char_indices().nth(40) {
+        Some((k, _)) => format!("{}…", &s[..k]),
+        None => s.to_string(),
     }
+}
+
+/// The position of `field:` inside the block `block:` of a RON text (the block's own
+/// position when the field is not written, the file's start when neither is).
+fn block_field(text: &str, block: &str, field: Option<&str>) -> (usize, usize) {
+    let Some(b) = error::field_offset(text, block) else {
+        return (1, 1);
+    };
+    let o = field
+        .and_then(|f| error::field_offset(&text[b..], f))
+        .map_or(b, |o| b + o);
+    error::position(text, o)
+}
+
+/// The position of the first `needle` after the block `block:` (the block's position when
+/// the needle is not there).
+fn in_block(text: &str, block: &str, needle: &str) -> Option<(usize, usize)> {
+    let b = error::field_offset(text, block)?;
+    let o = text[b..].find(needle).map_or(b, |o| b + o);
+    Some(error::position(text, o))
+}
+
+fn ellipsoid(e: &FaceEllipsoid) -> Ellipsoid {
+    // Centre, radii and rotation were range-checked while parsing.
     let q = if e.rotation.length() > 1e-6 {
         e.rotation.normalize()
     } else {
         Quat::IDENTITY
     };
-    Ok(Ellipsoid::new(e.center, q, e.radii))
+    Ellipsoid::new(e.center, q, e.radii)
 }
 
 /// Loads a face description and its mask, parts and texture.
@@ -174,56 +444,66 @@ pub fn load_face_with(
 ) -> Result<LoadedFace, LoadError> {
     let path = source::normalize(path);
     let text = src.read(&path)?;
+    // Every value is range-checked here, at ron's own position (see `de`).
     let f: FaceFile = parse_ron(&path, &text)?;
     let mut files = vec![path.clone()];
-    if let Err((field, expected)) = f.params.check() {
-        return Err(LoadError::near(
+    // Relations between fields (the fitting's iteration budget).
+    if let Err((field, msg)) = f.params.check() {
+        let (line, col) = block_field(&text, "params", Some(field));
+        return Err(LoadError::at(
             &path,
-            &text,
-            field,
-            format!("face parameter `{field}`: expected {expected}"),
+            line,
+            Some(col),
+            format!("face parameter `{field}`: {msg}"),
         ));
     }
     let mask_path = source::resolve(&path, &f.mask);
-    let mask_text = src.read(&mask_path)?;
+    let mask_text = src
+        .read(&mask_path)
+        .map_err(|e| refer(&path, &text, &f.mask, e))?;
     let mask = obj::parse_obj(&mask_path, &mask_text)?;
     files.push(mask_path.clone());
-    let n = mask.positions.len() as u32;
     if mask.uvs.len() != mask.positions.len() {
         return Err(LoadError::file(
             &mask_path,
             "the face mask needs a texture coordinate (`vt`) for every vertex",
         ));
     }
-    let vertex = |v: u32, what: &str| -> Result<u32, LoadError> {
-        if v < n {
-            Ok(v)
-        } else {
-            Err(LoadError::near(
+    let n = u32::try_from(mask.positions.len()).unwrap_or(u32::MAX);
+    let mut indices = f
+        .points
+        .iter()
+        .map(|p| p.1)
+        .chain(f.lips.iter().map(|l| l.0))
+        .chain(f.jaw_vertices.iter().copied())
+        .chain(f.border.iter().copied())
+        .chain(f.muscles.iter().flat_map(|m| m.vertices.iter().copied()));
+    if indices.any(|v| v >= n) {
+        // Read the file again with the mask's size known, so ron names the first index
+        // out of range where it is written.
+        let _limit = de::VertexLimit::set(n);
+        return Err(match parse_ron::<FaceFile>(&path, &text) {
+            Err(mut e) => {
+                e.message = format!("{} (`{}`)", e.message, mask_path.display());
+                e
+            }
+            Ok(_) => LoadError::file(
                 &path,
-                &text,
-                &v.to_string(),
-                format!("{what} names vertex {v}, but the mask has {n} vertices"),
-            ))
-        }
-    };
+                format!("a vertex index is past the mask's {n} vertices"),
+            ),
+        });
+    }
     let mut points = Vec::new();
     for (id, v) in &f.points {
-        let fp = fp_of(&path, &text, id)?;
-        if points.iter().any(|(p, _)| *p == fp) {
-            return Err(LoadError::near(
-                &path,
-                &text,
-                &format!("\"{id}\""),
-                format!("feature point `{id}` is listed twice"),
-            ));
-        }
-        points.push((fp, vertex(*v, &format!("feature point {id}"))?));
+        points.push((fp_of(&path, &text, id)?, *v));
     }
     for req in [fdp::JAW_TOP, fdp::JAW_CHIN] {
         if !points.iter().any(|(p, _)| *p == req) {
-            return Err(LoadError::file(
+            let (line, col) = block_field(&text, "points", None);
+            return Err(LoadError::at(
                 &path,
+                line,
+                Some(col),
                 format!("the face needs feature point {req} (the jaw angle is measured from it)"),
             ));
         }
@@ -231,40 +511,25 @@ pub fn load_face_with(
     let mut fixed_points = Vec::new();
     for (id, p) in &f.fixed_points {
         let fp = fp_of(&path, &text, id)?;
-        if points.iter().any(|(q, _)| *q == fp) || !p.is_finite() {
-            return Err(LoadError::near(
-                &path,
-                &text,
-                &format!("\"{id}\""),
-                format!("fixed feature point `{id}`: expected a finite position for a point without a vertex"),
-            ));
+        if points.iter().any(|(q, _)| *q == fp) {
+            let msg = format!(
+                "fixed feature point `{id}` also has a vertex in `points`: expected a point without a vertex"
+            );
+            return Err(
+                match in_block(&text, "fixed_points", &format!("\"{id}\"")) {
+                    Some((line, col)) => LoadError::at(&path, line, Some(col), msg),
+                    None => LoadError::file(&path, msg),
+                },
+            );
         }
         fixed_points.push((fp, *p));
     }
     let mut lips = Vec::new();
     for (v, id) in &f.lips {
-        lips.push((vertex(*v, "a lip")?, fp_of(&path, &text, id)?));
+        lips.push((*v, fp_of(&path, &text, id)?));
     }
-    let jaw_vertices = f
-        .jaw_vertices
-        .iter()
-        .map(|&v| vertex(v, "the jaw"))
-        .collect::<Result<Vec<_>, _>>()?;
-    let border = f
-        .border
-        .iter()
-        .map(|&v| vertex(v, "the border"))
-        .collect::<Result<Vec<_>, _>>()?;
     let mut muscles = Vec::new();
     for m in &f.muscles {
-        if !(m.stiffness.is_finite() && m.stiffness >= 0.0) {
-            return Err(LoadError::near(
-                &path,
-                &text,
-                &format!("\"{}\"", m.name),
-                format!("muscle `{}`: expected a non-negative stiffness", m.name),
-            ));
-        }
         let head = m
             .head
             .as_deref()
@@ -275,87 +540,65 @@ pub fn load_face_with(
             .as_deref()
             .map(|s| fp_of(&path, &text, s))
             .transpose()?;
-        let vertices = m
-            .vertices
-            .iter()
-            .map(|&v| vertex(v, &format!("muscle {}", m.name)))
-            .collect::<Result<Vec<_>, _>>()?;
         muscles.push(Muscle {
             name: m.name.clone(),
             head,
             tail,
-            vertices,
+            vertices: m.vertices.clone(),
             stiffness: m.stiffness,
         });
     }
-    let skull = f
-        .skull
-        .iter()
-        .map(|e| ellipsoid(&path, &text, e))
-        .collect::<Result<Vec<_>, _>>()?;
-    let jaw = f
-        .jaw
-        .iter()
-        .map(|e| ellipsoid(&path, &text, e))
-        .collect::<Result<Vec<_>, _>>()?;
+    let skull = f.skull.iter().map(ellipsoid).collect();
+    let jaw = f.jaw.iter().map(ellipsoid).collect();
     let axis = f.jaw_axis.try_normalize().ok_or_else(|| {
-        LoadError::near(
+        let (line, col) = error::field_of(&text, "jaw_axis").unwrap_or((1, 1));
+        LoadError::at(
             &path,
-            &text,
-            "jaw_axis",
+            line,
+            Some(col),
             "jaw_axis: expected a non-zero direction",
         )
     })?;
     let parts = match &f.parts {
         Some(p) => {
             let pp = source::resolve(&path, p);
-            let t = src.read(&pp)?;
+            let t = src.read(&pp).map_err(|e| refer(&path, &text, p, e))?;
             let m = obj::parse_obj(&pp, &t)?;
             files.push(pp.clone());
             for look in &f.parts_look {
-                if !(look.roughness.is_finite() && (0.0..=1.0).contains(&look.roughness)) {
-                    return Err(LoadError::near(
-                        &path,
-                        &text,
-                        &format!("\"{}\"", look.group),
-                        format!(
-                            "part `{}`: expected a roughness between 0 and 1",
-                            look.group
-                        ),
-                    ));
-                }
                 if m.group_vertices(&look.group).is_none() {
-                    return Err(LoadError::near(
-                        &path,
-                        &text,
-                        &format!("\"{}\"", look.group),
-                        format!(
-                            "the parts file {} has no group `{}`",
-                            pp.display(),
-                            look.group
-                        ),
-                    ));
+                    let msg = format!(
+                        "the parts file {} has no group `{}`",
+                        pp.display(),
+                        look.group
+                    );
+                    let quoted = ron::to_string(&look.group)
+                        .unwrap_or_else(|_| format!("\"{}\"", look.group));
+                    return Err(match in_block(&text, "parts_look", &quoted) {
+                        Some((line, col)) => LoadError::at(&path, line, Some(col), msg),
+                        None => LoadError::file(&path, msg),
+                    });
                 }
             }
             m
         }
         None => TriMesh::default(),
     };
-    let texture = match texture_override
-        .map(|p| p.to_string_lossy().into_owned())
-        .or(f.texture.clone())
-    {
+    let texture = match texture_override {
         Some(t) => {
-            let tp = if texture_override.is_some() {
-                PathBuf::from(&t)
-            } else {
-                source::resolve(&path, &t)
-            };
-            let img = src.read_image(&tp)?;
-            files.push(tp);
+            let img = src.read_image(t)?;
+            files.push(t.to_path_buf());
             Some(img)
         }
-        None => None,
+        None => match &f.texture {
+            Some(t) => {
+                let tp = source::resolve(&path, t);
+                let img = src.read_image(&tp).map_err(|e| refer(&path, &text, t, e))?;
+                files.push(tp);
+                Some(img)
+            }
+            None => None,
+        },
     };
     let model = FaceModel {
         positions: mask.positions.clone(),
@@ -364,8 +607,8 @@ pub fn load_face_with(
         points,
         fixed_points,
         lips,
-        jaw_vertices,
-        border,
+        jaw_vertices: f.jaw_vertices.clone(),
+        border: f.border.clone(),
         muscles,
         skull,
         jaw,
@@ -382,20 +625,76 @@ pub fn load_face_with(
     })
 }
 
+/// The fields of a line: split at `sep` (each field trimmed) or, when `sep` is `None`, at
+/// whitespace; at most `max` of them (so a huge line costs no more than `max` entries),
+/// each with the 1-based column (in characters) where it starts.
+fn fields(raw: &str, sep: Option<char>, max: usize) -> Vec<(usize, &str)> {
+    let mut out = Vec::new();
+    fields_into(raw, sep, max, &mut out);
+    out
+}
+
+/// [`fields`] into a buffer the caller reuses (cleared first).
+fn fields_into<'a>(raw: &'a str, sep: Option<char>, max: usize, out: &mut Vec<(usize, &'a str)>) {
+    out.clear();
+    match sep {
+        Some(sep) => {
+            let mut col = 1;
+            for piece in raw.split(sep) {
+                if out.len() == max {
+                    break;
+                }
+                let lead = piece.len() - piece.trim_start().len();
+                out.push((col + piece[..lead].chars().count(), piece.trim()));
+                col += piece.chars().count() + 1;
+            }
+        }
+        None => {
+            let mut start: Option<(usize, usize)> = None;
+            for (k, (i, c)) in raw.char_indices().enumerate() {
+                if c.is_whitespace() {
+                    if let Some((s, col)) = start.take() {
+                        out.push((col, &raw[s..i]));
+                        if out.len() == max {
+                            return;
+                        }
+                    }
+                } else if start.is_none() {
+                    start = Some((i, k + 1));
+                }
+            }
+            if let Some((s, col)) = start {
+                if out.len() < max {
+                    out.push((col, &raw[s..]));
+                }
+            }
+        }
+    }
+}
+
+/// The column just after a line's last non-blank character (where a missing field goes).
+fn end_col(raw: &str) -> usize {
+    raw.trim_end().chars().count() + 1
+}
+
 /// The documented track format's header line.
 pub const TRACK_HEADER: &str = "frame,fp,x,y,z";
 
 /// Parses a speech track: CSV, `#` comments, an `# fps: 60` line, the header
-/// `frame,fp,x,y,z`, then one row per feature point per frame (metres, face space). Every
-/// frame lists the same points; frames count up from 0 without gaps.
+/// `frame,fp,x,y,z`, then one row per feature point per frame (metres, face space, each
+/// coordinate inside [`FACE_COORD`]). Every frame lists the same points (at most
+/// [`MAX_TRACK_POINTS`]); frames count up from 0 without gaps, at most [`MAX_FRAMES`].
+/// Errors name the line and the column of the bad field.
 pub fn parse_track(path: &Path, text: &str, fps: f32) -> Result<Track, LoadError> {
+    let at = |line: usize, col: usize, msg: String| LoadError::at(path, line, Some(col), msg);
     let mut declared = None;
-    let mut header_seen = false;
+    let mut header_line = None;
     let mut ids: Vec<FpId> = Vec::new();
     let mut frames: Vec<Vec<Vec3>> = Vec::new();
     let mut current: Vec<(FpId, Vec3)> = Vec::new();
-    let mut current_frame: Option<usize> = None;
-    let mut last_line = 0;
+    let mut current_frame: Option<u64> = None;
+    let mut last_line = 1;
+    let mut cols = Vec::with_capacity(6);
     let finish = |current: &mut Vec<(FpId, Vec3)>,
                   ids: &mut Vec<FpId>,
                   frames: &mut Vec<Vec<Vec3>>,
@@ -406,33 +705,30 @@ pub fn parse_track(path: &Path, text: &str, fps: f32) -> Result<Track, LoadError
         }
         if frames.is_empty() {
             *ids = current.iter().map(|(f, _)| *f).collect();
-        } else {
-            let these: Vec<FpId> = current.iter().map(|(f, _)| *f).collect();
-            if these != *ids {
-                let missing: Vec<String> = ids
-                    .iter()
-                    .filter(|i| !these.contains(i))
-                    .map(|i| i.to_string())
-                    .collect();
-                return Err(LoadError::at(
-                    path,
-                    line,
-                    None,
-                    if missing.is_empty() {
-                        format!(
-                            "frame {} lists its feature points differently from frame 0: expected {} points in the same order",
-                            frames.len(),
-                            ids.len()
-                        )
-                    } else {
-                        format!(
-                            "frame {} is missing feature points {}: expected every frame to list the same points (a truncated file?)",
-                            frames.len(),
-                            missing.join(", ")
-                        )
-                    },
-                ));
-            }
+        } else if !current.iter().map(|(f, _)| f).eq(ids.iter()) {
+            let missing: Vec<String> = ids
+                .iter()
+                .filter(|i| !current.iter().any(|(f, _)| f == *i))
+                .map(|i| i.to_string())
+                .collect();
+            return Err(LoadError::at(
+                path,
+                line,
+                None,
+                if missing.is_empty() {
+                    format!(
+                        "frame {} lists its feature points differently from frame 0: expected {} points in the same order",
+                        frames.len(),
+                        ids.len()
+                    )
+                } else {
+                    format!(
+                        "frame {} is missing feature points {}: expected every frame to list the same points (a truncated file?)",
+                        frames.len(),
+                        missing.join(", ")
+                    )
+                },
+            ));
         }
         frames.push(current.iter().map(|(_, p)| *p).collect());
         current.clear();
@@ -446,110 +742,150 @@ pub fn parse_track(path: &Path, text: &str, fps: f32) -> Result<Track, LoadError
             continue;
         }
         if let Some(c) = l.strip_prefix('#') {
-            if let Some(v) = c.trim().strip_prefix("fps:") {
-                let f: f32 = v.trim().parse().map_err(|_| {
-                    LoadError::at(path, line, None, format!("`{}`: expected `# fps: 60`", l))
+            if let Some(v) = c.trim_start().strip_prefix("fps:") {
+                // `v` ends where the trimmed line ends; its value starts after the blanks.
+                let start = raw.trim_end().len() - v.len() + (v.len() - v.trim_start().len());
+                let col = raw[..start].chars().count() + 1;
+                let value = v.trim();
+                let f: f32 = value.parse().map_err(|_| {
+                    at(
+                        line,
+                        col,
+                        format!("frame rate `{}`: expected `# fps: {fps}`", shown(value)),
+                    )
                 })?;
+                let close = (f - fps).abs() <= 1e-3;
+                if !close {
+                    return Err(at(
+                        line,
+                        col,
+                        format!("frame rate {f} does not match the face's {fps} Hz: resample the track to {fps} frames a second"),
+                    ));
+                }
                 declared = Some(f);
             }
             continue;
         }
-        if !header_seen {
-            if l.replace(' ', "") != TRACK_HEADER {
-                return Err(LoadError::at(
-                    path,
+        if header_line.is_none() {
+            if !l.chars().filter(|c| *c != ' ').eq(TRACK_HEADER.chars()) {
+                return Err(at(
                     line,
-                    None,
-                    format!("expected the header `{TRACK_HEADER}`, found `{l}`"),
+                    end_col(raw) - l.chars().count(),
+                    format!("expected the header `{TRACK_HEADER}`, found `{}`", shown(l)),
                 ));
             }
-            header_seen = true;
+            header_line = Some(line);
             continue;
         }
-        let cols: Vec<&str> = l.split(',').map(str::trim).collect();
+        fields_into(raw, Some(','), 6, &mut cols);
         if cols.len() != 5 {
-            return Err(LoadError::at(
-                path,
+            let found = raw.matches(',').count() + 1;
+            let col = cols.get(5).map_or_else(|| end_col(raw), |c| c.0);
+            return Err(at(
                 line,
-                None,
-                format!(
-                    "expected 5 columns (frame, fp, x, y, z), found {}",
-                    cols.len()
-                ),
+                col,
+                format!("expected 5 columns (frame, fp, x, y, z), found {found}"),
             ));
         }
-        let frame: usize = cols[0].parse().map_err(|_| {
-            LoadError::at(
-                path,
+        let (fcol, fs) = cols[0];
+        let frame: u64 = fs.parse().map_err(|_| {
+            at(
                 line,
-                Some(1),
-                format!("frame `{}` is not a whole number", cols[0]),
+                fcol,
+                format!("frame `{}` is not a whole number", shown(fs)),
             )
         })?;
-        let id = FpId::parse(cols[1])
+        let (icol, is) = cols[1];
+        let id = FpId::parse(is)
             .filter(|i| fdp::is_feature_point(*i))
             .ok_or_else(|| {
-                LoadError::at(
-                    path,
+                at(
                     line,
-                    Some(2),
-                    format!("unknown feature point `{}`: expected an id such as 2.1 that the face defines", cols[1]),
+                    icol,
+                    format!(
+                        "unknown feature point `{}`: expected an id such as 2.1 that the face defines",
+                        shown(is)
+                    ),
                 )
             })?;
         let mut xyz = [0.0f32; 3];
-        for (a, c) in xyz.iter_mut().zip(&cols[2..]) {
-            *a = c
+        for (a, &(col, c)) in xyz.iter_mut().zip(&cols[2..]) {
+            let v: f64 = c
                 .parse()
                 .ok()
-                .filter(|v: &f32| v.is_finite())
+                .filter(|v: &f64| v.is_finite())
                 .ok_or_else(|| {
-                    LoadError::at(
-                        path,
+                    at(
                         line,
-                        None,
-                        format!("coordinate `{c}` is not a finite number (metres)"),
+                        col,
+                        format!("coordinate `{}` is not a finite number (metres)", shown(c)),
                     )
                 })?;
+            FACE_COORD
+                .check(v)
+                .map_err(|e| at(line, col, format!("coordinate `{}`: {e}", shown(c))))?;
+            *a = v as f32;
         }
         match current_frame {
             Some(f) if f == frame => {}
             Some(f) if frame == f + 1 => {
+                if frame >= MAX_FRAMES as u64 {
+                    return Err(at(
+                        line,
+                        fcol,
+                        format!("frame {frame}: expected at most {MAX_FRAMES} frames (5 hours at 60 Hz)"),
+                    ));
+                }
                 finish(&mut current, &mut ids, &mut frames, line)?;
             }
             None if frame == 0 => {}
             _ => {
                 let expected = current_frame.map_or(0, |f| f + 1);
-                return Err(LoadError::at(
-                    path,
+                return Err(at(
                     line,
-                    Some(1),
+                    fcol,
                     format!("frame {frame} out of order: expected frame {expected}"),
                 ));
             }
         }
         current_frame = Some(frame);
         if current.iter().any(|(f, _)| *f == id) {
-            return Err(LoadError::at(
-                path,
+            return Err(at(
                 line,
-                Some(2),
+                icol,
                 format!("feature point {id} appears twice in frame {frame}"),
+            ));
+        }
+        if current.len() >= MAX_TRACK_POINTS {
+            return Err(at(
+                line,
+                icol,
+                format!("frame {frame} lists more than {MAX_TRACK_POINTS} feature points: expected at most the {MAX_TRACK_POINTS} of MPEG-4"),
             ));
         }
         current.push((id, Vec3::from(xyz)));
     }
     finish(&mut current, &mut ids, &mut frames, last_line)?;
-    let declared = declared.ok_or_else(|| {
-        LoadError::file(path, "no `# fps: 60` line: expected the track's frame rate")
-    })?;
-    if (declared - fps).abs() > 1e-3 {
-        return Err(LoadError::file(
-            path,
-            format!("frame rate {declared} does not match the face's {fps} Hz: resample the track to {fps} frames a second"),
+    let Some(header) = header_line else {
+        return Err(at(
+            last_line,
+            1,
+            format!("the track ends before its header: expected `# fps: {fps}` and the header `{TRACK_HEADER}`"),
         ));
-    }
+    };
+    let declared = declared.ok_or_else(|| {
+        at(
+            header,
+            1,
+            format!("no `# fps: {fps}` line: expected the track's frame rate before the header"),
+        )
+    })?;
     if frames.is_empty() {
-        return Err(LoadError::file(path, "the track has no frames"));
+        return Err(at(
+            last_line,
+            1,
+            "the track has no frames: expected rows `frame,fp,x,y,z` after the header".into(),
+        ));
     }
     Ok(Track {
         fps: declared,
@@ -593,153 +929,210 @@ pub struct FapFile {
 const FAP1_VALUES: usize = 4;
 const FAP2_VALUES: usize = 6;
 
+/// How many values FAP `k + 1` takes on a values line.
+fn fap_width(k: usize) -> usize {
+    match k {
+        0 => FAP1_VALUES,
+        1 => FAP2_VALUES,
+        _ => 1,
+    }
+}
+
+/// The index of the last frame of a track of `count` frames at `from` Hz resampled to `to`
+/// Hz, as [`fap_to_track`] computes it (may be infinite or NaN for rates out of range).
+fn last_resampled(count: usize, from: f32, to: f32) -> f32 {
+    let duration = (count.max(1) - 1) as f32 / from;
+    (duration * to).floor()
+}
+
+/// How many frames [`fap_to_track`] makes of `count` frames at `from` Hz resampled to `to`
+/// Hz; `None` when that is more than [`MAX_FRAMES`] or not a number.
+pub fn resampled_len(count: usize, from: f32, to: f32) -> Option<usize> {
+    let last = last_resampled(count, from, to);
+    (last >= 0.0 && last < MAX_FRAMES as f32).then(|| last as usize + 1)
+}
+
 /// Parses the MPEG-4 FAP text format: a header `version name fps frames`, then per frame a
 /// mask line of 68 zeros and ones and a line with the frame number and the value of each
-/// masked FAP (FAP 1 takes four values, FAP 2 six). `#` starts a comment.
+/// masked FAP (FAP 1 takes four values, FAP 2 six). `#` starts a comment. The rate must be
+/// inside [`FAP_RATE`], the frame count from 1 to [`MAX_FRAMES`] and short enough that
+/// resampling to [`TRACK_FPS`] stays within [`MAX_FRAMES`], each value inside
+/// [`FAP_VALUE`]. Errors name the line and the column of the bad field.
 pub fn parse_fap(path: &Path, text: &str) -> Result<FapFile, LoadError> {
+    let at = |line: usize, col: usize, msg: String| LoadError::at(path, line, Some(col), msg);
     let mut lines = text
         .lines()
         .enumerate()
-        .map(|(k, l)| (k + 1, l.split('#').next().unwrap_or("").trim()))
-        .filter(|(_, l)| !l.is_empty());
+        .map(|(k, l)| (k + 1, l.split('#').next().unwrap_or("")))
+        .filter(|(_, l)| !l.trim().is_empty());
     let (hl, header) = lines.next().ok_or_else(|| {
         LoadError::file(
             path,
             "empty FAP file: expected a header `version name fps frames`",
         )
     })?;
-    let h: Vec<&str> = header.split_whitespace().collect();
+    let h = fields(header, None, 5);
     if h.len() != 4 {
-        return Err(LoadError::at(
-            path,
+        let found = header.split_whitespace().count();
+        return Err(at(
             hl,
-            None,
+            h.get(4).map_or_else(|| end_col(header), |f| f.0),
+            format!("expected the header `version name fps frames`, found {found} fields"),
+        ));
+    }
+    let (rate_col, rate_s) = h[2];
+    let rate: f64 = rate_s.parse().map_err(|_| {
+        at(
+            hl,
+            rate_col,
             format!(
-                "expected the header `version name fps frames`, found {} fields",
-                h.len()
+                "frame rate `{}` is not a number: {}",
+                shown(rate_s),
+                FAP_RATE.expected()
+            ),
+        )
+    })?;
+    FAP_RATE
+        .check(rate)
+        .map_err(|e| at(hl, rate_col, format!("frame rate `{}`: {e}", shown(rate_s))))?;
+    let fps = rate as f32;
+    let (count_col, count_s) = h[3];
+    let count: u64 = count_s.parse().map_err(|_| {
+        at(
+            hl,
+            count_col,
+            format!(
+                "frame count `{}`: expected a whole number of frames from 1 to {MAX_FRAMES}",
+                shown(count_s)
+            ),
+        )
+    })?;
+    if count == 0 || count > MAX_FRAMES as u64 {
+        return Err(at(
+            hl,
+            count_col,
+            format!("frame count {count} is out of range: expected from 1 to {MAX_FRAMES} frames (5 hours at 60 Hz)"),
+        ));
+    }
+    let count = count as usize;
+    if resampled_len(count, fps, TRACK_FPS).is_none() {
+        return Err(at(
+            hl,
+            count_col,
+            format!(
+                "{count} frames at {rate} Hz last {:.0} s: expected at most {} s (5 hours), {MAX_FRAMES} frames at {TRACK_FPS} Hz",
+                (count - 1) as f64 / rate,
+                MAX_FRAMES as f32 / TRACK_FPS
             ),
         ));
     }
-    let fps: f32 = h[2]
-        .parse()
-        .ok()
-        .filter(|f: &f32| f.is_finite() && *f > 0.0)
-        .ok_or_else(|| {
-            LoadError::at(
-                path,
-                hl,
-                None,
-                format!("frame rate `{}`: expected a number above zero", h[2]),
-            )
-        })?;
-    let count: usize = h[3].parse().map_err(|_| {
-        LoadError::at(
-            path,
-            hl,
-            None,
-            format!("frame count `{}`: expected a whole number", h[3]),
-        )
-    })?;
-    let mut frames = Vec::with_capacity(count);
+    // Never more than the file's remaining lines can hold (two a frame).
+    let room = text.lines().count().saturating_sub(hl) / 2;
+    let mut frames: Vec<Vec<Option<i32>>> = Vec::with_capacity(count.min(room));
     let mut last = hl;
     while let Some((ml, mask_line)) = lines.next() {
-        let mask: Vec<&str> = mask_line.split_whitespace().collect();
-        if mask.len() != FAP_COUNT || mask.iter().any(|m| *m != "0" && *m != "1") {
-            return Err(LoadError::at(
-                path,
+        if frames.len() == count {
+            return Err(at(
                 ml,
-                None,
+                end_col(mask_line) - mask_line.trim().chars().count(),
+                format!("the header (line {hl}) promises {count} frames but the file has more: miscounted"),
+            ));
+        }
+        let mask = fields(mask_line, None, FAP_COUNT + 1);
+        if let Some(&(col, m)) = mask.iter().find(|(_, m)| *m != "0" && *m != "1") {
+            return Err(at(
+                ml,
+                col,
                 format!(
-                    "expected a mask line of {FAP_COUNT} zeros and ones, found {} fields",
-                    mask.len()
+                    "mask field `{}`: expected 0 or 1 (a mask line of {FAP_COUNT} zeros and ones)",
+                    shown(m)
                 ),
+            ));
+        }
+        if mask.len() != FAP_COUNT {
+            let found = mask_line.split_whitespace().count();
+            return Err(at(
+                ml,
+                mask.get(FAP_COUNT)
+                    .map_or_else(|| end_col(mask_line), |f| f.0),
+                format!("expected a mask line of {FAP_COUNT} zeros and ones, found {found} fields"),
             ));
         }
         let (vl, values_line) = lines.next().ok_or_else(|| {
-            LoadError::at(
-                path,
+            at(
                 ml,
-                None,
-                "mask line without a values line: the file is truncated",
+                end_col(mask_line),
+                "mask line without a values line: the file is truncated".into(),
             )
         })?;
         last = vl;
-        let vals: Vec<&str> = values_line.split_whitespace().collect();
-        let on: Vec<usize> = (0..FAP_COUNT).filter(|&k| mask[k] == "1").collect();
-        let expected = 1 + on
-            .iter()
-            .map(|&k| match k {
-                0 => FAP1_VALUES,
-                1 => FAP2_VALUES,
-                _ => 1,
-            })
-            .sum::<usize>();
+        let on: Vec<usize> = (0..FAP_COUNT).filter(|&k| mask[k].1 == "1").collect();
+        let expected = 1 + on.iter().map(|&k| fap_width(k)).sum::<usize>();
+        let vals = fields(values_line, None, expected + 1);
         if vals.len() != expected {
-            return Err(LoadError::at(
-                path,
+            let found = values_line.split_whitespace().count();
+            return Err(at(
                 vl,
-                None,
+                vals.get(expected).map_or_else(|| end_col(values_line), |f| f.0),
                 format!(
-                    "expected the frame number and {} values for the {} masked FAPs, found {} fields",
+                    "expected the frame number and {} values for the {} masked FAPs, found {found} fields",
                     expected - 1,
                     on.len(),
-                    vals.len()
                 ),
             ));
         }
-        let num: usize = vals[0].parse().map_err(|_| {
-            LoadError::at(
-                path,
+        let (ncol, ns) = vals[0];
+        let num: u64 = ns.parse().map_err(|_| {
+            at(
                 vl,
-                Some(1),
-                format!("frame number `{}` is not a whole number", vals[0]),
+                ncol,
+                format!("frame number `{}` is not a whole number", shown(ns)),
             )
         })?;
-        if num != frames.len() {
-            return Err(LoadError::at(
-                path,
+        if num != frames.len() as u64 {
+            return Err(at(
                 vl,
-                Some(1),
+                ncol,
                 format!("frame number {num}: expected {}", frames.len()),
             ));
         }
         let mut frame = vec![None; FAP_COUNT];
-        let mut at = 1;
+        let mut next = 1;
         for &k in &on {
-            let width = match k {
-                0 => FAP1_VALUES,
-                1 => FAP2_VALUES,
-                _ => 1,
-            };
-            if k >= 2 {
-                let v: i32 = vals[at].parse().map_err(|_| {
-                    LoadError::at(
-                        path,
+            let width = fap_width(k);
+            for &(col, s) in &vals[next..next + width] {
+                let v: i64 = s.parse().map_err(|_| {
+                    at(
                         vl,
-                        None,
-                        format!("FAP {} value `{}` is not an integer", k + 1, vals[at]),
+                        col,
+                        format!("FAP {} value `{}` is not an integer", k + 1, shown(s)),
                     )
                 })?;
-                frame[k] = Some(v);
+                FAP_VALUE
+                    .check(v as f64)
+                    .map_err(|e| at(vl, col, format!("FAP {} value: {e}", k + 1)))?;
+                // FAPs 1 and 2 (viseme, expression) are checked but not used.
+                if k >= 2 {
+                    frame[k] = Some(v as i32);
+                }
             }
-            at += width;
+            next += width;
         }
         frames.push(frame);
     }
     if frames.len() != count {
-        return Err(LoadError::at(
-            path,
+        return Err(at(
             last,
-            None,
+            1,
             format!(
-                "the header promises {count} frames but the file has {}: truncated or miscounted",
+                "the header (line {hl}) promises {count} frames but the file has {}: truncated or miscounted",
                 frames.len()
             ),
         ));
     }
     Ok(FapFile {
-        version: h[0].to_string(),
-        name: h[1].to_string(),
+        version: h[0].1.to_string(),
+        name: h[1].1.to_string(),
         fps,
         frames,
     })
@@ -765,7 +1158,8 @@ pub fn write_fap(f: &FapFile) -> String {
 
 /// Converts FAP frames into a feature-point track at `fps`: each FAP moves its point from
 /// the neutral position by value × FAPU along its axis; the FAP file's own rate is resampled
-/// by linear interpolation.
+/// by linear interpolation. Never more than [`MAX_FRAMES`] frames (which [`parse_fap`]
+/// guarantees at [`TRACK_FPS`]); a file without frames gives the neutral face.
 pub fn fap_to_track(f: &FapFile, neutral: &[(FpId, Vec3)], fapu: &Fapu, fps: f32) -> Track {
     let points: Vec<FpId> = neutral.iter().map(|(id, _)| *id).collect();
     let offsets = |frame: &[Option<i32>]| -> Vec<Vec3> {
@@ -780,22 +1174,42 @@ pub fn fap_to_track(f: &FapFile, neutral: &[(FpId, Vec3)], fapu: &Fapu, fps: f32
         }
         out
     };
-    let src: Vec<Vec<Vec3>> = f.frames.iter().map(|fr| offsets(fr)).collect();
-    let duration = (src.len().max(1) - 1) as f32 / f.fps;
-    let n = (duration * fps).floor() as usize + 1;
-    let frames = (0..n)
-        .map(|k| {
-            let t = k as f32 / fps * f.fps;
-            let i = (t.floor() as usize).min(src.len().saturating_sub(1));
-            let j = (i + 1).min(src.len().saturating_sub(1));
-            let a = t - i as f32;
-            src[i]
-                .iter()
-                .zip(&src[j])
-                .map(|(p, q)| p.lerp(*q, a))
-                .collect()
-        })
-        .collect();
+    let Some(last_src) = f.frames.len().checked_sub(1) else {
+        return Track {
+            fps,
+            points,
+            frames: vec![neutral.iter().map(|(_, p)| *p).collect()],
+        };
+    };
+    // Saturating: NaN gives one frame, anything past the bound `MAX_FRAMES`.
+    let last = last_resampled(f.frames.len(), f.fps, fps);
+    let n = if last >= MAX_FRAMES as f32 {
+        MAX_FRAMES
+    } else if last >= 0.0 {
+        last as usize + 1
+    } else {
+        1
+    };
+    // Source frames are converted as the resampling reaches them (two at a time), so the
+    // conversion holds no copy of the whole file.
+    let mut pair: Option<(usize, Vec<Vec3>, Vec<Vec3>)> = None;
+    let mut frames = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = k as f32 / fps * f.fps;
+        let i = (t.floor() as usize).min(last_src);
+        let j = (i + 1).min(last_src);
+        let a = t - i as f32;
+        let (p, q) = match &pair {
+            Some((pi, p, q)) if *pi == i => (p, q),
+            _ => {
+                let p = offsets(&f.frames[i]);
+                let q = offsets(&f.frames[j]);
+                let (_, p, q) = pair.insert((i, p, q));
+                (&*p, &*q)
+            }
+        };
+        frames.push(p.iter().zip(q).map(|(p, q)| p.lerp(*q, a)).collect());
+    }
     Track {
         fps,
         points,

@@ -163,6 +163,14 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
         world.reset();
         loaded_face = Some(lf);
     }
+    log::info!(
+        "loaded {}: {} meshes, {} particles, {} files{}",
+        path.display(),
+        world.meshes.len(),
+        world.meshes.iter().map(|m| m.len()).sum::<usize>(),
+        files.len(),
+        if world.face.is_some() { ", a face" } else { "" }
+    );
     Ok(LoadedScene {
         path,
         file,

@@ -31,6 +31,7 @@ pub struct FsSource;
 /// Reads a regular file of bounded size.
 pub fn read_bounded(path: &Path) -> Result<Vec<u8>, LoadError> {
     use std::io::Read;
+    log::debug!("reading {}", path.display());
     let meta = std::fs::metadata(path).map_err(|e| io_error(path, &e))?;
     let ft = meta.file_type();
     if !ft.is_file() {

@@ -549,6 +549,8 @@ fn solver(ui: &mut Ui, v: &mut Viewer) {
         .show(ui, |ui| {
             ui.add(egui::Slider::new(&mut s.substeps, 1..=64).text("min substeps"));
             ui.add(egui::Slider::new(&mut s.max_substeps, 1..=256).text("max substeps"));
+            // A saved scene must load again: the file format requires substeps ≤ max_substeps.
+            s.max_substeps = s.max_substeps.max(s.substeps);
             ui.horizontal(|ui| {
                 ui.label("integrator");
                 ui.radio_value(
