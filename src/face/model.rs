@@ -23,32 +23,164 @@ pub struct Muscle {
     pub stiffness: f32,
 }
 
-/// Simulation parameters of a face. Units in each field.
+/// The allowed range of each [`FaceParams`] field. Each is used twice, as in
+/// [`crate::range`]: by the field's `deserialize_with` function (so a face file's bad value
+/// is reported at ron's own line and column) and by [`FaceParams::check`] (values built in
+/// code).
+pub mod limits {
+    use crate::range::{self, Limit};
+
+    /// Mass of one face particle.
+    pub const PARTICLE_MASS: Limit = range::PARTICLE_MASS;
+    /// Edge spring stiffness.
+    pub const STIFFNESS: Limit = range::STIFFNESS;
+    /// Edge spring damping.
+    pub const DAMPING: Limit = range::SPRING_DAMPING;
+    /// Factor on every muscle's stiffness.
+    pub const MUSCLE_SCALE: Limit = Limit {
+        min: 0.0,
+        max: 100.0,
+        what: "a muscle stiffness factor",
+    };
+    /// Velocity damping.
+    pub const DRAG: Limit = range::DRAG;
+    /// Distance within which vertices follow a feature point.
+    pub const INFLUENCE_RADIUS: Limit = Limit {
+        min: 1e-4,
+        max: 1.0,
+        what: "an influence radius in metres",
+    };
+    /// Explicit-Euler substeps per 60 Hz frame.
+    pub const SUBSTEPS: Limit = Limit {
+        min: 1.0,
+        max: 256.0,
+        what: "a whole number of substeps per frame",
+    };
+    /// Interpolation steps of the fitting.
+    pub const FIT_STEPS: Limit = Limit {
+        min: 1.0,
+        max: MAX_FIT_STEPS as f64,
+        what: "a whole number of fitting steps",
+    };
+    /// Speed below which the fitting's relaxation stops.
+    pub const FIT_TOLERANCE: Limit = Limit {
+        min: 1e-7,
+        max: 1.0,
+        what: "a residual speed in m/s",
+    };
+    /// Relaxation iterations per fitting step.
+    pub const FIT_MAX_ITERATIONS: Limit = Limit {
+        min: 1.0,
+        max: MAX_FIT_ITERATIONS as f64,
+        what: "a whole number of relaxation iterations per fitting step",
+    };
+    /// Inflation of the ellipsoids for the face's projection.
+    pub const COLLISION_OFFSET: Limit = range::COLLISION_OFFSET;
+
+    /// The most fitting steps.
+    pub const MAX_FIT_STEPS: u32 = 16;
+    /// The most relaxation iterations in one fitting step.
+    pub const MAX_FIT_ITERATIONS: u32 = 10_000;
+    /// The most relaxation iterations of a whole fitting (`fit_steps × fit_max_iterations`):
+    /// about a second for the shipped 526-vertex mask (the default uses 24,000).
+    pub const FIT_ITERATION_BUDGET: u32 = 100_000;
+}
+
+/// `deserialize_with` functions for [`FaceParams`], one per field.
+mod de {
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer};
+
+    use super::limits::*;
+    use crate::range::Limit;
+
+    /// A real number inside `limit`, read as `f64` so the message shows it as written.
+    fn real<'de, D: Deserializer<'de>>(d: D, field: &str, limit: &Limit) -> Result<f32, D::Error> {
+        let v = f64::deserialize(d)?;
+        limit.check(v).map_err(|e| out_of_range::<D>(field, e))?;
+        Ok(v as f32)
+    }
+
+    /// A whole number inside `limit` (whose bounds are whole and non-negative).
+    fn whole<'de, D: Deserializer<'de>>(d: D, field: &str, limit: &Limit) -> Result<u32, D::Error> {
+        let v = i64::deserialize(d)?;
+        limit
+            .check(v as f64)
+            .map_err(|e| out_of_range::<D>(field, e))?;
+        u32::try_from(v).map_err(|_| out_of_range::<D>(field, limit.expected()))
+    }
+
+    fn out_of_range<'de, D: Deserializer<'de>>(field: &str, msg: String) -> D::Error {
+        D::Error::custom(format!("face parameter `{field}`: {msg}"))
+    }
+
+    macro_rules! fns {
+        ($( $name:ident : $kind:ident => $limit:expr; )*) => {
+            $(
+                pub(super) fn $name<'de, D: Deserializer<'de>>(d: D) -> Result<
+                    fns!(@ty $kind), D::Error> {
+                    $kind(d, stringify!($name), &$limit)
+                }
+            )*
+        };
+        (@ty real) => { f32 };
+        (@ty whole) => { u32 };
+    }
+
+    fns! {
+        particle_mass: real => PARTICLE_MASS;
+        stiffness: real => STIFFNESS;
+        damping: real => DAMPING;
+        muscle_scale: real => MUSCLE_SCALE;
+        drag: real => DRAG;
+        influence_radius: real => INFLUENCE_RADIUS;
+        substeps: whole => SUBSTEPS;
+        fit_steps: whole => FIT_STEPS;
+        fit_tolerance: real => FIT_TOLERANCE;
+        fit_max_iterations: whole => FIT_MAX_ITERATIONS;
+        collision_offset: real => COLLISION_OFFSET;
+    }
+}
+
+/// Simulation parameters of a face. Units in each field; the allowed ranges are in
+/// [`limits`], checked while a face file is read.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FaceParams {
     /// Mass of one face particle, kg.
+    #[serde(deserialize_with = "de::particle_mass")]
     pub particle_mass: f32,
     /// Stiffness of the edge springs, N/m.
+    #[serde(deserialize_with = "de::stiffness")]
     pub stiffness: f32,
     /// Damping of the edge springs on their ends' relative velocity, N·s/m.
+    #[serde(deserialize_with = "de::damping")]
     pub damping: f32,
     /// Multiplies every muscle's stiffness (0 turns the muscles off).
+    #[serde(deserialize_with = "de::muscle_scale")]
     pub muscle_scale: f32,
     /// Velocity damping of every particle, 1/s.
+    #[serde(deserialize_with = "de::drag")]
     pub drag: f32,
     /// Vertices within this distance (metres) of a feature point follow it, weighted by
     /// distance.
+    #[serde(deserialize_with = "de::influence_radius")]
     pub influence_radius: f32,
     /// Explicit-Euler substeps per 60 Hz frame.
+    #[serde(deserialize_with = "de::substeps")]
     pub substeps: u32,
     /// Interpolation steps from the generic to the speaker's feature points when fitting.
+    #[serde(deserialize_with = "de::fit_steps")]
     pub fit_steps: u32,
     /// Relaxation stops when no particle moves faster than this (m/s).
+    #[serde(deserialize_with = "de::fit_tolerance")]
     pub fit_tolerance: f32,
-    /// Most relaxation iterations per fitting step.
+    /// Most relaxation iterations per fitting step; `fit_steps × fit_max_iterations` is at
+    /// most [`limits::FIT_ITERATION_BUDGET`].
+    #[serde(deserialize_with = "de::fit_max_iterations")]
     pub fit_max_iterations: u32,
     /// Ellipsoids are inflated by this much (metres) for the face's projection.
+    #[serde(deserialize_with = "de::collision_offset")]
     pub collision_offset: f32,
 }
 
@@ -71,33 +203,44 @@ impl Default for FaceParams {
 }
 
 impl FaceParams {
-    /// The first parameter out of its range, with what was expected.
-    pub fn check(&self) -> Result<(), (&'static str, &'static str)> {
-        let pos = |v: f32| v.is_finite() && v > 0.0;
-        let nonneg = |v: f32| v.is_finite() && v >= 0.0;
-        if !pos(self.particle_mass) {
-            return Err(("particle_mass", "a mass above zero, in kg"));
+    /// The first parameter out of its range (the same [`limits`] a face file is read
+    /// with), or the fitting's iterations over their budget, with what was expected.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        use limits::*;
+        let reals = [
+            ("particle_mass", self.particle_mass, PARTICLE_MASS),
+            ("stiffness", self.stiffness, STIFFNESS),
+            ("damping", self.damping, DAMPING),
+            ("muscle_scale", self.muscle_scale, MUSCLE_SCALE),
+            ("drag", self.drag, DRAG),
+            ("influence_radius", self.influence_radius, INFLUENCE_RADIUS),
+            ("fit_tolerance", self.fit_tolerance, FIT_TOLERANCE),
+            ("collision_offset", self.collision_offset, COLLISION_OFFSET),
+        ];
+        for (field, v, limit) in reals {
+            limit.check(v as f64).map_err(|e| (field, e))?;
         }
-        if !nonneg(self.stiffness) || !nonneg(self.damping) || !nonneg(self.drag) {
-            return Err(("stiffness", "non-negative stiffness, damping and drag"));
+        let wholes = [
+            ("substeps", self.substeps, SUBSTEPS),
+            ("fit_steps", self.fit_steps, FIT_STEPS),
+            (
+                "fit_max_iterations",
+                self.fit_max_iterations,
+                FIT_MAX_ITERATIONS,
+            ),
+        ];
+        for (field, v, limit) in wholes {
+            limit.check(v as f64).map_err(|e| (field, e))?;
         }
-        if !nonneg(self.muscle_scale) {
-            return Err(("muscle_scale", "a non-negative factor"));
-        }
-        if !pos(self.influence_radius) {
-            return Err(("influence_radius", "a radius above zero, in metres"));
-        }
-        if self.substeps == 0 || self.substeps > 256 {
-            return Err(("substeps", "between 1 and 256 substeps"));
-        }
-        if self.fit_steps == 0 || self.fit_max_iterations == 0 || !pos(self.fit_tolerance) {
+        let total = self.fit_steps as u64 * self.fit_max_iterations as u64;
+        if total > FIT_ITERATION_BUDGET as u64 {
             return Err((
-                "fit_steps",
-                "at least one fitting step and iteration, and a tolerance above zero",
+                "fit_max_iterations",
+                format!(
+                    "{} fitting steps of {} iterations make {total} iterations: expected at most {FIT_ITERATION_BUDGET} in all (fit_steps × fit_max_iterations)",
+                    self.fit_steps, self.fit_max_iterations
+                ),
             ));
-        }
-        if !nonneg(self.collision_offset) {
-            return Err(("collision_offset", "a non-negative offset in metres"));
         }
         Ok(())
     }

@@ -7,7 +7,7 @@
 use glam::{Mat3, Quat, Vec3, Vec3A};
 
 use super::fdp::{self, FpId};
-use super::model::{FaceModel, FaceParams};
+use super::model::{limits, FaceModel, FaceParams};
 use crate::geometry::ellipsoid::{local_normal, local_radial_project};
 use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
 use crate::sim::mesh::unique_edges;
@@ -288,7 +288,14 @@ impl FaceSim {
         m: Mat3,
         t: Vec3,
     ) {
-        let steps = self.params.fit_steps.max(1);
+        // Bounded whatever the parameters say (files are checked against the same limits
+        // when read): at most `FIT_ITERATION_BUDGET` relaxation iterations in all.
+        let steps = self.params.fit_steps.clamp(1, limits::MAX_FIT_STEPS);
+        let max_iterations = self
+            .params
+            .fit_max_iterations
+            .min(limits::MAX_FIT_ITERATIONS)
+            .min(limits::FIT_ITERATION_BUDGET / steps);
         // The largest stable explicit step for the stiffest particle (Gershgorin bound on
         // the spring modes), with margin: fitting wants equilibrium, not dynamics.
         let mut k_sum = vec![0.0f32; self.pos.len()];
@@ -322,7 +329,7 @@ impl FaceSim {
             }
             let mut residual = f32::INFINITY;
             let mut it = 0;
-            while it < self.params.fit_max_iterations {
+            while it < max_iterations {
                 it += 1;
                 self.spring_forces();
                 residual = 0.0;
