@@ -37,7 +37,10 @@ fn help_and_version() {
     }
     let (code, out, _) = run(&["render", "--help"]);
     assert_eq!(code, Some(0));
-    assert!(out.contains("--frames <N>") && out.contains("[default: 60]"), "{out}");
+    assert!(
+        out.contains("--frames <N>") && out.contains("[default: 60]"),
+        "{out}"
+    );
     let (code, out, _) = run(&["help", "check"]);
     assert_eq!(code, Some(0));
     assert!(out.contains("--json"), "{out}");
@@ -47,7 +50,10 @@ fn help_and_version() {
 fn usage_errors_exit_2_and_say_what_was_expected() {
     let (code, _, err) = run(&["render", "--frames", "x"]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("`x`: expected a whole number of frames"), "{err}");
+    assert!(
+        err.contains("`x`: expected a whole number of frames"),
+        "{err}"
+    );
     let (code, _, err) = run(&["render", "--frames=0"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("at least 1 frame"), "{err}");
@@ -61,15 +67,27 @@ fn usage_errors_exit_2_and_say_what_was_expected() {
     assert_eq!(code, Some(2), "{err}");
     let (code, _, err) = run(&["completions", "tcsh"]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("bash") && err.contains("zsh") && err.contains("fish"), "{err}");
+    assert!(
+        err.contains("bash") && err.contains("zsh") && err.contains("fish"),
+        "{err}"
+    );
 }
 
 #[test]
 fn equals_form_is_accepted() {
     // A bad scene fails at loading, after the options were accepted.
-    let (code, _, err) = run(&["render", "--frames=10", "--size=64x32", "--out=/nonexistent/x", "no/such.ron"]);
+    let (code, _, err) = run(&[
+        "render",
+        "--frames=10",
+        "--size=64x32",
+        "--out=/nonexistent/x",
+        "no/such.ron",
+    ]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("no/such.ron: cannot read file: no such file"), "{err}");
+    assert!(
+        err.contains("no/such.ron: cannot read file: no such file"),
+        "{err}"
+    );
     let (code, _, err) = run(&["view", "--exit-after-frames=3", "no/such.ron"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("no/such.ron"), "{err}");
@@ -79,7 +97,10 @@ fn equals_form_is_accepted() {
 fn errors_say_their_cause_once() {
     let (code, _, err) = run(&["check", "Cargo.toml/x.ron"]);
     assert_eq!(code, Some(2));
-    assert_eq!(err.trim(), "drape: Cargo.toml/x.ron: cannot read file: Not a directory");
+    assert_eq!(
+        err.trim(),
+        "drape: Cargo.toml/x.ron: cannot read file: Not a directory"
+    );
 }
 
 #[test]
@@ -91,13 +112,28 @@ fn no_display_is_a_machine_failure_not_bad_input() {
 
 #[test]
 fn check_reports_every_scene() {
-    let (code, out, err) = run(&["check", "assets/scenes/default.ron", "no/such.ron", "assets/scenes/skirt.ron"]);
+    let (code, out, err) = run(&[
+        "check",
+        "assets/scenes/default.ron",
+        "no/such.ron",
+        "assets/scenes/skirt.ron",
+    ]);
     assert_eq!(code, Some(2));
-    assert!(out.contains("assets/scenes/default.ron: `Walk in trousers and blouse` is valid"), "{out}");
+    assert!(
+        out.contains("assets/scenes/default.ron: `Walk in trousers and blouse` is valid"),
+        "{out}"
+    );
     assert!(out.contains("assets/scenes/skirt.ron: `"), "{out}");
-    assert!(err.contains("no/such.ron: cannot read file: no such file"), "{err}");
+    assert!(
+        err.contains("no/such.ron: cannot read file: no such file"),
+        "{err}"
+    );
     assert!(err.contains("1 of 3 scenes did not load"), "{err}");
-    let (code, out, _) = run(&["check", "assets/scenes/default.ron", "assets/scenes/face.ron"]);
+    let (code, out, _) = run(&[
+        "check",
+        "assets/scenes/default.ron",
+        "assets/scenes/face.ron",
+    ]);
     assert_eq!(code, Some(0));
     assert_eq!(out.matches("is valid").count(), 2);
 }
@@ -106,14 +142,22 @@ fn check_reports_every_scene() {
 fn check_json_is_one_object_per_scene() {
     let (code, out, _) = run(&["check", "--json", "assets/scenes/face.ron", "nope.ron"]);
     assert_eq!(code, Some(2));
-    let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(lines.len(), 2);
     let face = &lines[0];
     assert_eq!(face["scene"], "assets/scenes/face.ron");
     assert_eq!(face["valid"], true);
     assert_eq!(face["joints"], 17);
     assert_eq!(face["ellipsoids"], 19);
-    let names: Vec<&str> = face["meshes"].as_array().unwrap().iter().map(|m| m["name"].as_str().unwrap()).collect();
+    let names: Vec<&str> = face["meshes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["name"].as_str().unwrap())
+        .collect();
     assert_eq!(names, ["skin", "pants", "blouse"]);
     assert_eq!(face["meshes"][0]["particles"], 1927);
     assert_eq!(face["face"]["particles"], 526);
@@ -126,7 +170,8 @@ fn check_json_is_one_object_per_scene() {
     let dir = std::env::temp_dir().join(format!("drape-cli-json-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("assets/scenes/default.ron")).unwrap()
+    let text = std::fs::read_to_string(root.join("assets/scenes/default.ron"))
+        .unwrap()
         .replace("\"../", &format!("\"{}/assets/scenes/../", root.display()))
         .replacen("Walk in trousers and blouse", "say \\\"hi\\\" \\\\ é", 1);
     let scene = dir.join("q.ron");
@@ -141,7 +186,12 @@ fn check_json_is_one_object_per_scene() {
 #[test]
 fn a_closed_pipe_is_a_normal_end() {
     let mut child = Command::new(DRAPE)
-        .args(["check", "assets/scenes/default.ron", "assets/scenes/skirt.ron", "assets/scenes/wind.ron"])
+        .args([
+            "check",
+            "assets/scenes/default.ron",
+            "assets/scenes/skirt.ron",
+            "assets/scenes/wind.ron",
+        ])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -151,18 +201,34 @@ fn a_closed_pipe_is_a_normal_end() {
     // has its line: every write drape makes then fails with a broken pipe.
     drop(child.stdout.take());
     let mut err = String::new();
-    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
     let status = child.wait().unwrap();
     assert!(status.success(), "{status:?}: {err}");
-    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "{err}"
+    );
 }
 
 #[test]
 fn completions_for_each_shell() {
-    for (shell, marker) in [("bash", "_drape()"), ("zsh", "#compdef drape"), ("fish", "complete -c drape")] {
+    for (shell, marker) in [
+        ("bash", "_drape()"),
+        ("zsh", "#compdef drape"),
+        ("fish", "complete -c drape"),
+    ] {
         let (code, out, err) = run(&["completions", shell]);
         assert_eq!(code, Some(0), "{shell}: {err}");
-        assert!(out.contains(marker), "{shell}: {}", &out[..out.len().min(200)]);
+        assert!(
+            out.contains(marker),
+            "{shell}: {}",
+            &out[..out.len().min(200)]
+        );
         assert!(out.contains("soak"), "{shell}");
     }
 }
@@ -171,7 +237,10 @@ fn completions_for_each_shell() {
 fn verbosity_flags_control_the_log() {
     let (code, _, err) = run(&["-v", "check", "assets/scenes/default.ron"]);
     assert_eq!(code, Some(0), "{err}");
-    assert!(err.contains("[INFO  drape::scene] loaded assets/scenes/default.ron: 3 meshes"), "{err}");
+    assert!(
+        err.contains("[INFO  drape::scene] loaded assets/scenes/default.ron: 3 meshes"),
+        "{err}"
+    );
     let (code, _, err) = run(&["check", "assets/scenes/default.ron"]);
     assert_eq!(code, Some(0));
     assert_eq!(err, "", "warn level is quiet on a good scene");

@@ -96,7 +96,11 @@ fn missing_obj_file() {
     // The scene names the file, so the error points at that line of the scene.
     assert!(e.path.ends_with("default.ron"), "{e}");
     assert_eq!((e.line, e.col), (Some(20), Some(22)), "{e}");
-    assert!(e.to_string().contains("trousers.obj`: cannot read file: no such file"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("trousers.obj`: cannot read file: no such file"),
+        "{e}"
+    );
 }
 
 #[test]

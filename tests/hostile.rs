@@ -12,7 +12,12 @@ use std::process::Command;
 fn scratch(tag: &str, file: &str, edit: &dyn Fn(&str) -> String) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = std::env::temp_dir().join(format!("drape-hostile-{tag}-{}", std::process::id()));
-    for sub in ["assets/scenes", "assets/characters/default", "assets/motions", "assets/face"] {
+    for sub in [
+        "assets/scenes",
+        "assets/characters/default",
+        "assets/motions",
+        "assets/face",
+    ] {
         std::fs::create_dir_all(dir.join(sub)).unwrap();
         for entry in std::fs::read_dir(root.join(sub)).unwrap() {
             let p = entry.unwrap().path();
@@ -36,11 +41,20 @@ fn check_limited(scene: &Path) -> (Option<i32>, String) {
         .arg(scene)
         .output()
         .unwrap();
-    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 /// (tag, scene, file edited, edit, where the error must point: file suffix and ":line")
-type Case = (&'static str, &'static str, &'static str, Box<dyn Fn(&str) -> String>, &'static str);
+type Case = (
+    &'static str,
+    &'static str,
+    &'static str,
+    Box<dyn Fn(&str) -> String>,
+    &'static str,
+);
 
 fn replace(old: &'static str, new: &'static str) -> Box<dyn Fn(&str) -> String> {
     Box::new(move |t: &str| t.replacen(old, new, 1))
@@ -53,20 +67,123 @@ fn hostile_inputs_exit_2_at_the_right_line_in_bounded_time_and_memory() {
     let map = "assets/characters/default/blouse.map.ron";
     let skel = "assets/characters/default/skeleton.ron";
     let cases: Vec<Case> = vec![
-        ("map_overflow", default, map, replace("(Free, 36),\n    ]", "(Free, 36),\n        (Free, 9223372036854775807),\n    ]"), "blouse.map.ron:3:"),
-        ("map_u32", default, map, replace("(Sticky, 48)", "(Sticky, 4294967295)"), "blouse.map.ron:3:"),
-        ("map_3e9", default, map, replace("(Sticky, 48)", "(Sticky, 3000000000)"), "blouse.map.ron:3:"),
-        ("joint_offset", default, skel, replace("offset: Vec3(0.0, 0.17, 0.0)", "offset: Vec3(0.0, 1e19, 0.0)"), "skeleton.ron:16:"),
-        ("radius", default, skel, replace("radii: Vec3(0.165, 0.11, 0.115)", "radii: Vec3(0.165, 1e-45, 0.115)"), "skeleton.ron:95:"),
-        ("coordinate", default, "assets/characters/default/pants.obj", Box::new(|t: &str| t.replacen("\nv ", "\nv 3.4e38 0 0\nv ", 1)), "pants.obj:"),
-        ("damping", default, default, replace("damping: 0.25", "damping: 2116"), "default.ron:13:"),
-        ("speed", default, default, replace("speed: 1.0", "speed: 1e30"), "default.ron:44:"),
-        ("fap_count", face, face, replace("track: Some(\"../face/hello.track.csv\")", "fap: Some(\"../face/smile.fap\")"), ""),
-        ("fap_huge", face, "assets/face/smile.fap", replace("smile_and_blink 25 100", "k 5 923372036854775807"), "smile.fap:1"),
-        ("fap_big", face, "assets/face/smile.fap", replace("smile_and_blink 25 100", "k 5 200000000"), "smile.fap:1"),
-        ("fap_slow", face, "assets/face/smile.fap", replace("smile_and_blink 25 100", "k 0.0001 100"), "smile.fap:1"),
-        ("fap_tiny", face, "assets/face/smile.fap", replace("smile_and_blink 25 100", "k 1e-30 100"), "smile.fap:1"),
-        ("fit", face, "assets/face/face.ron", Box::new(|t: &str| t.replacen("fit_tolerance: 0.0002", "fit_tolerance: 1e-30", 1).replacen("fit_max_iterations: 3000", "fit_max_iterations: 4000000000", 1)), "face.ron:"),
+        (
+            "map_overflow",
+            default,
+            map,
+            replace(
+                "(Free, 36),\n    ]",
+                "(Free, 36),\n        (Free, 9223372036854775807),\n    ]",
+            ),
+            "blouse.map.ron:3:",
+        ),
+        (
+            "map_u32",
+            default,
+            map,
+            replace("(Sticky, 48)", "(Sticky, 4294967295)"),
+            "blouse.map.ron:3:",
+        ),
+        (
+            "map_3e9",
+            default,
+            map,
+            replace("(Sticky, 48)", "(Sticky, 3000000000)"),
+            "blouse.map.ron:3:",
+        ),
+        (
+            "joint_offset",
+            default,
+            skel,
+            replace(
+                "offset: Vec3(0.0, 0.17, 0.0)",
+                "offset: Vec3(0.0, 1e19, 0.0)",
+            ),
+            "skeleton.ron:16:",
+        ),
+        (
+            "radius",
+            default,
+            skel,
+            replace(
+                "radii: Vec3(0.165, 0.11, 0.115)",
+                "radii: Vec3(0.165, 1e-45, 0.115)",
+            ),
+            "skeleton.ron:95:",
+        ),
+        (
+            "coordinate",
+            default,
+            "assets/characters/default/pants.obj",
+            Box::new(|t: &str| t.replacen("\nv ", "\nv 3.4e38 0 0\nv ", 1)),
+            "pants.obj:",
+        ),
+        (
+            "damping",
+            default,
+            default,
+            replace("damping: 0.25", "damping: 2116"),
+            "default.ron:13:",
+        ),
+        (
+            "speed",
+            default,
+            default,
+            replace("speed: 1.0", "speed: 1e30"),
+            "default.ron:44:",
+        ),
+        (
+            "fap_count",
+            face,
+            face,
+            replace(
+                "track: Some(\"../face/hello.track.csv\")",
+                "fap: Some(\"../face/smile.fap\")",
+            ),
+            "",
+        ),
+        (
+            "fap_huge",
+            face,
+            "assets/face/smile.fap",
+            replace("smile_and_blink 25 100", "k 5 923372036854775807"),
+            "smile.fap:1",
+        ),
+        (
+            "fap_big",
+            face,
+            "assets/face/smile.fap",
+            replace("smile_and_blink 25 100", "k 5 200000000"),
+            "smile.fap:1",
+        ),
+        (
+            "fap_slow",
+            face,
+            "assets/face/smile.fap",
+            replace("smile_and_blink 25 100", "k 0.0001 100"),
+            "smile.fap:1",
+        ),
+        (
+            "fap_tiny",
+            face,
+            "assets/face/smile.fap",
+            replace("smile_and_blink 25 100", "k 1e-30 100"),
+            "smile.fap:1",
+        ),
+        (
+            "fit",
+            face,
+            "assets/face/face.ron",
+            Box::new(|t: &str| {
+                t.replacen("fit_tolerance: 0.0002", "fit_tolerance: 1e-30", 1)
+                    .replacen(
+                        "fit_max_iterations: 3000",
+                        "fit_max_iterations: 4000000000",
+                        1,
+                    )
+            }),
+            "face.ron:",
+        ),
     ];
     let mut failures = Vec::new();
     for (tag, scene, file, edit, at) in &cases {
@@ -75,14 +192,24 @@ fn hostile_inputs_exit_2_at_the_right_line_in_bounded_time_and_memory() {
         if tag.starts_with("fap_") && *tag != "fap_count" {
             let s = dir.join(face);
             let t = std::fs::read_to_string(&s).unwrap();
-            std::fs::write(&s, t.replacen("track: Some(\"../face/hello.track.csv\")", "fap: Some(\"../face/smile.fap\")", 1)).unwrap();
+            std::fs::write(
+                &s,
+                t.replacen(
+                    "track: Some(\"../face/hello.track.csv\")",
+                    "fap: Some(\"../face/smile.fap\")",
+                    1,
+                ),
+            )
+            .unwrap();
         }
         let (code, err) = check_limited(&dir.join(scene));
         std::fs::remove_dir_all(&dir).unwrap();
         if *tag == "fap_count" {
             // The unedited FAP file loads: the harness itself is sound.
             if code != Some(0) {
-                failures.push(format!("{tag}: the shipped FAP file does not load: {code:?} {err}"));
+                failures.push(format!(
+                    "{tag}: the shipped FAP file does not load: {code:?} {err}"
+                ));
             }
             continue;
         }

@@ -16,7 +16,11 @@ const MAP: &str = "assets/characters/default/blouse.map.ron";
 fn source() -> MemorySource {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut src = MemorySource::new();
-    for dir in ["assets/scenes", "assets/characters/default", "assets/motions"] {
+    for dir in [
+        "assets/scenes",
+        "assets/characters/default",
+        "assets/motions",
+    ] {
         for entry in std::fs::read_dir(root.join(dir)).unwrap() {
             let p = entry.unwrap().path();
             let rel = Path::new(dir).join(p.file_name().unwrap());
@@ -31,7 +35,9 @@ fn source() -> MemorySource {
 fn edited(file: &str, anchor: &str, old: &str, new: &str) -> (LoadError, String) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join(file)).unwrap();
-    let a = text.find(anchor).unwrap_or_else(|| panic!("no `{anchor}` in {file}"));
+    let a = text
+        .find(anchor)
+        .unwrap_or_else(|| panic!("no `{anchor}` in {file}"));
     let k = a + text[a..]
         .find(old)
         .unwrap_or_else(|| panic!("no `{old}` after `{anchor}` in {file}"));
@@ -166,11 +172,19 @@ fn obj_error(text: &[u8]) -> (String, String) {
     let p = Path::new("m.obj");
     let text = match drape::scene::source::decode_text(p, text.to_vec()) {
         Ok(t) => t,
-        Err(e) => return (format!("{}:{}", e.line.unwrap_or(0), e.col.unwrap_or(0)), e.message),
+        Err(e) => {
+            return (
+                format!("{}:{}", e.line.unwrap_or(0), e.col.unwrap_or(0)),
+                e.message,
+            )
+        }
     };
     match drape::scene::obj::parse_obj(p, &text) {
         Ok(_) => panic!("{text:?} parsed"),
-        Err(e) => (format!("{}:{}", e.line.unwrap_or(0), e.col.unwrap_or(0)), e.message),
+        Err(e) => (
+            format!("{}:{}", e.line.unwrap_or(0), e.col.unwrap_or(0)),
+            e.message,
+        ),
     }
 }
 
@@ -178,21 +192,57 @@ fn obj_error(text: &[u8]) -> (String, String) {
 fn obj_errors_have_a_line_and_column() {
     let tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
     let cases: &[(&str, &str, &str)] = &[
-        ("v 0 0 0\nv 1 3.4e38 0\nv 0 1 0\nf 1 2 3\n", "2:5", "3.4e38 is out of range"),
+        (
+            "v 0 0 0\nv 1 3.4e38 0\nv 0 1 0\nf 1 2 3\n",
+            "2:5",
+            "3.4e38 is out of range",
+        ),
         ("v 0 0 0\nv 1 abc 0\n", "2:5", "`abc` is not a number"),
         ("v 0 0\n", "1:1", "`v` with 2 numbers"),
-        (&format!("{tri}f 1 2 4\n"), "4:0", "face refers to vertex 4 but the file has 3 vertices"),
+        (
+            &format!("{tri}f 1 2 4\n"),
+            "4:0",
+            "face refers to vertex 4 but the file has 3 vertices",
+        ),
         (&format!("{tri}f 1 2 0\n"), "4:7", "vertex index 0"),
-        (&format!("{tri}f 1 2 -4\n"), "4:7", "reaches before the first vertex"),
-        (&format!("{tri}f 1 2 99999999999\n"), "4:7", "expected at most"),
-        (&format!("{tri}f 1 2/x 3\n"), "4:5", "bad vertex reference `2/x`"),
+        (
+            &format!("{tri}f 1 2 -4\n"),
+            "4:7",
+            "reaches before the first vertex",
+        ),
+        (
+            &format!("{tri}f 1 2 99999999999\n"),
+            "4:7",
+            "expected at most",
+        ),
+        (
+            &format!("{tri}f 1 2/x 3\n"),
+            "4:5",
+            "bad vertex reference `2/x`",
+        ),
         (&format!("{tri}f 1 2\n"), "4:1", "at least three"),
         (&format!("{tri}f 1 2 2\n"), "4:0", "degenerate"),
-        (&format!("{tri}vt 0 0\nf 1/1 2/2 3/1\n"), "5:0", "texture coordinate 2 but the file has 1"),
-        (&format!("{tri}\nbogus 1 2\nf 1 2 3\n"), "5:1", "unknown statement `bogus`"),
+        (
+            &format!("{tri}vt 0 0\nf 1/1 2/2 3/1\n"),
+            "5:0",
+            "texture coordinate 2 but the file has 1",
+        ),
+        (
+            &format!("{tri}\nbogus 1 2\nf 1 2 3\n"),
+            "5:1",
+            "unknown statement `bogus`",
+        ),
         (&format!("{tri}curv 0 1 1 2\n"), "4:1", "free-form"),
-        ("v 0 0 0\r\nv 1 0 0 # c\r\nv 0 1 0\r\nf 1 2 3 x\r\n", "4:9", "bad vertex reference `x`"),
-        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n 2 \\\n 3 q\n", "6:4", "bad vertex reference `q`"),
+        (
+            "v 0 0 0\r\nv 1 0 0 # c\r\nv 0 1 0\r\nf 1 2 3 x\r\n",
+            "4:9",
+            "bad vertex reference `x`",
+        ),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n 2 \\\n 3 q\n",
+            "6:4",
+            "bad vertex reference `q`",
+        ),
         ("# only a comment\n", "0:0", "no vertices"),
         (tri, "0:0", "no faces"),
     ];
@@ -232,11 +282,31 @@ fn obj_variants_real_tools_write_are_read() {
 fn behaviour_map_run_lengths_cannot_exhaust_memory() {
     let path = Path::new("m.map.ron");
     let cases = [
-        ("BehaviourMapFile(vertices:2,runs:[(Sticky,2),(Free,9223372036854775807)])", "1:29", "run 2"),
-        ("BehaviourMapFile(vertices:2,runs:[(Sticky,4294967295)])", "1:29", "run 1 (4294967295 vertices)"),
-        ("BehaviourMapFile(vertices:2,runs:[(Sticky,3000000000)])", "1:29", "past the map's 2 vertices"),
-        ("BehaviourMapFile(vertices:2,runs:[(Sticky,1)])", "1:29", "runs add up to 1 vertices but the map has 2"),
-        ("BehaviourMapFile(vertices:18446744073709551615,runs:[])", "1:27", "at most 16777216"),
+        (
+            "BehaviourMapFile(vertices:2,runs:[(Sticky,2),(Free,9223372036854775807)])",
+            "1:29",
+            "run 2",
+        ),
+        (
+            "BehaviourMapFile(vertices:2,runs:[(Sticky,4294967295)])",
+            "1:29",
+            "run 1 (4294967295 vertices)",
+        ),
+        (
+            "BehaviourMapFile(vertices:2,runs:[(Sticky,3000000000)])",
+            "1:29",
+            "past the map's 2 vertices",
+        ),
+        (
+            "BehaviourMapFile(vertices:2,runs:[(Sticky,1)])",
+            "1:29",
+            "runs add up to 1 vertices but the map has 2",
+        ),
+        (
+            "BehaviourMapFile(vertices:18446744073709551615,runs:[])",
+            "1:27",
+            "at most 16777216",
+        ),
     ];
     for (text, at, says) in cases {
         let t = std::time::Instant::now();
@@ -245,16 +315,31 @@ fn behaviour_map_run_lengths_cannot_exhaust_memory() {
         assert_eq!(format!("{}:{}", e.line.unwrap(), e.col.unwrap()), at, "{e}");
         assert!(e.message.contains(says), "{e}");
     }
-    let ok = scene::load_behaviour_map(path, "BehaviourMapFile(vertices:3,runs:[(Sticky,1),(Free,2)])", "m", 3).unwrap();
+    let ok = scene::load_behaviour_map(
+        path,
+        "BehaviourMapFile(vertices:3,runs:[(Sticky,1),(Free,2)])",
+        "m",
+        3,
+    )
+    .unwrap();
     assert_eq!(ok.len(), 3);
 }
 
 #[test]
 fn a_missing_file_is_reported_where_the_scene_names_it() {
-    let (e, _) = edited(SCENE, "name: \"blouse\"", "blouse.map.ron", "blouse.mapp.ron");
+    let (e, _) = edited(
+        SCENE,
+        "name: \"blouse\"",
+        "blouse.map.ron",
+        "blouse.mapp.ron",
+    );
     assert_eq!(e.path, Path::new(SCENE));
     assert_eq!((e.line, e.col), (Some(34), Some(37)), "{e}");
-    assert!(e.message.contains("assets/characters/default/blouse.mapp.ron`: cannot read file: no such file"), "{e}");
+    assert!(
+        e.message
+            .contains("assets/characters/default/blouse.mapp.ron`: cannot read file: no such file"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -263,8 +348,14 @@ fn paths_keep_their_leading_parent_folders() {
     assert_eq!(normalize(Path::new("../../x")), Path::new("../../x"));
     assert_eq!(normalize(Path::new("a/../../b/./c")), Path::new("../b/c"));
     assert_eq!(normalize(Path::new("/../a")), Path::new("/a"));
-    assert_eq!(resolve(Path::new("scenes/s.ron"), "../../../m.obj"), Path::new("../../m.obj"));
-    assert_eq!(resolve(Path::new("s.ron"), "../m.obj"), Path::new("../m.obj"));
+    assert_eq!(
+        resolve(Path::new("scenes/s.ron"), "../../../m.obj"),
+        Path::new("../../m.obj")
+    );
+    assert_eq!(
+        resolve(Path::new("s.ron"), "../m.obj"),
+        Path::new("../m.obj")
+    );
 }
 
 #[cfg(unix)]
@@ -281,12 +372,18 @@ fn special_files_are_refused_by_name() {
         let t = std::time::Instant::now();
         let e = FsSource.read(Path::new(p)).unwrap_err();
         assert!(t.elapsed().as_secs_f32() < 1.0);
-        assert!(e.to_string().starts_with(p) && e.message.contains(says), "{e}");
+        assert!(
+            e.to_string().starts_with(p) && e.message.contains(says),
+            "{e}"
+        );
     }
     let dir = std::env::temp_dir().join(format!("drape-fifo-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let fifo = dir.join("body.obj");
-    let made = std::process::Command::new("mkfifo").arg(&fifo).status().map(|s| s.success());
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .map(|s| s.success());
     if made.unwrap_or(false) {
         let e = FsSource.read(&fifo).unwrap_err();
         assert!(e.message.contains("is a FIFO"), "{e}");

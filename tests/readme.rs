@@ -14,10 +14,17 @@ fn readme_scene_example_loads() {
     let start = section.find("```ron\n").unwrap() + "```ron\n".len();
     let example = &section[start..start + section[start..].find("```").unwrap()];
     let mut src = MemorySource::new();
-    for dir in ["assets/scenes", "assets/characters/default", "assets/motions"] {
+    for dir in [
+        "assets/scenes",
+        "assets/characters/default",
+        "assets/motions",
+    ] {
         for entry in std::fs::read_dir(root.join(dir)).unwrap() {
             let p = entry.unwrap().path();
-            src.insert(Path::new(dir).join(p.file_name().unwrap()), std::fs::read(&p).unwrap());
+            src.insert(
+                Path::new(dir).join(p.file_name().unwrap()),
+                std::fs::read(&p).unwrap(),
+            );
         }
     }
     src.insert("assets/scenes/example.ron", example);
@@ -25,14 +32,31 @@ fn readme_scene_example_loads() {
         .unwrap_or_else(|e| panic!("the README example does not load: {e}"));
     let shipped = scene::load_scene(&src, Path::new("assets/scenes/default.ron")).unwrap();
     // The example is the default scene: the same meshes with the same parameters.
-    let names: Vec<&str> = loaded.world.meshes.iter().map(|m| m.name.as_str()).collect();
+    let names: Vec<&str> = loaded
+        .world
+        .meshes
+        .iter()
+        .map(|m| m.name.as_str())
+        .collect();
     assert_eq!(names, ["skin", "pants", "blouse"]);
     for (a, b) in loaded.world.meshes.iter().zip(&shipped.world.meshes) {
         assert_eq!(a.len(), b.len());
         assert_eq!(a.behaviour_counts(), b.behaviour_counts());
         let (pa, pb) = (&a.params, &b.params);
-        assert!((pa.drag - pb.drag).abs() < 1e-5, "{}: {} vs {}", a.name, pa.drag, pb.drag);
-        assert_eq!((pa.stiffness, pa.damping, pa.collision_offset), (pb.stiffness, pb.damping, pb.collision_offset));
+        assert!(
+            (pa.drag - pb.drag).abs() < 1e-5,
+            "{}: {} vs {}",
+            a.name,
+            pa.drag,
+            pb.drag
+        );
+        assert_eq!(
+            (pa.stiffness, pa.damping, pa.collision_offset),
+            (pb.stiffness, pb.damping, pb.collision_offset)
+        );
     }
-    assert_eq!(loaded.world.solver.integrator, shipped.world.solver.integrator);
+    assert_eq!(
+        loaded.world.solver.integrator,
+        shipped.world.solver.integrator
+    );
 }

@@ -180,7 +180,10 @@ fn view_reports_bad_arguments_and_scenes_without_a_window() {
     assert!(err.contains("no/such/scene.ron"), "{err}");
     let (code, err) = run(&["view", "--exit-after-frames", "zero"]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("`zero`: expected a whole number of frames"), "{err}");
+    assert!(
+        err.contains("`zero`: expected a whole number of frames"),
+        "{err}"
+    );
     let (code, err) = run(&["view", "--screenshot", "x.png"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("--exit-after-frames"), "{err}");

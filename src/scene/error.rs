@@ -135,7 +135,10 @@ pub fn offset_of(text: &str, line: usize, col: usize) -> Option<usize> {
         start += text[start..].find('\n')? + 1;
     }
     let rest = &text[start..];
-    let k = rest.char_indices().nth(col.checked_sub(1)?).map_or(rest.len(), |(k, _)| k);
+    let k = rest
+        .char_indices()
+        .nth(col.checked_sub(1)?)
+        .map_or(rest.len(), |(k, _)| k);
     Some(start + k)
 }
 
