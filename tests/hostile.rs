@@ -220,3 +220,41 @@ fn hostile_inputs_exit_2_at_the_right_line_in_bounded_time_and_memory() {
     }
     assert!(failures.is_empty(), "\n{}", failures.join("\n"));
 }
+
+#[cfg(unix)]
+#[test]
+fn special_files_named_by_a_scene_are_refused_at_the_line_that_names_them() {
+    let pants = "\"../characters/default/pants.obj\"";
+    let cases: [(&str, &str, &str); 3] = [
+        (
+            "dev_zero",
+            "\"/dev/zero\"",
+            "`/dev/zero`: is a device: expected a regular file",
+        ),
+        (
+            "folder",
+            "\"../characters\"",
+            "characters`: is a directory: expected a regular file",
+        ),
+        (
+            "fifo",
+            "\"../characters/default/fifo.obj\"",
+            "fifo.obj`: is a FIFO (named pipe): expected a regular file",
+        ),
+    ];
+    for (tag, path, says) in cases {
+        let dir = scratch(tag, "assets/scenes/default.ron", &|t: &str| {
+            t.replacen(pants, path, 1)
+        });
+        let fifo = dir.join("assets/characters/default/fifo.obj");
+        let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+        assert!(made.success());
+        let (code, err) = check_limited(&dir.join("assets/scenes/default.ron"));
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(code, Some(2), "{tag}: {err}");
+        assert!(
+            err.contains("default.ron:20:22: ") && err.contains(says),
+            "{tag}: {err}"
+        );
+    }
+}
