@@ -390,3 +390,38 @@ fn special_files_are_refused_by_name() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_clip_key_with_the_wrong_rotation_count_is_reported_at_the_key() {
+    // Drop one rotation from the second key.
+    let (e, text) = edited(
+        CLIP,
+        "rotations: [",
+        "],\n        [\n            Quat(",
+        "],\n        [\n            Quat(0.0, 0.0, 0.0, 1.0), Quat(",
+    );
+    assert_eq!(e.path, Path::new(CLIP));
+    let (line, col) = (e.line.unwrap(), e.col.unwrap());
+    assert_eq!(
+        text.lines().nth(line - 1).unwrap().chars().nth(col - 1),
+        Some('['),
+        "{e}"
+    );
+    // The second key's bracket: the second line under `rotations:` that is just `[`.
+    let start = text[..text.find("rotations: [").unwrap()].lines().count();
+    let second = text
+        .lines()
+        .enumerate()
+        .skip(start)
+        .filter(|(_, l)| l.trim() == "[")
+        .nth(1)
+        .unwrap()
+        .0
+        + 1;
+    assert_eq!((line, col), (second, 9), "{e}");
+    assert!(
+        e.message
+            .contains("key 2 has 18 rotations: expected one per joint (17)"),
+        "{e}"
+    );
+}

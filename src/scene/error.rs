@@ -171,3 +171,41 @@ fn value_start(text: &str, close: usize) -> Option<usize> {
     }
     None
 }
+
+/// Byte offset of the `k`-th (0-based) list opened directly inside the first list that
+/// starts at or after `from`: key `k` of `rotations: [[…], […]]`. Strings and `//` comments
+/// are skipped.
+pub fn nth_inner_list(text: &str, from: usize, k: usize) -> Option<usize> {
+    let bytes = text.as_bytes();
+    let mut i = from + text[from..].find('[')? + 1;
+    let mut depth = 1usize;
+    let mut seen = 0usize;
+    while i < bytes.len() && depth > 0 {
+        match bytes[i] {
+            b'"' => {
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' {
+                    i += if bytes[i] == b'\\' { 2 } else { 1 };
+                }
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'/') => {
+                while i < bytes.len() && bytes[i] != b'\n' {
+                    i += 1;
+                }
+            }
+            b'[' | b'(' => {
+                if depth == 1 && bytes[i] == b'[' {
+                    if seen == k {
+                        return Some(i);
+                    }
+                    seen += 1;
+                }
+                depth += 1;
+            }
+            b']' | b')' => depth -= 1,
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}

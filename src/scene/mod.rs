@@ -285,8 +285,10 @@ pub(crate) fn refer(scene_path: &Path, scene_text: &str, written: &str, e: LoadE
     if e.line.is_some() {
         return e;
     }
-    let quoted = ron::to_string(written).unwrap_or_else(|_| format!("\"{written}\""));
-    match error::line_of(scene_text, &quoted) {
+    // RON writes the path escaped; a file may also hold it raw (a newline inside quotes).
+    let escaped = ron::to_string(written).unwrap_or_default();
+    let raw = format!("\"{written}\"");
+    match error::line_of(scene_text, &escaped).or_else(|| error::line_of(scene_text, &raw)) {
         Some((line, col)) => LoadError::at(
             scene_path,
             line,
@@ -544,10 +546,16 @@ pub fn build_clip(path: &Path, text: &str, skeleton: &Skeleton) -> Result<Clip, 
     let mut rotations = vec![Quat::IDENTITY; joints * f.rotations.len()];
     for (k, key) in f.rotations.iter().enumerate() {
         if key.len() != f.joints.len() {
-            return Err(LoadError::file(
+            let (line, col) = error::field_offset(text, "rotations")
+                .and_then(|r| error::nth_inner_list(text, r, k))
+                .map_or((1, 1), |o| error::position(text, o));
+            return Err(LoadError::at(
                 path,
+                line,
+                Some(col),
                 format!(
-                    "key {k} has {} rotations: expected one per joint ({})",
+                    "key {} has {} rotations: expected one per joint ({})",
+                    k + 1,
                     key.len(),
                     f.joints.len()
                 ),
