@@ -258,3 +258,38 @@ fn special_files_named_by_a_scene_are_refused_at_the_line_that_names_them() {
         );
     }
 }
+
+#[test]
+fn missing_face_files_are_reported_where_the_scene_names_them() {
+    let scene = "assets/scenes/face.ron";
+    let cases: [(&str, &str, &str, &str); 3] = [
+        (
+            "track",
+            "\"../face/hello.track.csv\"",
+            "\"../face/nope.csv\"",
+            "face.ron:98:21: `/assets/face/nope.csv`: cannot read file: no such file",
+        ),
+        (
+            "facefile",
+            "file: \"../face/face.ron\"",
+            "file: \"../face/nope.ron\"",
+            "face.ron:95:15: `/assets/face/nope.ron`: cannot read file: no such file",
+        ),
+        (
+            "two",
+            "track: Some(",
+            "speech: Some(\"hi\"), track: Some(",
+            "face.ron:94:5: the face names more than one",
+        ),
+    ];
+    for (tag, old, new, says) in cases {
+        let dir = scratch(tag, scene, &|t: &str| t.replacen(old, new, 1));
+        let (code, err) = check_limited(&dir.join(scene));
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(code, Some(2), "{tag}: {err}");
+        let shown = err
+            .replace(&dir.display().to_string(), "")
+            .replace("//", "/");
+        assert!(shown.contains(says), "{tag}: {shown}");
+    }
+}

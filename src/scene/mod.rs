@@ -196,28 +196,46 @@ fn load_face_and_track(
         .filter(|b| **b)
         .count();
     if given > 1 {
-        return Err(LoadError::near(
+        let (line, col) = error::field_of(scene_text, "face").unwrap_or((1, 1));
+        return Err(LoadError::at(
             scene_path,
-            scene_text,
-            "face",
+            line,
+            Some(col),
             "the face names more than one of `track`, `fap` and `speech`: expected at most one",
         ));
     }
     let face_path = source::resolve(scene_path, &d.file);
     let photo = d.photo.as_ref().map(|p| source::resolve(scene_path, p));
-    let lf = face::load_face_with(src, &face_path, photo.as_deref())?;
+    let lf = face::load_face_with(src, &face_path, photo.as_deref()).map_err(|e| {
+        // The face file or the photo could not be read at all: point at the scene's line.
+        let named = if e.path == face_path {
+            Some(d.file.as_str())
+        } else if Some(&e.path) == photo.as_ref() {
+            d.photo.as_deref()
+        } else {
+            None
+        };
+        match named {
+            Some(w)
+                if e.message.starts_with("cannot read file") || e.message.starts_with("is ") =>
+            {
+                refer(scene_path, scene_text, w, e)
+            }
+            _ => e,
+        }
+    })?;
     files.extend(lf.files.iter().cloned());
     let model = &lf.model;
     let neutral = model.neutral();
     let track = if let Some(t) = &d.track {
         let p = source::resolve(scene_path, t);
-        let text = src.read(&p)?;
+        let text = read_ref(src, scene_path, scene_text, t, &p)?;
         let track = face::parse_track(&p, &text, fps)?;
         files.push(p);
         track
     } else if let Some(f) = &d.fap {
         let p = source::resolve(scene_path, f);
-        let text = src.read(&p)?;
+        let text = read_ref(src, scene_path, scene_text, f, &p)?;
         let fap = face::parse_fap(&p, &text)?;
         files.push(p);
         face::fap_to_track(&fap, &neutral, &model.fapu(), fps)
