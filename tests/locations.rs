@@ -5,6 +5,8 @@
 
 use std::path::Path;
 
+mod common;
+
 use drape::scene::{self, LoadError, MemorySource};
 
 const SCENE: &str = "assets/scenes/default.ron";
@@ -14,20 +16,7 @@ const MAP: &str = "assets/characters/default/blouse.map.ron";
 
 /// Every file the default scene reads, in memory under its real relative path.
 fn source() -> MemorySource {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut src = MemorySource::new();
-    for dir in [
-        "assets/scenes",
-        "assets/characters/default",
-        "assets/motions",
-    ] {
-        for entry in std::fs::read_dir(root.join(dir)).unwrap() {
-            let p = entry.unwrap().path();
-            let rel = Path::new(dir).join(p.file_name().unwrap());
-            src.insert(&rel, std::fs::read(&p).unwrap());
-        }
-    }
-    src
+    common::shipped(&common::DEFAULT_SCENE_DIRS)
 }
 
 /// Replaces the first `old` after the first `anchor` in `file`, loads the default scene,

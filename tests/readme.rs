@@ -4,7 +4,9 @@
 
 use std::path::Path;
 
-use drape::scene::{self, MemorySource};
+mod common;
+
+use drape::scene;
 
 #[test]
 fn readme_scene_example_loads() {
@@ -13,20 +15,7 @@ fn readme_scene_example_loads() {
     let section = &readme[readme.find("## Scene format reference").unwrap()..];
     let start = section.find("```ron\n").unwrap() + "```ron\n".len();
     let example = &section[start..start + section[start..].find("```").unwrap()];
-    let mut src = MemorySource::new();
-    for dir in [
-        "assets/scenes",
-        "assets/characters/default",
-        "assets/motions",
-    ] {
-        for entry in std::fs::read_dir(root.join(dir)).unwrap() {
-            let p = entry.unwrap().path();
-            src.insert(
-                Path::new(dir).join(p.file_name().unwrap()),
-                std::fs::read(&p).unwrap(),
-            );
-        }
-    }
+    let mut src = common::shipped(&common::DEFAULT_SCENE_DIRS);
     src.insert("assets/scenes/example.ron", example);
     let loaded = scene::load_scene(&src, Path::new("assets/scenes/example.ron"))
         .unwrap_or_else(|e| panic!("the README example does not load: {e}"));
