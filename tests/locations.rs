@@ -414,3 +414,26 @@ fn a_clip_key_with_the_wrong_rotation_count_is_reported_at_the_key() {
         "{e}"
     );
 }
+
+#[test]
+fn real_meshes_made_by_other_tools_load() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/realdata");
+    let load = |name: &str| {
+        let p = root.join(name);
+        let text = drape::scene::AssetSource::read(&drape::scene::FsSource, &p).unwrap();
+        drape::scene::obj::parse_obj(&p, &text).unwrap()
+    };
+    // Blender: an `o` object, `s` smoothing, 2,030 triangles and 212 quads.
+    let body = load("mh_body_1229.obj");
+    assert_eq!(body.positions.len(), 1229);
+    assert_eq!(body.triangles.len(), 2030 + 2 * 212);
+    assert_eq!(body.groups.len(), 1);
+    assert_eq!(body.groups[0].0, "template_mesh.001");
+    assert_eq!(body.groups[0].1.len(), body.triangles.len());
+    assert!((body.positions[0] - glam::Vec3::new(-0.031994, 0.733642, 0.141138)).length() < 1e-6);
+    let face = load("mediapipe_canonical_face_468.obj");
+    assert_eq!(face.positions.len(), 468);
+    assert_eq!(face.triangles.len(), 898);
+    assert!(face.groups.is_empty() && face.uvs.is_empty());
+    assert!((face.positions[1] - glam::Vec3::new(0.0, -1.126865, 7.475604)).length() < 1e-6);
+}
