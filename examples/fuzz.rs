@@ -22,7 +22,7 @@
 //! | `--target NAME[,NAME…]` | only these targets (repeatable): `scene`, `scene_deps`, `skeleton`, `clip`, `behaviour_map`, `obj`, `face`, `track`, `fap` |
 //! | `--corpus DIR` | extra seeds (named like `tests/fuzz/`), and where kept inputs are written |
 //! | `--crashes DIR` | where failing inputs are saved (default `target/fuzz-crashes/`); the first input of each error without a line number goes to `DIR/noline/` (not a failure) |
-//! | `--timeout-ms N` | deadline per input (default 1000); a missed deadline is retried once in a fresh worker with 4× the time before it counts as a hang |
+//! | `--timeout-ms N` | deadline per input in the worker's CPU time (default 1000; wall time is capped at 30×); a missed deadline is retried once in a fresh worker with 4× the time before it counts as a hang |
 //! | `--mem-mb N` | the worker's data limit (default 256) |
 //! | `--steps N` | world steps after a scene loads (default 1: a loaded scene must also step) |
 //! | `--max-len N` | largest input in bytes (default 1 MiB) |
@@ -1066,6 +1066,18 @@ struct Worker {
     peak_kb: u64,
 }
 
+/// CPU time (user + system) a process has used, in ms, from `/proc/PID/stat` (Linux's clock
+/// ticks are 100 a second on every architecture Drape builds for).
+fn cpu_ms(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name may hold spaces; fields count from after its closing parenthesis.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: u64 = f.get(11)?.parse().ok()?;
+    let stime: u64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) * 10)
+}
+
 /// The worker's peak resident set (VmHWM), in kB.
 fn vm_hwm_kb(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
@@ -1195,10 +1207,25 @@ impl Worker {
         if self.send(input).is_err() {
             return Reply::Died(self.finish(false));
         }
-        match self.replies.recv_timeout(timeout) {
-            Ok((status, msg)) => Reply::Done(status, msg),
-            Err(RecvTimeoutError::Timeout) => Reply::Timeout,
-            Err(RecvTimeoutError::Disconnected) => Reply::Died(self.finish(false)),
+        // The deadline is on the worker's own CPU time: on a machine busy with builds, a
+        // worker that was merely waiting for a core is not hung. Wall time is still capped
+        // (at 30 times the deadline) so a worker blocked in the kernel is caught too.
+        let cpu0 = cpu_ms(self.pid);
+        let wall0 = Instant::now();
+        loop {
+            match self.replies.recv_timeout(timeout) {
+                Ok((status, msg)) => return Reply::Done(status, msg),
+                Err(RecvTimeoutError::Disconnected) => return Reply::Died(self.finish(false)),
+                Err(RecvTimeoutError::Timeout) => {
+                    let used = match (cpu0, cpu_ms(self.pid)) {
+                        (Some(a), Some(b)) => b.saturating_sub(a),
+                        _ => u64::MAX,
+                    };
+                    if used as u128 >= timeout.as_millis() || wall0.elapsed() >= timeout * 30 {
+                        return Reply::Timeout;
+                    }
+                }
+            }
         }
     }
 
