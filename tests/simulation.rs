@@ -306,3 +306,50 @@ fn every_stage_can_be_switched_off() {
         .fold(0.0, f32::max);
     assert!(worst < 1e-4, "{worst}");
 }
+
+/// The geometric move carries an offset with the bones that carry the particle: with the
+/// spring and projection steps off, a sticky particle pushed off its target keeps the same
+/// offset in its bone's frame through the twirl, which turns the body all the way round.
+#[test]
+fn geometric_move_turns_offsets_with_the_body() {
+    let mut s = load("skirt.ron");
+    let w = &mut s.world;
+    w.solver.spring_step = false;
+    w.solver.projection_step = false;
+    let k = w.meshes.iter().position(|m| m.name == "skin").unwrap();
+    // Single-bone sticky particles, each pushed 2 cm along a different axis.
+    let picked: Vec<usize> = (0..w.meshes[k].len())
+        .filter(|&i| {
+            w.meshes[k].behaviour[i] == Behaviour::Sticky && w.meshes[k].bone_weight[i] >= 1.0
+        })
+        .step_by(53)
+        .take(12)
+        .collect();
+    assert_eq!(picked.len(), 12);
+    let axes = [glam::Vec3A::X, glam::Vec3A::Y, glam::Vec3A::Z];
+    let mut local = Vec::new();
+    for (n, &i) in picked.iter().enumerate() {
+        let m = &mut w.meshes[k];
+        let o = axes[n % 3] * 0.02;
+        m.pos[i] = m.target[i] + o;
+        let bone = w.skinning[m.bones[i][0] as usize];
+        local.push(bone.matrix3.inverse() * o);
+    }
+    let mut turned = 0.0f32;
+    for _ in 0..240 {
+        w.step();
+        let m = &w.meshes[k];
+        for (n, &i) in picked.iter().enumerate() {
+            let bone = w.skinning[m.bones[i][0] as usize];
+            let want = bone.matrix3 * local[n];
+            let got = m.pos[i] - m.target[i];
+            assert!(
+                (got - want).length() < 1e-5,
+                "particle {i}: offset {got} want {want}"
+            );
+            turned = turned.max((got - axes[n % 3] * 0.02).length());
+        }
+    }
+    // The body did turn: a translation-only move would have kept the world offsets.
+    assert!(turned > 0.02, "the twirl turned offsets by only {turned} m");
+}

@@ -27,31 +27,69 @@ pub fn wind_velocity(forces: &Forces, dir: Vec3A, p: Vec3A, t: f32) -> Vec3A {
 }
 
 /// Step (1): moves every particle with the skeleton. Geometric particles land exactly on
-/// their target; the others are carried by the target's displacement (free ones by the
-/// `follow` fraction of it), keeping whatever offset the physics gave them.
-pub fn geometric_move(mesh: &mut ParticleMesh, skinning: &[Affine3A], enabled: bool) {
+/// their target. The others are carried by the rigid motion of their binding from the last
+/// frame to this one (free ones by the `follow` fraction of it): the offset the physics gave
+/// a particle from its target turns with the bones that carry it, as it would if the
+/// particle moved with its ellipsoid, so a particle at rest relative to the body stays at
+/// rest relative to it however the body turns. `prev` holds last frame's skinning matrices.
+pub fn geometric_move(
+    mesh: &mut ParticleMesh,
+    prev: &[Affine3A],
+    skinning: &[Affine3A],
+    enabled: bool,
+) {
     let follow = mesh.params.follow;
     for i in 0..mesh.len() {
         let t = mesh.skinned(i, skinning);
-        let delta = t - mesh.target[i];
+        let old_target = mesh.target[i];
         mesh.target[i] = t;
-        match mesh.behaviour[i] {
+        let carried = match mesh.behaviour[i] {
             Behaviour::Geometric => {
                 mesh.pos[i] = t;
                 mesh.vel[i] = Vec3A::ZERO;
+                continue;
             }
-            Behaviour::Sticky => {
-                if enabled {
-                    mesh.pos[i] += delta;
-                }
+            _ if !enabled => continue,
+            _ => {
+                let offset = mesh.pos[i] - old_target;
+                t + carry_offset(mesh, i, prev, skinning, offset)
             }
+        };
+        match mesh.behaviour[i] {
             Behaviour::Free => {
-                if enabled {
-                    mesh.pos[i] += delta * follow;
-                }
+                let p = mesh.pos[i];
+                mesh.pos[i] = p + (carried - p) * follow;
             }
+            _ => mesh.pos[i] = carried,
         }
     }
+}
+
+/// An offset from particle `i`'s target, carried from last frame's binding frame to this
+/// frame's: `L_now · L_prev⁻¹ · offset`, with `L` the blend of the binding bones' linear parts
+/// (the frame linear blend skinning gives the particle). A degenerate blend (two bones
+/// nearly opposite) leaves the offset as it is.
+#[inline]
+fn carry_offset(
+    mesh: &ParticleMesh,
+    i: usize,
+    prev: &[Affine3A],
+    skinning: &[Affine3A],
+    offset: Vec3A,
+) -> Vec3A {
+    let [b0, b1] = mesh.bones[i];
+    let w = mesh.bone_weight[i];
+    let (now, before) = if w >= 1.0 {
+        (skinning[b0 as usize].matrix3, prev[b0 as usize].matrix3)
+    } else {
+        let blend = |m: &[Affine3A]| m[b0 as usize].matrix3 * w + m[b1 as usize].matrix3 * (1.0 - w);
+        (blend(skinning), blend(prev))
+    };
+    let det = before.determinant();
+    if det.abs() < 1e-6 || !det.is_finite() {
+        return offset;
+    }
+    now * (before.inverse() * offset)
 }
 
 /// Distance from a particle to an ellipsoid and the outward normal, by the chosen measure.

@@ -77,6 +77,8 @@ pub struct World {
     pub frames: Vec<EllipsoidFrame>,
     /// Skinning matrices of the current frame.
     pub skinning: Vec<Affine3A>,
+    /// Skinning matrices of the frame before, for the geometric move's rigid carry.
+    pub prev_skinning: Vec<Affine3A>,
     /// Milliseconds each mesh took in the last frame (all three steps and normals).
     pub mesh_ms: Vec<f64>,
     /// Non-finite particles each mesh had reset in the last frame (their sum is
@@ -141,6 +143,7 @@ impl World {
             frame: 0,
             diagnostics: true,
             skinning: vec![Affine3A::IDENTITY; joints],
+            prev_skinning: vec![Affine3A::IDENTITY; joints],
             rotations: vec![Quat::IDENTITY; joints],
             joint_world: vec![Affine3A::IDENTITY; joints],
             face: None,
@@ -226,6 +229,7 @@ impl World {
         let t_start = self.time;
         self.time += self.solver.frame_dt;
         self.frame += 1;
+        self.prev_skinning.copy_from_slice(&self.skinning);
         self.pose(self.time);
         let mut times = StageTimes {
             pose_ms: ms(t0),
@@ -246,6 +250,7 @@ impl World {
         {
             let (g, s, p) = step_mesh(
                 mesh,
+                &self.prev_skinning,
                 &self.skinning,
                 &self.frames,
                 &self.forces,
@@ -287,6 +292,7 @@ fn ms(since: Instant) -> f64 {
 /// One mesh through the three steps; returns (geometric, springs, projection) milliseconds.
 pub fn step_mesh(
     mesh: &mut ParticleMesh,
+    prev_skinning: &[Affine3A],
     skinning: &[Affine3A],
     ellipsoids: &[EllipsoidFrame],
     forces: &Forces,
@@ -295,7 +301,7 @@ pub fn step_mesh(
     t: f32,
 ) -> (f64, f64, f64) {
     let t0 = Instant::now();
-    step::geometric_move(mesh, skinning, solver.geometric_step);
+    step::geometric_move(mesh, prev_skinning, skinning, solver.geometric_step);
     let t1 = Instant::now();
     if solver.spring_step {
         step::spring_pass(mesh, ellipsoids, forces, solver, substeps, t);
