@@ -250,8 +250,7 @@ impl World {
         {
             let (g, s, p) = step_mesh(
                 mesh,
-                &self.prev_skinning,
-                &self.skinning,
+                (&self.prev_skinning, &self.skinning),
                 &self.frames,
                 &self.forces,
                 &self.solver,
@@ -289,11 +288,11 @@ fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
 }
 
-/// One mesh through the three steps; returns (geometric, springs, projection) milliseconds.
+/// One mesh through the three steps, given last frame's and this frame's skinning
+/// matrices; returns (geometric, springs, projection) milliseconds.
 pub fn step_mesh(
     mesh: &mut ParticleMesh,
-    prev_skinning: &[Affine3A],
-    skinning: &[Affine3A],
+    (prev_skinning, skinning): (&[Affine3A], &[Affine3A]),
     ellipsoids: &[EllipsoidFrame],
     forces: &Forces,
     solver: &SolverParams,
