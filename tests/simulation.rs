@@ -353,3 +353,26 @@ fn geometric_move_turns_offsets_with_the_body() {
     // The body did turn: a translation-only move would have kept the world offsets.
     assert!(turned > 0.02, "the twirl turned offsets by only {turned} m");
 }
+
+/// Huge finite values are blown-up particles too: reset to the target and counted, so a
+/// value on its way to infinity never reaches it.
+#[test]
+fn huge_finite_values_are_repaired_and_counted() {
+    let mut s = load("default.ron");
+    s.world.step();
+    let m = &mut s.world.meshes[1];
+    let far = m.dynamic[10] as usize;
+    let fast = m.dynamic[20] as usize;
+    m.pos[far] = glam::Vec3A::new(1e19, 0.0, 0.0);
+    m.vel[fast] = glam::Vec3A::new(0.0, 3.0e4, 0.0);
+    let st = s.world.step();
+    // The two, and the neighbours their springs flung away in the same frame; all in the
+    // trousers.
+    assert!((2..=20).contains(&st.nonfinite), "{}", st.nonfinite);
+    assert_eq!(s.world.mesh_nonfinite[1], st.nonfinite);
+    let m = &s.world.meshes[1];
+    assert!(m.pos[far].distance(m.target[far]) < 0.1, "{}", m.pos[far]);
+    assert!(m.vel[fast].length() < 10.0);
+    let st = s.world.step();
+    assert_eq!(st.nonfinite, 0);
+}

@@ -334,12 +334,29 @@ fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) {
     }
 }
 
-/// Replaces non-finite particles by their geometric target at rest, so one bad value cannot
-/// spread through the springs. Returns how many were replaced.
+/// Farthest a particle may be from its geometric target before it counts as blown up, in
+/// metres: a skirt hem swings a metre at most.
+pub const MAX_DRIFT_M: f32 = 5.0;
+/// Fastest a particle may move before it counts as blown up, in m/s: a sprinter's hand
+/// moves at about 20 m/s, cloth in a storm at 50.
+pub const MAX_SPEED_M_S: f32 = 200.0;
+
+/// Replaces non-finite or blown-up particles (farther than [`MAX_DRIFT_M`] from their target
+/// or faster than [`MAX_SPEED_M_S`]) by their geometric target at rest, so one bad value
+/// cannot spread through the springs. Returns how many were replaced.
 pub fn repair_nonfinite(mesh: &mut ParticleMesh) -> u32 {
     let mut bad = 0;
+    let far2 = MAX_DRIFT_M * MAX_DRIFT_M;
+    let fast2 = MAX_SPEED_M_S * MAX_SPEED_M_S;
     for i in 0..mesh.len() {
-        if !(mesh.pos[i].is_finite() && mesh.vel[i].is_finite()) {
+        // A huge finite value is as broken as a NaN: cloth or skin metres away from where
+        // the skeleton puts it, or faster than anything a body does, has blown up, and left
+        // alone it would reach infinity a few frames later.
+        let ok = mesh.pos[i].is_finite()
+            && mesh.vel[i].is_finite()
+            && mesh.pos[i].distance_squared(mesh.target[i]) <= far2
+            && mesh.vel[i].length_squared() <= fast2;
+        if !ok {
             mesh.pos[i] = mesh.target[i];
             mesh.vel[i] = Vec3A::ZERO;
             bad += 1;
