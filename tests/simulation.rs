@@ -376,3 +376,33 @@ fn huge_finite_values_are_repaired_and_counted() {
     let st = s.world.step();
     assert_eq!(st.nonfinite, 0);
 }
+
+/// Time is kept in f64: after an hour of 60 Hz frames the clock is where the frame count
+/// says, and the pose matches a fresh pose at that time.
+#[test]
+fn an_hour_of_frames_keeps_time_exactly() {
+    let mut s = load("default.ron");
+    let w = &mut s.world;
+    let dt = f64::from(w.solver.frame_dt);
+    for k in 0..216_000u64 {
+        // Only the clock and the pose matter here; skip the meshes.
+        w.frame += 1;
+        w.time += dt;
+        if k % 36_000 == 0 {
+            w.pose(w.time);
+        }
+    }
+    let want = 216_000.0 * dt;
+    assert!((w.time - want).abs() < 1e-9, "{} vs {want}", w.time);
+    assert!((w.time - 3600.0).abs() < 2e-3);
+    // The clip is sampled at the same key phase as an hour earlier plus whole cycles.
+    let mut a = vec![glam::Quat::IDENTITY; w.body.skeleton.len()];
+    let mut b = a.clone();
+    let period = w.clip.frames() as f64 / f64::from(w.clip.fps);
+    w.clip.sample(w.time, &mut a);
+    w.clip
+        .sample(w.time - (w.time / period).floor() * period, &mut b);
+    for (x, y) in a.iter().zip(&b) {
+        assert!(1.0 - x.dot(*y).abs() < 1e-6, "{x} vs {y}");
+    }
+}

@@ -249,7 +249,13 @@ fn p99_matches_a_sorted_percentile_within_the_bin_width() {
         let max = ratios.iter().copied().fold(0.0f32, f32::max) as f64;
         let exact = p99_of(ratios);
         let got = report.mesh(&m.name).unwrap();
-        assert_eq!(got.max_stretch, max, "{}", m.name);
+        // The soak multiplies by reciprocal rest lengths: equal to a rounding of the quotient.
+        assert!(
+            (got.max_stretch - max).abs() <= 1e-6 * max,
+            "{}: {} vs {max}",
+            m.name,
+            got.max_stretch
+        );
         assert!(
             // The bin is found in f32: a ratio within rounding of an edge may fall either side.
             got.p99_stretch >= exact - 1e-6 && got.p99_stretch - exact <= HIST_BIN + 1e-6,

@@ -55,21 +55,24 @@ impl Clip {
 
     /// Samples the clip at time `t` (seconds) into `rotations` (one per joint) and returns the
     /// root translation. Allocates nothing.
-    pub fn sample(&self, t: f32, rotations: &mut [Quat]) -> Vec3A {
+    pub fn sample(&self, t: f64, rotations: &mut [Quat]) -> Vec3A {
         let n = self.frames();
         if n == 0 {
             rotations.fill(Quat::IDENTITY);
             return Vec3A::ZERO;
         }
-        let mut cycles = 0.0;
-        let mut key_time = t.max(0.0) * self.fps;
+        // Whole cycles are taken off in f64, so the key time keeps full f32 precision however
+        // long the clip has played.
+        let mut cycles = 0.0f64;
+        let mut key_time = t.max(0.0) * f64::from(self.fps);
         if self.looping {
-            let period = n as f32;
+            let period = n as f64;
             cycles = (key_time / period).floor();
             key_time -= cycles * period;
         } else {
-            key_time = key_time.min((n - 1) as f32);
+            key_time = key_time.min((n - 1) as f64);
         }
+        let key_time = key_time as f32;
         let k0 = (key_time.floor() as usize).min(n - 1);
         let k1 = if k0 + 1 < n {
             k0 + 1
@@ -91,6 +94,6 @@ impl Clip {
         if k1 < k0 {
             p1 += travel;
         }
-        p0.lerp(p1, a) + travel * cycles
+        p0.lerp(p1, a) + travel * cycles as f32
     }
 }

@@ -18,7 +18,7 @@ pub struct FrameCache {
     /// Per frame: positions of all particles, then velocities.
     data: Vec<Vec3>,
     /// Per frame: simulation time, seconds.
-    times: Vec<f32>,
+    times: Vec<f64>,
     /// Most frames kept; later frames are simulated but not cached.
     capacity: usize,
 }

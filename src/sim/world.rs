@@ -34,7 +34,7 @@ pub struct FrameStats {
     /// Frame number (1 for the first simulated frame).
     pub frame: u64,
     /// Simulation time at the end of the frame, in seconds.
-    pub time: f32,
+    pub time: f64,
     /// Stage timings.
     pub times: StageTimes,
     /// Total particle count.
@@ -64,8 +64,9 @@ pub struct World {
     pub solver: SolverParams,
     /// Substeps each mesh takes per frame (from its stability bound and `solver.substeps`).
     pub mesh_substeps: Vec<u32>,
-    /// Simulation time in seconds.
-    pub time: f32,
+    /// Simulation time in seconds. Kept in f64: summed in f32, an hour of 60 Hz steps ends
+    /// seconds behind, and the clip's pose with it.
+    pub time: f64,
     /// Frames simulated since the last reset.
     pub frame: u64,
     /// Whether `step` measures penetration and stretch for its stats (a pass over every
@@ -199,8 +200,10 @@ impl World {
     }
 
     /// Poses the skeleton and ellipsoids for clip time `t` (seconds of scene time).
-    pub fn pose(&mut self, t: f32) {
-        let root = self.clip.sample(t * self.clip_speed, &mut self.rotations);
+    pub fn pose(&mut self, t: f64) {
+        let root = self
+            .clip
+            .sample(t * f64::from(self.clip_speed), &mut self.rotations);
         let sk = &self.body.skeleton;
         sk.forward_kinematics(&self.rotations, root, &mut self.joint_world);
         sk.skinning_matrices(&self.joint_world, &mut self.skinning);
@@ -227,7 +230,7 @@ impl World {
     pub fn step(&mut self) -> FrameStats {
         let t0 = Instant::now();
         let t_start = self.time;
-        self.time += self.solver.frame_dt;
+        self.time += f64::from(self.solver.frame_dt);
         self.frame += 1;
         self.prev_skinning.copy_from_slice(&self.skinning);
         self.pose(self.time);
@@ -255,7 +258,8 @@ impl World {
                 &self.forces,
                 &self.solver,
                 substeps,
-                t_start,
+                // Wind gusts only need the time to a fraction of a millisecond.
+                t_start as f32,
             );
             times.geometric_ms += g;
             times.springs_ms += s;
