@@ -79,6 +79,8 @@ limits! {
     MAX_STRETCH = 1.0, 10.0, "a stretch ratio (length / rest length)";
     /// The fixed frame step.
     FRAME_DT = 1e-4, 0.1, "a frame step in seconds";
+    /// Settling frames before frame 1.
+    SETTLE_FRAMES = 0.0, 600.0, "a number of settling frames";
     /// Substep counts.
     SUBSTEPS = 1.0, 4096.0, "a whole number of substeps";
     /// Each component of gravity.
@@ -219,6 +221,7 @@ pub mod de {
         collision_offset: f32 => COLLISION_OFFSET;
         frame_dt: f32 => FRAME_DT;
         substeps: u32 => SUBSTEPS;
+        settle_frames: u32 => SETTLE_FRAMES;
         wind_speed: f32 => WIND_SPEED;
         gust_amplitude: f32 => GUST_AMPLITUDE;
         gust_frequency: f32 => GUST_FREQUENCY;

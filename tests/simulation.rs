@@ -111,47 +111,26 @@ fn skirt_waist_stays_while_the_hem_swings_in_wind() {
 
 #[test]
 fn blouse_hangs_under_gravity() {
-    let mut s = load("default.ron");
-    let start: f32 = {
+    // The same walk with and without gravity (each settled in its own first pose): under
+    // gravity the free blouse particles sit lower.
+    let mean_free_y = |gravity: glam::Vec3| {
+        let mut s = load("default.ron");
+        s.world.forces.gravity = gravity;
+        s.world.reset();
+        for _ in 0..120 {
+            s.world.step();
+        }
         let m = mesh(&s.world, "blouse");
         let free: Vec<usize> = (0..m.len())
             .filter(|&i| m.behaviour[i] == Behaviour::Free)
             .collect();
-        free.iter()
-            .map(|&i| m.pos[i].y - m.target[i].y)
-            .sum::<f32>()
-            / free.len() as f32
+        free.iter().map(|&i| m.pos[i].y).sum::<f32>() / free.len() as f32
     };
-    for _ in 0..120 {
-        s.world.step();
-    }
-    let m = mesh(&s.world, "blouse");
-    let free: Vec<usize> = (0..m.len())
-        .filter(|&i| m.behaviour[i] == Behaviour::Free)
-        .collect();
-    let sag = free
-        .iter()
-        .map(|&i| m.target[i].y - m.pos[i].y)
-        .sum::<f32>()
-        / free.len() as f32
-        + start;
+    let sag = mean_free_y(glam::Vec3::ZERO) - mean_free_y(glam::Vec3::new(0.0, -9.81, 0.0));
     assert!(
         sag > 0.003,
-        "free blouse particles should sit below their skinned place, sag {sag}"
+        "free blouse particles should sit lower under gravity, sag {sag}"
     );
-    // Without gravity it does not sag.
-    let mut s = load("default.ron");
-    s.world.forces.gravity = glam::Vec3::ZERO;
-    for _ in 0..120 {
-        s.world.step();
-    }
-    let m = mesh(&s.world, "blouse");
-    let flat = free
-        .iter()
-        .map(|&i| m.target[i].y - m.pos[i].y)
-        .sum::<f32>()
-        / free.len() as f32;
-    assert!(flat < sag * 0.5, "sag without gravity {flat} vs with {sag}");
 }
 
 #[test]
@@ -293,6 +272,7 @@ fn every_stage_can_be_switched_off() {
     let mut s = load("default.ron");
     s.world.solver.spring_step = false;
     s.world.solver.projection_step = false;
+    s.world.reset();
     for _ in 0..30 {
         s.world.step();
     }

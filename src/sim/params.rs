@@ -76,6 +76,11 @@ pub struct SolverParams {
     pub spring_step: bool,
     /// Step (3): project penetrating particles out of the ellipsoids.
     pub projection_step: bool,
+    /// Frames simulated in the first pose before frame 1, with the collision shells growing
+    /// from nothing to their full offset over the first half, so garments that start inside
+    /// their shells are eased out instead of thrown out (the pre-roll of cloth tools).
+    #[serde(deserialize_with = "crate::range::de::settle_frames")]
+    pub settle_frames: u32,
 }
 
 impl Default for SolverParams {
@@ -90,6 +95,7 @@ impl Default for SolverParams {
             geometric_step: true,
             spring_step: true,
             projection_step: true,
+            settle_frames: 90,
         }
     }
 }

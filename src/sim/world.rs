@@ -186,7 +186,8 @@ impl World {
             + self.face.as_ref().map_or(0, |f| f.sim.len())
     }
 
-    /// Back to time zero, every particle at its geometric target.
+    /// Back to time zero: every particle at its geometric target, then settled in the first
+    /// pose for `solver.settle_frames` frames (see [`World::settle`]).
     pub fn reset(&mut self) {
         self.time = 0.0;
         self.frame = 0;
@@ -194,8 +195,46 @@ impl World {
         for m in &mut self.meshes {
             m.reset(&self.skinning);
         }
+        self.settle();
         if let Some(f) = &mut self.face {
             f.sim.goto(0);
+        }
+    }
+
+    /// Simulates the meshes in the current pose, time standing still, so frame 1 starts from
+    /// a settled state. The collision offsets grow from zero to their full value over the
+    /// first half: a garment particle that starts inside its shell is eased out over many
+    /// frames while its springs keep up, where a full-size shell would throw it out radially
+    /// in one and tear the springs around it. Only meshes with a collision offset settle.
+    /// Velocities are zeroed at the end.
+    pub fn settle(&mut self) {
+        let n = self.solver.settle_frames;
+        if n == 0 || !self.solver.projection_step {
+            return;
+        }
+        let ramp = (n / 2).max(1);
+        for (mesh, &substeps) in self.meshes.iter_mut().zip(&self.mesh_substeps) {
+            let full = mesh.collision_offset;
+            // A mesh without a shell offset (the skin) has nothing to be eased out of; it
+            // starts on its targets, as the paper's does.
+            if full <= 0.0 {
+                continue;
+            }
+            for k in 1..=n {
+                mesh.collision_offset = full * (k.min(ramp) as f32 / ramp as f32);
+                step_mesh(
+                    mesh,
+                    (&self.skinning, &self.skinning),
+                    &self.frames,
+                    &self.forces,
+                    &self.solver,
+                    substeps,
+                    0.0,
+                );
+                step::repair_nonfinite(mesh);
+            }
+            mesh.collision_offset = full;
+            mesh.vel.fill(glam::Vec3A::ZERO);
         }
     }
 
