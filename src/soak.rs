@@ -61,8 +61,7 @@ pub struct MeshSoak {
     /// distance, as `FrameStats::max_penetration_m` measures it). For the face: inside any
     /// skull or jaw ellipsoid, dynamic (not pinned) vertices only, in face space.
     pub max_penetration_m: f64,
-    /// Non-finite particles reset, summed over the frames. The face is not repaired by
-    /// the world; for it this counts non-finite vertices seen after each frame.
+    /// Non-finite or blown-up particles reset, summed over the frames (the face's too).
     pub nonfinite: u64,
     /// Largest total kinetic energy ½·m·v² of the dynamic particles in any frame, joules.
     /// The face's velocities are relative to the head (face space).
@@ -353,7 +352,7 @@ impl SoakStats {
                         .map(EllipsoidFrame::from),
                 );
                 let inv = self.inv_rest.last().map_or(&[][..], Vec::as_slice);
-                face_frame(acc, &f.sim, inv, &self.face_frames);
+                face_frame(acc, &f.sim, inv, &self.face_frames, world.face_nonfinite);
                 acc.ms_sum += f.ms;
             }
         }
@@ -482,18 +481,14 @@ fn face_frame(
     face: &crate::face::FaceSim,
     inv_rest: &[f32],
     ellipsoids: &[EllipsoidFrame],
+    repaired: u32,
 ) {
     let n = face.edge_springs.min(face.springs.len());
     let springs = &face.springs[..n];
     stretch_frame(acc, &face.pos, springs, &inv_rest[..inv_rest.len().min(n)]);
     let mut pen = 0.0f32;
     let mut ke = 0.0f64;
-    let mut bad = 0u64;
     for ((p, v), &w) in face.pos.iter().zip(&face.vel).zip(&face.inv_mass) {
-        if !(p.is_finite() && v.is_finite()) {
-            bad += 1;
-            continue;
-        }
         if w <= 0.0 {
             continue;
         }
@@ -504,7 +499,7 @@ fn face_frame(
     }
     acc.max_penetration_m = acc.max_penetration_m.max(pen as f64);
     acc.max_kinetic_j = acc.max_kinetic_j.max(ke);
-    acc.nonfinite += bad;
+    acc.nonfinite += u64::from(repaired);
 }
 
 /// Steps `world` `opts.frames` times, calling `on_window` after every `opts.window` frames

@@ -358,3 +358,34 @@ fn a_face_scene_naming_a_missing_group_or_joint_is_an_error() {
     );
     let _ = std::fs::remove_file(&tmp);
 }
+
+/// The face is guarded like every mesh: stiffness far past what its one substep can take
+/// blows particles up, and they are reset and counted every frame instead of staying NaN
+/// for good; an injected NaN is repaired the same way.
+#[test]
+fn blown_up_face_particles_are_repaired_and_counted() {
+    let f = face();
+    let track = sample_track();
+    let mut params = f.params.clone();
+    params.stiffness *= 100.0;
+    let mut sim = FaceSim::new(&f.model, params, track.clone());
+    let mut repaired = 0u32;
+    for _ in 0..120 {
+        sim.step();
+        repaired += sim.repair_nonfinite();
+        assert!(sim.pos.iter().chain(&sim.vel).all(|p| p.is_finite()));
+    }
+    assert!(
+        repaired > 0,
+        "stiffness ×100 should blow up and be repaired"
+    );
+    let mut sim = FaceSim::new(&f.model, f.params.clone(), track);
+    sim.step();
+    assert_eq!(sim.repair_nonfinite(), 0);
+    let v = sim.pos.len() / 2;
+    sim.pos[v] = glam::Vec3A::splat(f32::NAN);
+    assert_eq!(sim.repair_nonfinite(), 1);
+    assert!(sim.pos[v].distance(sim.rest[v]) < 0.05, "{}", sim.pos[v]);
+    sim.step();
+    assert_eq!(sim.repair_nonfinite(), 0);
+}

@@ -574,6 +574,45 @@ impl FaceSim {
 
     /// One 60 Hz frame: the paper's four steps. Advances to the next track frame (holding
     /// the last one at the end). Allocates nothing.
+    /// Resets non-finite or blown-up vertices (farther than
+    /// [`crate::sim::step::MAX_DRIFT_M`] from where the feature points put them, or faster
+    /// than [`crate::sim::step::MAX_SPEED_M_S`]) to that place at rest, as the body meshes
+    /// are repaired; returns how many. The place is the fitted rest shape moved by the
+    /// weighted feature-point displacements of the current frame, the geometric part of
+    /// step (1).
+    pub fn repair_nonfinite(&mut self) -> u32 {
+        let far2 = crate::sim::step::MAX_DRIFT_M * crate::sim::step::MAX_DRIFT_M;
+        let fast2 = crate::sim::step::MAX_SPEED_M_S * crate::sim::step::MAX_SPEED_M_S;
+        let frame = self.frame.min(self.track.len().saturating_sub(1));
+        let mut bad = 0;
+        for v in 0..self.pos.len() {
+            let (p, vel) = (self.pos[v], self.vel[v]);
+            let ok = p.is_finite()
+                && vel.is_finite()
+                && p.distance_squared(self.rest[v]) <= far2
+                && vel.length_squared() <= fast2;
+            if ok {
+                continue;
+            }
+            let (a, b) = (self.infl_start[v] as usize, self.infl_start[v + 1] as usize);
+            let mut d = Vec3A::ZERO;
+            if let (Some(now), Some(first)) =
+                (self.track.frames.get(frame), self.track.frames.first())
+            {
+                for (&j, &w) in self.infl_point[a..b].iter().zip(&self.infl_weight[a..b]) {
+                    let j = j as usize;
+                    if let (Some(x), Some(y)) = (now.get(j), first.get(j)) {
+                        d += Vec3A::from(*x - *y) * w;
+                    }
+                }
+            }
+            self.pos[v] = self.rest[v] + d;
+            self.vel[v] = Vec3A::ZERO;
+            bad += 1;
+        }
+        bad
+    }
+
     pub fn step(&mut self) {
         let prev = self.frame;
         let next = (prev + 1).min(self.track.len().saturating_sub(1));

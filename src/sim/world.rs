@@ -85,6 +85,8 @@ pub struct World {
     /// Non-finite particles each mesh had reset in the last frame (their sum is
     /// [`FrameStats::nonfinite`]).
     pub mesh_nonfinite: Vec<u32>,
+    /// Non-finite face particles reset in the last frame (also in [`FrameStats::nonfinite`]).
+    pub face_nonfinite: u32,
     rotations: Vec<Quat>,
     joint_world: Vec<Affine3A>,
     /// A talking face riding on a joint, stepped with the body.
@@ -137,6 +139,7 @@ impl World {
             mesh_substeps: vec![1; meshes.len()],
             mesh_ms: vec![0.0; meshes.len()],
             mesh_nonfinite: vec![0; meshes.len()],
+            face_nonfinite: 0,
             meshes,
             forces,
             solver,
@@ -316,6 +319,10 @@ impl World {
         if let Some(f) = &mut self.face {
             let t = Instant::now();
             f.sim.step();
+            // The face is guarded like every mesh: one bad value must not spread through
+            // its springs and stay for good.
+            self.face_nonfinite = f.sim.repair_nonfinite();
+            stats.nonfinite += self.face_nonfinite;
             f.ms = ms(t);
             times.face_ms = f.ms;
             if self.diagnostics {
