@@ -79,9 +79,13 @@ fn carry_offset(
 ) -> Vec3A {
     let [b0, b1] = mesh.bones[i];
     let w = mesh.bone_weight[i];
-    let (now, before) = if w >= 1.0 {
-        (skinning[b0 as usize].matrix3, prev[b0 as usize].matrix3)
-    } else {
+    if w >= 1.0 {
+        // One bone: its matrix is a rotation (joints carry no scale), so the inverse is the
+        // transpose and most particles need no division.
+        let (now, before) = (skinning[b0 as usize].matrix3, prev[b0 as usize].matrix3);
+        return now * (before.transpose() * offset);
+    }
+    let (now, before) = {
         let blend = |m: &[Affine3A]| m[b0 as usize].matrix3 * w + m[b1 as usize].matrix3 * (1.0 - w);
         (blend(skinning), blend(prev))
     };
