@@ -1,7 +1,7 @@
 //! The paper's three steps for one particle mesh. Each stage is a function over the mesh's
 //! arrays; none allocates.
 
-use glam::{Affine3A, Vec3A};
+use glam::{Affine3A, Mat3A, Vec3A};
 
 use super::mesh::ParticleMesh;
 use super::params::{Behaviour, DistanceMode, Forces, Integrator, ProjectionMode, SolverParams};
@@ -31,10 +31,11 @@ pub fn wind_velocity(forces: &Forces, dir: Vec3A, p: Vec3A, t: f32) -> Vec3A {
 /// frame to this one (free ones by the `follow` fraction of it): the offset the physics gave
 /// a particle from its target turns with the bones that carry it, as it would if the
 /// particle moved with its ellipsoid, so a particle at rest relative to the body stays at
-/// rest relative to it however the body turns. `prev` holds last frame's skinning matrices.
+/// rest relative to it however the body turns. `turns[j]` is bone `j`'s rotation from last
+/// frame to this one (see [`bone_turns`]).
 pub fn geometric_move(
     mesh: &mut ParticleMesh,
-    prev: &[Affine3A],
+    turns: &[Mat3A],
     skinning: &[Affine3A],
     enabled: bool,
 ) {
@@ -43,57 +44,41 @@ pub fn geometric_move(
         let t = mesh.skinned(i, skinning);
         let old_target = mesh.target[i];
         mesh.target[i] = t;
-        let carried = match mesh.behaviour[i] {
-            Behaviour::Geometric => {
-                mesh.pos[i] = t;
-                mesh.vel[i] = Vec3A::ZERO;
-                continue;
-            }
-            _ if !enabled => continue,
-            _ => {
-                let offset = mesh.pos[i] - old_target;
-                t + carry_offset(mesh, i, prev, skinning, offset)
-            }
-        };
-        match mesh.behaviour[i] {
-            Behaviour::Free => {
-                let p = mesh.pos[i];
-                mesh.pos[i] = p + (carried - p) * follow;
-            }
-            _ => mesh.pos[i] = carried,
+        let behaviour = mesh.behaviour[i];
+        if behaviour == Behaviour::Geometric {
+            mesh.pos[i] = t;
+            mesh.vel[i] = Vec3A::ZERO;
+            continue;
         }
+        if !enabled {
+            continue;
+        }
+        // The offset turns by the blend of the binding bones' turns, as the particle's
+        // target is the blend of their transforms.
+        let [b0, b1] = mesh.bones[i];
+        let w = mesh.bone_weight[i];
+        let offset = mesh.pos[i] - old_target;
+        let mut turned = turns[b0 as usize] * offset;
+        if w < 1.0 {
+            turned = turned * w + (turns[b1 as usize] * offset) * (1.0 - w);
+        }
+        let carried = t + turned;
+        mesh.pos[i] = if behaviour == Behaviour::Free {
+            let p = mesh.pos[i];
+            p + (carried - p) * follow
+        } else {
+            carried
+        };
     }
 }
 
-/// An offset from particle `i`'s target, carried from last frame's binding frame to this
-/// frame's: `L_now · L_prev⁻¹ · offset`, with `L` the blend of the binding bones' linear parts
-/// (the frame linear blend skinning gives the particle). A degenerate blend (two bones
-/// nearly opposite) leaves the offset as it is.
-#[inline]
-fn carry_offset(
-    mesh: &ParticleMesh,
-    i: usize,
-    prev: &[Affine3A],
-    skinning: &[Affine3A],
-    offset: Vec3A,
-) -> Vec3A {
-    let [b0, b1] = mesh.bones[i];
-    let w = mesh.bone_weight[i];
-    if w >= 1.0 {
-        // One bone: its matrix is a rotation (joints carry no scale), so the inverse is the
-        // transpose and most particles need no division.
-        let (now, before) = (skinning[b0 as usize].matrix3, prev[b0 as usize].matrix3);
-        return now * (before.transpose() * offset);
+/// Each bone's rotation from the previous frame's skinning to this frame's,
+/// `R_now · R_prevᵀ`: skinning matrices are rigid (joints carry no scale), so the inverse
+/// of a rotation is its transpose.
+pub fn bone_turns(prev: &[Affine3A], now: &[Affine3A], out: &mut [Mat3A]) {
+    for ((o, p), n) in out.iter_mut().zip(prev).zip(now) {
+        *o = n.matrix3 * p.matrix3.transpose();
     }
-    let (now, before) = {
-        let blend = |m: &[Affine3A]| m[b0 as usize].matrix3 * w + m[b1 as usize].matrix3 * (1.0 - w);
-        (blend(skinning), blend(prev))
-    };
-    let det = before.determinant();
-    if det.abs() < 1e-6 || !det.is_finite() {
-        return offset;
-    }
-    now * (before.inverse() * offset)
 }
 
 /// Distance from a particle to an ellipsoid and the outward normal, by the chosen measure.

@@ -80,6 +80,8 @@ pub struct World {
     pub skinning: Vec<Affine3A>,
     /// Skinning matrices of the frame before, for the geometric move's rigid carry.
     pub prev_skinning: Vec<Affine3A>,
+    /// Each bone's rotation from the frame before to this one ([`step::bone_turns`]).
+    pub bone_turns: Vec<glam::Mat3A>,
     /// Milliseconds each mesh took in the last frame (all three steps and normals).
     pub mesh_ms: Vec<f64>,
     /// Non-finite particles each mesh had reset in the last frame (their sum is
@@ -148,6 +150,7 @@ impl World {
             diagnostics: true,
             skinning: vec![Affine3A::IDENTITY; joints],
             prev_skinning: vec![Affine3A::IDENTITY; joints],
+            bone_turns: vec![glam::Mat3A::IDENTITY; joints],
             rotations: vec![Quat::IDENTITY; joints],
             joint_world: vec![Affine3A::IDENTITY; joints],
             face: None,
@@ -216,6 +219,8 @@ impl World {
             return;
         }
         let ramp = (n / 2).max(1);
+        // The pose stands still: no bone turns.
+        self.bone_turns.fill(glam::Mat3A::IDENTITY);
         for (mesh, &substeps) in self.meshes.iter_mut().zip(&self.mesh_substeps) {
             let full = mesh.collision_offset;
             // A mesh without a shell offset (the skin) has nothing to be eased out of; it
@@ -227,7 +232,7 @@ impl World {
                 mesh.collision_offset = full * (k.min(ramp) as f32 / ramp as f32);
                 step_mesh(
                     mesh,
-                    (&self.skinning, &self.skinning),
+                    (&self.bone_turns, &self.skinning),
                     &self.frames,
                     &self.forces,
                     &self.solver,
@@ -276,6 +281,7 @@ impl World {
         self.frame += 1;
         self.prev_skinning.copy_from_slice(&self.skinning);
         self.pose(self.time);
+        step::bone_turns(&self.prev_skinning, &self.skinning, &mut self.bone_turns);
         let mut times = StageTimes {
             pose_ms: ms(t0),
             ..Default::default()
@@ -295,7 +301,7 @@ impl World {
         {
             let (g, s, p) = step_mesh(
                 mesh,
-                (&self.prev_skinning, &self.skinning),
+                (&self.bone_turns, &self.skinning),
                 &self.frames,
                 &self.forces,
                 &self.solver,
@@ -338,11 +344,11 @@ fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
 }
 
-/// One mesh through the three steps, given last frame's and this frame's skinning
-/// matrices; returns (geometric, springs, projection) milliseconds.
+/// One mesh through the three steps, given each bone's turn since the last frame and this
+/// frame's skinning matrices; returns (geometric, springs, projection) milliseconds.
 pub fn step_mesh(
     mesh: &mut ParticleMesh,
-    (prev_skinning, skinning): (&[Affine3A], &[Affine3A]),
+    (turns, skinning): (&[glam::Mat3A], &[Affine3A]),
     ellipsoids: &[EllipsoidFrame],
     forces: &Forces,
     solver: &SolverParams,
@@ -350,7 +356,7 @@ pub fn step_mesh(
     t: f32,
 ) -> (f64, f64, f64) {
     let t0 = Instant::now();
-    step::geometric_move(mesh, prev_skinning, skinning, solver.geometric_step);
+    step::geometric_move(mesh, turns, skinning, solver.geometric_step);
     let t1 = Instant::now();
     if solver.spring_step {
         step::spring_pass(mesh, ellipsoids, forces, solver, substeps, t);
