@@ -266,11 +266,19 @@ fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), L
     if let Err((field, msg)) = file.forces.validate() {
         return Err(at_field("forces", field, format!("`{field}`: {msg}")));
     }
+    // Field ranges were checked while parsing; this is a second line of defence for values
+    // a future field might not check, reported after the mesh's own name.
     for m in &file.character.meshes {
         if let Err((field, msg)) = m.params.validate() {
-            return Err(at_field(
-                "meshes",
-                field,
+            let quoted = format!("\"{}\"", m.name);
+            let (line, col) = text
+                .find(&quoted)
+                .and_then(|b| Some(b + error::field_offset(&text[b..], field)?))
+                .map_or((1, 1), |o| error::position(text, o));
+            return Err(LoadError::at(
+                path,
+                line,
+                Some(col),
                 format!("mesh `{}`: `{field}`: {msg}", m.name),
             ));
         }
