@@ -3,20 +3,14 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::path::Path;
+mod common;
 
 use drape::geometry::ellipsoid::local_fast_distance;
-use drape::scene::{self, FsSource, LoadedScene};
+use drape::scene::LoadedScene;
 use drape::sim::{Behaviour, World};
 
 fn load(name: &str) -> LoadedScene {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/scenes")
-        .join(name);
-    match scene::load_scene(&FsSource, &path) {
-        Ok(s) => s,
-        Err(e) => panic!("{e}"),
-    }
+    common::load_scene(name)
 }
 
 fn mesh<'a>(w: &'a World, name: &str) -> &'a drape::sim::ParticleMesh {

@@ -3,19 +3,13 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::path::Path;
+mod common;
 
-use drape::scene::{self, FsSource, LoadedScene};
+use drape::scene::LoadedScene;
 use drape::soak::{self, MeshSoak, SoakOptions, SoakStats, WindowReport, HIST_BIN};
 
 fn load(name: &str) -> LoadedScene {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/scenes")
-        .join(name);
-    match scene::load_scene(&FsSource, &path) {
-        Ok(s) => s,
-        Err(e) => panic!("{e}"),
-    }
+    common::load_scene(name)
 }
 
 fn names(s: &LoadedScene) -> Vec<String> {

@@ -29,3 +29,14 @@ pub const DEFAULT_SCENE_DIRS: [&str; 3] = [
     "assets/characters/default",
     "assets/motions",
 ];
+
+/// Loads a shipped scene from `assets/scenes` on disk, panicking with its error.
+pub fn load_scene(name: &str) -> drape::scene::LoadedScene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/scenes")
+        .join(name);
+    match drape::scene::load_scene(&drape::scene::FsSource, &path) {
+        Ok(s) => s,
+        Err(e) => panic!("{e}"),
+    }
+}
