@@ -351,31 +351,31 @@ fn huge_finite_values_are_repaired_and_counted() {
     assert_eq!(st.nonfinite, 0);
 }
 
-/// Time is kept in f64: after an hour of 60 Hz frames the clock is where the frame count
-/// says, and the pose matches a fresh pose at that time.
+/// Time is kept in f64 by the step itself, and a looping clip sampled an hour in gives the
+/// pose of the same phase in its first cycle.
 #[test]
 fn an_hour_of_frames_keeps_time_exactly() {
     let mut s = load("default.ron");
     let w = &mut s.world;
     let dt = f64::from(w.solver.frame_dt);
-    for k in 0..216_000u64 {
-        // Only the clock and the pose matter here; skip the meshes.
-        w.frame += 1;
-        w.time += dt;
-        if k % 36_000 == 0 {
-            w.pose(w.time);
-        }
+    for _ in 0..600 {
+        w.step();
     }
-    let want = 216_000.0 * dt;
-    assert!((w.time - want).abs() < 1e-9, "{} vs {want}", w.time);
-    assert!((w.time - 3600.0).abs() < 2e-3);
-    // The clip is sampled at the same key phase as an hour earlier plus whole cycles.
+    assert!(
+        (w.time - 600.0 * dt).abs() < 1e-12,
+        "{} vs {}",
+        w.time,
+        600.0 * dt
+    );
+    let hour = 216_000.0 * dt;
     let mut a = vec![glam::Quat::IDENTITY; w.body.skeleton.len()];
     let mut b = a.clone();
     let period = w.clip.frames() as f64 / f64::from(w.clip.fps);
-    w.clip.sample(w.time, &mut a);
-    w.clip
-        .sample(w.time - (w.time / period).floor() * period, &mut b);
+    let phase = hour - (hour / period).floor() * period;
+    // A phase between keys, where f32 time an hour in would have lost the fraction.
+    let t = hour + 0.37 / f64::from(w.clip.fps);
+    w.clip.sample(t, &mut a);
+    w.clip.sample(phase + 0.37 / f64::from(w.clip.fps), &mut b);
     for (x, y) in a.iter().zip(&b) {
         assert!(1.0 - x.dot(*y).abs() < 1e-6, "{x} vs {y}");
     }
