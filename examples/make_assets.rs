@@ -769,6 +769,74 @@ fn twirl_pose(js: &[Joint], t: f32) -> Pose {
     p
 }
 
+/// Loop period of the squat clip, seconds.
+const SQUAT_PERIOD: f32 = 4.0;
+
+/// How far into the squat the clip is at `t`: 0 standing, 1 at the bottom. Stands for 0.4 s,
+/// goes down over 1.4 s, holds 0.5 s, comes up over 1.4 s and stands again, each move eased
+/// with a half cosine, so the velocity is zero at every turn and at the loop point.
+fn squat_depth(t: f32) -> f32 {
+    let ease = |u: f32| 0.5 - 0.5 * (PI * u.clamp(0.0, 1.0)).cos();
+    let t = t.rem_euclid(SQUAT_PERIOD);
+    if t < 2.05 {
+        ease((t - 0.4) / 1.4)
+    } else {
+        1.0 - ease((t - 2.3) / 1.4)
+    }
+}
+
+/// A deep squat with the arms raised over the head, looping every `SQUAT_PERIOD` seconds from
+/// the standing idle pose. The legs bend in their sagittal plane; the pelvis height and its
+/// backward shift follow from the thigh and calf lengths so both ankles stay where they stand,
+/// and the feet stay level, heels down.
+fn squat_pose(js: &[Joint], t: f32) -> Pose {
+    let mut rot = vec![Quat::IDENTITY; js.len()];
+    let s = squat_depth(t);
+    let pelvis = joint_pos(js, "pelvis");
+    let hip = joint_pos(js, "thigh_l") - pelvis;
+    let l1 = joint_pos(js, "thigh_l").distance(joint_pos(js, "calf_l"));
+    let l2 = joint_pos(js, "calf_l").distance(joint_pos(js, "foot_l"));
+    // At the bottom: the shin leans 35° forward (ankle dorsiflexion), the knee bends 122° and
+    // the pelvis tips 22° forward, so the hip flexes 87° + 22° = 109°.
+    let shin = deg(35.0) * s;
+    let knee = deg(122.0) * s;
+    let tilt = deg(22.0) * s;
+    // Thigh angle forward of vertical, in the world.
+    let thigh = knee - shin;
+    let tip = Quat::from_rotation_x(tilt);
+    rot[idx(js, "pelvis")] = tip;
+    // A little more lean in the spine and chest keeps the weight over the feet.
+    let spine = deg(6.0) * s;
+    let chest = deg(4.0) * s;
+    rot[idx(js, "spine")] = Quat::from_rotation_x(spine);
+    rot[idx(js, "chest")] = Quat::from_rotation_x(chest);
+    // The neck and head tip back to keep the gaze level.
+    rot[idx(js, "neck")] = Quat::from_rotation_x(-deg(10.0) * s);
+    rot[idx(js, "head")] = Quat::from_rotation_x(-deg(2.0) - deg(14.0) * s);
+    let lean = tilt + spine + chest;
+    for (side, name) in [(1.0f32, "l"), (-1.0, "r")] {
+        // Local to the tipped pelvis: thigh forward by thigh + tilt (flexion is negative X).
+        rot[idx(js, &format!("thigh_{name}"))] = Quat::from_rotation_x(-(thigh + tilt));
+        rot[idx(js, &format!("calf_{name}"))] = Quat::from_rotation_x(knee);
+        // Back to level: the foot turns against the shin's lean.
+        rot[idx(js, &format!("foot_{name}"))] = Quat::from_rotation_x(-shin);
+        // From the idle arms (14° in from the A-pose, 3° forward) out and up to 110° above
+        // it, swung back against the trunk's lean so they end 10° forward of vertical.
+        let down = deg(14.0) + (deg(-110.0) - deg(14.0)) * s;
+        let swing = deg(3.0) + (lean - deg(10.0) - deg(3.0)) * s;
+        rot[idx(js, &format!("upperarm_{name}"))] = arm_rot(side, down, swing);
+        rot[idx(js, &format!("forearm_{name}"))] = elbow_rot(side, deg(14.0) + deg(6.0) * s);
+    }
+    // Where the pelvis must be for the ankles to stay at their rest positions.
+    let root = hip - tip * hip
+        + Vec3::new(
+            0.0,
+            l1 * thigh.cos() + l2 * shin.cos() - l1 - l2,
+            -l1 * thigh.sin() + l2 * shin.sin(),
+        );
+    Pose { rot, root }
+}
+
 fn clip(js: &[Joint], fps: f32, frames: usize, pose: impl Fn(f32) -> Pose) -> ClipFile {
     let mut rotations = Vec::new();
     let mut root_translation = Vec::new();
@@ -816,6 +884,7 @@ fn mesh_desc(
         behaviour_map: None,
         painted: None,
         bind_joints: Vec::new(),
+        layer: None,
         params,
         material: MaterialDesc {
             color,
@@ -853,6 +922,8 @@ fn sticky_params() -> drape::sim::MeshParams {
         distance_stiffness: 30.0,
         distance_damping: 0.6,
         drag: 0.5,
+        // Skin stretches over a bending joint; the limit spreads it over the neighbours.
+        max_stretch: Some(1.15),
         ..Default::default()
     }
 }
@@ -862,6 +933,7 @@ fn pants_desc() -> MeshDesc {
         collision_offset: 0.01,
         distance_stiffness: 20.0,
         distance_damping: 0.45,
+        max_stretch: Some(1.08),
         ..sticky_params()
     };
     mesh_desc(
@@ -889,7 +961,7 @@ fn cloth_params(follow: f32, offset: f32, attract: f32) -> drape::sim::MeshParam
         // Enough air damping for the attraction's rigid mode at one step a frame.
         drag: (attract * 0.0205 / 0.005).max(0.8),
         collision_offset: offset,
-        max_stretch: Some(1.08),
+        max_stretch: Some(1.06),
         ..Default::default()
     }
 }
@@ -1056,7 +1128,7 @@ fn main() -> Res<()> {
     let default = scene(
         "Walk in trousers and blouse",
         "../motions/walk.ron",
-        vec![skin_desc(), pants_desc(), blouse_desc(0.9, 0.028, 0.6)],
+        vec![skin_desc(), pants_desc(), blouse_desc(0.9, 0.006, 0.6)],
         drape::sim::Forces::default(),
         walk_cam,
         solver.clone(),
@@ -1068,7 +1140,7 @@ fn main() -> Res<()> {
         MeshKind::Garment,
         "../characters/default/skirt.obj",
         Behaviour::Free,
-        cloth_params(0.5, 0.016, 0.4),
+        cloth_params(0.5, 0.008, 0.4),
         (0.42, 0.06, 0.1),
         true,
     );
@@ -1094,7 +1166,7 @@ fn main() -> Res<()> {
     let sc = scene(
         "Twirl in a skirt",
         "../motions/twirl.ron",
-        vec![skin_desc(), skirt_d, blouse_desc(0.9, 0.034, 0.6)],
+        vec![skin_desc(), skirt_d, blouse_desc(0.9, 0.006, 0.6)],
         breeze,
         still_cam.clone(),
         skirt_solver,
@@ -1115,7 +1187,7 @@ fn main() -> Res<()> {
     let wind = scene(
         "Blouse in a gusting wind",
         "../motions/idle.ron",
-        vec![skin_desc(), pants_desc(), blouse_desc(0.6, 0.034, 0.25)],
+        vec![skin_desc(), pants_desc(), blouse_desc(0.6, 0.006, 0.25)],
         gale,
         still_cam,
         drape::sim::SolverParams {
@@ -1124,5 +1196,31 @@ fn main() -> Res<()> {
         },
     );
     write("assets/scenes/wind.ron", &to_ron(&wind)?)?;
+
+    // Walking never bends a knee far: a deep squat with the arms over the head stretches the
+    // trousers over the knees and seat and lifts the blouse with the arms.
+    write(
+        "assets/motions/squat.ron",
+        &to_ron(&clip(&js, 30.0, (SQUAT_PERIOD * 30.0) as usize, |t| {
+            squat_pose(&js, t)
+        }))?,
+    )?;
+    // Still, from the front left, framing the feet up to the head standing and the raised
+    // hands squatting (below 2 m).
+    let squat_cam = CameraDesc {
+        eye: Vec3::new(2.0, 1.25, 2.75),
+        target: Vec3::new(0.0, 0.92, 0.0),
+        fov_deg: 35.0,
+        follow: false,
+    };
+    let squat = scene(
+        "Squat in trousers and blouse",
+        "../motions/squat.ron",
+        vec![skin_desc(), pants_desc(), blouse_desc(0.9, 0.006, 0.6)],
+        drape::sim::Forces::default(),
+        squat_cam,
+        solver,
+    );
+    write("assets/scenes/squat.ron", &to_ron(&squat)?)?;
     Ok(())
 }

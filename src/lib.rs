@@ -8,6 +8,7 @@ pub mod dump;
 pub mod face;
 pub mod geometry;
 pub mod gpu;
+pub mod particles;
 pub mod present;
 pub mod range;
 pub mod render;

@@ -75,12 +75,18 @@ limits! {
     DRAG = 0.0, 100.0, "a damping rate in 1/s";
     /// Collision inflation of the ellipsoids for one mesh.
     COLLISION_OFFSET = 0.0, 0.1, "an offset in metres";
+    /// Gap kept from the layers beneath.
+    LAYER_GAP = 0.0, 0.05, "a gap in metres";
+    /// Layer order of a mesh.
+    LAYER = 0.0, 64.0, "a layer number";
     /// Strain limit.
     MAX_STRETCH = 1.0, 10.0, "a stretch ratio (length / rest length)";
     /// The fixed frame step.
     FRAME_DT = 1e-4, 0.1, "a frame step in seconds";
     /// Settling frames before frame 1.
     SETTLE_FRAMES = 0.0, 600.0, "a number of settling frames";
+    /// Strain-limiting passes per frame.
+    CONSTRAINT_ITERATIONS = 0.0, 64.0, "a whole number of constraint passes";
     /// Substep counts.
     SUBSTEPS = 1.0, 4096.0, "a whole number of substeps";
     /// Each component of gravity.
@@ -219,9 +225,11 @@ pub mod de {
         wind_drag: f32 => WIND_DRAG;
         drag: f32 => DRAG;
         collision_offset: f32 => COLLISION_OFFSET;
+        layer_gap: f32 => LAYER_GAP;
         frame_dt: f32 => FRAME_DT;
         substeps: u32 => SUBSTEPS;
         settle_frames: u32 => SETTLE_FRAMES;
+        constraint_iterations: u32 => CONSTRAINT_ITERATIONS;
         wind_speed: f32 => WIND_SPEED;
         gust_amplitude: f32 => GUST_AMPLITUDE;
         gust_frequency: f32 => GUST_FREQUENCY;
@@ -237,6 +245,15 @@ pub mod de {
         let v = Option::<f32>::deserialize(d)?;
         if let Some(s) = v {
             MAX_STRETCH.check(s as f64).map_err(D::Error::custom)?;
+        }
+        Ok(v)
+    }
+
+    /// An optional layer number inside [`LAYER`].
+    pub fn layer<'de, D: Deserializer<'de>>(d: D) -> Result<Option<u32>, D::Error> {
+        let v = Option::<u32>::deserialize(d)?;
+        if let Some(s) = v {
+            LAYER.check(s as f64).map_err(D::Error::custom)?;
         }
         Ok(v)
     }

@@ -389,3 +389,44 @@ fn blown_up_face_particles_are_repaired_and_counted() {
     sim.step();
     assert_eq!(sim.repair_nonfinite(), 0);
 }
+
+/// The face's springs damp the whole relative velocity of their ends, as the body's do, and
+/// stay inside the explicit-Euler bound at the shipped parameters (a muscle end carries
+/// dozens of springs, so their damping must scale with their stiffness): speaking and then
+/// holding still, no edge stretches wildly and the motion dies away, with either integrator.
+#[test]
+fn the_face_speaks_calmly_with_either_integrator() {
+    let f = face();
+    let track = sample_track();
+    for integrator in [
+        drape::sim::Integrator::ExplicitEuler,
+        drape::sim::Integrator::SemiImplicitEuler,
+    ] {
+        let mut params = f.params.clone();
+        params.integrator = integrator;
+        let mut sim = FaceSim::new(&f.model, params, track.clone());
+        let (mut max_ke, mut max_stretch, mut ke) = (0.0f32, 0.0f32, 0.0f32);
+        for _ in 0..track.len() + 240 {
+            sim.step();
+            assert_eq!(sim.repair_nonfinite(), 0, "{integrator:?}");
+            ke = sim
+                .vel
+                .iter()
+                .zip(&sim.inv_mass)
+                .filter(|(_, &w)| w > 0.0)
+                .map(|(v, &w)| 0.5 / w * v.length_squared())
+                .sum();
+            max_ke = max_ke.max(ke);
+            for (s, &[a, b]) in sim.springs.iter().enumerate().take(sim.edge_springs) {
+                let len = sim.pos[a as usize].distance(sim.pos[b as usize]);
+                max_stretch = max_stretch.max(len / sim.spring_rest[s]);
+            }
+        }
+        assert!(max_ke < 1e-2, "{integrator:?}: kinetic energy {max_ke} J");
+        assert!(max_stretch < 2.0, "{integrator:?}: stretch {max_stretch}");
+        assert!(
+            ke < 1e-6,
+            "{integrator:?}: still moving after the track: {ke} J"
+        );
+    }
+}

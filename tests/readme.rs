@@ -40,8 +40,18 @@ fn readme_scene_example_loads() {
             pb.drag
         );
         assert_eq!(
-            (pa.stiffness, pa.damping, pa.collision_offset),
-            (pb.stiffness, pb.damping, pb.collision_offset)
+            (
+                pa.stiffness,
+                pa.damping,
+                pa.collision_offset,
+                pa.max_stretch
+            ),
+            (
+                pb.stiffness,
+                pb.damping,
+                pb.collision_offset,
+                pb.max_stretch
+            )
         );
     }
     assert_eq!(

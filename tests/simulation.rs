@@ -20,22 +20,21 @@ fn mesh<'a>(w: &'a World, name: &str) -> &'a drape::sim::ParticleMesh {
         .unwrap_or_else(|| panic!("no mesh {name}"))
 }
 
-/// Penetration (metres, positive inside) of particle `i` into its parent ellipsoid.
-fn penetration(w: &World, m: &drape::sim::ParticleMesh, i: usize) -> f32 {
-    let e = &w.frames[m.parent[i] as usize];
-    -local_fast_distance(e.to_local(m.pos[i]), e.radii)
-}
-
 #[test]
 fn walk_600_frames_no_sticky_or_skin_particle_inside_its_parent() {
     let mut s = load("default.ron");
     for frame in 1..=600 {
         s.world.step();
         for m in &s.world.meshes {
-            for &i in &m.dynamic {
+            // Buried particles were modelled inside the body and do not collide.
+            for &i in &m.collide {
                 let i = i as usize;
                 if m.behaviour[i] == Behaviour::Sticky || m.name == "skin" {
-                    let p = penetration(&s.world, m, i);
+                    // Deeper than modelled: a particle made up to 2 mm inside keeps that
+                    // depth, inside the ellipsoid shrunk by its negative shell.
+                    let e = &s.world.frames[m.parent[i] as usize];
+                    let radii = e.radii + glam::Vec3A::splat(m.shell[i].min(0.0));
+                    let p = -local_fast_distance(e.to_local(m.pos[i]), radii);
                     assert!(
                         p <= 1e-5,
                         "frame {frame}: {} particle {i} is {p} m inside its parent",
@@ -239,26 +238,35 @@ fn hands_and_feet_are_geometric_and_the_rest_of_the_skin_sticky() {
 }
 
 #[test]
-fn garments_fit_outside_the_skin_at_rest() {
-    // Collision offsets grow outward layer by layer, and no dynamic garment particle starts
-    // inside the body (buried ones were made geometric).
+fn garments_start_outside_their_shells() {
+    // Every colliding particle starts outside its shell: the shell is the mesh's collision
+    // offset, cut down to the particle's own gap from the ellipsoids at rest, so the first
+    // projection has nothing to throw out. Only buried particles (which do not collide)
+    // start inside the body.
     let s = load("default.ron");
     let w = &s.world;
-    let off = |n: &str| mesh(w, n).collision_offset;
-    assert!(off("skin") < off("pants") && off("pants") < off("blouse"));
     let rest = w.body.rest_ellipsoids();
-    for name in ["pants", "blouse"] {
+    let mut cut = 0;
+    for name in ["skin", "pants", "blouse"] {
         let m = mesh(w, name);
-        for &i in &m.dynamic {
+        for &i in &m.collide {
+            let i = i as usize;
+            assert!(m.shell[i] <= m.collision_offset + 1e-9);
+            if m.shell[i] < m.collision_offset {
+                cut += 1;
+            }
             for e in &rest {
-                let d = e.exact_distance(m.rest[i as usize]);
+                let d = e.exact_distance(m.rest[i]);
                 assert!(
-                    d > -0.002,
-                    "{name} particle {i} is {d} m inside the body at rest"
+                    d >= m.shell[i] - 1e-5,
+                    "{name} particle {i} is {d} m from an ellipsoid at rest, inside its shell {}",
+                    m.shell[i]
                 );
             }
         }
     }
+    // The blouse was modelled closer than its offset in places (the armpits).
+    assert!(cut > 0);
 }
 
 #[test]
@@ -292,11 +300,15 @@ fn geometric_move_turns_offsets_with_the_body() {
     w.solver.projection_step = false;
     let k = w.meshes.iter().position(|m| m.name == "skin").unwrap();
     // Single-bone sticky particles, each pushed 2 cm along a different axis.
-    let picked: Vec<usize> = (0..w.meshes[k].len())
+    let single: Vec<usize> = (0..w.meshes[k].len())
         .filter(|&i| {
-            w.meshes[k].behaviour[i] == Behaviour::Sticky && w.meshes[k].bone_weight[i] >= 1.0
+            w.meshes[k].behaviour[i] == Behaviour::Sticky && w.meshes[k].bone_weight[i][0] >= 1.0
         })
-        .step_by(53)
+        .collect();
+    let picked: Vec<usize> = single
+        .iter()
+        .copied()
+        .step_by((single.len() / 12).max(1))
         .take(12)
         .collect();
     assert_eq!(picked.len(), 12);

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::fdp::FpId;
 use crate::geometry::Ellipsoid;
+use crate::particles::Integrator;
 
 /// A pseudo-muscle (Waters, Parke): extra springs from its head and tail feature points to
 /// the vertices it moves, processed with the mesh's own springs.
@@ -50,7 +51,7 @@ pub mod limits {
         max: 1.0,
         what: "an influence radius in metres",
     };
-    /// Explicit-Euler substeps per 60 Hz frame.
+    /// Integrator substeps per 60 Hz frame.
     pub const SUBSTEPS: Limit = Limit {
         min: 1.0,
         max: 256.0,
@@ -153,7 +154,8 @@ pub struct FaceParams {
     /// Stiffness of the edge springs, N/m.
     #[serde(deserialize_with = "de::stiffness")]
     pub stiffness: f32,
-    /// Damping of the edge springs on their ends' relative velocity, N·s/m.
+    /// Damping of the edge springs on their ends' whole relative velocity, N·s/m; muscle
+    /// springs get the same ratio of damping to stiffness.
     #[serde(deserialize_with = "de::damping")]
     pub damping: f32,
     /// Multiplies every muscle's stiffness (0 turns the muscles off).
@@ -166,9 +168,13 @@ pub struct FaceParams {
     /// distance.
     #[serde(deserialize_with = "de::influence_radius")]
     pub influence_radius: f32,
-    /// Explicit-Euler substeps per 60 Hz frame.
+    /// Integrator substeps per 60 Hz frame.
     #[serde(deserialize_with = "de::substeps")]
     pub substeps: u32,
+    /// Time integrator of the spring pass: `ExplicitEuler` (forward Euler, the paper's and
+    /// the default: the defaults are chosen for its bound, `h < √2/ω` at one substep) or
+    /// `SemiImplicitEuler` (symplectic, stable up to `h < 2/ω`). Either value is allowed.
+    pub integrator: Integrator,
     /// Interpolation steps from the generic to the speaker's feature points when fitting.
     #[serde(deserialize_with = "de::fit_steps")]
     pub fit_steps: u32,
@@ -194,6 +200,7 @@ impl Default for FaceParams {
             drag: 4.0,
             influence_radius: 0.032,
             substeps: 1,
+            integrator: Integrator::ExplicitEuler,
             fit_steps: 8,
             fit_tolerance: 2e-4,
             fit_max_iterations: 3000,

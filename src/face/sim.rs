@@ -1,16 +1,17 @@
 //! The face as a particle-spring system driven by feature points, after section 4 of the
 //! paper. Set-up (once per speaker): influence weights, fitting of the generic mask to the
 //! speaker's neutral face. Per 60 Hz frame: (1) move particles by the feature points'
-//! displacements, (2) infer the jaw rotation and carry the jaw, (3) an explicit-Euler pass
-//! over edge and muscle springs, (4) project particles out of the skull and jaw ellipsoids.
+//! displacements, (2) infer the jaw rotation and carry the jaw, (3) an Euler pass over edge
+//! and muscle springs, (4) project particles out of the skull and jaw ellipsoids. Steps (3)
+//! and (4) and the repair of blown-up vertices run on the particle core the body meshes
+//! use ([`crate::particles`]).
 
 use glam::{Mat3, Quat, Vec3, Vec3A};
 
 use super::fdp::{self, FpId};
 use super::model::{limits, FaceModel, FaceParams};
-use crate::geometry::ellipsoid::{local_normal, local_radial_project};
 use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
-use crate::sim::mesh::unique_edges;
+use crate::particles::{self, unique_edges, DistanceMode};
 
 /// 3D feature-point positions over time (face space, metres).
 #[derive(Clone, Debug, PartialEq)]
@@ -106,6 +107,9 @@ pub struct FaceSim {
     pub spring_rest: Vec<f32>,
     /// Stiffness per spring, N/m.
     pub spring_k: Vec<f32>,
+    /// Damping per spring on its ends' whole relative velocity, N·s/m: `params.damping` for
+    /// edges, the same ratio to stiffness for muscles.
+    pub spring_c: Vec<f32>,
     /// Number of edge springs (the rest are muscle springs).
     pub edge_springs: usize,
     /// Triangles.
@@ -220,6 +224,7 @@ impl FaceSim {
             springs: edges.clone(),
             spring_rest: vec![0.0; edges.len()],
             spring_k: vec![params.stiffness; edges.len()],
+            spring_c: vec![params.damping; edges.len()],
             edge_springs: edges.len(),
             triangles: model.triangles.clone(),
             uvs: model.uvs.clone(),
@@ -443,6 +448,15 @@ impl FaceSim {
         // Muscles: springs from head and tail to each vertex they move, sharing the muscle's
         // stiffness by where the vertex lies between them.
         let scale = self.params.muscle_scale;
+        // Muscle springs share the edge springs' damping ratio, as a body mesh's bend springs
+        // do: with damping on the whole relative velocity, a muscle end carrying dozens of
+        // springs would otherwise be damped past the forward-Euler bound `h < 2/γ`, while
+        // its mass (scaled with the stiffness it carries) keeps its spring modes in bounds.
+        let ratio = if self.params.stiffness > 0.0 {
+            self.params.damping / self.params.stiffness
+        } else {
+            0.0
+        };
         for mu in &model.muscles {
             let head = mu.head.and_then(|id| model.vertex_of(id));
             let tail = mu.tail.and_then(|id| model.vertex_of(id));
@@ -465,7 +479,9 @@ impl FaceSim {
                         if e != v && share > 0.0 {
                             self.springs.push([e, v]);
                             self.spring_rest.push(self.rest[e as usize].distance(p));
-                            self.spring_k.push(mu.stiffness * scale * share);
+                            let k = mu.stiffness * scale * share;
+                            self.spring_k.push(k);
+                            self.spring_c.push(k * ratio);
                         }
                     }
                 }
@@ -483,29 +499,19 @@ impl FaceSim {
         self.pos.is_empty()
     }
 
+    /// Edge and muscle spring forces into `force`, by the core the body meshes use: Hooke
+    /// along the axis plus damping of the whole relative velocity.
     fn spring_forces(&mut self) {
         self.force.fill(Vec3A::ZERO);
-        let c = self.params.damping;
-        let (pos, vel, force) = (&self.pos, &self.vel, &mut self.force);
-        for ((&[a, b], &k), &rest) in self
-            .springs
-            .iter()
-            .zip(&self.spring_k)
-            .zip(&self.spring_rest)
-        {
-            let (a, b) = (a as usize, b as usize);
-            let d = pos[b] - pos[a];
-            let len2 = d.length_squared();
-            if len2 < 1e-18 {
-                continue;
-            }
-            let inv = len2.sqrt().recip();
-            let dir = d * inv;
-            let rel = (vel[b] - vel[a]).dot(dir);
-            let f = dir * (k * (len2 * inv - rest) + c * rel);
-            force[a] += f;
-            force[b] -= f;
-        }
+        particles::accumulate_springs(
+            &self.springs,
+            &self.spring_rest,
+            &self.spring_k,
+            &self.spring_c,
+            &self.pos,
+            &self.vel,
+            &mut self.force,
+        );
     }
 
     /// The jaw angle the track's points give for `frame`: the rotation about the jaw pivot
@@ -572,26 +578,17 @@ impl FaceSim {
         compute_normals(&self.pos, &self.triangles, &mut self.normals);
     }
 
-    /// One 60 Hz frame: the paper's four steps. Advances to the next track frame (holding
-    /// the last one at the end). Allocates nothing.
     /// Resets non-finite or blown-up vertices (farther than
-    /// [`crate::sim::step::MAX_DRIFT_M`] from where the feature points put them, or faster
-    /// than [`crate::sim::step::MAX_SPEED_M_S`]) to that place at rest, as the body meshes
-    /// are repaired; returns how many. The place is the fitted rest shape moved by the
-    /// weighted feature-point displacements of the current frame, the geometric part of
-    /// step (1).
+    /// [`particles::MAX_DRIFT_M`] from their rest place, or faster than
+    /// [`particles::MAX_SPEED_M_S`]: the core's [`particles::needs_repair`]) to where the
+    /// feature points put them, at rest, as the body meshes are repaired; returns how many.
+    /// That place is the fitted rest shape moved by the weighted feature-point displacements
+    /// of the current frame, the geometric part of step (1).
     pub fn repair_nonfinite(&mut self) -> u32 {
-        let far2 = crate::sim::step::MAX_DRIFT_M * crate::sim::step::MAX_DRIFT_M;
-        let fast2 = crate::sim::step::MAX_SPEED_M_S * crate::sim::step::MAX_SPEED_M_S;
         let frame = self.frame.min(self.track.len().saturating_sub(1));
         let mut bad = 0;
         for v in 0..self.pos.len() {
-            let (p, vel) = (self.pos[v], self.vel[v]);
-            let ok = p.is_finite()
-                && vel.is_finite()
-                && p.distance_squared(self.rest[v]) <= far2
-                && vel.length_squared() <= fast2;
-            if ok {
+            if !particles::needs_repair(self.pos[v], self.vel[v], self.rest[v]) {
                 continue;
             }
             let (a, b) = (self.infl_start[v] as usize, self.infl_start[v + 1] as usize);
@@ -613,6 +610,8 @@ impl FaceSim {
         bad
     }
 
+    /// One 60 Hz frame: the paper's four steps. Advances to the next track frame (holding
+    /// the last one at the end). Allocates nothing.
     pub fn step(&mut self) {
         let prev = self.frame;
         let next = (prev + 1).min(self.track.len().saturating_sub(1));
@@ -665,21 +664,24 @@ impl FaceSim {
                 }
             }
         }
-        // (3) Springs for every edge and muscle, explicit Euler.
+        // (3) Springs for every edge and muscle, integrated (forward Euler by default).
         let substeps = self.params.substeps.max(1);
         let h = 1.0 / (self.track.fps.max(1.0) * substeps as f32);
         let drag = self.params.drag;
+        let integrator = self.params.integrator;
         for _ in 0..substeps {
             self.spring_forces();
-            for i in 0..self.pos.len() {
-                let w = self.inv_mass[i];
+            for ((p, v), (&f, &w)) in self
+                .pos
+                .iter_mut()
+                .zip(&mut self.vel)
+                .zip(self.force.iter().zip(&self.inv_mass))
+            {
                 if w == 0.0 {
                     continue;
                 }
-                let v = self.vel[i];
-                let a = self.force[i] * w - v * drag;
-                self.pos[i] += v * h;
-                self.vel[i] = v + a * h;
+                let a = f * w - *v * drag;
+                particles::integrate(integrator, p, v, a, h);
             }
         }
         // (4) No vertex stays inside the skull or the jaw.
@@ -692,31 +694,22 @@ impl FaceSim {
         compute_normals(&self.pos, &self.triangles, &mut self.normals);
     }
 
+    /// Step (4): projects every vertex out of the skull and jaw ellipsoids, inflated by
+    /// `collision_offset`, by the core's radial projection, removing inward velocity.
     fn project(&mut self) {
-        let off = Vec3A::splat(self.params.collision_offset);
-        let margin = self.params.collision_offset;
-        for i in 0..self.pos.len() {
+        let offset = self.params.collision_offset;
+        for (p, v) in self.pos.iter_mut().zip(&mut self.vel) {
             // Where ellipsoids overlap (a lid between eyeball and cranium), leaving one can
             // enter another: passes repeat, but only for a vertex the last pass moved.
             for _ in 0..3 {
                 let mut moved = false;
                 for e in &self.frames {
-                    let r = e.max_radius + margin;
-                    if (self.pos[i] - e.center).length_squared() >= r * r {
+                    // Cheap reject against the inflated bounding sphere.
+                    let r = e.max_radius + offset;
+                    if (*p - e.center).length_squared() >= r * r {
                         continue;
                     }
-                    let radii = e.radii + off;
-                    let q = e.to_local(self.pos[i]);
-                    if (q / radii).length_squared() < 1.0 {
-                        let c = local_radial_project(q, radii);
-                        self.pos[i] = e.from_local(c);
-                        let nrm = e.rot * local_normal(c, radii);
-                        let vn = self.vel[i].dot(nrm);
-                        if vn < 0.0 {
-                            self.vel[i] -= nrm * vn;
-                        }
-                        moved = true;
-                    }
+                    moved |= particles::project_particle(e, offset, DistanceMode::Fast, p, v);
                 }
                 if !moved {
                     break;

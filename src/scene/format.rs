@@ -113,6 +113,15 @@ pub struct MeshDesc {
     /// Joints that may carry this mesh geometrically (empty: all).
     #[serde(default)]
     pub bind_joints: Vec<String>,
+    /// Layer order, inside out: every mesh is kept outside the meshes of lower layers by
+    /// its `layer_gap`. Without it, skins are layer 0 and garments follow in the order
+    /// they are listed (1, 2, …).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::range::de::layer"
+    )]
+    pub layer: Option<u32>,
     /// Physical parameters.
     #[serde(default)]
     pub params: MeshParams,

@@ -49,6 +49,24 @@ pub fn load_builtin() -> Result<LoadedScene, LoadError> {
     load_scene(&builtin(), Path::new(BUILTIN_SCENE))
 }
 
+/// Each mesh's layer: as the scene gives it, else skins in layer 0 and garments in the
+/// order they are listed from layer 1.
+pub fn layers(meshes: &[MeshDesc]) -> Vec<u32> {
+    let mut next = 0u32;
+    meshes
+        .iter()
+        .map(|m| {
+            m.layer.unwrap_or_else(|| match m.kind {
+                MeshKind::Skin => 0,
+                MeshKind::Garment => {
+                    next += 1;
+                    next
+                }
+            })
+        })
+        .collect()
+}
+
 /// Loads a scene and everything it names.
 pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, LoadError> {
     let path = source::normalize(path);
@@ -150,6 +168,7 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
     }
     let mut world = World::new(body, clip, meshes, file.forces.clone(), file.solver.clone());
     world.clip_speed = file.motion.speed;
+    world.set_layers(&layers(&file.character.meshes));
     let mut loaded_face = None;
     if let (Some(d), Some(joint)) = (&file.face, face_joint) {
         let (lf, track) = load_face_and_track(src, &path, &text, d, &mut files)?;

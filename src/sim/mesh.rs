@@ -10,6 +10,15 @@ use crate::rig::Body;
 /// so skin and cloth bend around joints instead of tearing.
 const BLEND_BAND: f32 = 0.06;
 
+/// Joints that may carry one particle.
+pub const INFLUENCES: usize = 4;
+
+/// Distance (metres) over which skinning weights are smoothed along the mesh: a weight that
+/// changes by Δw across a spring stretches it by about Δw × joint angle × lever arm, so the
+/// weights should change gradually; four joints per particle let a crotch blend the pelvis
+/// with both thighs, where two would switch thighs abruptly at the middle.
+const SMOOTH_RADIUS: f32 = 0.08;
+
 /// Depth (metres) inside an ellipsoid at rest past which a particle counts as buried.
 const BURIED_DEPTH: f32 = 0.002;
 
@@ -42,21 +51,23 @@ pub struct ParticleMesh {
     /// Mass (kg) of dynamic particles, kept beside `inv_mass` so the force loop multiplies
     /// instead of dividing.
     pub mass: Vec<f32>,
-    /// Behaviour per particle, as simulated: `requested`, except that buried particles are
-    /// geometric.
+    /// Behaviour per particle, as simulated: `requested`, except that buried free particles
+    /// are geometric.
     pub behaviour: Vec<Behaviour>,
     /// Behaviour per particle as the scene (or a paint stroke) asked for it.
     pub requested: Vec<Behaviour>,
-    /// Particles inside an ellipsoid at rest; they only follow the skeleton.
+    /// Particles inside an ellipsoid at rest. They do not collide (projection would throw
+    /// them out); a sticky one is held at its depth by the distance force, a free one only
+    /// follows the skeleton.
     pub is_buried: Vec<bool>,
     /// Parent ellipsoid per particle (index into the body's ellipsoids).
     pub parent: Vec<u32>,
     /// Fast distance to the parent ellipsoid at rest (metres), held by the distance force.
     pub rest_distance: Vec<f32>,
-    /// Up to two skinning joints per particle.
-    pub bones: Vec<[u32; 2]>,
-    /// Weight of the first skinning joint; the second gets `1 - weight`.
-    pub bone_weight: Vec<f32>,
+    /// Up to [`INFLUENCES`] skinning joints per particle (see `bone_weight`).
+    pub bones: Vec<[u32; INFLUENCES]>,
+    /// Weights of the skinning joints, largest first, summing to 1 (unused slots 0).
+    pub bone_weight: Vec<[f32; INFLUENCES]>,
     /// Spring end points.
     pub springs: Vec<[u32; 2]>,
     /// Spring rest lengths (metres).
@@ -76,9 +87,21 @@ pub struct ParticleMesh {
     /// Indices of particles that are not geometric, so the force and projection passes skip
     /// pinned particles without a branch per particle.
     pub dynamic: Vec<u32>,
+    /// The dynamic particles that collide: all but the buried ones, which were modelled
+    /// inside the body (where two parts overlap at a joint) and are held there by their
+    /// springs and distance force instead of being thrown out by the first projection.
+    pub collide: Vec<u32>,
     /// Collision offset used for this mesh (metres), copied from params for the hot loop.
     pub collision_offset: f32,
-    /// Particles found inside an ellipsoid at rest and therefore made geometric.
+    /// Gap (metres) between each particle and the nearest ellipsoid at rest, as authored
+    /// (negative inside it, down to the depth at which a particle counts as buried).
+    pub clearance: Vec<f32>,
+    /// Per particle, how far outside the ellipsoids projection keeps it: the mesh's
+    /// `collision_offset`, but never more than the particle's own clearance at rest, so a
+    /// garment fits its shells as it was made and is not thrown outwards at the first frame
+    /// where it was modelled closer to the body than the offset.
+    pub shell: Vec<f32>,
+    /// Particles found inside an ellipsoid at rest (see `is_buried`).
     pub buried: usize,
     /// Scratch for projection against every ellipsoid: bounding spheres (centre, squared
     /// inflated radius) of the ellipsoids that can reach this mesh this frame, and their
@@ -91,19 +114,8 @@ pub struct ParticleMesh {
     pub near_inv_radii: Vec<Vec3A>,
 }
 
-/// Unique undirected edges of a triangle list, sorted.
-pub fn unique_edges(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
-    let mut edges: Vec<[u32; 2]> = Vec::with_capacity(triangles.len() * 3);
-    for t in triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            edges.push([a.min(b), a.max(b)]);
-        }
-    }
-    edges.sort_unstable();
-    edges.dedup();
-    edges
-}
+/// Unique undirected edges of a triangle list, sorted (in the particle core the face shares).
+pub use crate::particles::unique_edges;
 
 /// Bend springs: for each edge shared by two triangles, the two vertices opposite it.
 pub fn bend_pairs(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
@@ -128,6 +140,89 @@ pub fn bend_pairs(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
     out
 }
 
+/// Skinning weights smoothed along the mesh: starting from each particle's blend across its
+/// nearest joint, each round replaces a particle's weights by the mean of its own and its
+/// neighbours', keeping the [`INFLUENCES`] largest. A random walk of `k` rounds spreads
+/// about `edge × √k`, so the round count is chosen from the mean edge length to spread
+/// over [`SMOOTH_RADIUS`] whatever the mesh's resolution. Particles without a carrier
+/// (none of the allowed joints) keep their first joint and take no part.
+fn smooth_weights(
+    rest: &[Vec3A],
+    adj: &crate::sim::layers::Adjacency,
+    bones: &[[u32; 2]],
+    weight: &[f32],
+    has_bones: &[bool],
+) -> Vec<([u32; INFLUENCES], [f32; INFLUENCES])> {
+    let n = rest.len();
+    let mut cur: Vec<([u32; INFLUENCES], [f32; INFLUENCES])> = (0..n)
+        .map(|i| {
+            let [a, b] = bones[i];
+            let w = weight[i];
+            if a == b || w >= 1.0 {
+                ([a, 0, 0, 0], [1.0, 0.0, 0.0, 0.0])
+            } else {
+                ([a, b, 0, 0], [w, 1.0 - w, 0.0, 0.0])
+            }
+        })
+        .collect();
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for v in 0..n {
+        for &u in adj.of_vertex(v) {
+            sum += f64::from(rest[v].distance(rest[u as usize]));
+            count += 1;
+        }
+    }
+    if count == 0 {
+        return cur;
+    }
+    let edge = (sum / count as f64) as f32;
+    // Bounded so a mesh of millions of tiny triangles costs at most ~10⁸ updates to load.
+    let max_rounds = (100_000_000 / n.max(1)).clamp(1, 200) as f32;
+    let rounds = if edge > 0.0 {
+        (SMOOTH_RADIUS / edge).powi(2).ceil().min(max_rounds) as usize
+    } else {
+        0
+    };
+    let mut next = cur.clone();
+    let mut acc: Vec<(u32, f32)> = Vec::with_capacity(64);
+    for _ in 0..rounds {
+        for v in 0..n {
+            if !has_bones[v] {
+                continue;
+            }
+            acc.clear();
+            let mut add = |(b, w): &([u32; INFLUENCES], [f32; INFLUENCES])| {
+                for k in 0..INFLUENCES {
+                    if w[k] <= 0.0 {
+                        break;
+                    }
+                    match acc.iter_mut().find(|e| e.0 == b[k]) {
+                        Some(e) => e.1 += w[k],
+                        None => acc.push((b[k], w[k])),
+                    }
+                }
+            };
+            add(&cur[v]);
+            for &u in adj.of_vertex(v) {
+                if has_bones[u as usize] {
+                    add(&cur[u as usize]);
+                }
+            }
+            acc.sort_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
+            let kept = acc.len().min(INFLUENCES);
+            let total: f32 = acc[..kept].iter().map(|e| e.1).sum();
+            let mut out = ([0u32; INFLUENCES], [0.0f32; INFLUENCES]);
+            for (k, e) in acc[..kept].iter().enumerate() {
+                out.0[k] = e.0;
+                out.1[k] = e.1 / total;
+            }
+            next[v] = out;
+        }
+        std::mem::swap(&mut cur, &mut next);
+    }
+    cur
+}
+
 impl ParticleMesh {
     /// Builds a particle mesh from a triangle mesh in the body's rest pose, with one behaviour
     /// per vertex, binding each particle to its nearest ellipsoid.
@@ -150,9 +245,11 @@ impl ParticleMesh {
         let mut is_buried = vec![false; n];
         let mut buried = 0;
         let mut parent = vec![0u32; n];
+        let mut clearance = vec![0.0f32; n];
         let mut rest_distance = vec![0.0f32; n];
         let mut bones = vec![[0u32; 2]; n];
         let mut bone_weight = vec![1.0f32; n];
+        let mut has_bones = vec![false; n];
         for (i, &p) in rest.iter().enumerate() {
             // Parent: the nearest ellipsoid of the whole body, for the distance force and
             // collision. Carrier bones: the nearest allowed ellipsoids, for the geometric move.
@@ -164,9 +261,15 @@ impl ParticleMesh {
                 }
             }
             parent[i] = if best.0.is_finite() { best.1 as u32 } else { 0 };
+            // A particle modelled a little inside (short of buried) keeps that depth.
+            clearance[i] = if best.0.is_finite() {
+                best.0.max(-BURIED_DEPTH)
+            } else {
+                0.0
+            };
             // A particle that starts inside an ellipsoid (the hidden inner side of a part that
-            // overlaps another) would be thrown out by the first projection; it is buried in
-            // the body, so it simply follows the skeleton.
+            // overlaps another, a crease at a joint) would be thrown out by the first
+            // projection: it is buried, and keeps to its depth instead of colliding.
             if best.0 < -BURIED_DEPTH {
                 is_buried[i] = true;
                 if requested[i] != Behaviour::Geometric {
@@ -188,6 +291,7 @@ impl ParticleMesh {
             if first.1 == usize::MAX {
                 continue;
             }
+            has_bones[i] = true;
             let j0 = body.ellipsoids[first.1].joint;
             // Blend only across a joint (parent and child bones): blending with whatever is
             // second nearest would glue the inside of one leg to the other.
@@ -215,11 +319,17 @@ impl ParticleMesh {
             }
         }
 
+        let adjacency = crate::sim::layers::Adjacency::of(n, &tri.triangles);
+        let weights = smooth_weights(&rest, &adjacency, &bones, &bone_weight, &has_bones);
+        let bones: Vec<[u32; INFLUENCES]> = weights.iter().map(|w| w.0).collect();
+        let bone_weight: Vec<[f32; INFLUENCES]> = weights.iter().map(|w| w.1).collect();
         let mut normals = vec![Vec3A::Y; n];
         compute_normals(&rest, &tri.triangles, &mut normals);
         let mut mesh = Self {
             name: name.to_string(),
             collision_offset: params.collision_offset,
+            clearance,
+            shell: Vec::new(),
             params,
             pos: rest.clone(),
             vel: vec![Vec3A::ZERO; n],
@@ -244,6 +354,7 @@ impl ParticleMesh {
             uvs: tri.uvs.clone(),
             normals,
             dynamic: Vec::new(),
+            collide: Vec::new(),
             buried,
             near_spheres: Vec::with_capacity(body.ellipsoids.len()),
             near_ids: Vec::with_capacity(body.ellipsoids.len()),
@@ -275,7 +386,21 @@ impl ParticleMesh {
             self.requested
                 .iter()
                 .zip(&self.is_buried)
-                .map(|(&b, &buried)| if buried { Behaviour::Geometric } else { b }),
+                .map(|(&b, &buried)| {
+                    // A buried free particle has no distance force to hold it inside, and
+                    // gravity would pull it through the body: it follows the skeleton.
+                    if buried && b == Behaviour::Free {
+                        Behaviour::Geometric
+                    } else {
+                        b
+                    }
+                }),
+        );
+        self.shell.clear();
+        self.shell.extend(
+            self.clearance
+                .iter()
+                .map(|&c| c.min(self.params.collision_offset)),
         );
         let behaviour = &self.behaviour;
         let mut springs = unique_edges(&self.triangles);
@@ -302,6 +427,12 @@ impl ParticleMesh {
             .collect();
         self.dynamic = (0..n as u32)
             .filter(|&i| behaviour[i as usize] != Behaviour::Geometric)
+            .collect();
+        self.collide = self
+            .dynamic
+            .iter()
+            .copied()
+            .filter(|&i| !self.is_buried[i as usize])
             .collect();
 
         let structural_springs = springs.len();
@@ -365,15 +496,21 @@ impl ParticleMesh {
     /// The skinned (geometric) position of particle `i`.
     #[inline]
     pub fn skinned(&self, i: usize, skinning: &[Affine3A]) -> Vec3A {
-        let [b0, b1] = self.bones[i];
+        let b = self.bones[i];
         let w = self.bone_weight[i];
         let r = self.rest[i];
-        let p0 = skinning[b0 as usize].transform_point3a(r);
-        if w >= 1.0 {
+        let p0 = skinning[b[0] as usize].transform_point3a(r);
+        if w[0] >= 1.0 {
             return p0;
         }
-        let p1 = skinning[b1 as usize].transform_point3a(r);
-        p0 * w + p1 * (1.0 - w)
+        let mut p = p0 * w[0];
+        for k in 1..INFLUENCES {
+            if w[k] <= 0.0 {
+                break;
+            }
+            p += skinning[b[k] as usize].transform_point3a(r) * w[k];
+        }
+        p
     }
 
     /// Per-particle stability bound on the substep (seconds) for the given integrator, from

@@ -1,6 +1,7 @@
 //! The particle-spring simulation: meshes, the paper's three steps, and the whole world.
 
 pub mod cache;
+pub mod layers;
 pub mod mesh;
 pub mod params;
 pub mod step;

@@ -3,6 +3,9 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+/// The integrator and distance measure belong to the particle core the face shares.
+pub use crate::particles::{DistanceMode, Integrator};
+
 /// How a particle moves.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[repr(u8)]
@@ -17,18 +20,6 @@ pub enum Behaviour {
     Geometric = 2,
 }
 
-/// Time integrator for the spring pass.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub enum Integrator {
-    /// Forward (explicit) Euler, as in the paper: positions advance with the old velocity.
-    ExplicitEuler,
-    /// Semi-implicit (symplectic) Euler: velocity first, then positions with the new velocity.
-    /// Stable for stiffer springs at the same step, so it is the default: a scene that names
-    /// no integrator must not blow up.
-    #[default]
-    SemiImplicitEuler,
-}
-
 /// Which ellipsoids a particle is projected out of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum ProjectionMode {
@@ -38,16 +29,6 @@ pub enum ProjectionMode {
     /// Every ellipsoid of the body, for free particles (sticky ones keep to their parent,
     /// whose distance force holds them).
     All,
-}
-
-/// How distance to an ellipsoid is measured for the distance force and projection.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub enum DistanceMode {
-    /// Radial distance along the ray from the centre (one square root, no iteration).
-    #[default]
-    Fast,
-    /// Exact Euclidean distance and closest point (a bracketed root find).
-    Exact,
 }
 
 /// Solver settings shared by every mesh.
@@ -81,6 +62,12 @@ pub struct SolverParams {
     /// their shells are eased out instead of thrown out (the pre-roll of cloth tools).
     #[serde(deserialize_with = "crate::range::de::settle_frames")]
     pub settle_frames: u32,
+    /// Gauss-Seidel passes of strain limiting per frame, after the projection: each pass
+    /// shortens every structural spring stretched past its mesh's `max_stretch`. Springs
+    /// alone cannot keep a garment from sagging or a joint from stretching within a frame;
+    /// a few passes bring the worst spring back to the limit (0 turns limiting off).
+    #[serde(deserialize_with = "crate::range::de::constraint_iterations")]
+    pub constraint_iterations: u32,
 }
 
 impl Default for SolverParams {
@@ -96,6 +83,7 @@ impl Default for SolverParams {
             spring_step: true,
             projection_step: true,
             settle_frames: 90,
+            constraint_iterations: 8,
         }
     }
 }
@@ -198,10 +186,16 @@ pub struct MeshParams {
     /// Velocity damping of every dynamic particle in 1/s (air resistance, numerical calm).
     #[serde(deserialize_with = "crate::range::de::drag")]
     pub drag: f32,
-    /// Ellipsoids are inflated by this many metres for this mesh's projection, so an outer
-    /// garment stays outside the layers beneath it.
+    /// Ellipsoids are inflated by this many metres for this mesh's projection (never more
+    /// than a particle's own gap from them at rest, see `ParticleMesh::shell`). A rough
+    /// stand-in for the layers beneath; the layer backstop (`layer_gap`) keeps a garment
+    /// outside the actual skin and inner garments.
     #[serde(deserialize_with = "crate::range::de::collision_offset")]
     pub collision_offset: f32,
+    /// Least distance (metres) kept between this mesh and the surface of every inner layer
+    /// (the skin, the garments beneath), measured along the inner surface's normal.
+    #[serde(deserialize_with = "crate::range::de::layer_gap")]
+    pub layer_gap: f32,
     /// Largest allowed spring stretch (length / rest). Springs past it are shortened after
     /// integration, as in Provot's strain limiting; `None` disables it.
     #[serde(deserialize_with = "crate::range::de::max_stretch")]
@@ -228,6 +222,7 @@ impl Default for MeshParams {
             wind_drag: 0.002,
             drag: 0.5,
             collision_offset: 0.0,
+            layer_gap: 0.004,
             max_stretch: None,
             projection: None,
         }
@@ -239,7 +234,7 @@ impl MeshParams {
     /// name of the first bad field and what is expected.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         use crate::range::*;
-        let scalars: [(&'static str, f32, &Limit); 13] = [
+        let scalars: [(&'static str, f32, &Limit); 14] = [
             ("particle_mass", self.particle_mass, &PARTICLE_MASS),
             ("stiffness", self.stiffness, &STIFFNESS),
             ("damping", self.damping, &SPRING_DAMPING),
@@ -253,6 +248,7 @@ impl MeshParams {
             ("wind_drag", self.wind_drag, &WIND_DRAG),
             ("drag", self.drag, &DRAG),
             ("collision_offset", self.collision_offset, &COLLISION_OFFSET),
+            ("layer_gap", self.layer_gap, &LAYER_GAP),
         ];
         for (name, v, limit) in scalars {
             limit.check(v as f64).map_err(|e| (name, e))?;
@@ -279,6 +275,9 @@ impl SolverParams {
         SUBSTEPS
             .check(self.max_substeps as f64)
             .map_err(|e| ("max_substeps", e))?;
+        CONSTRAINT_ITERATIONS
+            .check(self.constraint_iterations as f64)
+            .map_err(|e| ("constraint_iterations", e))?;
         if self.substeps > self.max_substeps {
             return Err((
                 "substeps",

@@ -4,12 +4,12 @@
 use glam::{Affine3A, Mat3A, Vec3A};
 
 use super::mesh::ParticleMesh;
-use super::params::{Behaviour, DistanceMode, Forces, Integrator, ProjectionMode, SolverParams};
+use super::params::{Behaviour, DistanceMode, Forces, ProjectionMode, SolverParams};
 use crate::geometry::ellipsoid::{
     local_closest_point, local_fast_distance, local_level_distance, local_normal,
-    local_radial_project,
 };
 use crate::geometry::EllipsoidFrame;
+use crate::particles;
 
 /// Wind velocity (m/s) at a point and time: the mean wind plus gusts that travel downwind,
 /// made of incommensurate sines so they never visibly repeat.
@@ -55,12 +55,18 @@ pub fn geometric_move(
         }
         // The offset turns by the blend of the binding bones' turns, as the particle's
         // target is the blend of their transforms.
-        let [b0, b1] = mesh.bones[i];
+        let b = mesh.bones[i];
         let w = mesh.bone_weight[i];
         let offset = mesh.pos[i] - old_target;
-        let mut turned = turns[b0 as usize] * offset;
-        if w < 1.0 {
-            turned = turned * w + (turns[b1 as usize] * offset) * (1.0 - w);
+        let mut turned = turns[b[0] as usize] * offset;
+        if w[0] < 1.0 {
+            turned *= w[0];
+            for k in 1..b.len() {
+                if w[k] <= 0.0 {
+                    break;
+                }
+                turned += (turns[b[k] as usize] * offset) * w[k];
+            }
         }
         let carried = t + turned;
         mesh.pos[i] = if behaviour == Behaviour::Free {
@@ -116,24 +122,17 @@ pub fn spring_pass(
         for &i in &mesh.dynamic {
             mesh.force[i as usize] = Vec3A::ZERO;
         }
-        // Springs: Hooke along the axis plus viscous damping of the whole relative velocity.
-        // Damping only along the axis would leave the sideways modes of stretched springs
-        // undamped, and forward Euler amplifies every undamped mode; damping the full relative
-        // velocity keeps the stability bound of `stable_substep` valid for all of them.
-        for (k, &[a, b]) in mesh.springs.iter().enumerate() {
-            let (a, b) = (a as usize, b as usize);
-            let d = mesh.pos[b] - mesh.pos[a];
-            let len2 = d.length_squared();
-            if len2 <= 1e-20 {
-                continue;
-            }
-            let inv_len = len2.sqrt().recip();
-            let stretch = len2 * inv_len - mesh.spring_rest[k];
-            let rel = mesh.vel[b] - mesh.vel[a];
-            let f = d * (mesh.spring_k[k] * stretch * inv_len) + rel * mesh.spring_c[k];
-            mesh.force[a] += f;
-            mesh.force[b] -= f;
-        }
+        // Springs: Hooke along the axis plus viscous damping of the whole relative velocity,
+        // which keeps the stability bound of `stable_substep` valid for every mode.
+        particles::accumulate_springs(
+            &mesh.springs,
+            &mesh.spring_rest,
+            &mesh.spring_k,
+            &mesh.spring_c,
+            &mesh.pos,
+            &mesh.vel,
+            &mut mesh.force,
+        );
         for &i in &mesh.dynamic {
             let i = i as usize;
             let v = mesh.vel[i];
@@ -160,65 +159,63 @@ pub fn spring_pass(
                 }
                 Behaviour::Geometric => {}
             }
-            let a = f * inv_m;
-            match solver.integrator {
-                Integrator::ExplicitEuler => {
-                    mesh.pos[i] += v * h;
-                    mesh.vel[i] = v + a * h;
-                }
-                Integrator::SemiImplicitEuler => {
-                    let nv = v + a * h;
-                    mesh.vel[i] = nv;
-                    mesh.pos[i] += nv * h;
-                }
-            }
+            particles::integrate(
+                solver.integrator,
+                &mut mesh.pos[i],
+                &mut mesh.vel[i],
+                f * inv_m,
+                h,
+            );
         }
     }
 }
 
-/// Provot's strain limiting: shortens springs stretched past `max_stretch`, moving each end in
-/// proportion to its inverse mass (so pinned ends stay put). One Jacobi pass: corrections are
-/// gathered from the current positions into the force scratch and applied together, half
-/// strength so a particle pulled by several springs cannot overshoot. Independent iterations
-/// pipeline well; a Gauss-Seidel pass would wait on each square root in turn.
-pub fn limit_strain(mesh: &mut ParticleMesh) {
+/// One Gauss-Seidel pass of Provot's strain limiting: every structural spring stretched
+/// past `max_stretch` is shortened back to the limit, its ends moving in proportion to
+/// their inverse masses (so a pinned end stays put), and the part of their relative
+/// velocity that would stretch it again is removed (an inelastic impulse, so limiting only
+/// ever takes energy out). Gauss-Seidel rather than Jacobi because a correction reaches
+/// the next spring within the same pass: a stretch spread along a sleeve is gone in a few
+/// passes instead of dozens. Returns whether any spring was corrected.
+pub fn limit_strain(mesh: &mut ParticleMesh) -> bool {
     let Some(max) = mesh.params.max_stretch else {
-        return;
+        return false;
     };
-    for &i in &mesh.dynamic {
-        mesh.force[i as usize] = Vec3A::ZERO;
-    }
-    let max2 = max * max;
     let mut any = false;
     for k in 0..mesh.structural_springs {
         let [a, b] = mesh.springs[k];
         let (a, b) = (a as usize, b as usize);
         let d = mesh.pos[b] - mesh.pos[a];
-        let rest = mesh.spring_rest[k];
+        let limit = mesh.spring_rest[k] * max;
         let len2 = d.length_squared();
-        // Most springs are within the limit; compare squares so they cost no square root.
-        if len2 > rest * rest * max2 {
-            let wa = mesh.inv_mass[a];
-            let wb = mesh.inv_mass[b];
-            let wsum = wa + wb;
-            if wsum > 0.0 {
-                let len = len2.sqrt();
-                let corr = d * (0.5 * (len - rest * max) / (len * wsum));
-                mesh.force[a] += corr * wa;
-                mesh.force[b] -= corr * wb;
-                any = true;
-            }
+        // Most springs are within the limit; compare squares so they cost no root.
+        if len2 <= limit * limit {
+            continue;
         }
-    }
-    if any {
-        for &i in &mesh.dynamic {
-            mesh.pos[i as usize] += mesh.force[i as usize];
+        let wa = mesh.inv_mass[a];
+        let wb = mesh.inv_mass[b];
+        let wsum = wa + wb;
+        if wsum <= 0.0 {
+            continue;
         }
+        let len = len2.sqrt();
+        let dir = d / len;
+        let corr = dir * ((len - limit) / wsum);
+        mesh.pos[a] += corr * wa;
+        mesh.pos[b] -= corr * wb;
+        let sep = (mesh.vel[b] - mesh.vel[a]).dot(dir);
+        if sep > 0.0 {
+            let j = dir * (sep / wsum);
+            mesh.vel[a] += j * wa;
+            mesh.vel[b] -= j * wb;
+        }
+        any = true;
     }
+    any
 }
 
 /// Projects a point out of one ellipsoid inflated by `offset`; returns the corrected point and
-/// outward normal when it was inside.
+/// outward normal when it was inside ([`particles::project_point`]).
 #[inline]
 fn project_out(
     e: &EllipsoidFrame,
@@ -226,16 +223,7 @@ fn project_out(
     p: Vec3A,
     mode: DistanceMode,
 ) -> Option<(Vec3A, Vec3A)> {
-    let radii = e.radii + Vec3A::splat(offset);
-    let q = e.to_local(p);
-    if (q / radii).length_squared() >= 1.0 {
-        return None;
-    }
-    let c = match mode {
-        DistanceMode::Fast => local_radial_project(q, radii),
-        DistanceMode::Exact => local_closest_point(q, radii).1,
-    };
-    Some((e.from_local(c), e.rot * local_normal(c, radii)))
+    particles::project_point(e, offset, p, mode)
 }
 
 /// Step (3): projects every non-geometric particle that penetrates an ellipsoid back to its
@@ -247,12 +235,12 @@ pub fn project(
     mode: ProjectionMode,
     distance: DistanceMode,
 ) {
-    let offset = mesh.collision_offset;
     if mode == ProjectionMode::All {
         gather_near(mesh, ellipsoids);
     }
-    for &i in &mesh.dynamic {
+    for &i in &mesh.collide {
         let i = i as usize;
+        let offset = mesh.shell[i];
         // Sticky particles are held at their distance from the parent by the distance force;
         // pushing them out of neighbouring ellipsoids would fight it at every joint, where
         // skin legitimately lies inside the next part. Only free particles roam the body.
@@ -273,7 +261,8 @@ pub fn project(
                 .zip(&mesh.near_ids)
                 .zip(&mesh.near_inv_radii)
             {
-                // Cheap rejects: bounding sphere, then the inside test without a divide.
+                // Cheap rejects: bounding sphere, then the inside test without a divide
+                // (both for the mesh's full offset, which no particle's shell exceeds).
                 let p = mesh.pos[i];
                 let d = p - Vec3A::from(s.truncate());
                 if d.length_squared() >= s.w {
@@ -301,7 +290,7 @@ pub fn project(
 fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) {
     let mut lo = Vec3A::splat(f32::INFINITY);
     let mut hi = Vec3A::splat(f32::NEG_INFINITY);
-    for &i in &mesh.dynamic {
+    for &i in &mesh.collide {
         let p = mesh.pos[i as usize];
         lo = lo.min(p);
         hi = hi.max(p);
@@ -323,29 +312,15 @@ fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) {
     }
 }
 
-/// Farthest a particle may be from its geometric target before it counts as blown up, in
-/// metres: a skirt hem swings a metre at most.
-pub const MAX_DRIFT_M: f32 = 5.0;
-/// Fastest a particle may move before it counts as blown up, in m/s: a sprinter's hand
-/// moves at about 20 m/s, cloth in a storm at 50.
-pub const MAX_SPEED_M_S: f32 = 200.0;
+pub use crate::particles::{MAX_DRIFT_M, MAX_SPEED_M_S};
 
 /// Replaces non-finite or blown-up particles (farther than [`MAX_DRIFT_M`] from their target
 /// or faster than [`MAX_SPEED_M_S`]) by their geometric target at rest, so one bad value
 /// cannot spread through the springs. Returns how many were replaced.
 pub fn repair_nonfinite(mesh: &mut ParticleMesh) -> u32 {
     let mut bad = 0;
-    let far2 = MAX_DRIFT_M * MAX_DRIFT_M;
-    let fast2 = MAX_SPEED_M_S * MAX_SPEED_M_S;
     for i in 0..mesh.len() {
-        // A huge finite value is as broken as a NaN: cloth or skin metres away from where
-        // the skeleton puts it, or faster than anything a body does, has blown up, and left
-        // alone it would reach infinity a few frames later.
-        let ok = mesh.pos[i].is_finite()
-            && mesh.vel[i].is_finite()
-            && mesh.pos[i].distance_squared(mesh.target[i]) <= far2
-            && mesh.vel[i].length_squared() <= fast2;
-        if !ok {
+        if particles::needs_repair(mesh.pos[i], mesh.vel[i], mesh.target[i]) {
             mesh.pos[i] = mesh.target[i];
             mesh.vel[i] = Vec3A::ZERO;
             bad += 1;
@@ -354,13 +329,17 @@ pub fn repair_nonfinite(mesh: &mut ParticleMesh) -> u32 {
     bad
 }
 
-/// Largest penetration (metres) of a non-geometric particle into its parent ellipsoid.
+/// Largest penetration (metres) of a colliding particle (dynamic and not buried, see
+/// [`ParticleMesh::collide`]) into its parent ellipsoid, beyond the depth it was modelled
+/// at: a particle made a millimetre inside the body is not a collision that failed.
 pub fn max_penetration(mesh: &ParticleMesh, ellipsoids: &[EllipsoidFrame]) -> f32 {
     let mut worst = 0.0f32;
-    for &i in &mesh.dynamic {
-        let e = &ellipsoids[mesh.parent[i as usize] as usize];
-        let d = local_fast_distance(e.to_local(mesh.pos[i as usize]), e.radii);
-        worst = worst.max(-d);
+    for &i in &mesh.collide {
+        let i = i as usize;
+        let e = &ellipsoids[mesh.parent[i] as usize];
+        // The surface it was modelled on: the ellipsoid, shrunk by a negative shell.
+        let radii = e.radii + Vec3A::splat(mesh.shell[i].min(0.0));
+        worst = worst.max(-local_fast_distance(e.to_local(mesh.pos[i]), radii));
     }
     worst
 }

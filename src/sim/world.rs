@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use glam::{Affine3A, Quat, Vec3A};
 
+use super::layers::Backstop;
 use super::mesh::ParticleMesh;
 use super::params::{Forces, SolverParams};
 use super::step;
@@ -45,6 +46,9 @@ pub struct FrameStats {
     pub max_stretch_ratio: f32,
     /// Non-finite particles found (and reset) this frame.
     pub nonfinite: u32,
+    /// Deepest garment particle behind the surface of an inner layer (the skin or a garment
+    /// beneath), in metres: behind the tangent plane of the nearest inner vertex.
+    pub max_layer_penetration_m: f32,
 }
 
 /// A simulated character.
@@ -89,6 +93,16 @@ pub struct World {
     pub mesh_nonfinite: Vec<u32>,
     /// Non-finite face particles reset in the last frame (also in [`FrameStats::nonfinite`]).
     pub face_nonfinite: u32,
+    /// Layer of each mesh (see [`World::set_layers`]).
+    pub mesh_layer: Vec<u32>,
+    /// Mesh indices inside out: the order meshes are stepped in, so a garment is held
+    /// outside its inner layers as they are this frame.
+    order: Vec<u32>,
+    /// Every (outer, inner) pair of meshes whose layers are held apart.
+    pub backstops: Vec<Backstop>,
+    /// Each mesh's deepest particle behind the surface of an inner layer in the last frame,
+    /// metres (measured after the backstop when `diagnostics` is on).
+    pub mesh_layer_penetration: Vec<f32>,
     rotations: Vec<Quat>,
     joint_world: Vec<Affine3A>,
     /// A talking face riding on a joint, stepped with the body.
@@ -142,6 +156,10 @@ impl World {
             mesh_ms: vec![0.0; meshes.len()],
             mesh_nonfinite: vec![0; meshes.len()],
             face_nonfinite: 0,
+            mesh_layer: vec![0; meshes.len()],
+            order: (0..meshes.len() as u32).collect(),
+            backstops: Vec::new(),
+            mesh_layer_penetration: vec![0.0; meshes.len()],
             meshes,
             forces,
             solver,
@@ -172,6 +190,28 @@ impl World {
             };
             *s = need.max(self.solver.substeps).min(self.solver.max_substeps);
         }
+    }
+
+    /// Puts the meshes in layers (one number per mesh, inside out; equal numbers do not
+    /// hold each other apart) and binds every mesh to the meshes of lower layers. A world
+    /// starts with every mesh in layer 0: no layering.
+    pub fn set_layers(&mut self, layers: &[u32]) {
+        self.mesh_layer = (0..self.meshes.len())
+            .map(|k| layers.get(k).copied().unwrap_or(0))
+            .collect();
+        let mut order: Vec<u32> = (0..self.meshes.len() as u32).collect();
+        order.sort_by_key(|&k| self.mesh_layer[k as usize]);
+        self.order = order;
+        self.backstops.clear();
+        for (o, outer) in self.meshes.iter().enumerate() {
+            for (i, inner) in self.meshes.iter().enumerate() {
+                if self.mesh_layer[i] < self.mesh_layer[o] {
+                    self.backstops
+                        .push(Backstop::build(o as u32, outer, i as u32, inner));
+                }
+            }
+        }
+        self.reset();
     }
 
     /// Whether a mesh's stability bound asks for more substeps than `max_substeps` allows.
@@ -207,42 +247,25 @@ impl World {
         }
     }
 
-    /// Simulates the meshes in the current pose, time standing still, so frame 1 starts from
-    /// a settled state. The collision offsets grow from zero to their full value over the
-    /// first half: a garment particle that starts inside its shell is eased out over many
-    /// frames while its springs keep up, where a full-size shell would throw it out radially
-    /// in one and tear the springs around it. Only meshes with a collision offset settle.
-    /// Velocities are zeroed at the end.
+    /// Simulates the meshes in the current pose for `solver.settle_frames` frames, time
+    /// standing still, so frame 1 starts from a settled state: garments hang and fit their
+    /// layers, and the strain limit has relaxed the skin where the first pose bends a joint
+    /// (the pre-roll of cloth tools). Velocities are zeroed at the end.
     pub fn settle(&mut self) {
         let n = self.solver.settle_frames;
-        if n == 0 || !self.solver.projection_step {
+        if n == 0 {
             return;
         }
-        let ramp = (n / 2).max(1);
         // The pose stands still: no bone turns.
         self.bone_turns.fill(glam::Mat3A::IDENTITY);
-        for (mesh, &substeps) in self.meshes.iter_mut().zip(&self.mesh_substeps) {
-            let full = mesh.collision_offset;
-            // A mesh without a shell offset (the skin) has nothing to be eased out of; it
-            // starts on its targets, as the paper's does.
-            if full <= 0.0 {
-                continue;
-            }
-            for k in 1..=n {
-                mesh.collision_offset = full * (k.min(ramp) as f32 / ramp as f32);
-                step_mesh(
-                    mesh,
-                    (&self.bone_turns, &self.skinning),
-                    &self.frames,
-                    &self.forces,
-                    &self.solver,
-                    substeps,
-                    0.0,
-                );
-                step::repair_nonfinite(mesh);
-            }
-            mesh.collision_offset = full;
-            mesh.vel.fill(glam::Vec3A::ZERO);
+        let diagnostics = self.diagnostics;
+        self.diagnostics = false;
+        for _ in 0..n {
+            self.step_meshes(0.0);
+        }
+        self.diagnostics = diagnostics;
+        for m in &mut self.meshes {
+            m.vel.fill(glam::Vec3A::ZERO);
         }
     }
 
@@ -292,36 +315,14 @@ impl World {
             particles: self.particle_count(),
             ..Default::default()
         };
-        for (((mesh, &substeps), mesh_ms), mesh_nonfinite) in self
-            .meshes
-            .iter_mut()
-            .zip(&self.mesh_substeps)
-            .zip(self.mesh_ms.iter_mut())
-            .zip(self.mesh_nonfinite.iter_mut())
-        {
-            let (g, s, p) = step_mesh(
-                mesh,
-                (&self.bone_turns, &self.skinning),
-                &self.frames,
-                &self.forces,
-                &self.solver,
-                substeps,
-                // Wind gusts only need the time to a fraction of a millisecond.
-                t_start as f32,
-            );
-            times.geometric_ms += g;
-            times.springs_ms += s;
-            times.projection_ms += p;
-            *mesh_ms = g + s + p;
-            *mesh_nonfinite = step::repair_nonfinite(mesh);
-            stats.nonfinite += *mesh_nonfinite;
-            if self.diagnostics {
-                stats.max_penetration_m = stats
-                    .max_penetration_m
-                    .max(step::max_penetration(mesh, &self.frames));
-                stats.max_stretch_ratio = stats.max_stretch_ratio.max(step::max_stretch(mesh));
-            }
-        }
+        let (t, mesh_stats) = self.step_meshes(t_start as f32);
+        times.geometric_ms = t.geometric_ms;
+        times.springs_ms = t.springs_ms;
+        times.projection_ms = t.projection_ms;
+        stats.nonfinite = mesh_stats.nonfinite;
+        stats.max_penetration_m = mesh_stats.max_penetration_m;
+        stats.max_stretch_ratio = mesh_stats.max_stretch_ratio;
+        stats.max_layer_penetration_m = mesh_stats.max_layer_penetration_m;
         if let Some(f) = &mut self.face {
             let t = Instant::now();
             f.sim.step();
@@ -337,6 +338,108 @@ impl World {
         }
         stats.times = times;
         stats
+    }
+}
+
+impl World {
+    /// Every mesh through the three steps, inside out, each followed by its backstops
+    /// against the layers beneath and the repair; `t` is the time wind gusts are taken at.
+    /// Returns the stage times and, with `diagnostics`, the frame's mesh statistics.
+    fn step_meshes(&mut self, t: f32) -> (StageTimes, FrameStats) {
+        let mut times = StageTimes::default();
+        let mut stats = FrameStats::default();
+        for o in 0..self.order.len() {
+            let k = self.order[o] as usize;
+            let Some(mesh) = self.meshes.get_mut(k) else {
+                continue;
+            };
+            let (g, s, p) = step_mesh(
+                mesh,
+                (&self.bone_turns, &self.skinning),
+                &self.frames,
+                &self.forces,
+                &self.solver,
+                self.mesh_substeps[k],
+                t,
+            );
+            times.geometric_ms += g;
+            times.springs_ms += s;
+            times.projection_ms += p;
+            // Blown-up particles are repaired before the constraints, which would otherwise
+            // drag their neighbours after them.
+            self.mesh_nonfinite[k] = step::repair_nonfinite(&mut self.meshes[k]);
+            stats.nonfinite += self.mesh_nonfinite[k];
+            let t_layers = Instant::now();
+            let mut layer_depth = 0.0f32;
+            self.constrain(k);
+            let mesh = &self.meshes[k];
+            if self.diagnostics {
+                stats.max_penetration_m = stats
+                    .max_penetration_m
+                    .max(step::max_penetration(mesh, &self.frames));
+                stats.max_stretch_ratio = stats.max_stretch_ratio.max(step::max_stretch(mesh));
+                for b in self.backstops.iter().filter(|b| b.outer as usize == k) {
+                    let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
+                    layer_depth = layer_depth.max(b.depth(outer, inner));
+                }
+                stats.max_layer_penetration_m = stats.max_layer_penetration_m.max(layer_depth);
+            }
+            self.mesh_layer_penetration[k] = layer_depth;
+            let l = ms(t_layers);
+            times.projection_ms += l;
+            self.mesh_ms[k] = g + s + p + l;
+        }
+        (times, stats)
+    }
+}
+
+impl World {
+    /// The constraints of mesh `k` after its three steps: the backstops against its inner
+    /// layers, then passes of strain limiting, each followed by projection and the
+    /// backstops again. Mending a spring can pull a particle back into an ellipsoid or an
+    /// inner layer, and pushing it out again can stretch its springs, so each pass starts
+    /// from where the others left off, until the strain limit has nothing to correct.
+    fn constrain(&mut self, k: usize) {
+        let solver = &self.solver;
+        let mode = self.meshes[k]
+            .params
+            .projection
+            .unwrap_or(solver.projection);
+        let mut rounds = if solver.spring_step {
+            solver.constraint_iterations
+        } else {
+            0
+        };
+        loop {
+            if solver.projection_step {
+                for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
+                    let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
+                    b.apply(outer, inner);
+                }
+            }
+            if rounds == 0 || !step::limit_strain(&mut self.meshes[k]) {
+                break;
+            }
+            rounds -= 1;
+            if solver.projection_step {
+                step::project(&mut self.meshes[k], &self.frames, mode, solver.distance);
+            }
+        }
+    }
+}
+
+/// Mutable access to mesh `outer` beside shared access to a different mesh `inner`.
+fn pair(
+    meshes: &mut [ParticleMesh],
+    outer: usize,
+    inner: usize,
+) -> (&mut ParticleMesh, &ParticleMesh) {
+    if inner < outer {
+        let (lo, hi) = meshes.split_at_mut(outer);
+        (&mut hi[0], &lo[inner])
+    } else {
+        let (lo, hi) = meshes.split_at_mut(inner);
+        (&mut lo[outer], &hi[0])
     }
 }
 
@@ -360,13 +463,13 @@ pub fn step_mesh(
     let t1 = Instant::now();
     if solver.spring_step {
         step::spring_pass(mesh, ellipsoids, forces, solver, substeps, t);
-        step::limit_strain(mesh);
     }
     let t2 = Instant::now();
+    let mode = mesh.params.projection.unwrap_or(solver.projection);
     if solver.projection_step {
-        let mode = mesh.params.projection.unwrap_or(solver.projection);
         step::project(mesh, ellipsoids, mode, solver.distance);
     }
+
     compute_normals(&mesh.pos, &mesh.triangles, &mut mesh.normals);
     let t3 = Instant::now();
     (

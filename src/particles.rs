@@ -1,0 +1,252 @@
+//! The particle-spring core shared by body meshes ([`crate::sim`]) and the face
+//! ([`crate::face`]): spring forces, integration, projection out of an inflated ellipsoid and
+//! the blown-up test, as pure functions over structure-of-arrays slices indexed by `u32`.
+//! Nothing here allocates. It depends on `glam` and [`crate::geometry`] only, so `sim` and
+//! `face` both build on it without depending on each other.
+
+use glam::Vec3A;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::ellipsoid::{local_closest_point, local_normal, local_radial_project};
+use crate::geometry::EllipsoidFrame;
+
+/// Time integrator for the spring pass.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Integrator {
+    /// Forward (explicit) Euler, as in the paper: positions advance with the old velocity.
+    ExplicitEuler,
+    /// Semi-implicit (symplectic) Euler: velocity first, then positions with the new velocity.
+    /// Stable for stiffer springs at the same step, so it is the default: a scene that names
+    /// no integrator must not blow up.
+    #[default]
+    SemiImplicitEuler,
+}
+
+/// How distance to an ellipsoid is measured for the distance force and projection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum DistanceMode {
+    /// Radial distance along the ray from the centre (one square root, no iteration).
+    #[default]
+    Fast,
+    /// Exact Euclidean distance and closest point (a bracketed root find).
+    Exact,
+}
+
+/// Farthest a particle may be from its geometric target before it counts as blown up, in
+/// metres: a skirt hem swings a metre at most.
+pub const MAX_DRIFT_M: f32 = 5.0;
+/// Fastest a particle may move before it counts as blown up, in m/s: a sprinter's hand
+/// moves at about 20 m/s, cloth in a storm at 50.
+pub const MAX_SPEED_M_S: f32 = 200.0;
+
+/// Adds every spring's force to `force` (which the caller clears): Hooke along the axis plus
+/// viscous damping of the whole relative velocity of its ends. Damping only along the axis
+/// would leave the sideways modes of stretched springs undamped, and forward Euler amplifies
+/// every undamped mode; damping the full relative velocity keeps a Gershgorin stability bound
+/// (summed stiffness and summed damping per particle) valid for all of them. `rest`,
+/// `stiffness` (N/m) and `damping` (N·s/m) hold one value per spring; springs shorter than
+/// 1e-10 m have no direction and are skipped.
+#[inline]
+pub fn accumulate_springs(
+    springs: &[[u32; 2]],
+    rest: &[f32],
+    stiffness: &[f32],
+    damping: &[f32],
+    pos: &[Vec3A],
+    vel: &[Vec3A],
+    force: &mut [Vec3A],
+) {
+    debug_assert!(
+        rest.len() == springs.len()
+            && stiffness.len() == springs.len()
+            && damping.len() == springs.len()
+    );
+    for (((&[a, b], &rest), &k), &c) in springs.iter().zip(rest).zip(stiffness).zip(damping) {
+        let (a, b) = (a as usize, b as usize);
+        let d = pos[b] - pos[a];
+        let len2 = d.length_squared();
+        if len2 <= 1e-20 {
+            continue;
+        }
+        let inv_len = len2.sqrt().recip();
+        let stretch = len2 * inv_len - rest;
+        let rel = vel[b] - vel[a];
+        let f = d * (k * stretch * inv_len) + rel * c;
+        force[a] += f;
+        force[b] -= f;
+    }
+}
+
+/// Advances one particle by `h` seconds under acceleration `accel` (its force times its
+/// inverse mass) with the chosen integrator.
+#[inline]
+pub fn integrate(integrator: Integrator, pos: &mut Vec3A, vel: &mut Vec3A, accel: Vec3A, h: f32) {
+    let v = *vel;
+    match integrator {
+        Integrator::ExplicitEuler => {
+            *pos += v * h;
+            *vel = v + accel * h;
+        }
+        Integrator::SemiImplicitEuler => {
+            let nv = v + accel * h;
+            *vel = nv;
+            *pos += nv * h;
+        }
+    }
+}
+
+/// Projects point `p` out of ellipsoid `e` inflated by `offset` (metres), measuring by
+/// `mode`; returns the point on the inflated surface and the outward normal there when `p`
+/// was inside, `None` otherwise.
+#[inline]
+pub fn project_point(
+    e: &EllipsoidFrame,
+    offset: f32,
+    p: Vec3A,
+    mode: DistanceMode,
+) -> Option<(Vec3A, Vec3A)> {
+    let radii = e.radii + Vec3A::splat(offset);
+    let q = e.to_local(p);
+    if (q / radii).length_squared() >= 1.0 {
+        return None;
+    }
+    let c = match mode {
+        DistanceMode::Fast => local_radial_project(q, radii),
+        DistanceMode::Exact => local_closest_point(q, radii).1,
+    };
+    Some((e.from_local(c), e.rot * local_normal(c, radii)))
+}
+
+/// Moves a particle inside ellipsoid `e` inflated by `offset` to its surface (see
+/// [`project_point`]) and removes the inward part of its velocity; returns whether it was
+/// inside.
+#[inline]
+pub fn project_particle(
+    e: &EllipsoidFrame,
+    offset: f32,
+    mode: DistanceMode,
+    pos: &mut Vec3A,
+    vel: &mut Vec3A,
+) -> bool {
+    let Some((c, n)) = project_point(e, offset, *pos, mode) else {
+        return false;
+    };
+    *pos = c;
+    remove_inward(vel, n);
+    true
+}
+
+/// Removes the part of `vel` along `-n` (into a surface with outward normal `n`).
+#[inline]
+pub fn remove_inward(vel: &mut Vec3A, n: Vec3A) {
+    let vn = vel.dot(n);
+    if vn < 0.0 {
+        *vel -= n * vn;
+    }
+}
+
+/// Whether a particle must be repaired: a non-finite position or velocity, or a blown-up one,
+/// farther than [`MAX_DRIFT_M`] from `target` (where the skeleton or the feature points put
+/// it) or faster than [`MAX_SPEED_M_S`]. A huge finite value is as broken as a NaN: cloth or
+/// skin metres away from where it belongs, or faster than anything a body does, has blown up,
+/// and left alone it would reach infinity a few frames later.
+#[inline]
+pub fn needs_repair(pos: Vec3A, vel: Vec3A, target: Vec3A) -> bool {
+    let ok = pos.is_finite()
+        && vel.is_finite()
+        && pos.distance_squared(target) <= MAX_DRIFT_M * MAX_DRIFT_M
+        && vel.length_squared() <= MAX_SPEED_M_S * MAX_SPEED_M_S;
+    !ok
+}
+
+/// Unique undirected edges of a triangle list, sorted: the structural springs of a mesh.
+/// (Set-up only; it allocates the result.)
+pub fn unique_edges(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
+    let mut edges: Vec<[u32; 2]> = Vec::with_capacity(triangles.len() * 3);
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            edges.push([a.min(b), a.max(b)]);
+        }
+    }
+    edges.sort_unstable();
+    edges.dedup();
+    edges
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Ellipsoid;
+    use glam::{Quat, Vec3};
+
+    #[test]
+    fn a_spring_pulls_its_ends_together_and_damps_sideways_motion() {
+        let springs = [[0u32, 1]];
+        let pos = [Vec3A::ZERO, Vec3A::new(2.0, 0.0, 0.0)];
+        // End 1 moves sideways: axis-only damping would ignore it.
+        let vel = [Vec3A::ZERO, Vec3A::new(0.0, 1.0, 0.0)];
+        let mut force = [Vec3A::ZERO; 2];
+        accumulate_springs(&springs, &[1.0], &[10.0], &[0.5], &pos, &vel, &mut force);
+        assert_eq!(force[0], Vec3A::new(10.0, 0.5, 0.0));
+        assert_eq!(force[1], -force[0]);
+    }
+
+    #[test]
+    fn the_integrators_differ_in_which_velocity_moves_the_particle() {
+        let (mut p, mut v) = (Vec3A::ZERO, Vec3A::X);
+        integrate(Integrator::ExplicitEuler, &mut p, &mut v, Vec3A::X, 0.5);
+        assert_eq!(
+            (p, v),
+            (Vec3A::new(0.5, 0.0, 0.0), Vec3A::new(1.5, 0.0, 0.0))
+        );
+        let (mut p, mut v) = (Vec3A::ZERO, Vec3A::X);
+        integrate(Integrator::SemiImplicitEuler, &mut p, &mut v, Vec3A::X, 0.5);
+        assert_eq!(
+            (p, v),
+            (Vec3A::new(0.75, 0.0, 0.0), Vec3A::new(1.5, 0.0, 0.0))
+        );
+    }
+
+    #[test]
+    fn projection_reaches_the_inflated_surface_and_keeps_only_outward_velocity() {
+        let e = EllipsoidFrame::from(&Ellipsoid::new(
+            Vec3::ZERO,
+            Quat::IDENTITY,
+            Vec3::new(1.0, 2.0, 3.0),
+        ));
+        for mode in [DistanceMode::Fast, DistanceMode::Exact] {
+            let (mut p, mut v) = (Vec3A::new(0.5, 0.0, 0.0), Vec3A::new(-1.0, 1.0, 0.0));
+            assert!(project_particle(&e, 0.1, mode, &mut p, &mut v));
+            assert!((p.x - 1.1).abs() < 1e-5, "{p}");
+            assert!(v.x.abs() < 1e-6 && (v.y - 1.0).abs() < 1e-6, "{v}");
+            let (mut q, mut w) = (Vec3A::new(2.0, 0.0, 0.0), Vec3A::NEG_X);
+            assert!(!project_particle(&e, 0.1, mode, &mut q, &mut w));
+            assert_eq!((q, w), (Vec3A::new(2.0, 0.0, 0.0), Vec3A::NEG_X));
+        }
+    }
+
+    #[test]
+    fn blown_up_and_non_finite_particles_need_repair() {
+        let t = Vec3A::ZERO;
+        assert!(!needs_repair(Vec3A::ONE, Vec3A::ONE, t));
+        assert!(needs_repair(Vec3A::splat(f32::NAN), Vec3A::ZERO, t));
+        assert!(needs_repair(Vec3A::ZERO, Vec3A::splat(f32::INFINITY), t));
+        assert!(needs_repair(
+            Vec3A::new(MAX_DRIFT_M * 1.01, 0.0, 0.0),
+            Vec3A::ZERO,
+            t
+        ));
+        assert!(needs_repair(
+            Vec3A::ZERO,
+            Vec3A::new(0.0, MAX_SPEED_M_S * 1.01, 0.0),
+            t
+        ));
+    }
+
+    #[test]
+    fn edges_are_unique_and_sorted() {
+        let e = unique_edges(&[[0, 1, 2], [2, 1, 3]]);
+        assert_eq!(e, vec![[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]]);
+    }
+}

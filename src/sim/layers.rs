@@ -1,0 +1,367 @@
+//! Layering of garments over the skin and over each other: a per-particle backstop against
+//! the current surface of every inner layer, in the manner of a cloth backstop against the
+//! animated body, but against the simulated inner mesh itself.
+//!
+//! Each particle of an outer mesh is bound, at build time, to the nearest vertex of each
+//! inner mesh within [`REACH_M`]. Every frame, after the outer mesh has taken its three
+//! steps, the binding slides to a nearer neighbour if the particle has moved along the
+//! surface (one ring a frame), and the particle is pushed out along that vertex's normal
+//! until it is at least the outer mesh's `layer_gap` in front of the inner surface's tangent
+//! plane. The inner meshes are stepped first, so the surface is this frame's.
+
+use glam::Vec3A;
+
+use super::mesh::unique_edges;
+use super::mesh::ParticleMesh;
+
+/// Farthest (metres) an outer particle may be from an inner vertex at rest to be bound to
+/// it; beyond that the layers do not touch there (a hem far below the trousers).
+pub const REACH_M: f32 = 0.12;
+
+/// Vertex adjacency of a mesh in compressed rows: the neighbours of `v` are
+/// `list[start[v]..start[v + 1]]`.
+#[derive(Clone, Debug, Default)]
+pub struct Adjacency {
+    /// Row starts, one more than there are vertices.
+    pub start: Vec<u32>,
+    /// Neighbour indices.
+    pub list: Vec<u32>,
+}
+
+impl Adjacency {
+    /// Adjacency of the vertices of a triangle list.
+    pub fn of(vertices: usize, triangles: &[[u32; 3]]) -> Self {
+        let edges = unique_edges(triangles);
+        let mut count = vec![0u32; vertices + 1];
+        for &[a, b] in &edges {
+            count[a as usize + 1] += 1;
+            count[b as usize + 1] += 1;
+        }
+        for v in 0..vertices {
+            count[v + 1] += count[v];
+        }
+        let mut fill = count.clone();
+        let mut list = vec![0u32; edges.len() * 2];
+        for &[a, b] in &edges {
+            list[fill[a as usize] as usize] = b;
+            fill[a as usize] += 1;
+            list[fill[b as usize] as usize] = a;
+            fill[b as usize] += 1;
+        }
+        Self { start: count, list }
+    }
+
+    /// Neighbours of `v`.
+    #[inline]
+    pub fn of_vertex(&self, v: usize) -> &[u32] {
+        &self.list[self.start[v] as usize..self.start[v + 1] as usize]
+    }
+}
+
+/// One outer mesh held outside one inner mesh.
+#[derive(Clone, Debug)]
+pub struct Backstop {
+    /// Index of the outer mesh in the world.
+    pub outer: u32,
+    /// Index of the inner mesh.
+    pub inner: u32,
+    /// Bound outer particles (all of them: a paint stroke may make any one dynamic).
+    pub particle: Vec<u32>,
+    /// Nearest inner vertex of each bound particle, updated as the particle slides.
+    pub nearest: Vec<u32>,
+    /// How far in front of the inner surface each bound particle was modelled, metres
+    /// (negative behind it): the backstop keeps a particle no closer than this or the
+    /// mesh's `layer_gap`, whichever is less, so a garment made snug, or with parts
+    /// tucked inside the body, keeps the fit it was made with instead of being thrown out.
+    pub fit: Vec<f32>,
+    /// Per inner vertex, the square of its longest edge at rest: how far from the vertex,
+    /// along its tangent plane, the plane stands for the surface. Past it (beyond the open
+    /// edge of a garment, say) the vertex says nothing about what is behind.
+    pub patch2: Vec<f32>,
+    /// Inner vertices a binding never rests on: buried ones and those on an open edge.
+    pub skip: Vec<bool>,
+    /// The inner mesh's vertex adjacency, for the sliding search.
+    pub adjacency: Adjacency,
+}
+
+impl Backstop {
+    /// Binds the dynamic particles of `outer` to the nearest vertices of `inner` at rest.
+    pub fn build(
+        outer_index: u32,
+        outer: &ParticleMesh,
+        inner_index: u32,
+        inner: &ParticleMesh,
+    ) -> Self {
+        // Buried inner vertices lie inside the body, off the inner surface; on an open edge
+        // (a waistband, a cuff) the tangent plane reaches past the end of the cloth.
+        let skip = skipped(inner);
+        let surface: Vec<Vec3A> = inner
+            .rest
+            .iter()
+            .zip(&skip)
+            .map(|(&p, &b)| if b { Vec3A::splat(f32::INFINITY) } else { p })
+            .collect();
+        let grid = Grid::new(&surface, REACH_M);
+        let mut normals = vec![Vec3A::ZERO; inner.len()];
+        crate::geometry::compute_normals(&inner.rest, &inner.triangles, &mut normals);
+        let mut particle = Vec::new();
+        let mut nearest = Vec::new();
+        let mut fit = Vec::new();
+        for (i, &p) in outer.rest.iter().enumerate() {
+            if let Some(j) = grid.nearest(&surface, p, REACH_M) {
+                particle.push(i as u32);
+                nearest.push(j);
+                fit.push((p - inner.rest[j as usize]).dot(normals[j as usize]));
+            }
+        }
+        let adjacency = Adjacency::of(inner.len(), &inner.triangles);
+        let patch2 = (0..inner.len())
+            .map(|v| {
+                adjacency
+                    .of_vertex(v)
+                    .iter()
+                    .map(|&u| inner.rest[v].distance_squared(inner.rest[u as usize]))
+                    .fold(0.0f32, f32::max)
+            })
+            .collect();
+        Self {
+            outer: outer_index,
+            inner: inner_index,
+            particle,
+            nearest,
+            fit,
+            patch2,
+            skip,
+            adjacency,
+        }
+    }
+
+    /// Slides each binding to its nearest vertex and pushes every outer particle that is
+    /// closer than `gap` to the inner surface (or behind it) out along the inner normal,
+    /// removing the velocity that carries it inwards relative to the inner surface.
+    /// Returns the largest depth found behind the inner surface before the push, metres.
+    pub fn apply(&mut self, outer: &mut ParticleMesh, inner: &ParticleMesh) -> f32 {
+        let gap = outer.params.layer_gap;
+        let reach2 = REACH_M * REACH_M;
+        let mut deepest = 0.0f32;
+        for ((&i, j), &fit) in self
+            .particle
+            .iter()
+            .zip(self.nearest.iter_mut())
+            .zip(&self.fit)
+        {
+            let i = i as usize;
+            // Geometric particles follow the skeleton, whatever the layers.
+            if outer.inv_mass[i] == 0.0 {
+                continue;
+            }
+            let p = outer.pos[i];
+            *j = slide(&self.adjacency, &self.skip, &inner.pos, p, *j);
+            let q = inner.pos[*j as usize];
+            let r = p - q;
+            if r.length_squared() > reach2 {
+                continue;
+            }
+            let n = inner.normals[*j as usize];
+            let d = r.dot(n);
+            let keep = gap.min(fit);
+            if d >= keep || r.length_squared() - d * d > self.patch2[*j as usize] {
+                continue;
+            }
+            deepest = deepest.max(fit.min(0.0) - d);
+            outer.pos[i] = p + n * (keep - d);
+            let vn = (outer.vel[i] - inner.vel[*j as usize]).dot(n);
+            if vn < 0.0 {
+                outer.vel[i] -= n * vn;
+            }
+        }
+        deepest
+    }
+
+    /// Largest depth (metres) of a bound dynamic outer particle behind the inner surface
+    /// (behind the tangent plane of its nearest inner vertex, within [`REACH_M`] of it),
+    /// beyond the depth it was modelled at: a part made tucked inside the body is not a
+    /// layer gone through.
+    pub fn depth(&self, outer: &ParticleMesh, inner: &ParticleMesh) -> f32 {
+        let reach2 = REACH_M * REACH_M;
+        let mut deepest = 0.0f32;
+        for ((&i, &j), &fit) in self.particle.iter().zip(&self.nearest).zip(&self.fit) {
+            if outer.inv_mass[i as usize] == 0.0 {
+                continue;
+            }
+            let r = outer.pos[i as usize] - inner.pos[j as usize];
+            let d = r.dot(inner.normals[j as usize]);
+            let r2 = r.length_squared();
+            if r2 <= reach2 && r2 - d * d <= self.patch2[j as usize] {
+                deepest = deepest.max(fit.min(0.0) - d);
+            }
+        }
+        deepest
+    }
+}
+
+/// Which inner vertices are buried or lie on an open edge (an edge of one triangle only).
+fn skipped(inner: &ParticleMesh) -> Vec<bool> {
+    let mut skip = inner.is_buried.clone();
+    let mut edges: Vec<[u32; 2]> = Vec::with_capacity(inner.triangles.len() * 3);
+    for t in &inner.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            edges.push([a.min(b), a.max(b)]);
+        }
+    }
+    edges.sort_unstable();
+    let mut k = 0;
+    while k < edges.len() {
+        let mut e = k + 1;
+        while e < edges.len() && edges[e] == edges[k] {
+            e += 1;
+        }
+        if e - k == 1 {
+            for v in edges[k] {
+                if let Some(s) = skip.get_mut(v as usize) {
+                    *s = true;
+                }
+            }
+        }
+        k = e;
+    }
+    skip
+}
+
+/// Moves a binding to whichever neighbour of its vertex is nearer to `p`, repeatedly for
+/// a few rings: a particle slides a centimetre or two along the body in a frame at most.
+#[inline]
+fn slide(adj: &Adjacency, skip: &[bool], pos: &[Vec3A], p: Vec3A, mut j: u32) -> u32 {
+    let mut best = pos[j as usize].distance_squared(p);
+    for _ in 0..4 {
+        let mut moved = false;
+        for &k in adj.of_vertex(j as usize) {
+            if skip[k as usize] {
+                continue;
+            }
+            let d = pos[k as usize].distance_squared(p);
+            if d < best {
+                best = d;
+                j = k;
+                moved = true;
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    j
+}
+
+/// A uniform grid over points for nearest-point queries at build time, as sorted cell keys
+/// (no hash map), so binding a large garment to a large body is not quadratic.
+struct Grid {
+    cell: f32,
+    origin: Vec3A,
+    /// (cell key, point index), sorted by key.
+    entries: Vec<(u64, u32)>,
+}
+
+impl Grid {
+    fn new(points: &[Vec3A], cell: f32) -> Self {
+        let origin = points
+            .iter()
+            .fold(Vec3A::splat(f32::INFINITY), |a, &p| a.min(p));
+        let mut g = Self {
+            cell,
+            origin,
+            entries: Vec::with_capacity(points.len()),
+        };
+        for (k, &p) in points.iter().enumerate() {
+            if let Some(c) = g.coords(p) {
+                g.entries.push((key(c), k as u32));
+            }
+        }
+        g.entries.sort_unstable();
+        g
+    }
+
+    fn coords(&self, p: Vec3A) -> Option<[i64; 3]> {
+        let c = ((p - self.origin) / self.cell).floor();
+        if !c.is_finite() || c.abs().max_element() > 1e6 {
+            return None;
+        }
+        Some([c.x as i64, c.y as i64, c.z as i64])
+    }
+
+    /// Nearest point within `reach` of `p`, if any.
+    fn nearest(&self, points: &[Vec3A], p: Vec3A, reach: f32) -> Option<u32> {
+        let c = self.coords(p)?;
+        let mut best = (reach * reach, None);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let cc = [c[0] + dx, c[1] + dy, c[2] + dz];
+                    if cc.iter().any(|&v| v < 0) {
+                        continue;
+                    }
+                    let k = key(cc);
+                    let from = self.entries.partition_point(|e| e.0 < k);
+                    for &(ek, i) in &self.entries[from..] {
+                        if ek != k {
+                            break;
+                        }
+                        let d = points[i as usize].distance_squared(p);
+                        if d <= best.0 {
+                            best = (d, Some(i));
+                        }
+                    }
+                }
+            }
+        }
+        best.1
+    }
+}
+
+/// Packs non-negative cell coordinates (each below 2²¹) into one sortable key.
+fn key(c: [i64; 3]) -> u64 {
+    let m = (1u64 << 21) - 1;
+    ((c[0] as u64 & m) << 42) | ((c[1] as u64 & m) << 21) | (c[2] as u64 & m)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn grid_finds_the_nearest_point_like_a_search_of_all() {
+        let pts: Vec<Vec3A> = (0..500)
+            .map(|k| {
+                let t = k as f32 * 0.37;
+                Vec3A::new(t.sin() * 0.3, (t * 0.7).cos() * 0.5, (t * 1.3).sin() * 0.2)
+            })
+            .collect();
+        let grid = Grid::new(&pts, 0.1);
+        for k in 0..200 {
+            let t = k as f32 * 0.91;
+            let q = Vec3A::new(t.cos() * 0.3, (t * 0.3).sin() * 0.5, (t * 2.1).cos() * 0.2);
+            let brute = (0..pts.len())
+                .filter(|&i| pts[i].distance(q) <= 0.1)
+                .min_by(|&a, &b| pts[a].distance(q).total_cmp(&pts[b].distance(q)));
+            let found = grid.nearest(&pts, q, 0.1).map(|i| i as usize);
+            match (brute, found) {
+                (Some(a), Some(b)) => {
+                    assert!((pts[a].distance(q) - pts[b].distance(q)).abs() < 1e-6)
+                }
+                (a, b) => assert_eq!(a, b),
+            }
+        }
+    }
+
+    #[test]
+    fn adjacency_lists_each_edge_both_ways() {
+        let adj = Adjacency::of(4, &[[0, 1, 2], [2, 1, 3]]);
+        let mut n1 = adj.of_vertex(1).to_vec();
+        n1.sort_unstable();
+        assert_eq!(n1, vec![0, 2, 3]);
+        assert_eq!(adj.of_vertex(0).len(), 2);
+        assert_eq!(adj.of_vertex(3).len(), 2);
+    }
+}
