@@ -923,7 +923,7 @@ fn sticky_params() -> drape::sim::MeshParams {
         distance_damping: 0.6,
         drag: 0.5,
         // Skin stretches over a bending joint; the limit spreads it over the neighbours.
-        max_stretch: Some(1.15),
+        max_stretch: Some(1.08),
         ..Default::default()
     }
 }

@@ -42,6 +42,9 @@ pub struct Presenter {
     /// A paint brush outline to draw: centre and radius, metres.
     pub brush: Option<(Vec3, f32)>,
     colors: Vec<Vec<[f32; 3]>>,
+    /// Vertex normals of each mesh for drawing, from its current positions: the simulation
+    /// keeps normals only where it needs them (wind, layers beneath others).
+    normals: Vec<Vec<glam::Vec3A>>,
     scratch: Vec<f32>,
     face: FaceDraw,
     /// Draw the face (when the scene has one).
@@ -269,6 +272,7 @@ impl Presenter {
             show_skeleton: false,
             brush: None,
             colors: vec![Vec::new(); world.meshes.len()],
+            normals: vec![Vec::new(); world.meshes.len()],
             scratch: Vec::new(),
             face_visible: scene.file.face.as_ref().is_some_and(|f| f.visible),
             face_overlays: false,
@@ -372,14 +376,19 @@ impl Presenter {
                 );
             }
         }
+        self.normals.resize_with(world.meshes.len(), Vec::new);
+        for (m, n) in world.meshes.iter().zip(&mut self.normals) {
+            n.resize(m.len(), glam::Vec3A::Y);
+            crate::geometry::compute_normals(&m.pos, &m.triangles, n);
+        }
         let mut frames: Vec<MeshFrame<'_>> = world
             .meshes
             .iter()
-            .zip(&self.colors)
+            .zip(self.colors.iter().zip(&self.normals))
             .enumerate()
-            .map(|(k, (m, c))| MeshFrame {
+            .map(|(k, (m, (c, n)))| MeshFrame {
                 positions: &m.pos,
-                normals: &m.normals,
+                normals: n,
                 visible: self.visible.get(k).copied().unwrap_or(true),
                 vertex_colors: (c.len() == m.len()).then_some(c.as_slice()),
             })
@@ -492,6 +501,12 @@ pub fn follow_shift(world: &World) -> Vec3 {
     Vec3::new(r.x - r0.x, 0.0, r.z - r0.z)
 }
 
+/// What turns a point in scene coordinates into the world's (which follow the character in
+/// whole metres, see `World::origin`): a camera fixed in the scene adds it.
+pub fn origin_shift(world: &World) -> Vec3 {
+    -world.origin.as_vec3()
+}
+
 /// The scene's camera for the world's current pose: when `follow` is set, eye and target keep
 /// their offset to the character's root as it walks.
 pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
@@ -499,7 +514,7 @@ pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
     let shift = if c.follow {
         follow_shift(world)
     } else {
-        Vec3::ZERO
+        origin_shift(world)
     };
     Camera {
         eye: c.eye + shift,

@@ -1,6 +1,6 @@
 //! Keyframed motion clips: per-joint rotations and a root translation, sampled with slerp.
 
-use glam::{Quat, Vec3A};
+use glam::{DVec3, Quat, Vec3A};
 
 /// A keyframed clip. Keys are evenly spaced at `fps`; rotations are stored frame-major
 /// (`rotations[frame * joints + joint]`).
@@ -54,12 +54,13 @@ impl Clip {
     }
 
     /// Samples the clip at time `t` (seconds) into `rotations` (one per joint) and returns the
-    /// root translation. Allocates nothing.
-    pub fn sample(&self, t: f64, rotations: &mut [Quat]) -> Vec3A {
+    /// root translation, in f64: a looping walk travels kilometres in an hour, where f32
+    /// keeps only a quarter of a millimetre. Allocates nothing.
+    pub fn sample(&self, t: f64, rotations: &mut [Quat]) -> DVec3 {
         let n = self.frames();
         if n == 0 {
             rotations.fill(Quat::IDENTITY);
-            return Vec3A::ZERO;
+            return DVec3::ZERO;
         }
         // Whole cycles are taken off in f64, so the key time keeps full f32 precision however
         // long the clip has played.
@@ -94,6 +95,7 @@ impl Clip {
         if k1 < k0 {
             p1 += travel;
         }
-        p0.lerp(p1, a) + travel * cycles as f32
+        DVec3::from(glam::Vec3::from(p0.lerp(p1, a)))
+            + DVec3::from(glam::Vec3::from(travel)) * cycles
     }
 }

@@ -19,6 +19,8 @@ pub struct FrameCache {
     data: Vec<Vec3>,
     /// Per frame: simulation time, seconds.
     times: Vec<f64>,
+    /// `World::origin` of each frame: positions are stored relative to it.
+    origins: Vec<glam::DVec3>,
     /// Most frames kept; later frames are simulated but not cached.
     capacity: usize,
 }
@@ -33,6 +35,7 @@ impl FrameCache {
             particles,
             data: Vec::new(),
             times: Vec::new(),
+            origins: Vec::new(),
             capacity: (max_bytes / per_frame).max(1),
         }
     }
@@ -54,7 +57,8 @@ impl FrameCache {
 
     /// Memory held by the cached state, in bytes.
     pub fn bytes(&self) -> usize {
-        self.data.len() * std::mem::size_of::<Vec3>() + self.times.len() * 4
+        self.data.len() * std::mem::size_of::<Vec3>()
+            + self.times.len() * (std::mem::size_of::<f64>() + std::mem::size_of::<glam::DVec3>())
     }
 
     /// Whether `frame` can be restored.
@@ -84,6 +88,7 @@ impl FrameCache {
             self.data.extend(f.sim.vel.iter().map(|&v| Vec3::from(v)));
         }
         self.times.push(world.time);
+        self.origins.push(world.origin);
         true
     }
 
@@ -98,6 +103,7 @@ impl FrameCache {
         let base = f * 2 * n;
         let (pos, vel) = self.data[base..base + 2 * n].split_at(n);
         world.time = self.times[f];
+        world.origin = self.origins[f];
         world.frame = frame;
         world.pose(world.time);
         let mut offset = 0;
@@ -131,12 +137,14 @@ impl FrameCache {
     pub fn invalidate_after(&mut self, frame: u64) {
         let keep = (frame as usize + 1).min(self.len());
         self.times.truncate(keep);
+        self.origins.truncate(keep);
         self.data.truncate(keep * 2 * self.particles);
     }
 
     /// Forgets everything.
     pub fn clear(&mut self) {
         self.times.clear();
+        self.origins.clear();
         self.data.clear();
     }
 }

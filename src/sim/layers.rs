@@ -18,6 +18,9 @@ use super::mesh::ParticleMesh;
 /// it; beyond that the layers do not touch there (a hem far below the trousers).
 pub const REACH_M: f32 = 0.12;
 
+/// Longest push (metres) one application of a backstop gives a particle.
+pub const MAX_PUSH_M: f32 = 0.005;
+
 /// Vertex adjacency of a mesh in compressed rows: the neighbours of `v` are
 /// `list[start[v]..start[v + 1]]`.
 #[derive(Clone, Debug, Default)]
@@ -78,8 +81,14 @@ pub struct Backstop {
     /// along its tangent plane, the plane stands for the surface. Past it (beyond the open
     /// edge of a garment, say) the vertex says nothing about what is behind.
     pub patch2: Vec<f32>,
-    /// Inner vertices a binding never rests on: buried ones and those on an open edge.
+    /// Per outer particle, its binding (index into `particle`), or `u32::MAX`.
+    pub binding_of: Vec<u32>,
+    /// Inner vertices a binding never rests on: the buried ones, inside the body, and those
+    /// whose normal faces into it.
     pub skip: Vec<bool>,
+    /// Inner vertices on an open edge (a waistband, a cuff): past the edge, their tangent
+    /// plane says nothing about what is behind it.
+    pub boundary: Vec<bool>,
     /// The inner mesh's vertex adjacency, for the sliding search.
     pub adjacency: Adjacency,
 }
@@ -87,14 +96,24 @@ pub struct Backstop {
 impl Backstop {
     /// Binds the dynamic particles of `outer` to the nearest vertices of `inner` at rest.
     pub fn build(
-        outer_index: u32,
-        outer: &ParticleMesh,
-        inner_index: u32,
-        inner: &ParticleMesh,
+        (outer_index, outer): (u32, &ParticleMesh),
+        (inner_index, inner): (u32, &ParticleMesh),
+        body: &[crate::geometry::Ellipsoid],
     ) -> Self {
-        // Buried inner vertices lie inside the body, off the inner surface; on an open edge
-        // (a waistband, a cuff) the tangent plane reaches past the end of the cloth.
-        let skip = skipped(inner);
+        let boundary = open_edges(inner);
+        let mut normals = vec![Vec3A::ZERO; inner.len()];
+        crate::geometry::compute_normals(&inner.rest, &inner.triangles, &mut normals);
+        // Buried inner vertices lie inside the body, off the inner surface; one whose normal
+        // faces into the body (where two tubes of a garment cross inside it) would push the
+        // layer above inwards.
+        let skip: Vec<bool> = (0..inner.len())
+            .map(|j| {
+                let facing = body
+                    .get(inner.parent[j] as usize)
+                    .map_or(1.0, |e| normals[j].dot(e.normal(inner.rest[j])));
+                inner.is_buried[j] || facing < 0.2
+            })
+            .collect();
         let surface: Vec<Vec3A> = inner
             .rest
             .iter()
@@ -102,8 +121,6 @@ impl Backstop {
             .map(|(&p, &b)| if b { Vec3A::splat(f32::INFINITY) } else { p })
             .collect();
         let grid = Grid::new(&surface, REACH_M);
-        let mut normals = vec![Vec3A::ZERO; inner.len()];
-        crate::geometry::compute_normals(&inner.rest, &inner.triangles, &mut normals);
         let mut particle = Vec::new();
         let mut nearest = Vec::new();
         let mut fit = Vec::new();
@@ -124,7 +141,12 @@ impl Backstop {
                     .fold(0.0f32, f32::max)
             })
             .collect();
+        let mut binding_of = vec![u32::MAX; outer.len()];
+        for (b, &i) in particle.iter().enumerate() {
+            binding_of[i as usize] = b as u32;
+        }
         Self {
+            binding_of,
             outer: outer_index,
             inner: inner_index,
             particle,
@@ -132,6 +154,7 @@ impl Backstop {
             fit,
             patch2,
             skip,
+            boundary,
             adjacency,
         }
     }
@@ -139,43 +162,59 @@ impl Backstop {
     /// Slides each binding to its nearest vertex and pushes every outer particle that is
     /// closer than `gap` to the inner surface (or behind it) out along the inner normal,
     /// removing the velocity that carries it inwards relative to the inner surface.
-    /// Returns the largest depth found behind the inner surface before the push, metres.
-    pub fn apply(&mut self, outer: &mut ParticleMesh, inner: &ParticleMesh) -> f32 {
-        let gap = outer.params.layer_gap;
-        let reach2 = REACH_M * REACH_M;
-        let mut deepest = 0.0f32;
-        for ((&i, j), &fit) in self
-            .particle
-            .iter()
-            .zip(self.nearest.iter_mut())
-            .zip(&self.fit)
-        {
-            let i = i as usize;
-            // Geometric particles follow the skeleton, whatever the layers.
-            if outer.inv_mass[i] == 0.0 {
-                continue;
-            }
-            let p = outer.pos[i];
-            *j = slide(&self.adjacency, &self.skip, &inner.pos, p, *j);
-            let q = inner.pos[*j as usize];
-            let r = p - q;
-            if r.length_squared() > reach2 {
-                continue;
-            }
-            let n = inner.normals[*j as usize];
-            let d = r.dot(n);
-            let keep = gap.min(fit);
-            if d >= keep || r.length_squared() - d * d > self.patch2[*j as usize] {
-                continue;
-            }
-            deepest = deepest.max(fit.min(0.0) - d);
-            outer.pos[i] = p + n * (keep - d);
-            let vn = (outer.vel[i] - inner.vel[*j as usize]).dot(n);
-            if vn < 0.0 {
-                outer.vel[i] -= n * vn;
+    pub fn apply(&mut self, outer: &mut ParticleMesh, inner: &ParticleMesh) {
+        for b in 0..self.particle.len() {
+            self.hold(b, outer, inner);
+        }
+    }
+
+    /// [`Backstop::apply`] for the particles the outer mesh's last strain-limiting pass
+    /// moved (`ParticleMesh::touched`), the only ones that can have moved behind the inner
+    /// surface since the last full application.
+    pub fn apply_touched(&mut self, outer: &mut ParticleMesh, inner: &ParticleMesh) {
+        for k in 0..outer.touched.len() {
+            let b = self.binding_of[outer.touched[k] as usize];
+            if b != u32::MAX {
+                self.hold(b as usize, outer, inner);
             }
         }
-        deepest
+    }
+
+    /// Binding `b`: slides it and pushes its particle out if needed.
+    #[inline]
+    fn hold(&mut self, b: usize, outer: &mut ParticleMesh, inner: &ParticleMesh) {
+        let i = self.particle[b] as usize;
+        // Geometric particles follow the skeleton, whatever the layers.
+        if outer.inv_mass[i] == 0.0 {
+            return;
+        }
+        let p = outer.pos[i];
+        let j = slide(&self.adjacency, &self.skip, &inner.pos, p, self.nearest[b]);
+        self.nearest[b] = j;
+        let j = j as usize;
+        let r = p - inner.pos[j];
+        let r2 = r.length_squared();
+        if r2 > REACH_M * REACH_M {
+            return;
+        }
+        let n = inner.normals[j];
+        let d = r.dot(n);
+        let fit = self.fit[b];
+        let keep = outer.params.layer_gap.min(fit);
+        if d >= keep
+            || r2 - d * d > self.patch2[j]
+            || past_edge((&self.adjacency, &self.boundary), inner, j, (r, n, d))
+        {
+            return;
+        }
+        // A binding gone wrong (a vertex of the far side of a thin part, a fold) could ask
+        // for a long push; no real layer goes through by more than a few millimetres in a
+        // frame, so the push is capped and a genuine one completes over the next frames.
+        outer.pos[i] = p + n * (keep - d).min(MAX_PUSH_M);
+        let vn = (outer.vel[i] - inner.vel[j]).dot(n);
+        if vn < 0.0 {
+            outer.vel[i] -= n * vn;
+        }
     }
 
     /// Largest depth (metres) of a bound dynamic outer particle behind the inner surface
@@ -192,7 +231,15 @@ impl Backstop {
             let r = outer.pos[i as usize] - inner.pos[j as usize];
             let d = r.dot(inner.normals[j as usize]);
             let r2 = r.length_squared();
-            if r2 <= reach2 && r2 - d * d <= self.patch2[j as usize] {
+            if r2 <= reach2
+                && r2 - d * d <= self.patch2[j as usize]
+                && !past_edge(
+                    (&self.adjacency, &self.boundary),
+                    inner,
+                    j as usize,
+                    (r, inner.normals[j as usize], d),
+                )
+            {
                 deepest = deepest.max(fit.min(0.0) - d);
             }
         }
@@ -200,9 +247,31 @@ impl Backstop {
     }
 }
 
-/// Which inner vertices are buried or lie on an open edge (an edge of one triangle only).
-fn skipped(inner: &ParticleMesh) -> Vec<bool> {
-    let mut skip = inner.is_buried.clone();
+/// Whether a particle at `r` from inner vertex `j` (normal `n`, height `d` above its
+/// tangent plane) lies beyond the open edge `j` is on: its offset along the plane points
+/// away from the vertex's neighbours, off the cloth.
+#[inline]
+fn past_edge(
+    (adjacency, boundary): (&Adjacency, &[bool]),
+    inner: &ParticleMesh,
+    j: usize,
+    (r, n, d): (Vec3A, Vec3A, f32),
+) -> bool {
+    if !boundary[j] {
+        return false;
+    }
+    let around = adjacency.of_vertex(j);
+    let mut centre = Vec3A::ZERO;
+    for &k in around {
+        centre += inner.pos[k as usize];
+    }
+    let inward = centre / around.len().max(1) as f32 - inner.pos[j];
+    (r - n * d).dot(inward) < 0.0
+}
+
+/// Which vertices lie on an open edge (an edge of one triangle only).
+fn open_edges(inner: &ParticleMesh) -> Vec<bool> {
+    let mut skip = vec![false; inner.len()];
     let mut edges: Vec<[u32; 2]> = Vec::with_capacity(inner.triangles.len() * 3);
     for t in &inner.triangles {
         for k in 0..3 {

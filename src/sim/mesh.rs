@@ -82,7 +82,9 @@ pub struct ParticleMesh {
     pub triangles: Vec<[u32; 3]>,
     /// Texture coordinates (may be empty).
     pub uvs: Vec<glam::Vec2>,
-    /// Vertex normals, refreshed every frame.
+    /// Vertex normals: refreshed every frame where the simulation needs them (wind on free
+    /// particles, a mesh beneath another layer), otherwise as of the last reset. Drawing
+    /// computes its own.
     pub normals: Vec<Vec3A>,
     /// Indices of particles that are not geometric, so the force and projection passes skip
     /// pinned particles without a branch per particle.
@@ -101,6 +103,31 @@ pub struct ParticleMesh {
     /// garment fits its shells as it was made and is not thrown outwards at the first frame
     /// where it was modelled closer to the body than the offset.
     pub shell: Vec<f32>,
+    /// Structural springs of each particle in compressed rows: those of particle `i` are
+    /// `particle_springs[spring_start[i]..spring_start[i + 1]]`.
+    pub spring_start: Vec<u32>,
+    /// See `spring_start`.
+    pub particle_springs: Vec<u32>,
+    /// Long-range attachments: free particles tethered to their nearest anchor (a sticky or
+    /// geometric particle), by the shortest path along the structural springs at rest.
+    pub tether_particle: Vec<u32>,
+    /// The anchor of each tethered particle.
+    pub tether_anchor: Vec<u32>,
+    /// Rest length of the path from each tethered particle to its anchor, metres.
+    pub tether_length: Vec<f32>,
+    /// Scratch of the strain limit: the particles its last pass moved.
+    pub touched: Vec<u32>,
+    /// Scratch of the strain limit: the springs a pass checks.
+    pub todo: Vec<u32>,
+    /// Scratch of the strain limit: pass stamps per particle and per spring, and the
+    /// current stamp, so a pass marks what it has seen without clearing an array.
+    pub particle_stamp: Vec<u32>,
+    /// See `particle_stamp`.
+    pub spring_stamp: Vec<u32>,
+    /// See `particle_stamp`.
+    pub stamp: u32,
+    /// Whether any particle is free (and so feels the wind, which needs normals).
+    pub has_free: bool,
     /// Particles found inside an ellipsoid at rest (see `is_buried`).
     pub buried: usize,
     /// Scratch for projection against every ellipsoid: bounding spheres (centre, squared
@@ -138,6 +165,24 @@ pub fn bend_pairs(triangles: &[[u32; 3]]) -> Vec<[u32; 2]> {
     out.sort_unstable();
     out.dedup();
     out
+}
+
+/// A Dijkstra queue entry, nearest first.
+#[derive(PartialEq)]
+struct Near(f32, u32);
+
+impl Eq for Near {}
+
+impl PartialOrd for Near {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Near {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
+    }
 }
 
 /// Skinning weights smoothed along the mesh: starting from each particle's blend across its
@@ -356,6 +401,17 @@ impl ParticleMesh {
             dynamic: Vec::new(),
             collide: Vec::new(),
             buried,
+            has_free: false,
+            spring_start: Vec::new(),
+            particle_springs: Vec::new(),
+            touched: Vec::new(),
+            todo: Vec::new(),
+            tether_particle: Vec::new(),
+            tether_anchor: Vec::new(),
+            tether_length: Vec::new(),
+            particle_stamp: Vec::new(),
+            spring_stamp: Vec::new(),
+            stamp: 0,
             near_spheres: Vec::with_capacity(body.ellipsoids.len()),
             near_ids: Vec::with_capacity(body.ellipsoids.len()),
             near_inv_radii: Vec::with_capacity(body.ellipsoids.len()),
@@ -403,6 +459,7 @@ impl ParticleMesh {
                 .map(|&c| c.min(self.params.collision_offset)),
         );
         let behaviour = &self.behaviour;
+        self.has_free = behaviour.contains(&Behaviour::Free);
         let mut springs = unique_edges(&self.triangles);
         // Mass grows with a particle's spring count (`particle_mass` is for six springs, a
         // regular grid vertex), so a pole with many springs is no stiffer per kilogram than
@@ -461,6 +518,92 @@ impl ParticleMesh {
         self.spring_k = spring_k;
         self.spring_c = spring_c;
         self.structural_springs = structural_springs;
+        self.index_springs();
+        self.tethers();
+    }
+
+    /// Each particle's structural springs in compressed rows, and the strain limit's
+    /// scratch, sized once here so its passes allocate nothing.
+    fn index_springs(&mut self) {
+        let n = self.len();
+        let structural_springs = self.structural_springs;
+        let springs = &self.springs;
+        let mut start = vec![0u32; n + 1];
+        for &[a, b] in &springs[..structural_springs] {
+            start[a as usize + 1] += 1;
+            start[b as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; 2 * structural_springs];
+        for (k, &[a, b]) in springs[..structural_springs].iter().enumerate() {
+            for v in [a, b] {
+                list[fill[v as usize] as usize] = k as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        self.spring_start = start;
+        self.particle_springs = list;
+        self.touched = Vec::with_capacity(n);
+        self.todo = Vec::with_capacity(structural_springs);
+        self.particle_stamp = vec![0; n];
+        self.spring_stamp = vec![0; structural_springs];
+        self.stamp = 0;
+    }
+
+    /// Long-range attachments (as game cloth solvers use against sagging): every free
+    /// particle is tethered to the anchor (a sticky or geometric particle) nearest to it
+    /// along the structural springs at rest, found by one Dijkstra search from all anchors
+    /// at once. A tether cannot make cloth hang farther from where it is held than the
+    /// cloth's own length allows, however many springs lie between: the stretch of a long
+    /// hanging column is mended in one pass instead of one spring per pass.
+    fn tethers(&mut self) {
+        self.tether_particle.clear();
+        self.tether_anchor.clear();
+        self.tether_length.clear();
+        if self.params.max_stretch.is_none() {
+            return;
+        }
+        let n = self.len();
+        let mut dist = vec![f32::INFINITY; n];
+        let mut anchor = vec![u32::MAX; n];
+        let mut heap = std::collections::BinaryHeap::new();
+        for i in 0..n {
+            if self.behaviour[i] != Behaviour::Free {
+                dist[i] = 0.0;
+                anchor[i] = i as u32;
+                heap.push(Near(0.0, i as u32));
+            }
+        }
+        while let Some(Near(d, v)) = heap.pop() {
+            let v = v as usize;
+            if d > dist[v] {
+                continue;
+            }
+            let (from, to) = (
+                self.spring_start[v] as usize,
+                self.spring_start[v + 1] as usize,
+            );
+            for &k in &self.particle_springs[from..to] {
+                let [a, b] = self.springs[k as usize];
+                let u = if a as usize == v { b } else { a } as usize;
+                let du = d + self.spring_rest[k as usize];
+                if du < dist[u] {
+                    dist[u] = du;
+                    anchor[u] = anchor[v];
+                    heap.push(Near(du, u as u32));
+                }
+            }
+        }
+        for i in 0..n {
+            if self.behaviour[i] == Behaviour::Free && anchor[i] != u32::MAX {
+                self.tether_particle.push(i as u32);
+                self.tether_anchor.push(anchor[i]);
+                self.tether_length.push(dist[i]);
+            }
+        }
     }
 
     /// Number of particles.

@@ -170,48 +170,155 @@ pub fn spring_pass(
     }
 }
 
-/// One Gauss-Seidel pass of Provot's strain limiting: every structural spring stretched
-/// past `max_stretch` is shortened back to the limit, its ends moving in proportion to
-/// their inverse masses (so a pinned end stays put), and the part of their relative
-/// velocity that would stretch it again is removed (an inelastic impulse, so limiting only
-/// ever takes energy out). Gauss-Seidel rather than Jacobi because a correction reaches
-/// the next spring within the same pass: a stretch spread along a sleeve is gone in a few
-/// passes instead of dozens. Returns whether any spring was corrected.
-pub fn limit_strain(mesh: &mut ParticleMesh) -> bool {
+/// Applies the long-range attachments (see `ParticleMesh::tether_particle`): a tethered
+/// particle farther from its anchor than the path between them at rest, stretched by
+/// `max_stretch`, is pulled back to that distance, and its velocity away from the anchor is
+/// removed. The anchor is held where it is, as the skeleton holds it.
+pub fn limit_tethers(mesh: &mut ParticleMesh) {
     let Some(max) = mesh.params.max_stretch else {
-        return false;
+        return;
     };
-    let mut any = false;
-    for k in 0..mesh.structural_springs {
-        let [a, b] = mesh.springs[k];
-        let (a, b) = (a as usize, b as usize);
-        let d = mesh.pos[b] - mesh.pos[a];
-        let limit = mesh.spring_rest[k] * max;
+    for k in 0..mesh.tether_particle.len() {
+        let i = mesh.tether_particle[k] as usize;
+        let a = mesh.tether_anchor[k] as usize;
+        let limit = mesh.tether_length[k] * max;
+        let d = mesh.pos[i] - mesh.pos[a];
         let len2 = d.length_squared();
-        // Most springs are within the limit; compare squares so they cost no root.
         if len2 <= limit * limit {
-            continue;
-        }
-        let wa = mesh.inv_mass[a];
-        let wb = mesh.inv_mass[b];
-        let wsum = wa + wb;
-        if wsum <= 0.0 {
             continue;
         }
         let len = len2.sqrt();
         let dir = d / len;
-        let corr = dir * ((len - limit) / wsum);
-        mesh.pos[a] += corr * wa;
-        mesh.pos[b] -= corr * wb;
-        let sep = (mesh.vel[b] - mesh.vel[a]).dot(dir);
-        if sep > 0.0 {
-            let j = dir * (sep / wsum);
-            mesh.vel[a] += j * wa;
-            mesh.vel[b] -= j * wb;
+        mesh.pos[i] = mesh.pos[a] + dir * limit;
+        let away = (mesh.vel[i] - mesh.vel[a]).dot(dir);
+        if away > 0.0 {
+            mesh.vel[i] -= dir * away;
         }
-        any = true;
+    }
+}
+
+/// Square of the fraction over its limit a spring may be before the strain limit mends it.
+const SLACK2: f32 = 1.01 * 1.01;
+
+/// One Gauss-Seidel pass of Provot's strain limiting: each structural spring stretched past
+/// `max_stretch` is shortened back to the limit, its ends moving in proportion to their
+/// inverse masses (so a pinned end stays put), and the part of their relative velocity that
+/// would stretch it again is removed (an inelastic impulse, so limiting only ever takes
+/// energy out). Gauss-Seidel rather than Jacobi because a correction reaches the next
+/// spring within the same pass.
+///
+/// With `full`, every structural spring is checked; otherwise only the springs of the
+/// particles the previous pass moved, since no other spring can have changed. A frame's
+/// passes after the first therefore cost as much as the stretch there is to mend, not the
+/// size of the mesh. The particles this pass moves are left in `touched`. Returns whether
+/// any spring was corrected.
+pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> bool {
+    let Some(max) = mesh.params.max_stretch else {
+        mesh.touched.clear();
+        return false;
+    };
+    // Stamps mark what this pass has seen without clearing a per-particle array.
+    mesh.stamp = mesh.stamp.wrapping_add(2);
+    if mesh.stamp < 2 {
+        mesh.particle_stamp.fill(0);
+        mesh.spring_stamp.fill(0);
+        mesh.stamp = 2;
+    }
+    let (seen, moved) = (mesh.stamp, mesh.stamp + 1);
+    let m = &mut *mesh;
+    if !full {
+        // The springs of last pass's particles.
+        m.todo.clear();
+        for &i in &m.touched {
+            let i = i as usize;
+            let (from, to) = (m.spring_start[i] as usize, m.spring_start[i + 1] as usize);
+            for &k in &m.particle_springs[from..to] {
+                if m.spring_stamp[k as usize] != seen {
+                    m.spring_stamp[k as usize] = seen;
+                    m.todo.push(k);
+                }
+            }
+        }
+    }
+    m.touched.clear();
+    let mut mender = Mender {
+        pos: &mut m.pos,
+        vel: &mut m.vel,
+        inv_mass: &m.inv_mass,
+        springs: &m.springs,
+        rest: &m.spring_rest,
+        stamp: &mut m.particle_stamp,
+        touched: &mut m.touched,
+        moved,
+        max,
+    };
+    let mut any = false;
+    if full {
+        for k in 0..m.structural_springs {
+            any |= mender.mend(k);
+        }
+    } else {
+        for &k in &m.todo {
+            any |= mender.mend(k as usize);
+        }
     }
     any
+}
+
+/// The arrays one strain-limiting pass reads and writes, borrowed apart so the loop keeps
+/// them in registers.
+struct Mender<'a> {
+    pos: &'a mut [Vec3A],
+    vel: &'a mut [Vec3A],
+    inv_mass: &'a [f32],
+    springs: &'a [[u32; 2]],
+    rest: &'a [f32],
+    stamp: &'a mut [u32],
+    touched: &'a mut Vec<u32>,
+    moved: u32,
+    max: f32,
+}
+
+impl Mender<'_> {
+    /// Mends spring `k` if it is stretched past the limit; returns whether it was.
+    #[inline(always)]
+    fn mend(&mut self, k: usize) -> bool {
+        let [a, b] = self.springs[k];
+        let (a, b) = (a as usize, b as usize);
+        let d = self.pos[b] - self.pos[a];
+        let limit = self.rest[k] * self.max;
+        let len2 = d.length_squared();
+        // Most springs are within the limit; compare squares so they cost no root. A
+        // spring a hair over it is left alone: chasing the last 1% would keep every pass
+        // busy correcting corrections, for no difference anyone can see.
+        if len2 <= limit * limit * SLACK2 {
+            return false;
+        }
+        let wa = self.inv_mass[a];
+        let wb = self.inv_mass[b];
+        let wsum = wa + wb;
+        if wsum <= 0.0 {
+            return false;
+        }
+        let len = len2.sqrt();
+        let dir = d / len;
+        let corr = dir * ((len - limit) / wsum);
+        self.pos[a] += corr * wa;
+        self.pos[b] -= corr * wb;
+        let sep = (self.vel[b] - self.vel[a]).dot(dir);
+        if sep > 0.0 {
+            let j = dir * (sep / wsum);
+            self.vel[a] += j * wa;
+            self.vel[b] -= j * wb;
+        }
+        for p in [a, b] {
+            if self.stamp[p] != self.moved {
+                self.stamp[p] = self.moved;
+                self.touched.push(p as u32);
+            }
+        }
+        true
+    }
 }
 
 /// Projects a point out of one ellipsoid inflated by `offset`; returns the corrected point and
@@ -238,47 +345,75 @@ pub fn project(
     if mode == ProjectionMode::All {
         gather_near(mesh, ellipsoids);
     }
-    for &i in &mesh.collide {
-        let i = i as usize;
-        let offset = mesh.shell[i];
-        // Sticky particles are held at their distance from the parent by the distance force;
-        // pushing them out of neighbouring ellipsoids would fight it at every joint, where
-        // skin legitimately lies inside the next part. Only free particles roam the body.
-        let all = mode == ProjectionMode::All && mesh.behaviour[i] == Behaviour::Free;
-        if !all {
-            let e = &ellipsoids[mesh.parent[i] as usize];
-            if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
-                mesh.pos[i] = c;
-                let vn = mesh.vel[i].dot(n);
-                if vn < 0.0 {
-                    mesh.vel[i] -= n * vn;
-                }
+    for k in 0..mesh.collide.len() {
+        let i = mesh.collide[k] as usize;
+        project_one(mesh, i, ellipsoids, mode, distance);
+    }
+}
+
+/// Projects the particles the last strain-limiting pass moved (see [`limit_strain`]),
+/// against the ellipsoids the frame's [`project`] gathered.
+pub fn project_touched(
+    mesh: &mut ParticleMesh,
+    ellipsoids: &[EllipsoidFrame],
+    mode: ProjectionMode,
+    distance: DistanceMode,
+) {
+    for k in 0..mesh.touched.len() {
+        let i = mesh.touched[k] as usize;
+        if mesh.inv_mass[i] > 0.0 && !mesh.is_buried[i] {
+            project_one(mesh, i, ellipsoids, mode, distance);
+        }
+    }
+}
+
+/// Projection of colliding particle `i`.
+#[inline]
+fn project_one(
+    mesh: &mut ParticleMesh,
+    i: usize,
+    ellipsoids: &[EllipsoidFrame],
+    mode: ProjectionMode,
+    distance: DistanceMode,
+) {
+    let offset = mesh.shell[i];
+    // Sticky particles are held at their distance from the parent by the distance force;
+    // pushing them out of neighbouring ellipsoids would fight it at every joint, where
+    // skin legitimately lies inside the next part. Only free particles roam the body.
+    let all = mode == ProjectionMode::All && mesh.behaviour[i] == Behaviour::Free;
+    if !all {
+        let e = &ellipsoids[mesh.parent[i] as usize];
+        if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
+            mesh.pos[i] = c;
+            let vn = mesh.vel[i].dot(n);
+            if vn < 0.0 {
+                mesh.vel[i] -= n * vn;
             }
-        } else {
-            for ((s, &k), &inv_r) in mesh
-                .near_spheres
-                .iter()
-                .zip(&mesh.near_ids)
-                .zip(&mesh.near_inv_radii)
-            {
-                // Cheap rejects: bounding sphere, then the inside test without a divide
-                // (both for the mesh's full offset, which no particle's shell exceeds).
-                let p = mesh.pos[i];
-                let d = p - Vec3A::from(s.truncate());
-                if d.length_squared() >= s.w {
-                    continue;
-                }
-                let e = &ellipsoids[k as usize];
-                if (e.to_local(p) * inv_r).length_squared() >= 1.0 {
-                    continue;
-                }
-                if let Some((c, n)) = project_out(e, offset, p, distance) {
-                    mesh.pos[i] = c;
-                    let vn = mesh.vel[i].dot(n);
-                    if vn < 0.0 {
-                        mesh.vel[i] -= n * vn;
-                    }
-                }
+        }
+        return;
+    }
+    for ((s, &k), &inv_r) in mesh
+        .near_spheres
+        .iter()
+        .zip(&mesh.near_ids)
+        .zip(&mesh.near_inv_radii)
+    {
+        // Cheap rejects: bounding sphere, then the inside test without a divide (both for
+        // the mesh's full offset, which no particle's shell exceeds).
+        let p = mesh.pos[i];
+        let d = p - Vec3A::from(s.truncate());
+        if d.length_squared() >= s.w {
+            continue;
+        }
+        let e = &ellipsoids[k as usize];
+        if (e.to_local(p) * inv_r).length_squared() >= 1.0 {
+            continue;
+        }
+        if let Some((c, n)) = project_out(e, offset, p, distance) {
+            mesh.pos[i] = c;
+            let vn = mesh.vel[i].dot(n);
+            if vn < 0.0 {
+                mesh.vel[i] -= n * vn;
             }
         }
     }

@@ -14,6 +14,11 @@ use super::step;
 use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
 use crate::rig::{Body, Clip};
 
+/// How far (metres, along either ground axis) the character's root may go from the
+/// simulation's origin before the origin moves under it. At 32 m an f32 position still
+/// resolves 4 µm.
+pub const RECENTRE_M: f32 = 32.0;
+
 /// Wall-clock time spent in each stage of one frame, in milliseconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTimes {
@@ -73,6 +78,11 @@ pub struct World {
     pub time: f64,
     /// Frames simulated since the last reset.
     pub frame: u64,
+    /// Where the simulation's frame sits in the scene, metres. Every position the world
+    /// holds (particles, ellipsoids, skinning) is relative to it; it follows the character
+    /// over the ground in whole metres (see [`RECENTRE_M`]), so a walk kilometres from the
+    /// scene's origin is simulated with the precision of its first metres.
+    pub origin: glam::DVec3,
     /// Whether `step` measures penetration and stretch for its stats (a pass over every
     /// particle and spring; benchmarks of the simulation alone turn it off).
     pub diagnostics: bool,
@@ -100,6 +110,8 @@ pub struct World {
     order: Vec<u32>,
     /// Every (outer, inner) pair of meshes whose layers are held apart.
     pub backstops: Vec<Backstop>,
+    /// Whether each mesh lies beneath another (its normals are needed every frame).
+    mesh_is_inner: Vec<bool>,
     /// Each mesh's deepest particle behind the surface of an inner layer in the last frame,
     /// metres (measured after the backstop when `diagnostics` is on).
     pub mesh_layer_penetration: Vec<f32>,
@@ -159,12 +171,14 @@ impl World {
             mesh_layer: vec![0; meshes.len()],
             order: (0..meshes.len() as u32).collect(),
             backstops: Vec::new(),
+            mesh_is_inner: vec![false; meshes.len()],
             mesh_layer_penetration: vec![0.0; meshes.len()],
             meshes,
             forces,
             solver,
             time: 0.0,
             frame: 0,
+            origin: glam::DVec3::ZERO,
             diagnostics: true,
             skinning: vec![Affine3A::IDENTITY; joints],
             prev_skinning: vec![Affine3A::IDENTITY; joints],
@@ -203,11 +217,17 @@ impl World {
         order.sort_by_key(|&k| self.mesh_layer[k as usize]);
         self.order = order;
         self.backstops.clear();
+        self.mesh_is_inner = vec![false; self.meshes.len()];
+        let rest = self.body.rest_ellipsoids();
         for (o, outer) in self.meshes.iter().enumerate() {
             for (i, inner) in self.meshes.iter().enumerate() {
                 if self.mesh_layer[i] < self.mesh_layer[o] {
-                    self.backstops
-                        .push(Backstop::build(o as u32, outer, i as u32, inner));
+                    self.backstops.push(Backstop::build(
+                        (o as u32, outer),
+                        (i as u32, inner),
+                        &rest,
+                    ));
+                    self.mesh_is_inner[i] = true;
                 }
             }
         }
@@ -237,6 +257,7 @@ impl World {
     pub fn reset(&mut self) {
         self.time = 0.0;
         self.frame = 0;
+        self.origin = glam::DVec3::ZERO;
         self.pose(0.0);
         for m in &mut self.meshes {
             m.reset(&self.skinning);
@@ -274,9 +295,39 @@ impl World {
         let root = self
             .clip
             .sample(t * f64::from(self.clip_speed), &mut self.rotations);
+        let root = Vec3A::from((root - self.origin).as_vec3());
         let sk = &self.body.skeleton;
         sk.forward_kinematics(&self.rotations, root, &mut self.joint_world);
         sk.skinning_matrices(&self.joint_world, &mut self.skinning);
+        self.body
+            .pose_ellipsoids(&self.skinning, &mut self.ellipsoids);
+        for (f, e) in self.frames.iter_mut().zip(&self.ellipsoids) {
+            *f = EllipsoidFrame::from(e);
+        }
+    }
+
+    /// Moves the simulation's frame under the character when its root has gone more than
+    /// [`RECENTRE_M`] from it over the ground: the origin moves by whole metres (exact in
+    /// f32 and f64) and every position the world holds moves back by as much, so nothing
+    /// changes but the precision. Velocities, rotations and the face (in head space) are
+    /// untouched.
+    fn recentre(&mut self) {
+        let r = self.root_position();
+        if r.x.abs().max(r.z.abs()) <= RECENTRE_M {
+            return;
+        }
+        let shift = Vec3A::new(r.x.round(), 0.0, r.z.round());
+        self.origin += glam::DVec3::from(glam::Vec3::from(shift));
+        for m in &mut self.meshes {
+            for p in m.pos.iter_mut().chain(m.target.iter_mut()) {
+                *p -= shift;
+            }
+        }
+        for s in self.skinning.iter_mut().chain(self.joint_world.iter_mut()) {
+            s.translation -= shift;
+        }
+        // The ellipsoids follow from the skinning at the next pose; keep this frame's
+        // consistent in the meantime.
         self.body
             .pose_ellipsoids(&self.skinning, &mut self.ellipsoids);
         for (f, e) in self.frames.iter_mut().zip(&self.ellipsoids) {
@@ -302,6 +353,7 @@ impl World {
         let t_start = self.time;
         self.time += f64::from(self.solver.frame_dt);
         self.frame += 1;
+        self.recentre();
         self.prev_skinning.copy_from_slice(&self.skinning);
         self.pose(self.time);
         step::bone_turns(&self.prev_skinning, &self.skinning, &mut self.bone_turns);
@@ -353,13 +405,16 @@ impl World {
             let Some(mesh) = self.meshes.get_mut(k) else {
                 continue;
             };
+            // Normals are for wind on free particles and for the backstops of the layers
+            // above; drawing computes its own.
+            let normals = self.mesh_is_inner[k] || (self.forces.wind.speed > 0.0 && mesh.has_free);
             let (g, s, p) = step_mesh(
                 mesh,
                 (&self.bone_turns, &self.skinning),
                 &self.frames,
                 &self.forces,
                 &self.solver,
-                self.mesh_substeps[k],
+                (self.mesh_substeps[k], normals),
                 t,
             );
             times.geometric_ms += g;
@@ -394,35 +449,43 @@ impl World {
 }
 
 impl World {
-    /// The constraints of mesh `k` after its three steps: the backstops against its inner
-    /// layers, then passes of strain limiting, each followed by projection and the
-    /// backstops again. Mending a spring can pull a particle back into an ellipsoid or an
-    /// inner layer, and pushing it out again can stretch its springs, so each pass starts
-    /// from where the others left off, until the strain limit has nothing to correct.
+    /// The constraints of mesh `k` after its three steps: the long-range tethers, a
+    /// projection and the backstops against its inner layers, then passes of strain
+    /// limiting (the first over every spring, the rest over the springs of the particles
+    /// the pass before moved), each followed by projection and the backstops for the
+    /// particles it moved: mending a spring can pull a particle into the body or behind an
+    /// inner layer, and pushing it out can stretch its springs, so each pass starts from
+    /// where the others left off.
     fn constrain(&mut self, k: usize) {
         let solver = &self.solver;
         let mode = self.meshes[k]
             .params
             .projection
             .unwrap_or(solver.projection);
-        let mut rounds = if solver.spring_step {
+        let project = solver.projection_step;
+        let rounds = if solver.spring_step {
             solver.constraint_iterations
         } else {
             0
         };
-        loop {
-            if solver.projection_step {
-                for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
-                    let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                    b.apply(outer, inner);
-                }
+        step::limit_tethers(&mut self.meshes[k]);
+        if project {
+            step::project(&mut self.meshes[k], &self.frames, mode, solver.distance);
+            for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
+                let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
+                b.apply(outer, inner);
             }
-            if rounds == 0 || !step::limit_strain(&mut self.meshes[k]) {
+        }
+        for round in 0..rounds {
+            if !step::limit_strain(&mut self.meshes[k], round == 0) {
                 break;
             }
-            rounds -= 1;
-            if solver.projection_step {
-                step::project(&mut self.meshes[k], &self.frames, mode, solver.distance);
+            if project {
+                step::project_touched(&mut self.meshes[k], &self.frames, mode, solver.distance);
+                for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
+                    let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
+                    b.apply_touched(outer, inner);
+                }
             }
         }
     }
@@ -455,7 +518,7 @@ pub fn step_mesh(
     ellipsoids: &[EllipsoidFrame],
     forces: &Forces,
     solver: &SolverParams,
-    substeps: u32,
+    (substeps, normals): (u32, bool),
     t: f32,
 ) -> (f64, f64, f64) {
     let t0 = Instant::now();
@@ -470,7 +533,9 @@ pub fn step_mesh(
         step::project(mesh, ellipsoids, mode, solver.distance);
     }
 
-    compute_normals(&mesh.pos, &mesh.triangles, &mut mesh.normals);
+    if normals {
+        compute_normals(&mesh.pos, &mesh.triangles, &mut mesh.normals);
+    }
     let t3 = Instant::now();
     (
         (t1 - t0).as_secs_f64() * 1e3,

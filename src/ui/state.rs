@@ -258,10 +258,11 @@ impl Viewer {
         });
     }
 
-    /// Character travel to add to the orbit pivot when following.
+    /// Character travel to add to the orbit pivot when following; otherwise what keeps a
+    /// fixed pivot fixed in the scene as the world's origin follows the character.
     pub fn follow_offset(&self) -> Vec3 {
         if !self.follow {
-            return Vec3::ZERO;
+            return crate::present::origin_shift(&self.doc.scene.world);
         }
         crate::present::follow_shift(&self.doc.scene.world)
     }
