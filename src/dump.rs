@@ -13,7 +13,7 @@ use crate::scene::LoadedScene;
 use crate::sim::FrameStats;
 
 /// The exact header of `stats.csv`.
-pub const STATS_HEADER: &str = "frame,t,pose_ms,geometric_ms,springs_ms,projection_ms,face_ms,render_ms,particles,max_penetration_m,max_stretch_ratio,nonfinite";
+pub const STATS_HEADER: &str = "frame,t,pose_ms,geometric_ms,springs_ms,projection_ms,face_ms,render_ms,particles,max_penetration_m,max_stretch_ratio,nonfinite,max_layer_penetration_m";
 
 /// Why a dump failed.
 #[derive(Debug, thiserror::Error)]
@@ -43,7 +43,7 @@ pub enum DumpError {
 pub fn stats_row(s: &FrameStats, render_ms: f64) -> String {
     let t = &s.times;
     format!(
-        "{},{:.5},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{},{:.6},{:.4},{}",
+        "{},{:.5},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{},{:.6},{:.4},{},{:.6}",
         s.frame,
         s.time,
         t.pose_ms,
@@ -55,7 +55,8 @@ pub fn stats_row(s: &FrameStats, render_ms: f64) -> String {
         s.particles,
         s.max_penetration_m,
         s.max_stretch_ratio,
-        s.nonfinite
+        s.nonfinite,
+        s.max_layer_penetration_m
     )
 }
 

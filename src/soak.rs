@@ -61,6 +61,11 @@ pub struct MeshSoak {
     /// distance, as `FrameStats::max_penetration_m` measures it). For the face: inside any
     /// skull or jaw ellipsoid, dynamic (not pinned) vertices only, in face space.
     pub max_penetration_m: f64,
+    /// Largest depth (metres) of a garment particle behind the surface of a layer beneath
+    /// it (the skin or an inner garment), beyond the depth it was modelled at, as
+    /// `FrameStats::max_layer_penetration_m` measures it. Zero for a mesh with nothing
+    /// beneath it.
+    pub max_layer_penetration_m: f64,
     /// Non-finite or blown-up particles reset, summed over the frames (the face's too).
     pub nonfinite: u64,
     /// Largest total kinetic energy ½·m·v² of the dynamic particles in any frame, joules.
@@ -201,6 +206,7 @@ struct Acc {
     hist: Histogram,
     max_stretch: f64,
     max_penetration_m: f64,
+    max_layer_penetration_m: f64,
     nonfinite: u64,
     max_kinetic_j: f64,
     ms_sum: f64,
@@ -212,6 +218,7 @@ impl Acc {
             hist: Histogram::new(),
             max_stretch: 0.0,
             max_penetration_m: 0.0,
+            max_layer_penetration_m: 0.0,
             nonfinite: 0,
             max_kinetic_j: 0.0,
             ms_sum: 0.0,
@@ -222,6 +229,9 @@ impl Acc {
         self.hist.merge(&w.hist);
         self.max_stretch = self.max_stretch.max(w.max_stretch);
         self.max_penetration_m = self.max_penetration_m.max(w.max_penetration_m);
+        self.max_layer_penetration_m = self
+            .max_layer_penetration_m
+            .max(w.max_layer_penetration_m);
         self.nonfinite += w.nonfinite;
         self.max_kinetic_j = self.max_kinetic_j.max(w.max_kinetic_j);
         self.ms_sum += w.ms_sum;
@@ -231,6 +241,7 @@ impl Acc {
         self.hist.clear();
         self.max_stretch = 0.0;
         self.max_penetration_m = 0.0;
+        self.max_layer_penetration_m = 0.0;
         self.nonfinite = 0;
         self.max_kinetic_j = 0.0;
         self.ms_sum = 0.0;
@@ -241,6 +252,7 @@ impl Acc {
             max_stretch: self.max_stretch,
             p99_stretch: self.hist.percentile(PERCENTILE, self.max_stretch),
             max_penetration_m: self.max_penetration_m,
+            max_layer_penetration_m: self.max_layer_penetration_m,
             nonfinite: self.nonfinite,
             max_kinetic_j: self.max_kinetic_j,
             ms_per_frame: if frames > 0 {
@@ -338,6 +350,13 @@ impl SoakStats {
             };
             let inv = self.inv_rest.get(k).map_or(&[][..], Vec::as_slice);
             mesh_frame(acc, mesh, inv, &world.frames);
+            for b in world.backstops.iter().filter(|b| b.outer as usize == k) {
+                if let Some(inner) = world.meshes.get(b.inner as usize) {
+                    acc.max_layer_penetration_m = acc
+                        .max_layer_penetration_m
+                        .max(f64::from(b.depth(mesh, inner)));
+                }
+            }
             acc.nonfinite += world.mesh_nonfinite.get(k).copied().unwrap_or(0) as u64;
             acc.ms_sum += world.mesh_ms.get(k).copied().unwrap_or(0.0);
         }
@@ -540,11 +559,18 @@ pub fn format_window(w: &WindowReport) -> String {
     s
 }
 
-/// One mesh's line: stretch (max, p99), penetration, non-finite resets, kinetic energy, ms.
+/// One mesh's line: stretch (max, p99), penetration into the body and behind the layers
+/// beneath, non-finite resets, kinetic energy, ms.
 pub fn format_mesh(name: &str, m: &MeshSoak) -> String {
     format!(
-        "  {name:<10} stretch max {:.4} p99 {:.4}  pen {:.2e} m  nonfinite {}  ke {:.3e} J  {:.3} ms",
-        m.max_stretch, m.p99_stretch, m.max_penetration_m, m.nonfinite, m.max_kinetic_j, m.ms_per_frame
+        "  {name:<10} stretch max {:.4} p99 {:.4}  pen {:.2e} m  layer {:.2e} m  nonfinite {}  ke {:.3e} J  {:.3} ms",
+        m.max_stretch,
+        m.p99_stretch,
+        m.max_penetration_m,
+        m.max_layer_penetration_m,
+        m.nonfinite,
+        m.max_kinetic_j,
+        m.ms_per_frame
     )
 }
 

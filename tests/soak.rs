@@ -135,6 +135,7 @@ fn json_has_exactly_the_documented_keys_in_scene_order() {
             keys,
             [
                 "max_kinetic_j",
+                "max_layer_penetration_m",
                 "max_penetration_m",
                 "max_stretch",
                 "ms_per_frame",
