@@ -1,6 +1,7 @@
 //! The paper's table 1, one benchmark per row: simulation time per frame of each mesh on the
-//! default walk (pose, geometric move, spring pass, projection and normals). `cargo bench --
-//! table1/body` runs one row. Each row's budget is 1/100 of the paper's notebook (PC2) figure.
+//! default walk (pose, geometric move, spring pass, projection and the constraints; normals
+//! are the renderer's). `cargo bench -- table1/body` runs one row. Each row's budget is
+//! 1/100 of the paper's notebook (PC2) figure.
 
 use std::hint::black_box;
 use std::time::Duration;

@@ -229,9 +229,7 @@ impl Acc {
         self.hist.merge(&w.hist);
         self.max_stretch = self.max_stretch.max(w.max_stretch);
         self.max_penetration_m = self.max_penetration_m.max(w.max_penetration_m);
-        self.max_layer_penetration_m = self
-            .max_layer_penetration_m
-            .max(w.max_layer_penetration_m);
+        self.max_layer_penetration_m = self.max_layer_penetration_m.max(w.max_layer_penetration_m);
         self.nonfinite += w.nonfinite;
         self.max_kinetic_j = self.max_kinetic_j.max(w.max_kinetic_j);
         self.ms_sum += w.ms_sum;

@@ -200,6 +200,10 @@ pub fn limit_tethers(mesh: &mut ParticleMesh) {
 /// Square of the fraction over its limit a spring may be before the strain limit mends it.
 const SLACK2: f32 = 1.01 * 1.01;
 
+/// Square of the fraction over its limit a spring must be to call for another pass: the
+/// last pass mends what is between [`SLACK2`] and this, and nothing is left over by more.
+const BUSY2: f32 = 1.03 * 1.03;
+
 /// One Gauss-Seidel pass of Provot's strain limiting: each structural spring stretched past
 /// `max_stretch` is shortened back to the limit, its ends moving in proportion to their
 /// inverse masses (so a pinned end stays put), and the part of their relative velocity that
@@ -211,7 +215,7 @@ const SLACK2: f32 = 1.01 * 1.01;
 /// particles the previous pass moved, since no other spring can have changed. A frame's
 /// passes after the first therefore cost as much as the stretch there is to mend, not the
 /// size of the mesh. The particles this pass moves are left in `touched`. Returns whether
-/// any spring was corrected.
+/// another pass is called for: whether a spring was found more than 3% over its limit.
 pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> bool {
     let Some(max) = mesh.params.max_stretch else {
         mesh.touched.clear();
@@ -255,11 +259,11 @@ pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> bool {
     let mut any = false;
     if full {
         for k in 0..m.structural_springs {
-            any |= mender.mend(k);
+            any |= mender.mend(k) > 1;
         }
     } else {
         for &k in &m.todo {
-            any |= mender.mend(k as usize);
+            any |= mender.mend(k as usize) > 1;
         }
     }
     any
@@ -282,7 +286,7 @@ struct Mender<'a> {
 impl Mender<'_> {
     /// Mends spring `k` if it is stretched past the limit; returns whether it was.
     #[inline(always)]
-    fn mend(&mut self, k: usize) -> bool {
+    fn mend(&mut self, k: usize) -> u8 {
         let [a, b] = self.springs[k];
         let (a, b) = (a as usize, b as usize);
         let d = self.pos[b] - self.pos[a];
@@ -292,13 +296,13 @@ impl Mender<'_> {
         // spring a hair over it is left alone: chasing the last 1% would keep every pass
         // busy correcting corrections, for no difference anyone can see.
         if len2 <= limit * limit * SLACK2 {
-            return false;
+            return 0;
         }
         let wa = self.inv_mass[a];
         let wb = self.inv_mass[b];
         let wsum = wa + wb;
         if wsum <= 0.0 {
-            return false;
+            return 0;
         }
         let len = len2.sqrt();
         let dir = d / len;
@@ -317,7 +321,11 @@ impl Mender<'_> {
                 self.touched.push(p as u32);
             }
         }
-        true
+        if len2 > limit * limit * BUSY2 {
+            2
+        } else {
+            1
+        }
     }
 }
 

@@ -477,15 +477,16 @@ impl World {
             }
         }
         for round in 0..rounds {
-            if !step::limit_strain(&mut self.meshes[k], round == 0) {
-                break;
-            }
-            if project {
+            let more = step::limit_strain(&mut self.meshes[k], round == 0);
+            if project && !self.meshes[k].touched.is_empty() {
                 step::project_touched(&mut self.meshes[k], &self.frames, mode, solver.distance);
                 for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                     let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
                     b.apply_touched(outer, inner);
                 }
+            }
+            if !more {
+                break;
             }
         }
     }
