@@ -610,7 +610,8 @@ fn skirt(body: &Body) -> (TriMesh, Vec<Behaviour>) {
     let mut m = TriMesh::default();
     let field = Field {
         ell: body.pick(&["pelvis", "abdomen", "thigh_l", "thigh_r"]),
-        offset: 0.016,
+        // Inside the blouse's 28 mm, which hangs over the waistband.
+        offset: 0.006,
         side: 0.0,
     };
     let ys = lin_spacing(13, 1.04, 0.56);

@@ -18,6 +18,9 @@ use super::mesh::ParticleMesh;
 /// it; beyond that the layers do not touch there (a hem far below the trousers).
 pub const REACH_M: f32 = 0.12;
 
+/// How far past an open edge, in edge lengths, the edge still holds a layer above off.
+const EDGE_MARGIN: f32 = 0.25;
+
 /// Longest push (metres) one application of a backstop gives a particle.
 pub const MAX_PUSH_M: f32 = 0.005;
 
@@ -73,9 +76,8 @@ pub struct Backstop {
     /// Nearest inner vertex of each bound particle, updated as the particle slides.
     pub nearest: Vec<u32>,
     /// How far in front of the inner surface each bound particle was modelled, metres
-    /// (negative behind it): the backstop keeps a particle no closer than this or the
-    /// mesh's `layer_gap`, whichever is less, so a garment made snug, or with parts
-    /// tucked inside the body, keeps the fit it was made with instead of being thrown out.
+    /// (negative behind it): a particle modelled in front is kept the mesh's `layer_gap`
+    /// in front; one modelled behind (a part tucked inside) no deeper than it was made.
     pub fit: Vec<f32>,
     /// Per inner vertex, the square of its longest edge at rest: how far from the vertex,
     /// along its tangent plane, the plane stands for the surface. Past it (beyond the open
@@ -200,10 +202,23 @@ impl Backstop {
         let n = inner.normals[j];
         let d = r.dot(n);
         let fit = self.fit[b];
-        let keep = outer.params.layer_gap.min(fit);
+        // Modelled in front of the inner surface, however close: kept the full gap (the
+        // settling pre-roll eases it there), so the inner mesh's vertices between this
+        // mesh's particles stay behind its triangles too. Modelled behind it (tucked in):
+        // kept no deeper than modelled.
+        let keep = if fit >= 0.0 {
+            outer.params.layer_gap
+        } else {
+            fit
+        };
         if d >= keep
             || r2 - d * d > self.patch2[j]
-            || past_edge((&self.adjacency, &self.boundary), inner, j, (r, n, d))
+            || past_edge(
+                (&self.adjacency, &self.boundary, self.patch2[j].sqrt()),
+                inner,
+                j,
+                (r, n, d),
+            )
         {
             return;
         }
@@ -234,7 +249,11 @@ impl Backstop {
             if r2 <= reach2
                 && r2 - d * d <= self.patch2[j as usize]
                 && !past_edge(
-                    (&self.adjacency, &self.boundary),
+                    (
+                        &self.adjacency,
+                        &self.boundary,
+                        self.patch2[j as usize].sqrt(),
+                    ),
                     inner,
                     j as usize,
                     (r, inner.normals[j as usize], d),
@@ -252,7 +271,7 @@ impl Backstop {
 /// away from the vertex's neighbours, off the cloth.
 #[inline]
 fn past_edge(
-    (adjacency, boundary): (&Adjacency, &[bool]),
+    (adjacency, boundary, edge): (&Adjacency, &[bool], f32),
     inner: &ParticleMesh,
     j: usize,
     (r, n, d): (Vec3A, Vec3A, f32),
@@ -265,8 +284,10 @@ fn past_edge(
     for &k in around {
         centre += inner.pos[k as usize];
     }
-    let inward = centre / around.len().max(1) as f32 - inner.pos[j];
-    (r - n * d).dot(inward) < 0.0
+    let inward = (centre / around.len().max(1) as f32 - inner.pos[j]).normalize_or_zero();
+    // The edge itself has thickness to keep out of: a particle just past it (a quarter of
+    // an edge length) is still held off, so the edge cannot poke through the layer above.
+    (r - n * d).dot(inward) < -EDGE_MARGIN * edge
 }
 
 /// Which vertices lie on an open edge (an edge of one triangle only).
