@@ -173,8 +173,10 @@ pub fn spring_pass(
 /// Applies the long-range attachments (see `ParticleMesh::tether_particle`): a tethered
 /// particle farther from its anchor than the path between them at rest, stretched by
 /// `max_stretch`, is pulled back to that distance, and its velocity away from the anchor is
-/// removed. The anchor is held where it is, as the skeleton holds it.
+/// removed. The anchor is held where it is, as the skeleton holds it. The particles moved
+/// are left in `touched` (each once: a particle has one tether).
 pub fn limit_tethers(mesh: &mut ParticleMesh) {
+    mesh.touched.clear();
     let Some(max) = mesh.params.max_stretch else {
         return;
     };
@@ -194,6 +196,7 @@ pub fn limit_tethers(mesh: &mut ParticleMesh) {
         if away > 0.0 {
             mesh.vel[i] -= dir * away;
         }
+        mesh.touched.push(i as u32);
     }
 }
 

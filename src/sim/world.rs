@@ -450,7 +450,7 @@ impl World {
 
 impl World {
     /// The constraints of mesh `k` after its three steps: the long-range tethers, a
-    /// projection and the backstops against its inner layers, then passes of strain
+    /// projection of what they moved and the backstops against its inner layers, then passes of strain
     /// limiting (the first over every spring, the rest over the springs of the particles
     /// the pass before moved), each followed by projection and the backstops for the
     /// particles it moved: mending a spring can pull a particle into the body or behind an
@@ -470,7 +470,8 @@ impl World {
         };
         step::limit_tethers(&mut self.meshes[k]);
         if project {
-            step::project(&mut self.meshes[k], &self.frames, mode, solver.distance);
+            // Step (3) projected everything; only what the tethers moved can be inside.
+            step::project_touched(&mut self.meshes[k], &self.frames, mode, solver.distance);
             for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                 let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
                 b.apply(outer, inner);
