@@ -403,6 +403,9 @@ fn inspector(ui: &mut Ui, v: &mut Viewer) {
                 egui::Slider::new(&mut p.collision_offset, 0.0..=0.06)
                     .text("collision offset (m)"),
             );
+            ui.add(
+                egui::Slider::new(&mut p.layer_gap, 0.0..=0.02).text("gap to layers beneath (m)"),
+            );
             ui.add(egui::Slider::new(&mut p.follow, 0.0..=1.0).text("follow (free)"));
             ui.horizontal(|ui| {
                 ui.label("project against");
@@ -549,6 +552,9 @@ fn solver(ui: &mut Ui, v: &mut Viewer) {
         .show(ui, |ui| {
             ui.add(egui::Slider::new(&mut s.substeps, 1..=64).text("min substeps"));
             ui.add(egui::Slider::new(&mut s.max_substeps, 1..=256).text("max substeps"));
+            ui.add(
+                egui::Slider::new(&mut s.constraint_iterations, 0..=32).text("strain-limit passes"),
+            );
             // A saved scene must load again: the file format requires substeps ≤ max_substeps.
             s.max_substeps = s.max_substeps.max(s.substeps);
             ui.horizontal(|ui| {
