@@ -1114,8 +1114,8 @@ fn main() -> Res<()> {
     )?;
 
     // Symplectic (semi-implicit) Euler: as cheap as the paper's forward Euler and explicit too,
-    // but forward Euler lets the pants' hem drift unstable after several hundred frames where
-    // the distance force turns with the calf's curved tip (see ARCHITECTURE.md).
+    // with a stability bound that needs fewer substeps for the stiff blouse (see
+    // ARCHITECTURE.md).
     let solver = drape::sim::SolverParams {
         integrator: drape::sim::Integrator::SemiImplicitEuler,
         ..Default::default()
