@@ -459,3 +459,51 @@ fn an_hour_into_the_walk_is_simulated_like_its_start() {
         "skin relative to the root differs by {worst} m"
     );
 }
+
+/// The layer backstop holds a garment outside the mesh beneath it: a trouser particle
+/// pushed 15 mm behind the skin is back in front of it within a few frames (each push is
+/// capped), and while it is behind, `max_layer_penetration_m` reports its depth.
+#[test]
+fn a_garment_pushed_behind_the_skin_is_held_back_out_and_measured() {
+    let mut s = load("default.ron");
+    let w = &mut s.world;
+    w.step();
+    let (pants, skin) = (1usize, 0usize);
+    let b = w
+        .backstops
+        .iter()
+        .position(|b| b.outer as usize == pants && b.inner as usize == skin)
+        .expect("the trousers are layered over the skin");
+    // A dynamic trouser particle bound to a skin vertex on the thigh, in front of it.
+    let (k, i, j) = (0..w.backstops[b].particle.len())
+        .map(|k| {
+            let bs = &w.backstops[b];
+            (k, bs.particle[k] as usize, bs.nearest[k] as usize)
+        })
+        .find(|&(k, i, _)| {
+            let m = &w.meshes[pants];
+            m.inv_mass[i] > 0.0
+                && m.rest[i].y > 0.6
+                && m.rest[i].y < 0.8
+                && w.backstops[b].fit[k] > 0.0
+        })
+        .expect("a thigh particle");
+    let _ = k;
+    let n = w.meshes[skin].normals[j];
+    let q = w.meshes[skin].pos[j];
+    w.meshes[pants].pos[i] = q - n * 0.015;
+    w.meshes[pants].vel[i] = glam::Vec3A::ZERO;
+    // Measured before anything moves it.
+    let depth = w.backstops[b].depth(&w.meshes[pants], &w.meshes[skin]);
+    assert!((depth - 0.015).abs() < 2e-3, "measured {depth}");
+    let mut worst_after = f32::INFINITY;
+    for _ in 0..10 {
+        let st = w.step();
+        worst_after = st.max_layer_penetration_m;
+    }
+    let skin_m = &w.meshes[skin];
+    let j = w.backstops[b].nearest[w.backstops[b].binding_of[i] as usize] as usize;
+    let d = (w.meshes[pants].pos[i] - skin_m.pos[j]).dot(skin_m.normals[j]);
+    assert!(d > 0.0, "the particle is still {d} m in front of the skin");
+    assert!(worst_after < 2e-3, "layer penetration {worst_after}");
+}
