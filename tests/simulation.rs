@@ -475,7 +475,7 @@ fn a_garment_pushed_behind_the_skin_is_held_back_out_and_measured() {
         .position(|b| b.outer as usize == pants && b.inner as usize == skin)
         .expect("the trousers are layered over the skin");
     // A dynamic trouser particle bound to a skin vertex on the thigh, in front of it.
-    let (k, i, j) = (0..w.backstops[b].particle.len())
+    let (i, j) = (0..w.backstops[b].particle.len())
         .map(|k| {
             let bs = &w.backstops[b];
             (k, bs.particle[k] as usize, bs.nearest[k] as usize)
@@ -487,8 +487,8 @@ fn a_garment_pushed_behind_the_skin_is_held_back_out_and_measured() {
                 && m.rest[i].y < 0.8
                 && w.backstops[b].fit[k] > 0.0
         })
+        .map(|(_, i, j)| (i, j))
         .expect("a thigh particle");
-    let _ = k;
     let n = w.meshes[skin].normals[j];
     let q = w.meshes[skin].pos[j];
     w.meshes[pants].pos[i] = q - n * 0.015;
