@@ -1,7 +1,8 @@
 //! A whole character: the body, its motion, its meshes and the per-frame pipeline.
 //!
-//! Stage order of [`World::step`]: pose the skeleton → place ellipsoids → for every mesh,
-//! (1) geometric move, (2) spring pass (+ strain limit), (3) projection → normals.
+//! Stage order of [`World::step`]: re-centre → pose the skeleton → place ellipsoids → for
+//! every mesh, inner layers first: (1) geometric move, (2) spring pass, (3) projection (and
+//! normals where needed) → repair → constraints (tethers, layer backstops, strain limiting).
 
 use std::time::Instant;
 
@@ -26,9 +27,10 @@ pub struct StageTimes {
     pub pose_ms: f64,
     /// Step (1), the geometric move.
     pub geometric_ms: f64,
-    /// Step (2), springs and forces (including strain limiting).
+    /// Step (2), springs and forces.
     pub springs_ms: f64,
-    /// Step (3), projection, plus normals.
+    /// Step (3), projection and the normals the simulation needs, plus the constraints
+    /// (tethers, layer backstops, strain limiting).
     pub projection_ms: f64,
     /// The face's four steps.
     pub face_ms: f64,
