@@ -358,22 +358,24 @@ pub fn project(
     }
     for k in 0..mesh.collide.len() {
         let i = mesh.collide[k] as usize;
-        project_one(mesh, i, ellipsoids, mode, distance);
+        project_one(mesh, i, ellipsoids, (mode, distance), f32::INFINITY);
     }
 }
 
 /// Projects the particles the last strain-limiting pass moved (see [`limit_strain`]),
 /// against the ellipsoids the frame's [`project`] gathered.
+/// Each particle's shell is cut to `max_shell` metres (0 projects onto the surfaces alone).
 pub fn project_touched(
     mesh: &mut ParticleMesh,
     ellipsoids: &[EllipsoidFrame],
     mode: ProjectionMode,
     distance: DistanceMode,
+    max_shell: f32,
 ) {
     for k in 0..mesh.touched.len() {
         let i = mesh.touched[k] as usize;
         if mesh.inv_mass[i] > 0.0 && !mesh.is_buried[i] {
-            project_one(mesh, i, ellipsoids, mode, distance);
+            project_one(mesh, i, ellipsoids, (mode, distance), max_shell);
         }
     }
 }
@@ -384,10 +386,10 @@ fn project_one(
     mesh: &mut ParticleMesh,
     i: usize,
     ellipsoids: &[EllipsoidFrame],
-    mode: ProjectionMode,
-    distance: DistanceMode,
+    (mode, distance): (ProjectionMode, DistanceMode),
+    max_shell: f32,
 ) {
-    let offset = mesh.shell[i];
+    let offset = mesh.shell[i].min(max_shell);
     // Sticky particles are held at their distance from the parent by the distance force;
     // pushing them out of neighbouring ellipsoids would fight it at every joint, where
     // skin legitimately lies inside the next part. Only free particles roam the body.

@@ -473,7 +473,13 @@ impl World {
         step::limit_tethers(&mut self.meshes[k]);
         if project {
             // Step (3) projected everything; only what the tethers moved can be inside.
-            step::project_touched(&mut self.meshes[k], &self.frames, mode, solver.distance);
+            step::project_touched(
+                &mut self.meshes[k],
+                &self.frames,
+                mode,
+                solver.distance,
+                f32::INFINITY,
+            );
             for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                 let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
                 b.apply(outer, inner);
@@ -482,14 +488,45 @@ impl World {
         for round in 0..rounds {
             let more = step::limit_strain(&mut self.meshes[k], round == 0);
             if project && !self.meshes[k].touched.is_empty() {
-                step::project_touched(&mut self.meshes[k], &self.frames, mode, solver.distance);
+                step::project_touched(
+                    &mut self.meshes[k],
+                    &self.frames,
+                    mode,
+                    solver.distance,
+                    f32::INFINITY,
+                );
                 for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                     let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                    b.apply_touched(outer, inner);
+                    b.apply_touched(outer, inner, f32::INFINITY);
                 }
             }
             if !more {
                 break;
+            }
+        }
+        if rounds == 0 {
+            return;
+        }
+        // The margins (a collision offset, a layer gap) are there for looks and give way to
+        // the strain limit; the surfaces themselves do not. Projection and the backstops
+        // stretch what they push, so the last passes mend that and keep only the surfaces.
+        for _ in 0..FINAL_PASSES {
+            step::limit_strain(&mut self.meshes[k], false);
+            if self.meshes[k].touched.is_empty() {
+                break;
+            }
+            if project {
+                step::project_touched(
+                    &mut self.meshes[k],
+                    &self.frames,
+                    mode,
+                    solver.distance,
+                    0.0,
+                );
+                for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
+                    let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
+                    b.apply_touched(outer, inner, 0.0);
+                }
             }
         }
     }
@@ -509,6 +546,10 @@ fn pair(
         (&mut lo[outer], &hi[0])
     }
 }
+
+/// Strain-limiting passes after the last projection with the margins, each followed by a
+/// projection onto the surfaces alone.
+const FINAL_PASSES: u32 = 4;
 
 fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
