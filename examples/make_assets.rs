@@ -953,8 +953,12 @@ fn cloth_params(follow: f32, offset: f32, attract: f32) -> drape::sim::MeshParam
         attract,
         hold: 4.0,
         particle_mass: 0.005,
-        stiffness: 1.6,
-        damping: 0.036,
+        // Stiff enough that the cloth's weight stretches it well inside the strain limit
+        // (k/m = 3200 s⁻²; the solver takes three substeps a frame for it), so the limit
+        // mends the motion's stretch and not the sag of every spring; damped at about 0.4
+        // of critical.
+        stiffness: 16.0,
+        damping: 0.113,
         distance_stiffness: 1.0,
         distance_damping: 0.01,
         follow,

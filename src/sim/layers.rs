@@ -275,9 +275,22 @@ impl Backstop {
     /// beyond the depth it was modelled at: a part made tucked inside the body is not a
     /// layer gone through.
     pub fn depth(&self, outer: &ParticleMesh, inner: &ParticleMesh) -> f32 {
+        self.deepest(outer, inner).map_or(0.0, |(_, d)| d)
+    }
+
+    /// The binding behind the inner surface by the most (see [`Backstop::depth`]) and its
+    /// depth in metres, if any is behind it.
+    pub fn deepest(&self, outer: &ParticleMesh, inner: &ParticleMesh) -> Option<(usize, f32)> {
         let reach2 = REACH_M * REACH_M;
-        let mut deepest = 0.0f32;
-        for ((&i, &j), &fit) in self.particle.iter().zip(&self.nearest).zip(&self.fit) {
+        let mut deepest = None;
+        let mut most = 0.0f32;
+        for (b, ((&i, &j), &fit)) in self
+            .particle
+            .iter()
+            .zip(&self.nearest)
+            .zip(&self.fit)
+            .enumerate()
+        {
             if outer.inv_mass[i as usize] == 0.0 {
                 continue;
             }
@@ -299,8 +312,10 @@ impl Backstop {
                     j as usize,
                     (r, inner.normals[j as usize], d),
                 )
+                && fit.min(0.0) - d > most
             {
-                deepest = deepest.max(fit.min(0.0) - d);
+                most = fit.min(0.0) - d;
+                deepest = Some((b, most));
             }
         }
         deepest

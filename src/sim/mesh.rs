@@ -443,8 +443,10 @@ impl ParticleMesh {
                 .iter()
                 .zip(&self.is_buried)
                 .map(|(&b, &buried)| {
-                    // A buried free particle has no distance force to hold it inside, and
-                    // gravity would pull it through the body: it follows the skeleton.
+                    // A buried free particle does not collide, and gravity would pull it
+                    // through the body: it is held at its depth by the distance force, as
+                    // a sticky one. Moving it geometrically instead would make it an
+                    // anchor on one bone that the cloth around it cannot give way to.
                     if buried && b == Behaviour::Free {
                         Behaviour::Geometric
                     } else {

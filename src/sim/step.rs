@@ -217,12 +217,13 @@ const BUSY2: f32 = 1.03 * 1.03;
 /// With `full`, every structural spring is checked; otherwise only the springs of the
 /// particles the previous pass moved, since no other spring can have changed. A frame's
 /// passes after the first therefore cost as much as the stretch there is to mend, not the
-/// size of the mesh. The particles this pass moves are left in `touched`. Returns whether
-/// another pass is called for: whether a spring was found more than 3% over its limit.
-pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> bool {
+/// size of the mesh. The particles this pass moves are left in `touched`. Returns how many
+/// springs were found more than 3% over their limit: another pass is called for while that
+/// number falls.
+pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> u32 {
     let Some(max) = mesh.params.max_stretch else {
         mesh.touched.clear();
-        return false;
+        return 0;
     };
     // Stamps mark what this pass has seen without clearing a per-particle array.
     mesh.stamp = mesh.stamp.wrapping_add(2);
@@ -259,17 +260,17 @@ pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> bool {
         moved,
         max,
     };
-    let mut any = false;
+    let mut busy = 0u32;
     if full {
         for k in 0..m.structural_springs {
-            any |= mender.mend(k) > 1;
+            busy += u32::from(mender.mend(k) > 1);
         }
     } else {
         for &k in &m.todo {
-            any |= mender.mend(k as usize) > 1;
+            busy += u32::from(mender.mend(k as usize) > 1);
         }
     }
-    any
+    busy
 }
 
 /// The arrays one strain-limiting pass reads and writes, borrowed apart so the loop keeps

@@ -486,7 +486,7 @@ impl World {
             }
         }
         for round in 0..rounds {
-            let more = step::limit_strain(&mut self.meshes[k], round == 0);
+            let busy = step::limit_strain(&mut self.meshes[k], round == 0);
             if project && !self.meshes[k].touched.is_empty() {
                 step::project_touched(
                     &mut self.meshes[k],
@@ -500,7 +500,7 @@ impl World {
                     b.apply_touched(outer, inner, f32::INFINITY);
                 }
             }
-            if !more {
+            if busy == 0 {
                 break;
             }
         }
