@@ -153,6 +153,12 @@ impl Backstop {
         let adjacency = Adjacency::of(inner.len(), &inner.triangles);
         let ring = Adjacency::triangles_of(inner.len(), &inner.triangles);
         for (i, &p) in outer.rest.iter().enumerate() {
+            // A particle modelled inside the body (buried, as in an armpit crease) is held
+            // at its depth by the distance force and collides with nothing; the surfaces
+            // around it there are creased, and holding it off them would tear it apart.
+            if outer.is_buried[i] {
+                continue;
+            }
             if let Some(j) = grid.nearest(&surface, p, REACH_M) {
                 particle.push(i as u32);
                 nearest.push(j);

@@ -448,7 +448,7 @@ impl ParticleMesh {
                     // a sticky one. Moving it geometrically instead would make it an
                     // anchor on one bone that the cloth around it cannot give way to.
                     if buried && b == Behaviour::Free {
-                        Behaviour::Geometric
+                        Behaviour::Sticky
                     } else {
                         b
                     }

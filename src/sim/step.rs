@@ -406,6 +406,7 @@ fn project_one(
         }
         return;
     }
+    let parent = mesh.parent[i];
     for ((s, &k), &inv_r) in mesh
         .near_spheres
         .iter()
@@ -424,6 +425,17 @@ fn project_one(
             continue;
         }
         if let Some((c, n)) = project_out(e, offset, p, distance) {
+            // Cloth caught between two parts (under an arm lowered against the chest,
+            // between a thigh and the belly in a squat) has nowhere to go: pushed out of the
+            // other part it would land in its own, and the two pushes would tear it. It stays
+            // pinched, inside the other part, as real cloth does.
+            if k != parent {
+                let own = &ellipsoids[parent as usize];
+                let radii = own.radii + Vec3A::splat(offset);
+                if (own.to_local(c) / radii).length_squared() < 1.0 {
+                    continue;
+                }
+            }
             mesh.pos[i] = c;
             let vn = mesh.vel[i].dot(n);
             if vn < 0.0 {
