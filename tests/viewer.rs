@@ -346,19 +346,19 @@ fn painting_a_garment_changes_its_simulation() {
     w.meshes[k].reconfigure(params, &map);
     let m = &w.meshes[k];
     assert!(m.behaviour_counts()[0] > sticky_before);
-    // Buried particles never collide, buried free ones stay geometric, and masses follow
-    // behaviour.
+    // Buried particles never collide, buried free ones are held at their depth as sticky
+    // ones, and masses follow behaviour.
     for i in 0..m.len() {
         assert_eq!(m.inv_mass[i] == 0.0, m.behaviour[i] == Behaviour::Geometric);
         if m.is_buried[i] {
             assert!(!m.collide.contains(&(i as u32)));
             if m.requested[i] == Behaviour::Free {
-                assert_eq!(m.behaviour[i], Behaviour::Geometric);
+                assert_eq!(m.behaviour[i], Behaviour::Sticky);
             }
         }
     }
     assert!(
-        (0..m.len()).any(|i| m.is_buried[i] && m.behaviour[i] == Behaviour::Sticky),
+        (0..m.len()).any(|i| m.is_buried[i] && m.requested[i] == Behaviour::Sticky),
         "the stroke should have made a buried particle sticky"
     );
     w.refresh_substeps();
