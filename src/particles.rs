@@ -77,6 +77,54 @@ pub fn accumulate_springs(
     }
 }
 
+/// Square of the fraction over its limit a spring may be before the strain limit mends it:
+/// chasing the last 1% would keep every pass busy correcting corrections, for no difference
+/// anyone can see.
+pub const STRAIN_SLACK2: f32 = 1.01 * 1.01;
+
+/// Square of the fraction over its limit that calls for another strain-limiting pass.
+pub const STRAIN_BUSY2: f32 = 1.03 * 1.03;
+
+/// Provot's strain limit for the spring `a`–`b`: if it is longer than `limit` metres (by
+/// more than [`STRAIN_SLACK2`]), it is shortened back to `limit`, its ends moving in
+/// proportion to their inverse masses (a pinned end stays put), and the part of their
+/// relative velocity that would stretch it again is removed (an inelastic impulse, so the
+/// limit only ever takes energy out). Returns the squared ratio of its length to the limit
+/// when it was mended, 0 when it was left alone.
+#[inline(always)]
+pub fn mend_spring(
+    pos: &mut [Vec3A],
+    vel: &mut [Vec3A],
+    inv_mass: &[f32],
+    (a, b): (usize, usize),
+    limit: f32,
+) -> f32 {
+    let d = pos[b] - pos[a];
+    let len2 = d.length_squared();
+    // Most springs are within the limit; squares cost no root.
+    let limit2 = limit * limit;
+    if len2 <= limit2 * STRAIN_SLACK2 {
+        return 0.0;
+    }
+    let (wa, wb) = (inv_mass[a], inv_mass[b]);
+    let wsum = wa + wb;
+    if wsum <= 0.0 {
+        return 0.0;
+    }
+    let len = len2.sqrt();
+    let dir = d / len;
+    let corr = dir * ((len - limit) / wsum);
+    pos[a] += corr * wa;
+    pos[b] -= corr * wb;
+    let sep = (vel[b] - vel[a]).dot(dir);
+    if sep > 0.0 {
+        let j = dir * (sep / wsum);
+        vel[a] += j * wa;
+        vel[b] -= j * wb;
+    }
+    len2 / limit2
+}
+
 /// Advances one particle by `h` seconds under acceleration `accel` (its force times its
 /// inverse mass) with the chosen integrator.
 #[inline]
@@ -248,5 +296,26 @@ mod tests {
     fn edges_are_unique_and_sorted() {
         let e = unique_edges(&[[0, 1, 2], [2, 1, 3]]);
         assert_eq!(e, vec![[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]]);
+    }
+
+    #[test]
+    fn a_mended_spring_is_at_its_limit_with_its_pinned_end_in_place() {
+        let mut pos = [Vec3A::ZERO, Vec3A::new(0.15, 0.0, 0.0)];
+        let mut vel = [Vec3A::ZERO, Vec3A::new(2.0, 1.0, 0.0)];
+        let inv_mass = [0.0, 10.0];
+        let over2 = mend_spring(&mut pos, &mut vel, &inv_mass, (0, 1), 0.1);
+        assert!((over2 - 2.25).abs() < 1e-5, "{over2}");
+        assert_eq!(pos[0], Vec3A::ZERO);
+        assert!((pos[1].x - 0.1).abs() < 1e-6, "{}", pos[1]);
+        // The separating velocity is gone, the sliding one kept.
+        assert!(
+            vel[1].x.abs() < 1e-6 && (vel[1].y - 1.0).abs() < 1e-6,
+            "{}",
+            vel[1]
+        );
+        // Within the 1% slack: left alone.
+        let mut pos = [Vec3A::ZERO, Vec3A::new(0.1005, 0.0, 0.0)];
+        assert_eq!(mend_spring(&mut pos, &mut vel, &inv_mass, (0, 1), 0.1), 0.0);
+        assert_eq!(pos[1].x, 0.1005);
     }
 }

@@ -300,10 +300,22 @@ impl SoakStats {
         let mut inv_rest: Vec<Vec<f32>> = world
             .meshes
             .iter()
-            .map(|m| reciprocal_rest(&m.spring_rest, m.structural_springs))
+            .map(|m| {
+                reciprocal_rest(
+                    &m.spring_rest,
+                    &m.springs,
+                    &m.inv_mass,
+                    m.structural_springs,
+                )
+            })
             .collect();
         if let Some(f) = &world.face {
-            inv_rest.push(reciprocal_rest(&f.sim.spring_rest, f.sim.edge_springs));
+            inv_rest.push(reciprocal_rest(
+                &f.sim.spring_rest,
+                &f.sim.springs,
+                &f.sim.inv_mass,
+                f.sim.edge_springs,
+            ));
         }
         let slots = names.len();
         Self {
@@ -430,12 +442,22 @@ impl SoakStats {
     }
 }
 
-/// Reciprocal rest lengths of the first `n` springs (0 for a spring of no length, which is
-/// not counted).
-fn reciprocal_rest(rest: &[f32], n: usize) -> Vec<f32> {
+/// Reciprocal rest lengths of the first `n` springs (0 for a spring that is not counted: one
+/// of no length, or one between two pinned particles).
+fn reciprocal_rest(rest: &[f32], springs: &[[u32; 2]], inv_mass: &[f32], n: usize) -> Vec<f32> {
+    let pinned = |i: u32| inv_mass.get(i as usize).is_some_and(|&w| w == 0.0);
     rest.iter()
+        .zip(springs)
         .take(n)
-        .map(|&r| if r > 0.0 { 1.0 / r } else { 0.0 })
+        .map(|(&r, &[a, b])| {
+            // A spring whose ends are both placed by the skeleton or the track stretches as
+            // its input does: it says nothing of the simulation, and is not counted (0).
+            if r > 0.0 && !(pinned(a) && pinned(b)) {
+                1.0 / r
+            } else {
+                0.0
+            }
+        })
         .collect()
 }
 
@@ -470,7 +492,8 @@ fn mesh_frame(acc: &mut Acc, mesh: &ParticleMesh, inv_rest: &[f32], ellipsoids: 
         let mut worst = 0.0f32;
         let mut counted = 0u64;
         for ([a, b], &rest) in mesh.springs[..n].iter().zip(&mesh.spring_rest) {
-            if rest > 0.0 {
+            let pinned = mesh.inv_mass[*a as usize] == 0.0 && mesh.inv_mass[*b as usize] == 0.0;
+            if rest > 0.0 && !pinned {
                 let r = mesh.pos[*a as usize].distance(mesh.pos[*b as usize]) / rest;
                 acc.hist.add(r);
                 counted += 1;

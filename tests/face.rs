@@ -368,6 +368,8 @@ fn blown_up_face_particles_are_repaired_and_counted() {
     let track = sample_track();
     let mut params = f.params.clone();
     params.stiffness *= 100.0;
+    // The strain limit would hold the mask together; without it the springs blow up.
+    params.max_stretch = None;
     let mut sim = FaceSim::new(&f.model, params, track.clone());
     let mut repaired = 0u32;
     for _ in 0..120 {
@@ -378,6 +380,19 @@ fn blown_up_face_particles_are_repaired_and_counted() {
     assert!(
         repaired > 0,
         "stiffness ×100 should blow up and be repaired"
+    );
+    // With the strain limit the same stiffness holds together: nothing to repair.
+    let mut params = f.params.clone();
+    params.stiffness *= 100.0;
+    let mut sim = FaceSim::new(&f.model, params, track.clone());
+    let mut held = 0u32;
+    for _ in 0..120 {
+        sim.step();
+        held += sim.repair_nonfinite();
+    }
+    assert_eq!(
+        held, 0,
+        "the strain limit should hold the mask at stiffness ×100"
     );
     let mut sim = FaceSim::new(&f.model, f.params.clone(), track);
     sim.step();

@@ -234,8 +234,13 @@ fn p99_matches_a_sorted_percentile_within_the_bin_width() {
     stats.record(&s.world, 0.0, &mut |_| {});
     let report = stats.finish("d", &mut |_| {});
     for m in &s.world.meshes {
+        // Springs between two geometric particles stretch as the skinning does and are not
+        // counted.
         let ratios: Vec<f32> = (0..m.structural_springs)
-            .filter(|&k| m.spring_rest[k] > 0.0)
+            .filter(|&k| {
+                let [a, b] = m.springs[k];
+                m.spring_rest[k] > 0.0 && m.inv_mass[a as usize] + m.inv_mass[b as usize] > 0.0
+            })
             .map(|k| {
                 let [a, b] = m.springs[k];
                 m.pos[a as usize].distance(m.pos[b as usize]) / m.spring_rest[k]

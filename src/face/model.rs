@@ -188,6 +188,11 @@ pub struct FaceParams {
     /// Ellipsoids are inflated by this much (metres) for the face's projection.
     #[serde(deserialize_with = "de::collision_offset")]
     pub collision_offset: f32,
+    /// Strain limit of the mask's edges (length / rest length), as a body mesh's
+    /// `max_stretch`: a vertex beside a tracked point that jumps is pulled along instead of
+    /// leaving the edge between them stretched. `None` turns it off.
+    #[serde(deserialize_with = "crate::range::de::max_stretch")]
+    pub max_stretch: Option<f32>,
 }
 
 impl Default for FaceParams {
@@ -205,6 +210,7 @@ impl Default for FaceParams {
             fit_tolerance: 2e-4,
             fit_max_iterations: 3000,
             collision_offset: 0.001,
+            max_stretch: Some(1.25),
         }
     }
 }
@@ -226,6 +232,11 @@ impl FaceParams {
         ];
         for (field, v, limit) in reals {
             limit.check(v as f64).map_err(|e| (field, e))?;
+        }
+        if let Some(s) = self.max_stretch {
+            crate::range::MAX_STRETCH
+                .check(s as f64)
+                .map_err(|e| ("max_stretch", e))?;
         }
         let wholes = [
             ("substeps", self.substeps, SUBSTEPS),

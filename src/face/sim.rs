@@ -13,6 +13,9 @@ use super::model::{limits, FaceModel, FaceParams};
 use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
 use crate::particles::{self, unique_edges, DistanceMode};
 
+/// Most strain-limiting passes over the mask a frame.
+const STRAIN_PASSES: u32 = 8;
+
 /// 3D feature-point positions over time (face space, metres).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Track {
@@ -684,8 +687,43 @@ impl FaceSim {
                 particles::integrate(integrator, p, v, a, h);
             }
         }
-        // (4) No vertex stays inside the skull or the jaw.
+        // (4) No vertex stays inside the skull or the jaw; then the strain limit, and the
+        // projection again if it moved anything.
         self.project();
+        if self.limit_strain() {
+            self.project();
+        }
+    }
+
+    /// Gauss-Seidel passes of the core's strain limit over the mask's edges, until none is
+    /// more than 3% over `max_stretch` or [`STRAIN_PASSES`] have run. Returns whether any
+    /// vertex moved.
+    fn limit_strain(&mut self) -> bool {
+        let Some(max) = self.params.max_stretch else {
+            return false;
+        };
+        let mut moved = false;
+        for _ in 0..STRAIN_PASSES {
+            let mut busy = false;
+            for (&[a, b], &rest) in self.springs[..self.edge_springs]
+                .iter()
+                .zip(&self.spring_rest)
+            {
+                let over2 = particles::mend_spring(
+                    &mut self.pos,
+                    &mut self.vel,
+                    &self.inv_mass,
+                    (a as usize, b as usize),
+                    rest * max,
+                );
+                moved |= over2 > 0.0;
+                busy |= over2 > particles::STRAIN_BUSY2;
+            }
+            if !busy {
+                break;
+            }
+        }
+        moved
     }
 
     /// Recomputes `normals` from the current positions. Drawing needs them; the simulation

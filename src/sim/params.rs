@@ -62,10 +62,11 @@ pub struct SolverParams {
     /// their shells are eased out instead of thrown out (the pre-roll of cloth tools).
     #[serde(deserialize_with = "crate::range::de::settle_frames")]
     pub settle_frames: u32,
-    /// Gauss-Seidel passes of strain limiting per frame, after the projection: each pass
-    /// shortens every structural spring stretched past its mesh's `max_stretch`. Springs
-    /// alone cannot keep a garment from sagging or a joint from stretching within a frame;
-    /// a few passes bring the worst spring back to the limit (0 turns limiting off).
+    /// Most Gauss-Seidel passes of strain limiting per frame, after the projection: each
+    /// pass shortens the structural springs stretched past their mesh's `max_stretch`, and
+    /// the passes stop as soon as none is more than 3% over, so a calm frame takes one or
+    /// two and a violent one (a squat, a gust) as many as it needs up to this. Four more,
+    /// projecting onto the surfaces alone, follow. 0 turns limiting off.
     #[serde(deserialize_with = "crate::range::de::constraint_iterations")]
     pub constraint_iterations: u32,
 }
@@ -83,7 +84,7 @@ impl Default for SolverParams {
             spring_step: true,
             projection_step: true,
             settle_frames: 90,
-            constraint_iterations: 8,
+            constraint_iterations: 16,
         }
     }
 }

@@ -9,7 +9,7 @@ use crate::geometry::ellipsoid::{
     local_closest_point, local_fast_distance, local_level_distance, local_normal,
 };
 use crate::geometry::EllipsoidFrame;
-use crate::particles;
+use crate::particles::{self, STRAIN_BUSY2};
 
 /// Wind velocity (m/s) at a point and time: the mean wind plus gusts that travel downwind,
 /// made of incommensurate sines so they never visibly repeat.
@@ -200,13 +200,6 @@ pub fn limit_tethers(mesh: &mut ParticleMesh) {
     }
 }
 
-/// Square of the fraction over its limit a spring may be before the strain limit mends it.
-const SLACK2: f32 = 1.01 * 1.01;
-
-/// Square of the fraction over its limit a spring must be to call for another pass: the
-/// last pass mends what is between [`SLACK2`] and this, and nothing is left over by more.
-const BUSY2: f32 = 1.03 * 1.03;
-
 /// One Gauss-Seidel pass of Provot's strain limiting: each structural spring stretched past
 /// `max_stretch` is shortened back to the limit, its ends moving in proportion to their
 /// inverse masses (so a pinned end stays put), and the part of their relative velocity that
@@ -288,36 +281,21 @@ struct Mender<'a> {
 }
 
 impl Mender<'_> {
-    /// Mends spring `k` if it is stretched past the limit; returns whether it was.
+    /// Mends spring `k` if it is stretched past the limit: 0 if it was not, 2 if it was more
+    /// than [`STRAIN_BUSY2`] over, 1 otherwise (see [`particles::mend_spring`]).
     #[inline(always)]
     fn mend(&mut self, k: usize) -> u8 {
         let [a, b] = self.springs[k];
         let (a, b) = (a as usize, b as usize);
-        let d = self.pos[b] - self.pos[a];
-        let limit = self.rest[k] * self.max;
-        let len2 = d.length_squared();
-        // Most springs are within the limit; compare squares so they cost no root. A
-        // spring a hair over it is left alone: chasing the last 1% would keep every pass
-        // busy correcting corrections, for no difference anyone can see.
-        if len2 <= limit * limit * SLACK2 {
+        let over2 = particles::mend_spring(
+            self.pos,
+            self.vel,
+            self.inv_mass,
+            (a, b),
+            self.rest[k] * self.max,
+        );
+        if over2 == 0.0 {
             return 0;
-        }
-        let wa = self.inv_mass[a];
-        let wb = self.inv_mass[b];
-        let wsum = wa + wb;
-        if wsum <= 0.0 {
-            return 0;
-        }
-        let len = len2.sqrt();
-        let dir = d / len;
-        let corr = dir * ((len - limit) / wsum);
-        self.pos[a] += corr * wa;
-        self.pos[b] -= corr * wb;
-        let sep = (self.vel[b] - self.vel[a]).dot(dir);
-        if sep > 0.0 {
-            let j = dir * (sep / wsum);
-            self.vel[a] += j * wa;
-            self.vel[b] -= j * wb;
         }
         for p in [a, b] {
             if self.stamp[p] != self.moved {
@@ -325,7 +303,7 @@ impl Mender<'_> {
                 self.touched.push(p as u32);
             }
         }
-        if len2 > limit * limit * BUSY2 {
+        if over2 > STRAIN_BUSY2 {
             2
         } else {
             1
@@ -505,13 +483,15 @@ pub fn max_penetration(mesh: &ParticleMesh, ellipsoids: &[EllipsoidFrame]) -> f3
     worst
 }
 
-/// Largest structural spring stretch ratio (length / rest).
+/// Largest structural spring stretch ratio (length / rest), of the springs with a dynamic
+/// end: one between two geometric particles stretches as the skinning does, whatever the
+/// simulation.
 pub fn max_stretch(mesh: &ParticleMesh) -> f32 {
     let mut worst = 0.0f32;
     for k in 0..mesh.structural_springs {
         let [a, b] = mesh.springs[k];
         let rest = mesh.spring_rest[k];
-        if rest > 0.0 {
+        if rest > 0.0 && mesh.inv_mass[a as usize] + mesh.inv_mass[b as usize] > 0.0 {
             worst = worst.max(mesh.pos[a as usize].distance(mesh.pos[b as usize]) / rest);
         }
     }

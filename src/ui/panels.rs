@@ -553,7 +553,7 @@ fn solver(ui: &mut Ui, v: &mut Viewer) {
             ui.add(egui::Slider::new(&mut s.substeps, 1..=64).text("min substeps"));
             ui.add(egui::Slider::new(&mut s.max_substeps, 1..=256).text("max substeps"));
             ui.add(
-                egui::Slider::new(&mut s.constraint_iterations, 0..=32).text("strain-limit passes"),
+                egui::Slider::new(&mut s.constraint_iterations, 0..=64).text("strain-limit passes"),
             );
             // A saved scene must load again: the file format requires substeps ≤ max_substeps.
             s.max_substeps = s.max_substeps.max(s.substeps);
