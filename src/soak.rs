@@ -364,7 +364,7 @@ impl SoakStats {
                 if let Some(inner) = world.meshes.get(b.inner as usize) {
                     acc.max_layer_penetration_m = acc
                         .max_layer_penetration_m
-                        .max(f64::from(b.depth(mesh, inner)));
+                        .max(f64::from(b.depth(mesh, inner, &world.frames)));
                 }
             }
             acc.nonfinite += world.mesh_nonfinite.get(k).copied().unwrap_or(0) as u64;

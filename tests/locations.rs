@@ -123,7 +123,7 @@ fn solver_forces_motion_camera_lights_and_render_are_reported_where_they_are_wri
         case!(SCENE, "solver:", "max_substeps: 64" => "max_substeps: 0", "58:23", "0", "substeps from 1 to 4096"),
         case!(SCENE, "solver:", "substeps: 1" => "substeps: 5000", "57:19", "5000", "substeps from 1 to 4096"),
         case!(SCENE, "solver:", "settle_frames: 90" => "settle_frames: 601", "65:24", "601", "settling frames from 0 to 600"),
-        case!(SCENE, "solver:", "constraint_iterations: 16" => "constraint_iterations: 65", "66:32", "65", "constraint passes from 0 to 64"),
+        case!(SCENE, "solver:", "constraint_iterations: 32" => "constraint_iterations: 65", "66:32", "65", "constraint passes from 0 to 64"),
         case!(SCENE, "forces:", "gravity: Vec3(0.0, -9.81, 0.0)" => "gravity: Vec3(0.0, -9.81e9, 0.0)", "47:18", "Vec3(0.0, -9.81e9", "m/s²"),
         case!(SCENE, "wind:", "direction: Vec3(1.0, 0.0, 0.0)" => "direction: Vec3(1e30, 0.0, 0.0)", "49:24", "Vec3(1e30", "direction"),
         case!(SCENE, "wind:", "speed: 0.0" => "speed: -1", "50:20", "-1", "m/s"),

@@ -494,7 +494,7 @@ fn a_garment_pushed_behind_the_skin_is_held_back_out_and_measured() {
     w.meshes[pants].pos[i] = q - n * 0.015;
     w.meshes[pants].vel[i] = glam::Vec3A::ZERO;
     // Measured before anything moves it.
-    let depth = w.backstops[b].depth(&w.meshes[pants], &w.meshes[skin]);
+    let depth = w.backstops[b].depth(&w.meshes[pants], &w.meshes[skin], &w.frames);
     assert!((depth - 0.015).abs() < 2e-3, "measured {depth}");
     let mut worst_after = f32::INFINITY;
     for _ in 0..10 {

@@ -13,6 +13,7 @@ use glam::Vec3A;
 
 use super::mesh::unique_edges;
 use super::mesh::ParticleMesh;
+use crate::geometry::EllipsoidFrame;
 
 /// Farthest (metres) an outer particle may be from an inner vertex at rest to be bound to
 /// it; beyond that the layers do not touch there (a hem far below the trousers).
@@ -20,6 +21,10 @@ pub const REACH_M: f32 = 0.12;
 
 /// How far past an open edge, in edge lengths, the edge still holds a layer above off.
 const EDGE_MARGIN: f32 = 0.25;
+
+/// Depth (metres) behind an inner layer, beyond the layer's own gap from the body, that still
+/// counts as being between the layer and the body (see [`Backstop::room`]).
+pub const ROOM_M: f32 = 0.02;
 
 /// Longest push (metres) one application of a backstop gives a particle.
 pub const MAX_PUSH_M: f32 = 0.005;
@@ -117,6 +122,12 @@ pub struct Backstop {
     pub adjacency: Adjacency,
     /// The triangles around each inner vertex, for [`Backstop::height`].
     pub ring: Adjacency,
+    /// Per inner vertex, how deep (metres) the space behind it can be: its gap from the
+    /// body at rest plus [`ROOM_M`]. A particle farther behind the vertex's tangent plane
+    /// than that is not between the layer and the body, which the projection keeps it out
+    /// of, but past the layer's edge or across a fold of it (a waistband rolled over in a
+    /// squat, with the blouse on the skin above it).
+    pub room: Vec<f32>,
 }
 
 impl Backstop {
@@ -198,15 +209,26 @@ impl Backstop {
             boundary,
             adjacency,
             ring,
+            room: inner
+                .clearance
+                .iter()
+                .map(|&c| c.max(0.0) + ROOM_M)
+                .collect(),
         }
     }
 
     /// Slides each binding to its nearest vertex and pushes every outer particle that is
     /// closer than `gap` to the inner surface (or behind it) out along the inner normal,
     /// removing the velocity that carries it inwards relative to the inner surface.
-    pub fn apply(&mut self, outer: &mut ParticleMesh, inner: &ParticleMesh) {
+    /// `body` is the frame's posed ellipsoids.
+    pub fn apply(
+        &mut self,
+        outer: &mut ParticleMesh,
+        inner: &ParticleMesh,
+        body: &[EllipsoidFrame],
+    ) {
         for b in 0..self.particle.len() {
-            self.hold(b, outer, inner, f32::INFINITY);
+            self.hold(b, (outer, inner, body), f32::INFINITY);
         }
     }
 
@@ -214,18 +236,29 @@ impl Backstop {
     /// moved (`ParticleMesh::touched`), the only ones that can have moved behind the inner
     /// surface since the last full application.
     /// The gap kept is cut to `max_gap` metres (0 keeps the particles on the surface alone).
-    pub fn apply_touched(&mut self, outer: &mut ParticleMesh, inner: &ParticleMesh, max_gap: f32) {
+    pub fn apply_touched(
+        &mut self,
+        outer: &mut ParticleMesh,
+        inner: &ParticleMesh,
+        body: &[EllipsoidFrame],
+        max_gap: f32,
+    ) {
         for k in 0..outer.touched.len() {
             let b = self.binding_of[outer.touched[k] as usize];
             if b != u32::MAX {
-                self.hold(b as usize, outer, inner, max_gap);
+                self.hold(b as usize, (outer, inner, body), max_gap);
             }
         }
     }
 
     /// Binding `b`: slides it and pushes its particle out if needed.
     #[inline]
-    fn hold(&mut self, b: usize, outer: &mut ParticleMesh, inner: &ParticleMesh, max_gap: f32) {
+    fn hold(
+        &mut self,
+        b: usize,
+        (outer, inner, body): (&mut ParticleMesh, &ParticleMesh, &[EllipsoidFrame]),
+        max_gap: f32,
+    ) {
         let i = self.particle[b] as usize;
         // Geometric particles follow the skeleton, whatever the layers.
         if outer.inv_mass[i] == 0.0 {
@@ -256,6 +289,7 @@ impl Backstop {
             d = height(&self.ring, (&inner.pos, &inner.triangles), j, r, d);
         }
         if d >= keep
+            || d < -self.room[j]
             || r2 - d * d > self.patch2[j]
             || past_edge(
                 (&self.adjacency, &self.boundary, self.patch2[j].sqrt()),
@@ -264,6 +298,9 @@ impl Backstop {
                 (r, n, d),
             )
         {
+            return;
+        }
+        if hidden(inner, j, body) {
             return;
         }
         // A binding gone wrong (a vertex of the far side of a thin part, a fold) could ask
@@ -280,13 +317,23 @@ impl Backstop {
     /// (behind the tangent plane of its nearest inner vertex, within [`REACH_M`] of it),
     /// beyond the depth it was modelled at: a part made tucked inside the body is not a
     /// layer gone through.
-    pub fn depth(&self, outer: &ParticleMesh, inner: &ParticleMesh) -> f32 {
-        self.deepest(outer, inner).map_or(0.0, |(_, d)| d)
+    pub fn depth(
+        &self,
+        outer: &ParticleMesh,
+        inner: &ParticleMesh,
+        body: &[EllipsoidFrame],
+    ) -> f32 {
+        self.deepest(outer, inner, body).map_or(0.0, |(_, d)| d)
     }
 
     /// The binding behind the inner surface by the most (see [`Backstop::depth`]) and its
     /// depth in metres, if any is behind it.
-    pub fn deepest(&self, outer: &ParticleMesh, inner: &ParticleMesh) -> Option<(usize, f32)> {
+    pub fn deepest(
+        &self,
+        outer: &ParticleMesh,
+        inner: &ParticleMesh,
+        body: &[EllipsoidFrame],
+    ) -> Option<(usize, f32)> {
         let reach2 = REACH_M * REACH_M;
         let mut deepest = None;
         let mut most = 0.0f32;
@@ -307,6 +354,7 @@ impl Backstop {
             }
             let r2 = r.length_squared();
             if r2 <= reach2
+                && d >= -self.room[j as usize]
                 && r2 - d * d <= self.patch2[j as usize]
                 && !past_edge(
                     (
@@ -319,6 +367,7 @@ impl Backstop {
                     (r, inner.normals[j as usize], d),
                 )
                 && fit.min(0.0) - d > most
+                && !hidden(inner, j as usize, body)
             {
                 most = fit.min(0.0) - d;
                 deepest = Some((b, most));
@@ -326,6 +375,21 @@ impl Backstop {
         }
         deepest
     }
+}
+
+/// Whether inner vertex `j` is inside a part of the body other than its own (the back of
+/// the calf's skin inside the thigh in a deep knee bend): the layer is folded onto itself
+/// there and hidden, its normals face each other, and holding the layer above off them
+/// would only tear it.
+#[inline]
+fn hidden(inner: &ParticleMesh, j: usize, body: &[EllipsoidFrame]) -> bool {
+    let q = inner.pos[j];
+    let own = inner.parent[j] as usize;
+    body.iter().enumerate().any(|(k, e)| {
+        k != own
+            && (q - e.center).length_squared() < e.max_radius * e.max_radius
+            && (e.to_local(q) / e.radii).length_squared() < 1.0
+    })
 }
 
 /// Height of a point at `r` from inner vertex `j` above the surface around `j`, given its

@@ -84,7 +84,7 @@ impl Default for SolverParams {
             spring_step: true,
             projection_step: true,
             settle_frames: 90,
-            constraint_iterations: 16,
+            constraint_iterations: 32,
         }
     }
 }

@@ -9,7 +9,7 @@ use crate::geometry::ellipsoid::{
     local_closest_point, local_fast_distance, local_level_distance, local_normal,
 };
 use crate::geometry::EllipsoidFrame;
-use crate::particles::{self, STRAIN_BUSY2};
+use crate::particles;
 
 /// Wind velocity (m/s) at a point and time: the mean wind plus gusts that travel downwind,
 /// made of incommensurate sines so they never visibly repeat.
@@ -211,12 +211,12 @@ pub fn limit_tethers(mesh: &mut ParticleMesh) {
 /// particles the previous pass moved, since no other spring can have changed. A frame's
 /// passes after the first therefore cost as much as the stretch there is to mend, not the
 /// size of the mesh. The particles this pass moves are left in `touched`. Returns how many
-/// springs were found more than 3% over their limit: another pass is called for while that
-/// number falls.
-pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> u32 {
+/// the square of the worst ratio of length to limit it found (0 when it mended nothing);
+/// another pass is called for while that is over [`particles::STRAIN_BUSY2`] and falling.
+pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> f32 {
     let Some(max) = mesh.params.max_stretch else {
         mesh.touched.clear();
-        return 0;
+        return 0.0;
     };
     // Stamps mark what this pass has seen without clearing a per-particle array.
     mesh.stamp = mesh.stamp.wrapping_add(2);
@@ -253,17 +253,17 @@ pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> u32 {
         moved,
         max,
     };
-    let mut busy = 0u32;
+    let mut worst = 0.0f32;
     if full {
         for k in 0..m.structural_springs {
-            busy += u32::from(mender.mend(k) > 1);
+            worst = worst.max(mender.mend(k));
         }
     } else {
         for &k in &m.todo {
-            busy += u32::from(mender.mend(k as usize) > 1);
+            worst = worst.max(mender.mend(k as usize));
         }
     }
-    busy
+    worst
 }
 
 /// The arrays one strain-limiting pass reads and writes, borrowed apart so the loop keeps
@@ -281,10 +281,10 @@ struct Mender<'a> {
 }
 
 impl Mender<'_> {
-    /// Mends spring `k` if it is stretched past the limit: 0 if it was not, 2 if it was more
-    /// than [`STRAIN_BUSY2`] over, 1 otherwise (see [`particles::mend_spring`]).
+    /// Mends spring `k` if it is stretched past the limit; returns the square of its ratio
+    /// to the limit if it was, 0 if not (see [`particles::mend_spring`]).
     #[inline(always)]
-    fn mend(&mut self, k: usize) -> u8 {
+    fn mend(&mut self, k: usize) -> f32 {
         let [a, b] = self.springs[k];
         let (a, b) = (a as usize, b as usize);
         let over2 = particles::mend_spring(
@@ -294,20 +294,15 @@ impl Mender<'_> {
             (a, b),
             self.rest[k] * self.max,
         );
-        if over2 == 0.0 {
-            return 0;
-        }
-        for p in [a, b] {
-            if self.stamp[p] != self.moved {
-                self.stamp[p] = self.moved;
-                self.touched.push(p as u32);
+        if over2 > 0.0 {
+            for p in [a, b] {
+                if self.stamp[p] != self.moved {
+                    self.stamp[p] = self.moved;
+                    self.touched.push(p as u32);
+                }
             }
         }
-        if over2 > STRAIN_BUSY2 {
-            2
-        } else {
-            1
-        }
+        over2
     }
 }
 

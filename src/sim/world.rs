@@ -437,7 +437,7 @@ impl World {
                 stats.max_stretch_ratio = stats.max_stretch_ratio.max(step::max_stretch(mesh));
                 for b in self.backstops.iter().filter(|b| b.outer as usize == k) {
                     let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                    layer_depth = layer_depth.max(b.depth(outer, inner));
+                    layer_depth = layer_depth.max(b.depth(outer, inner, &self.frames));
                 }
                 stats.max_layer_penetration_m = stats.max_layer_penetration_m.max(layer_depth);
             }
@@ -482,11 +482,13 @@ impl World {
             );
             for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                 let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                b.apply(outer, inner);
+                b.apply(outer, inner, &self.frames);
             }
         }
+        // Passes go on until no spring is more than 3% over its limit: a deep knee bend
+        // takes twenty or more, a walk one or two.
         for round in 0..rounds {
-            let busy = step::limit_strain(&mut self.meshes[k], round == 0);
+            let worst = step::limit_strain(&mut self.meshes[k], round == 0);
             if project && !self.meshes[k].touched.is_empty() {
                 step::project_touched(
                     &mut self.meshes[k],
@@ -497,10 +499,10 @@ impl World {
                 );
                 for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                     let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                    b.apply_touched(outer, inner, f32::INFINITY);
+                    b.apply_touched(outer, inner, &self.frames, f32::INFINITY);
                 }
             }
-            if busy == 0 {
+            if worst <= crate::particles::STRAIN_BUSY2 {
                 break;
             }
         }
@@ -525,7 +527,7 @@ impl World {
                 );
                 for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                     let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                    b.apply_touched(outer, inner, 0.0);
+                    b.apply_touched(outer, inner, &self.frames, 0.0);
                 }
             }
         }
