@@ -399,15 +399,17 @@ fn project_one(
         }
         if let Some((c, n)) = project_out(e, offset, p, distance) {
             // Cloth caught between two parts (under an arm lowered against the chest,
-            // between a thigh and the belly in a squat) has nowhere to go: pushed out of the
-            // other part it would land in its own, and the two pushes would tear it. It stays
-            // pinched, inside the other part, as real cloth does.
-            if k != parent {
-                let own = &ellipsoids[parent as usize];
-                let radii = own.radii + Vec3A::splat(offset);
-                if (own.to_local(c) / radii).length_squared() < 1.0 {
-                    continue;
-                }
+            // between a thigh and the belly in a squat, beside the head under a raised arm)
+            // has nowhere to go: pushed out of another part it would land in a third, or in
+            // its own, and the pushes would tear it. It stays pinched, as real cloth does.
+            if k != parent
+                && ellipsoids.iter().enumerate().any(|(o, e)| {
+                    o as u32 != k
+                        && (c - e.center).length_squared() < e.max_radius * e.max_radius
+                        && (e.to_local(c) / e.radii).length_squared() < 1.0
+                })
+            {
+                continue;
             }
             mesh.pos[i] = c;
             let vn = mesh.vel[i].dot(n);
