@@ -966,6 +966,10 @@ fn cloth_params(follow: f32, offset: f32, attract: f32) -> drape::sim::MeshParam
         // Enough air damping for the attraction's rigid mode at one step a frame.
         drag: (attract * 0.0205 / 0.005).max(0.8),
         collision_offset: offset,
+        // Loose cloth over the layers beneath keeps clear of them by more than the default:
+        // between its particles the layer beneath would otherwise show through its
+        // triangles where it bulges (a hip in the walk).
+        layer_gap: 0.008,
         max_stretch: Some(1.06),
         ..Default::default()
     }

@@ -111,7 +111,7 @@ fn mesh_parameters_are_reported_where_they_are_written() {
         case!(SCENE, b, "wind_drag: 0.004" => "wind_drag: -1", "36:241", "-1", "N·s/m"),
         case!(SCENE, b, "drag: 2.4600003" => "drag: -2", "36:254", "-2", "1/s"),
         case!(SCENE, b, "collision_offset: 0.006" => "collision_offset: 5", "36:283", "5", "metres"),
-        case!(SCENE, b, "layer_gap: 0.004" => "layer_gap: -0.01", "36:301", "-0.01", "a gap in metres"),
+        case!(SCENE, b, "layer_gap: 0.008" => "layer_gap: -0.01", "36:301", "-0.01", "a gap in metres"),
         case!(SCENE, b, "max_stretch: Some(1.06)" => "max_stretch: Some(0.5)", "36:321", "Some(0.5)", "stretch ratio"),
     ]);
 }

@@ -128,6 +128,8 @@ pub struct Backstop {
     /// of, but past the layer's edge or across a fold of it (a waistband rolled over in a
     /// squat, with the blouse on the skin above it).
     pub room: Vec<f32>,
+    /// Per inner vertex, the ellipsoids its rest position is inside (see `hidden`).
+    pub at_rest: Vec<u64>,
 }
 
 impl Backstop {
@@ -214,6 +216,7 @@ impl Backstop {
                 .iter()
                 .map(|&c| c.max(0.0) + ROOM_M)
                 .collect(),
+            at_rest: inside_at_rest(inner, body),
         }
     }
 
@@ -300,7 +303,7 @@ impl Backstop {
         {
             return;
         }
-        if hidden(inner, j, body) {
+        if hidden(inner, j, self.at_rest[j], body) {
             return;
         }
         // A binding gone wrong (a vertex of the far side of a thin part, a fold) could ask
@@ -367,7 +370,7 @@ impl Backstop {
                     (r, inner.normals[j as usize], d),
                 )
                 && fit.min(0.0) - d > most
-                && !hidden(inner, j as usize, body)
+                && !hidden(inner, j as usize, self.at_rest[j as usize], body)
             {
                 most = fit.min(0.0) - d;
                 deepest = Some((b, most));
@@ -377,19 +380,43 @@ impl Backstop {
     }
 }
 
-/// Whether inner vertex `j` is inside a part of the body other than its own (the back of
-/// the calf's skin inside the thigh in a deep knee bend): the layer is folded onto itself
-/// there and hidden, its normals face each other, and holding the layer above off them
-/// would only tear it.
+/// Whether inner vertex `j` is inside a part of the body other than its own that it was not
+/// inside at rest (`at_rest`: where parts overlap at a joint, the layer lies inside the
+/// next part all along): the back of the calf's skin inside the thigh in a deep knee bend.
+/// The layer is folded onto itself there and hidden, its normals face each other, and
+/// holding the layer above off them would only tear it.
 #[inline]
-fn hidden(inner: &ParticleMesh, j: usize, body: &[EllipsoidFrame]) -> bool {
+fn hidden(inner: &ParticleMesh, j: usize, at_rest: u64, body: &[EllipsoidFrame]) -> bool {
     let q = inner.pos[j];
     let own = inner.parent[j] as usize;
     body.iter().enumerate().any(|(k, e)| {
         k != own
+            && (k >= 64 || at_rest & (1 << k) == 0)
             && (q - e.center).length_squared() < e.max_radius * e.max_radius
             && (e.to_local(q) / e.radii).length_squared() < 1.0
     })
+}
+
+/// Per vertex, the ellipsoids (the first 64) its rest position is inside.
+fn inside_at_rest(inner: &ParticleMesh, body: &[crate::geometry::Ellipsoid]) -> Vec<u64> {
+    let frames: Vec<EllipsoidFrame> = body.iter().map(EllipsoidFrame::from).collect();
+    inner
+        .rest
+        .iter()
+        .map(|&q| {
+            frames
+                .iter()
+                .take(64)
+                .enumerate()
+                .fold(0u64, |mask, (k, e)| {
+                    if (e.to_local(q) / e.radii).length_squared() < 1.0 {
+                        mask | (1 << k)
+                    } else {
+                        mask
+                    }
+                })
+        })
+        .collect()
 }
 
 /// Height of a point at `r` from inner vertex `j` above the surface around `j`, given its
