@@ -512,6 +512,10 @@ fn skin(body: &Body, js: &[Joint]) -> TriMesh {
     m
 }
 
+/// Height (metres) of the default character's crotch: the trousers' rings above it go round
+/// one body, those below round each leg.
+const CROTCH_Y: f32 = 0.93;
+
 fn pants(body: &Body) -> TriMesh {
     let mut m = TriMesh::default();
     for (side, s) in [(1.0f32, "l"), (-1.0, "r")] {
@@ -532,7 +536,27 @@ fn pants(body: &Body) -> TriMesh {
                 side,
             };
             let r = f.cast(c.into(), dir.into(), 0.35);
-            c + dir * r
+            let p = c + dir * r;
+            // At the hips, above the crotch, where the two legs are one body, a ray that
+            // meets the midline before the body (the inner side of a leg) would stop there,
+            // well inside the surface, leaving its neighbour on the surface standing out as
+            // a fin at the front and back seams: it goes on to the surface instead and is
+            // brought back onto the midline.
+            let whole = Field {
+                ell: field.ell.clone(),
+                offset: looseness,
+                side: 0.0,
+            };
+            let out = c + dir * whole.cast(c.into(), dir.into(), 0.35);
+            if c.y > CROTCH_Y
+                && (p.x * side).abs() < 1e-4
+                && out.x * side < 0.0
+                && out.z.abs() > p.z.abs()
+            {
+                Vec3::new(0.0, out.y, out.z)
+            } else {
+                p
+            }
         };
         build_tube(&tube, place, &mut m, &n("leg"));
     }

@@ -507,3 +507,52 @@ fn a_garment_pushed_behind_the_skin_is_held_back_out_and_measured() {
     assert!(d > 0.0, "the particle is still {d} m in front of the skin");
     assert!(worst_after < 2e-3, "layer penetration {worst_after}");
 }
+
+#[test]
+fn the_trousers_do_not_show_through_the_blouse_in_the_walk() {
+    // Each blouse particle against the trouser triangle it lies over (the nearest one its
+    // projection falls inside): in front of it, or no more than a millimetre behind. The
+    // generated trousers once had fins beside the seams at the hips (29–36 mm out of their
+    // rings) that the blouse hem lay 2–3 mm behind at frame 1.
+    let mut s = load("default.ron");
+    let w = &mut s.world;
+    let (pants, blouse) = (
+        w.meshes.iter().position(|m| m.name == "pants").unwrap(),
+        w.meshes.iter().position(|m| m.name == "blouse").unwrap(),
+    );
+    let mut worst = (0.0f32, 0u64, 0usize);
+    for f in 1..=90u64 {
+        w.step();
+        if f % 15 != 1 {
+            continue;
+        }
+        let (pa, bl) = (&w.meshes[pants], &w.meshes[blouse]);
+        for (i, &q) in bl.pos.iter().enumerate() {
+            let mut under: Option<f32> = None;
+            for t in &pa.triangles {
+                let [a, b, c] = t.map(|v| pa.pos[v as usize]);
+                let n = (b - a).cross(c - a).normalize_or_zero();
+                let h = (q - a).dot(n);
+                let p = q - n * h;
+                let inside = [(a, b), (b, c), (c, a)]
+                    .iter()
+                    .all(|&(u, v)| (v - u).cross(p - u).dot(n) >= 0.0);
+                if inside && h.abs() < 0.05 && under.is_none_or(|u| h.abs() < u.abs()) {
+                    under = Some(h);
+                }
+            }
+            if let Some(h) = under {
+                if -h > worst.0 {
+                    worst = (-h, f, i);
+                }
+            }
+        }
+    }
+    assert!(
+        worst.0 <= 0.001,
+        "blouse particle {} is {} m behind the trousers at frame {}",
+        worst.2,
+        worst.0,
+        worst.1
+    );
+}

@@ -62,28 +62,6 @@ impl Adjacency {
         Self { start: count, list }
     }
 
-    /// The triangles each vertex belongs to (indices into `triangles`).
-    pub fn triangles_of(vertices: usize, triangles: &[[u32; 3]]) -> Self {
-        let mut count = vec![0u32; vertices + 1];
-        for t in triangles {
-            for &v in t {
-                count[v as usize + 1] += 1;
-            }
-        }
-        for v in 0..vertices {
-            count[v + 1] += count[v];
-        }
-        let mut fill = count.clone();
-        let mut list = vec![0u32; triangles.len() * 3];
-        for (k, t) in triangles.iter().enumerate() {
-            for &v in t {
-                list[fill[v as usize] as usize] = k as u32;
-                fill[v as usize] += 1;
-            }
-        }
-        Self { start: count, list }
-    }
-
     /// Neighbours of `v`.
     #[inline]
     pub fn of_vertex(&self, v: usize) -> &[u32] {
@@ -120,8 +98,6 @@ pub struct Backstop {
     pub boundary: Vec<bool>,
     /// The inner mesh's vertex adjacency, for the sliding search.
     pub adjacency: Adjacency,
-    /// The triangles around each inner vertex, for [`Backstop::height`].
-    pub ring: Adjacency,
     /// Per inner vertex, how deep (metres) the space behind it can be: its gap from the
     /// body at rest plus [`ROOM_M`]. A particle farther behind the vertex's tangent plane
     /// than that is not between the layer and the body, which the projection keeps it out
@@ -164,7 +140,6 @@ impl Backstop {
         let mut nearest = Vec::new();
         let mut fit = Vec::new();
         let adjacency = Adjacency::of(inner.len(), &inner.triangles);
-        let ring = Adjacency::triangles_of(inner.len(), &inner.triangles);
         for (i, &p) in outer.rest.iter().enumerate() {
             // A particle modelled inside the body (buried, as in an armpit crease) is held
             // at its depth by the distance force and collides with nothing; the surfaces
@@ -176,14 +151,7 @@ impl Backstop {
                 particle.push(i as u32);
                 nearest.push(j);
                 let r = p - inner.rest[j as usize];
-                let d = r.dot(normals[j as usize]);
-                fit.push(height(
-                    &ring,
-                    (&inner.rest, &inner.triangles),
-                    j as usize,
-                    r,
-                    d,
-                ));
+                fit.push(r.dot(normals[j as usize]));
             }
         }
         let patch2 = (0..inner.len())
@@ -210,7 +178,6 @@ impl Backstop {
             skip,
             boundary,
             adjacency,
-            ring,
             room: inner
                 .clearance
                 .iter()
@@ -277,7 +244,7 @@ impl Backstop {
             return;
         }
         let n = inner.normals[j];
-        let mut d = r.dot(n);
+        let d = r.dot(n);
         let fit = self.fit[b];
         // Modelled in front of the inner surface, however close: kept the full gap (the
         // settling pre-roll eases it there), so the inner mesh's vertices between this
@@ -288,9 +255,6 @@ impl Backstop {
         } else {
             fit
         };
-        if d < keep {
-            d = height(&self.ring, (&inner.pos, &inner.triangles), j, r, d);
-        }
         if d >= keep
             || d < -self.room[j]
             || r2 - d * d > self.patch2[j]
@@ -351,10 +315,7 @@ impl Backstop {
                 continue;
             }
             let r = outer.pos[i as usize] - inner.pos[j as usize];
-            let mut d = r.dot(inner.normals[j as usize]);
-            if d < fit.min(0.0) {
-                d = height(&self.ring, (&inner.pos, &inner.triangles), j as usize, r, d);
-            }
+            let d = r.dot(inner.normals[j as usize]);
             let r2 = r.length_squared();
             if r2 <= reach2
                 && d >= -self.room[j as usize]
@@ -417,34 +378,6 @@ fn inside_at_rest(inner: &ParticleMesh, body: &[crate::geometry::Ellipsoid]) -> 
                 })
         })
         .collect()
-}
-
-/// Height of a point at `r` from inner vertex `j` above the surface around `j`, given its
-/// height `d` above the vertex's tangent plane: the greatest of that and its heights above
-/// the planes of the triangles around the vertex. A point counts as behind the surface only
-/// if every one of them says so; where the triangles meet at a crease (the seam between two
-/// trouser legs, a fold), the vertex normal alone tilts far off the surface on one side and
-/// would call a point behind that lies in front of the triangle under it.
-#[inline]
-fn height(
-    ring: &Adjacency,
-    (pos, triangles): (&[Vec3A], &[[u32; 3]]),
-    j: usize,
-    r: Vec3A,
-    d: f32,
-) -> f32 {
-    let mut h = d;
-    for &t in ring.of_vertex(j) {
-        let [a, b, c] = triangles[t as usize];
-        let pa = pos[a as usize];
-        let n = (pos[b as usize] - pa).cross(pos[c as usize] - pa);
-        let len2 = n.length_squared();
-        if len2 > 0.0 {
-            // Every triangle of the ring holds vertex `j`, so `r` is measured from its plane.
-            h = h.max(r.dot(n) / len2.sqrt());
-        }
-    }
-    h
 }
 
 /// Whether a particle at `r` from inner vertex `j` (normal `n`, height `d` above its
@@ -634,31 +567,5 @@ mod tests {
         assert_eq!(n1, vec![0, 2, 3]);
         assert_eq!(adj.of_vertex(0).len(), 2);
         assert_eq!(adj.of_vertex(3).len(), 2);
-    }
-
-    #[test]
-    fn a_point_over_one_side_of_a_crease_is_in_front_of_it() {
-        // Vertex 0 on a ridge between a flat triangle (normal +z) and one folded down
-        // steeply on the -x side (normal mostly -x), as where two trouser legs meet.
-        let pos = [
-            Vec3A::ZERO,
-            Vec3A::new(1.0, 0.0, 0.0),
-            Vec3A::new(0.0, 1.0, 0.0),
-            Vec3A::new(-0.2, 0.0, -1.0),
-        ];
-        let tris = [[0, 1, 2], [0, 2, 3]];
-        let ring = Adjacency::triangles_of(4, &tris);
-        let mut n = [Vec3A::ZERO; 4];
-        crate::geometry::compute_normals(&pos, &tris, &mut n);
-        // 5 mm above the flat triangle, 30 mm along it from the vertex.
-        let r = Vec3A::new(0.03, 0.01, 0.005);
-        let d = r.dot(n[0]);
-        assert!(d < 0.0, "the tilted vertex plane calls it behind: {d}");
-        let h = height(&ring, (&pos, &tris), 0, r, d);
-        assert!((h - 0.005).abs() < 1e-6, "{h}");
-        // Behind both triangles, it is behind.
-        let r = Vec3A::new(0.01, 0.01, -0.004);
-        let h = height(&ring, (&pos, &tris), 0, r, r.dot(n[0]));
-        assert!(h < 0.0, "{h}");
     }
 }
