@@ -22,6 +22,10 @@ pub const REACH_M: f32 = 0.12;
 /// How far past an open edge, in edge lengths, the edge still holds a layer above off.
 const EDGE_MARGIN: f32 = 0.25;
 
+/// Gap from the body (metres) under which an open edge of an inner layer is the rim of a
+/// part lying on the body, which the layer goes on from under another part.
+const RIM_M: f32 = 0.002;
+
 /// Depth (metres) behind an inner layer, beyond the layer's own gap from the body, that still
 /// counts as being between the layer and the body (see [`Backstop::room`]).
 pub const ROOM_M: f32 = 0.02;
@@ -126,7 +130,11 @@ impl Backstop {
                 let facing = body
                     .get(inner.parent[j] as usize)
                     .map_or(1.0, |e| normals[j].dot(e.normal(inner.rest[j])));
-                inner.is_buried[j] || facing < 0.2
+                // The open edge of a part lying on the body (the top of a leg of a skin
+                // made of parts, under the torso's) continues as another part's surface:
+                // its tangent plane says nothing of what is over it.
+                let rim = boundary[j] && inner.clearance[j] < RIM_M;
+                inner.is_buried[j] || facing < 0.2 || rim
             })
             .collect();
         let surface: Vec<Vec3A> = inner
