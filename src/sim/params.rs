@@ -65,7 +65,7 @@ pub struct SolverParams {
     /// Most Gauss-Seidel passes of strain limiting per frame, after the projection: each
     /// pass shortens the structural springs stretched past their mesh's `max_stretch`, and
     /// the passes stop as soon as none is more than 3% over, so a calm frame takes one or
-    /// two and a violent one (a squat, a gust) as many as it needs up to this. Four more,
+    /// two and a violent one (a squat, a gust) as many as it needs up to this. Up to eight more,
     /// projecting onto the surfaces alone, follow. 0 turns limiting off.
     #[serde(deserialize_with = "crate::range::de::constraint_iterations")]
     pub constraint_iterations: u32,

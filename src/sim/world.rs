@@ -551,7 +551,7 @@ fn pair(
 
 /// Strain-limiting passes after the last projection with the margins, each followed by a
 /// projection onto the surfaces alone.
-const FINAL_PASSES: u32 = 4;
+const FINAL_PASSES: u32 = 8;
 
 fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
