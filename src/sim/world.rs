@@ -10,7 +10,7 @@ use glam::{Affine3A, Quat, Vec3A};
 
 use super::layers::Backstop;
 use super::mesh::ParticleMesh;
-use super::params::{Forces, SolverParams};
+use super::params::{Forces, ProjectionMode, SolverParams};
 use super::step;
 use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
 use crate::rig::{Body, Clip};
@@ -490,17 +490,7 @@ impl World {
         for round in 0..rounds {
             let worst = step::limit_strain(&mut self.meshes[k], round == 0);
             if project && !self.meshes[k].touched.is_empty() {
-                step::project_touched(
-                    &mut self.meshes[k],
-                    &self.frames,
-                    mode,
-                    solver.distance,
-                    f32::INFINITY,
-                );
-                for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
-                    let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                    b.apply_touched(outer, inner, &self.frames, f32::INFINITY);
-                }
+                self.push_out_touched(k, mode, f32::INFINITY);
             }
             if worst <= crate::particles::STRAIN_BUSY2 {
                 break;
@@ -518,18 +508,24 @@ impl World {
                 break;
             }
             if project {
-                step::project_touched(
-                    &mut self.meshes[k],
-                    &self.frames,
-                    mode,
-                    solver.distance,
-                    0.0,
-                );
-                for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
-                    let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                    b.apply_touched(outer, inner, &self.frames, 0.0);
-                }
+                self.push_out_touched(k, mode, 0.0);
             }
+        }
+    }
+
+    /// Projection and the backstops of the particles of mesh `k` the last strain pass moved,
+    /// with shells and layer gaps cut to `margin` metres.
+    fn push_out_touched(&mut self, k: usize, mode: ProjectionMode, margin: f32) {
+        step::project_touched(
+            &mut self.meshes[k],
+            &self.frames,
+            mode,
+            self.solver.distance,
+            margin,
+        );
+        for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
+            let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
+            b.apply_touched(outer, inner, &self.frames, margin);
         }
     }
 }
