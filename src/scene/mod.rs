@@ -1,9 +1,11 @@
 //! Scenes on disk: RON descriptions, OBJ meshes and motion clips, checked and assembled into
 //! a [`World`]. This is the only place the simulation meets files.
 
+pub mod bvh;
 pub mod error;
 pub mod face;
 pub mod format;
+pub mod gltf_motion;
 pub mod obj;
 pub mod source;
 

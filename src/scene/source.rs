@@ -14,6 +14,11 @@ pub trait AssetSource {
     /// The file's text.
     fn read(&self, path: &Path) -> Result<String, LoadError>;
 
+    /// The file's bytes (binary formats such as `.glb`).
+    fn read_bytes(&self, path: &Path) -> Result<Vec<u8>, LoadError> {
+        self.read(path).map(String::into_bytes)
+    }
+
     /// The file decoded as an image (PNG), as RGBA.
     fn read_image(&self, path: &Path) -> Result<image::RgbaImage, LoadError> {
         Err(LoadError::file(
@@ -133,6 +138,10 @@ impl AssetSource for FsSource {
         decode_text(path, read_bounded(path)?)
     }
 
+    fn read_bytes(&self, path: &Path) -> Result<Vec<u8>, LoadError> {
+        read_bounded(path)
+    }
+
     fn read_image(&self, path: &Path) -> Result<image::RgbaImage, LoadError> {
         let bytes = read_bounded(path)?;
         decode_image(path, &bytes)
@@ -198,6 +207,10 @@ impl MemorySource {
 impl AssetSource for MemorySource {
     fn read(&self, path: &Path) -> Result<String, LoadError> {
         decode_text(path, self.get(path)?.to_vec())
+    }
+
+    fn read_bytes(&self, path: &Path) -> Result<Vec<u8>, LoadError> {
+        Ok(self.get(path)?.to_vec())
     }
 
     fn read_image(&self, path: &Path) -> Result<image::RgbaImage, LoadError> {

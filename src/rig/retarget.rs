@@ -1,0 +1,1 @@
+//! Retargeting source motion onto the character (in progress).
