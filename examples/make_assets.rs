@@ -1040,10 +1040,7 @@ fn scene(
             skeleton: "../characters/default/skeleton.ron".into(),
             meshes,
         },
-        motion: MotionDesc {
-            clip: clip.into(),
-            speed: 1.0,
-        },
+        motion: MotionDesc::new(clip),
         forces,
         solver,
         camera,

@@ -48,6 +48,10 @@ enum Command {
         /// With --exit-after-frames: save the window's last image here.
         #[arg(long, value_name = "FILE", requires = "exit_after_frames")]
         screenshot: Option<PathBuf>,
+        /// Play this motion file (BVH, glTF, or a Drape clip) on the scene's character
+        /// instead of the scene's own clip, with the import options at their defaults.
+        #[arg(long, value_name = "FILE")]
+        motion: Option<PathBuf>,
     },
     /// Simulate and render frames offscreen: DIR/frame_0001.png…, contact_sheet.png, stats.csv.
     Render {
@@ -62,6 +66,13 @@ enum Command {
         /// Image size (default: the scene's render size).
         #[arg(long, value_name = "WxH", value_parser = size)]
         size: Option<(u32, u32)>,
+        /// Play this motion file (BVH, glTF, or a Drape clip) on the scene's character
+        /// instead of the scene's own clip, with the import options at their defaults.
+        #[arg(long, value_name = "FILE")]
+        motion: Option<PathBuf>,
+        /// Keep the character framed as it travels or jumps (the scene camera's `follow`).
+        #[arg(long)]
+        follow: bool,
     },
     /// Validate scenes and print their meshes; every scene is checked and reported.
     Check {
@@ -71,6 +82,10 @@ enum Command {
         /// One JSON object per scene, one per line.
         #[arg(long)]
         json: bool,
+        /// Play this motion file (BVH, glTF, or a Drape clip) on the scene's character
+        /// instead of the scene's own clip, with the import options at their defaults.
+        #[arg(long, value_name = "FILE")]
+        motion: Option<PathBuf>,
     },
     /// Simulate without rendering and report the simulation's quality every 600 frames.
     Soak {
@@ -82,6 +97,10 @@ enum Command {
         /// Print one JSON object with the whole run's numbers instead of a table.
         #[arg(long)]
         json: bool,
+        /// Play this motion file (BVH, glTF, or a Drape clip) on the scene's character
+        /// instead of the scene's own clip, with the import options at their defaults.
+        #[arg(long, value_name = "FILE")]
+        motion: Option<PathBuf>,
     },
     /// Print a shell completion script.
     Completions {
@@ -221,12 +240,30 @@ fn size(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
-/// Loads a scene from disk, or the built-in default when no path is given.
-pub fn load(path: Option<&Path>) -> Result<LoadedScene> {
-    Ok(match path {
-        Some(p) => scene::load_scene(&FsSource, p)?,
-        None => scene::load_builtin()?,
-    })
+/// Loads a scene from disk, or the built-in default when no path is given, playing
+/// `motion` instead of its own clip when one is given.
+pub fn load(path: Option<&Path>, motion: Option<&Path>) -> Result<LoadedScene> {
+    let motion = motion.map(absolute);
+    let scene = match path {
+        Some(p) => scene::load_scene_with(&FsSource, p, motion.as_deref())?,
+        None => scene::load_scene_with(
+            &scene::builtin(),
+            Path::new(scene::BUILTIN_SCENE),
+            motion.as_deref(),
+        )?,
+    };
+    for w in &scene.warnings {
+        eprintln!("drape: warning: {w}");
+    }
+    Ok(scene)
+}
+
+/// A command-line path made absolute, so it does not resolve against the scene's folder.
+pub fn absolute(p: &Path) -> PathBuf {
+    if p.is_absolute() {
+        return p.to_path_buf();
+    }
+    std::env::current_dir().map_or_else(|_| p.to_path_buf(), |d| d.join(p))
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -241,23 +278,38 @@ fn run(cli: Cli) -> Result<()> {
             scene,
             exit_after_frames,
             screenshot,
+            motion,
         } => viewer::run(viewer::ViewOptions {
             scene,
             exit_after_frames,
             screenshot,
+            motion: motion.as_deref().map(absolute),
         }),
         Command::Render {
             scene,
             frames,
             out,
             size,
-        } => render(scene.as_deref(), frames, &out, size),
-        Command::Check { scenes, json } => check(&scenes, json),
+            motion,
+            follow,
+        } => render(
+            (scene.as_deref(), motion.as_deref()),
+            frames,
+            &out,
+            size,
+            follow,
+        ),
+        Command::Check {
+            scenes,
+            json,
+            motion,
+        } => check(&scenes, json, motion.as_deref()),
         Command::Soak {
             scene,
             frames,
             json,
-        } => soak(scene.as_deref(), frames, json),
+            motion,
+        } => soak(scene.as_deref(), motion.as_deref(), frames, json),
         Command::Completions { shell } => {
             let mut cmd = Cli::command();
             let mut buf = Vec::new();
@@ -268,14 +320,18 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn render(
-    scene_path: Option<&Path>,
+    (scene_path, motion): (Option<&Path>, Option<&Path>),
     frames: u64,
     out_dir: &Path,
     size: Option<(u32, u32)>,
+    follow: bool,
 ) -> Result<()> {
     let frames = u32::try_from(frames)
         .map_err(|_| bad(format!("--frames {frames}: expected at most {}", u32::MAX)))?;
-    let mut scene = load(scene_path)?;
+    let mut scene = load(scene_path, motion)?;
+    if follow {
+        scene.file.camera.follow = true;
+    }
     let size = size.unwrap_or((scene.file.render.width, scene.file.render.height));
     let ctx =
         drape::gpu::GpuContext::headless().context("no GPU adapter for offscreen rendering")?;
@@ -324,6 +380,10 @@ struct CheckReport {
     face: Option<FaceReport>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     unstable: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    motion: Option<scene::motion::MotionReport>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    warnings: Vec<String>,
 }
 
 #[derive(serde::Serialize)]
@@ -396,13 +456,16 @@ fn report(path: &Path, scene: &LoadedScene) -> CheckReport {
             fit_converged: f.sim.fit.converged,
         }),
         unstable: w.unstable_meshes().into_iter().map(String::from).collect(),
+        motion: scene.motion.clone(),
+        warnings: scene.warnings.iter().map(|w| w.to_string()).collect(),
     }
 }
 
-fn check(paths: &[PathBuf], json: bool) -> Result<()> {
+fn check(paths: &[PathBuf], json: bool, motion: Option<&Path>) -> Result<()> {
     let mut failed = 0usize;
+    let motion = motion.map(absolute);
     for path in paths {
-        match scene::load_scene(&FsSource, path) {
+        match scene::load_scene_with(&FsSource, path, motion.as_deref()) {
             Ok(scene) => {
                 let r = report(path, &scene);
                 if json {
@@ -429,6 +492,8 @@ fn check(paths: &[PathBuf], json: bool) -> Result<()> {
                         meshes: Vec::new(),
                         face: None,
                         unstable: Vec::new(),
+                        motion: None,
+                        warnings: Vec::new(),
                     };
                     out(serde_json::to_string(&r)?)?;
                 }
@@ -485,11 +550,56 @@ fn print_check(r: &CheckReport, max_substeps: u32) -> Result<()> {
     for u in &r.unstable {
         out(format_args!("  warning: mesh `{u}` needs more than max_substeps ({max_substeps}) to be stable; lower its stiffness or raise max_substeps"))?;
     }
+    if let Some(m) = &r.motion {
+        print_motion(m)?;
+    }
+    for w in &r.warnings {
+        out(format_args!("  warning: {w}"))?;
+    }
     Ok(())
 }
 
-fn soak(scene_path: Option<&Path>, frames: u64, json: bool) -> Result<()> {
-    let mut scene = load(scene_path)?;
+fn print_motion(m: &scene::motion::MotionReport) -> Result<()> {
+    out(format_args!(
+        "  motion: {} {}: {} joints, {} frames at {:.4} fps; playing frames {}..{} as {:.2} s at 60 Hz",
+        m.format,
+        m.file.display(),
+        m.source_joints,
+        m.source_frames,
+        m.source_fps,
+        m.played.0,
+        m.played.1,
+        m.duration_s
+    ))?;
+    if m.animations.len() > 1 {
+        out(format_args!("    animations in the file: {}", m.animations.join(", ")))?;
+    }
+    out(format_args!(
+        "    unit {}, up {}, root travel x{:.4} (leg lengths), turned {:.1}°, feet planted {} + {} frames",
+        m.unit, m.up, m.leg_scale, m.yaw_deg, m.planted_frames[0], m.planted_frames[1]
+    ))?;
+    out("    joints mapped (source -> character):")?;
+    for (s, t) in &m.mapped {
+        out(format_args!("      {s:<24} -> {t}"))?;
+    }
+    if !m.undriven.is_empty() {
+        out(format_args!(
+            "    character joints not driven (rest pose): {}",
+            m.undriven.join(", ")
+        ))?;
+    }
+    if !m.dropped.is_empty() {
+        out(format_args!(
+            "    source joints dropped ({}; their rotation still reaches the joints below): {}",
+            m.dropped.len(),
+            m.dropped.join(", ")
+        ))?;
+    }
+    Ok(())
+}
+
+fn soak(scene_path: Option<&Path>, motion: Option<&Path>, frames: u64, json: bool) -> Result<()> {
+    let mut scene = load(scene_path, motion)?;
     let name = scene.path.display().to_string();
     let opts = drape::soak::SoakOptions {
         frames,

@@ -99,6 +99,14 @@ limits! {
     GUST_AMPLITUDE = 0.0, 10.0, "a gust strength as a fraction of the wind speed";
     /// Gust frequency.
     GUST_FREQUENCY = 0.0, 100.0, "a frequency in Hz";
+    /// A heading turn of an imported clip.
+    YAW = -360.0, 360.0, "a turn in degrees";
+    /// Metres per unit of a motion file.
+    METRES_PER_UNIT = 1e-6, 1e3, "metres per unit";
+    /// A time in a clip.
+    CLIP_SECONDS = 0.0, 1e6, "a time in seconds";
+    /// Frames a looping clip cross-fades over at its wrap.
+    LOOP_BLEND = 0.0, 600.0, "a whole number of frames";
     /// Clip playback speed multiplier.
     PLAYBACK_SPEED = 1e-3, 100.0, "a playback speed multiplier";
     /// A position in the world (camera, ellipsoid centre, face offset).
@@ -234,6 +242,8 @@ pub mod de {
         gust_amplitude: f32 => GUST_AMPLITUDE;
         gust_frequency: f32 => GUST_FREQUENCY;
         playback_speed: f32 => PLAYBACK_SPEED;
+        clip_seconds: f32 => CLIP_SECONDS;
+        metres_per_unit: f32 => METRES_PER_UNIT;
         key_rate: f32 => KEY_RATE;
         fov: f32 => FOV;
         light_intensity: f32 => LIGHT_INTENSITY;
@@ -245,6 +255,24 @@ pub mod de {
         let v = Option::<f32>::deserialize(d)?;
         if let Some(s) = v {
             MAX_STRETCH.check(s as f64).map_err(D::Error::custom)?;
+        }
+        Ok(v)
+    }
+
+    /// An optional heading turn inside [`YAW`].
+    pub fn yaw<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f32>, D::Error> {
+        let v = Option::<f32>::deserialize(d)?;
+        if let Some(s) = v {
+            YAW.check(s as f64).map_err(D::Error::custom)?;
+        }
+        Ok(v)
+    }
+
+    /// An optional cross-fade length inside [`LOOP_BLEND`].
+    pub fn loop_blend<'de, D: Deserializer<'de>>(d: D) -> Result<Option<u32>, D::Error> {
+        let v = Option::<u32>::deserialize(d)?;
+        if let Some(s) = v {
+            LOOP_BLEND.check(s as f64).map_err(D::Error::custom)?;
         }
         Ok(v)
     }

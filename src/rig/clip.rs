@@ -2,6 +2,9 @@
 
 use glam::{DVec3, Quat, Vec3A};
 
+/// The most keys × joints a clip may hold (8M rotations, 128 MB).
+pub const MAX_CLIP_ROTATIONS: usize = 8 * 1024 * 1024;
+
 /// A keyframed clip. Keys are evenly spaced at `fps`; rotations are stored frame-major
 /// (`rotations[frame * joints + joint]`).
 #[derive(Clone, Debug)]
@@ -97,5 +100,46 @@ impl Clip {
         }
         DVec3::from(glam::Vec3::from(p0.lerp(p1, a)))
             + DVec3::from(glam::Vec3::from(travel)) * cycles
+    }
+
+    /// Keeps keys `first..last` (clamped; at least one key stays).
+    pub fn trim(&mut self, first: usize, last: usize) {
+        let n = self.frames();
+        let last = last.min(n);
+        let first = first.min(last.saturating_sub(1));
+        if n == 0 || (first == 0 && last == n) {
+            return;
+        }
+        self.rotations.truncate(last * self.joints);
+        self.rotations.drain(..first * self.joints);
+        self.root_translation.truncate(last);
+        self.root_translation.drain(..first);
+    }
+
+    /// Cross-fades the last `k` keys of a looping clip into its first, so the wrap shows no
+    /// jump: the clip becomes `k` keys shorter, its first `k` keys a blend from the old end
+    /// (moved back by the travel between them) into the old start. Clips shorter than `3k`
+    /// keys are left alone.
+    pub fn blend_loop(&mut self, k: usize) {
+        let n = self.frames();
+        if k == 0 || n < 3 * k {
+            return;
+        }
+        let tn = self.joints;
+        let m = n - k;
+        let shift = self.root_translation[m] - self.root_translation[0];
+        let shift = Vec3A::new(shift.x, 0.0, shift.z);
+        for j in 0..k {
+            let w = (j as f32 + 0.5) / k as f32;
+            for t in 0..tn {
+                let tail = self.rotations[(m + j) * tn + t];
+                let head = self.rotations[j * tn + t];
+                self.rotations[j * tn + t] = tail.slerp(head, w).normalize();
+            }
+            let tail = self.root_translation[m + j] - shift;
+            self.root_translation[j] = tail.lerp(self.root_translation[j], w);
+        }
+        self.rotations.truncate(m * tn);
+        self.root_translation.truncate(m);
     }
 }

@@ -1,1 +1,1140 @@
-//! Retargeting source motion onto the character (in progress).
+//! Retargeting: a [`SourceMotion`] from a capture file onto the character's skeleton.
+//!
+//! Joints are matched by role (pelvis, spine, chest, neck, head, and per side the upper arm,
+//! forearm, hand, thigh, calf and foot), found from the names of the common conventions and
+//! from the hierarchy. Each driven joint takes the world-space rotation its source joint
+//! makes away from the source's rest pose, after a per-joint rest alignment that turns the
+//! character's bind-pose bone onto the source's rest-pose bone, so a T-pose capture plays
+//! on an A-pose character. Root travel is scaled by the ratio of leg lengths, the clip is
+//! turned to face the character's forward, and feet the source plants stay where they
+//! landed (two-bone IK on the leg).
+
+use glam::{Quat, Vec3, Vec3A};
+
+use super::motion::{SourceMotion, UpAxis};
+use super::{Body, Clip, NO_PARENT};
+
+/// Key rate of retargeted clips: the simulation's fixed step.
+pub const CLIP_FPS: f64 = 60.0;
+
+/// What to keep of the root's motion.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum RootMotion {
+    /// Travel and height, scaled by the ratio of leg lengths.
+    #[default]
+    Full,
+    /// Travel over the ground only; the pelvis keeps its standing height.
+    Horizontal,
+    /// No travel: the root stays over its start; its height still follows the source (a
+    /// squat still goes down).
+    InPlace,
+}
+
+/// How to retarget.
+#[derive(Clone, Debug)]
+pub struct RetargetOptions {
+    /// Source joint → character joint, overriding or completing the automatic map. An
+    /// empty target drops the source joint.
+    pub joint_map: Vec<(String, String)>,
+    /// Metres per source unit, when the file's own (or the guess) is wrong. Only reported:
+    /// travel is scaled by leg lengths whatever the unit.
+    pub metres_per_unit: Option<f32>,
+    /// The source's up axis, when the guess from the skeleton is wrong.
+    pub up: Option<UpAxis>,
+    /// What to keep of the root's motion.
+    pub root_motion: RootMotion,
+    /// Heading: `None` turns the clip so its first frame faces the character's forward
+    /// (+Z, towards the default camera); `Some(deg)` keeps the file's heading turned by
+    /// `deg` degrees about the up axis.
+    pub yaw_deg: Option<f32>,
+    /// Keep feet planted while the source's foot is in contact with the ground.
+    pub foot_lock: bool,
+    /// Source frame whose pose is the source's rest pose (`None`: the file's own rest pose,
+    /// the BVH zero pose or the glTF node transforms).
+    pub rest_frame: Option<usize>,
+    /// Source frames to play, `start..end` (clamped to the motion).
+    pub frames: Option<(usize, usize)>,
+    /// Whether the clip loops.
+    pub looping: bool,
+    /// Frames (at 60 Hz) the end of a looping clip cross-fades into its start.
+    pub loop_blend: usize,
+}
+
+impl Default for RetargetOptions {
+    fn default() -> Self {
+        Self {
+            joint_map: Vec::new(),
+            metres_per_unit: None,
+            up: None,
+            root_motion: RootMotion::Full,
+            yaw_deg: None,
+            foot_lock: true,
+            rest_frame: None,
+            frames: None,
+            looping: true,
+            loop_blend: 6,
+        }
+    }
+}
+
+/// Why a motion cannot be retargeted.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RetargetError {
+    /// The motion's arrays disagree (an importer bug, or a hand-built motion).
+    #[error("the motion's joint and frame arrays disagree")]
+    Inconsistent,
+    /// No frames in the chosen range.
+    #[error("no frames to play between source frames {0} and {1}")]
+    NoFrames(usize, usize),
+    /// The rest frame is past the motion's end.
+    #[error("rest frame {0} is past the motion's last frame ({1})")]
+    RestFrame(usize, usize),
+    /// A joint map entry names a source joint the file does not have.
+    #[error("joint map names source joint `{0}`, which the motion does not have: expected one of {1}")]
+    UnknownSource(String, String),
+    /// A joint map entry names a character joint the skeleton does not have.
+    #[error("joint map names character joint `{0}`, which the skeleton does not have: expected one of {1}")]
+    UnknownTarget(String, String),
+    /// Nothing could be matched to the character's pelvis (or root).
+    #[error("no source joint could be matched to the character's root `{0}`: add it to joint_map (source joints: {1})")]
+    NoRoot(String, String),
+    /// Too many frames after resampling.
+    #[error("{0} frames at 60 Hz of a {1}-joint skeleton is more than the {2} rotations a clip may hold")]
+    TooLong(usize, usize, usize),
+}
+
+/// One joint pair of the map.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MappedJoint {
+    /// Source joint name.
+    pub source: String,
+    /// Character joint name.
+    pub target: String,
+    /// Whether it came from the scene's `joint_map`.
+    pub from_map: bool,
+}
+
+/// The retargeted clip and what was done to make it.
+#[derive(Clone, Debug)]
+pub struct Retargeted {
+    /// The clip, at 60 keys a second, one rotation per character joint.
+    pub clip: Clip,
+    /// Source → character joints, in character joint order.
+    pub mapped: Vec<MappedJoint>,
+    /// Source joints that drive nothing (their rotation still reaches the joints below).
+    pub dropped: Vec<String>,
+    /// Character joints no source joint drives (they keep their rest pose).
+    pub undriven: Vec<String>,
+    /// Metres per source unit used in the report.
+    pub metres_per_unit: f32,
+    /// How the unit was found: "file", "scene", or a guess from the skeleton's height.
+    pub unit_source: &'static str,
+    /// The source's up axis.
+    pub up: UpAxis,
+    /// Whether the up axis was guessed.
+    pub up_guessed: bool,
+    /// Character leg length over source leg length (source units): the root travel's scale.
+    pub leg_scale: f32,
+    /// Turn about the up axis applied to the source, degrees.
+    pub yaw_deg: f32,
+    /// Source frames played and the source's frame rate.
+    pub source_frames: (usize, usize),
+    /// Source frame rate.
+    pub source_fps: f64,
+    /// Per foot (left, right), the 60 Hz frames it was held planted.
+    pub planted_frames: [usize; 2],
+}
+
+// ---------------------------------------------------------------------------------------
+// Roles
+
+/// A joint's role in a humanoid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Role {
+    Pelvis,
+    Spine,
+    Chest,
+    Neck,
+    Head,
+    UpperArm(Side),
+    ForeArm(Side),
+    Hand(Side),
+    Thigh(Side),
+    Calf(Side),
+    Foot(Side),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Side {
+    L,
+    R,
+}
+
+const SIDES: [Side; 2] = [Side::L, Side::R];
+
+/// Splits a joint name into lower-case words: at separators, at lower→upper case changes,
+/// before the last capital of a run of capitals followed by a lower-case letter (`LHip` →
+/// `l`, `hip`), and between letters and digits.
+fn words(name: &str) -> Vec<String> {
+    // A namespace (`mixamorig:`, `Character1:`) is not part of the joint's name.
+    let name = name.rsplit(':').next().unwrap_or(name);
+    let chars: Vec<char> = name.chars().collect();
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    for (i, &c) in chars.iter().enumerate() {
+        if !c.is_alphanumeric() {
+            if !cur.is_empty() {
+                out.push(std::mem::take(&mut cur));
+            }
+            continue;
+        }
+        if let Some(p) = cur.chars().last() {
+            let next_lower = chars.get(i + 1).is_some_and(|n| n.is_lowercase());
+            let split = (p.is_lowercase() && c.is_uppercase())
+                || (p.is_uppercase() && c.is_uppercase() && next_lower)
+                || (p.is_ascii_digit() != c.is_ascii_digit());
+            if split {
+                out.push(std::mem::take(&mut cur));
+            }
+        }
+        cur.extend(c.to_lowercase());
+    }
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    out
+}
+
+/// A name's side and its core: the words that are not a side, a number or a rig prefix,
+/// joined (`mixamorig:LeftUpLeg` → (L, "upleg"), `Bip01 L Thigh` → (L, "thigh"),
+/// `DEF-upper_arm.L.001` → (L, "upperarm"), `left_hip` → (L, "hip")).
+fn side_and_core(name: &str) -> (Option<Side>, String) {
+    const PREFIXES: &[&str] = &[
+        "mixamorig", "bip", "def", "org", "mch", "jnt", "cc", "base", "b", "j", "bn", "sk",
+    ];
+    let w = words(name);
+    let mut side = None;
+    let mut core = String::new();
+    for (i, word) in w.iter().enumerate() {
+        match word.as_str() {
+            "left" | "l" | "lft" => side = Some(Side::L),
+            "right" | "r" | "rt" | "rgt" => side = Some(Side::R),
+            _ if word.chars().all(|c| c.is_ascii_digit()) => {}
+            // Rig prefixes only count before the name proper.
+            p if core.is_empty() && i + 1 < w.len() && PREFIXES.contains(&p) => {}
+            _ => core.push_str(word),
+        }
+    }
+    (side, core)
+}
+
+/// The limb roles a name can have by its core alone.
+fn limb_role(core: &str) -> Option<fn(Side) -> Role> {
+    Some(match core {
+        "upperarm" | "uparm" | "arm" | "shoulder" | "humerus" => Role::UpperArm,
+        "forearm" | "lowerarm" | "elbow" | "lowarm" | "radius" => Role::ForeArm,
+        "hand" | "wrist" => Role::Hand,
+        "thigh" | "upleg" | "upperleg" | "hip" | "femur" | "uleg" => Role::Thigh,
+        "calf" | "leg" | "lowerleg" | "shin" | "knee" | "lowleg" | "tibia" | "lleg" => Role::Calf,
+        "foot" | "ankle" => Role::Foot,
+        _ => return None,
+    })
+}
+
+/// A skeleton's joints, as the role finder sees them.
+struct Tree<'a> {
+    names: &'a [String],
+    parents: &'a [u32],
+}
+
+impl Tree<'_> {
+    fn parent(&self, j: usize) -> Option<usize> {
+        let p = *self.parents.get(j)?;
+        (p != NO_PARENT).then_some(p as usize)
+    }
+
+    fn depth(&self, mut j: usize) -> usize {
+        let mut d = 0;
+        while let Some(p) = self.parent(j) {
+            d += 1;
+            j = p;
+            if d > self.names.len() {
+                break;
+            }
+        }
+        d
+    }
+
+    fn is_ancestor(&self, a: usize, mut j: usize) -> bool {
+        let mut guard = 0;
+        while let Some(p) = self.parent(j) {
+            if p == a {
+                return true;
+            }
+            j = p;
+            guard += 1;
+            if guard > self.names.len() {
+                break;
+            }
+        }
+        false
+    }
+
+    /// Ancestors of `j`, nearest first.
+    fn ancestors(&self, j: usize) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut j = j;
+        while let Some(p) = self.parent(j) {
+            out.push(p);
+            j = p;
+            if out.len() > self.names.len() {
+                break;
+            }
+        }
+        out
+    }
+
+    /// The roles of a humanoid skeleton: `roles[j]` for each joint that has one.
+    fn roles(&self) -> Vec<Option<Role>> {
+        let n = self.names.len();
+        let parsed: Vec<(Option<Side>, String)> =
+            self.names.iter().map(|s| side_and_core(s)).collect();
+        let mut roles = vec![None; n];
+        let shallowest = |pred: &dyn Fn(usize) -> bool| -> Option<usize> {
+            (0..n).filter(|&j| pred(j)).min_by_key(|&j| (self.depth(j), j))
+        };
+        // Limbs from the extremity inwards: the hand or foot nearest the root (an SMPL
+        // `left_wrist` above `left_hand`, an `ankle` above a `foot` that is the toes), then
+        // the nearest ancestor of it with the next role's name.
+        for side in SIDES {
+            let sided = |j: usize, f: fn(Side) -> Role, extra: &[&str]| {
+                parsed[j].0 == Some(side)
+                    && (limb_role(&parsed[j].1).is_some_and(|r| r(side) == f(side))
+                        || extra.contains(&parsed[j].1.as_str()))
+            };
+            let chain = |end: Option<usize>, roles_up: &[fn(Side) -> Role]| -> Vec<usize> {
+                let mut out = Vec::new();
+                let Some(mut at) = end else {
+                    return out;
+                };
+                out.push(at);
+                for &r in roles_up {
+                    let Some(a) = self
+                        .ancestors(at)
+                        .into_iter()
+                        .find(|&a| parsed[a].0 == Some(side) && limb_role(&parsed[a].1).is_some_and(|f| f(side) == r(side)))
+                    else {
+                        break;
+                    };
+                    out.push(a);
+                    at = a;
+                }
+                out
+            };
+            let hand = shallowest(&|j| sided(j, Role::Hand, &[]));
+            let arm = chain(hand, &[Role::ForeArm, Role::UpperArm]);
+            for (&j, r) in arm.iter().zip([Role::Hand, Role::ForeArm, Role::UpperArm]) {
+                roles[j] = Some(r(side));
+            }
+            // SMPL's `left_ankle` is the foot and its `left_foot` the toes: an ankle wins.
+            let ankle = shallowest(&|j| parsed[j].0 == Some(side) && parsed[j].1 == "ankle");
+            let foot = ankle.or_else(|| shallowest(&|j| sided(j, Role::Foot, &[])));
+            let leg = chain(foot, &[Role::Calf, Role::Thigh]);
+            for (&j, r) in leg.iter().zip([Role::Foot, Role::Calf, Role::Thigh]) {
+                roles[j] = Some(r(side));
+            }
+        }
+        let find = |roles: &[Option<Role>], r: Role| roles.iter().position(|x| *x == Some(r));
+        // The pelvis: an unsided hips/pelvis joint, else the joint both thighs hang from.
+        let pelvis = shallowest(&|j| {
+            parsed[j].0.is_none() && matches!(parsed[j].1.as_str(), "hips" | "hip" | "pelvis")
+        })
+        .or_else(|| {
+            let (l, r) = (find(&roles, Role::Thigh(Side::L))?, find(&roles, Role::Thigh(Side::R))?);
+            self.ancestors(l).into_iter().find(|&a| self.is_ancestor(a, r))
+        })
+        .or_else(|| (0..n).find(|&j| self.parent(j).is_none()));
+        let Some(pelvis) = pelvis else {
+            return roles;
+        };
+        roles[pelvis] = Some(Role::Pelvis);
+        // Head and neck by name, below the pelvis.
+        let below = |j: usize| self.is_ancestor(pelvis, j);
+        let head = shallowest(&|j| below(j) && parsed[j].0.is_none() && parsed[j].1 == "head");
+        if let Some(h) = head {
+            roles[h] = Some(Role::Head);
+        }
+        let neck = shallowest(&|j| {
+            below(j)
+                && parsed[j].0.is_none()
+                && parsed[j].1.starts_with("neck")
+                && head.is_none_or(|h| self.is_ancestor(j, h))
+        });
+        if let Some(k) = neck {
+            roles[k] = Some(Role::Neck);
+        }
+        // The chest is where the arms branch off the spine; the spine is the joint halfway
+        // up the chain from the pelvis to it.
+        let top = neck.or(head);
+        let arms: Vec<usize> = SIDES
+            .iter()
+            .filter_map(|&s| find(&roles, Role::UpperArm(s)))
+            .collect();
+        let mut chain: Vec<usize> = match top {
+            Some(t) => self
+                .ancestors(t)
+                .into_iter()
+                .take_while(|&a| a != pelvis)
+                .collect(),
+            None => Vec::new(),
+        };
+        chain.reverse(); // pelvis side first
+        let chest = chain
+            .iter()
+            .rev()
+            .copied()
+            .find(|&c| !arms.is_empty() && arms.iter().all(|&a| self.is_ancestor(c, a)))
+            .or_else(|| chain.last().copied());
+        if let Some(c) = chest {
+            let upto: Vec<usize> = chain.iter().copied().take_while(|&j| j != c).collect();
+            if !upto.is_empty() {
+                roles[upto[(upto.len() - 1) / 2]] = Some(Role::Spine);
+                roles[c] = Some(Role::Chest);
+            } else {
+                // One joint between the pelvis and the neck: it is the spine and the chest.
+                roles[c] = Some(Role::Chest);
+            }
+        }
+        roles
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Poses
+
+/// World rotation and position of every joint.
+#[derive(Clone)]
+struct Pose {
+    rot: Vec<Quat>,
+    pos: Vec<Vec3>,
+}
+
+/// Forward kinematics over parents-first joints.
+fn fk(parents: &[u32], local_rot: &[Quat], local_pos: &[Vec3], pre: Quat, out: &mut Pose) {
+    for j in 0..parents.len() {
+        let p = parents[j];
+        if p == NO_PARENT {
+            out.rot[j] = (pre * local_rot[j]).normalize();
+            out.pos[j] = pre * local_pos[j];
+        } else {
+            let p = p as usize;
+            out.rot[j] = (out.rot[p] * local_rot[j]).normalize();
+            out.pos[j] = out.pos[p] + out.rot[p] * local_pos[j];
+        }
+    }
+}
+
+/// The rotation turning `from` onto `to` by the shortest arc (identity for degenerate input).
+fn arc(from: Vec3, to: Vec3) -> Quat {
+    let (a, b) = (from.normalize_or_zero(), to.normalize_or_zero());
+    if a == Vec3::ZERO || b == Vec3::ZERO {
+        return Quat::IDENTITY;
+    }
+    Quat::from_rotation_arc(a, b)
+}
+
+/// The rotation turning the frame (primary `a1`, secondary `a2`) onto (`b1`, `b2`): the
+/// primary directions match exactly, the secondary as nearly as they can.
+fn frame_turn(a1: Vec3, a2: Vec3, b1: Vec3, b2: Vec3) -> Quat {
+    let q = arc(a1, b1);
+    let axis = b1.normalize_or_zero();
+    let (s, t) = (q * a2, b2);
+    let s = s - axis * s.dot(axis);
+    let t = t - axis * t.dot(axis);
+    if s.length_squared() < 1e-12 || t.length_squared() < 1e-12 {
+        return q;
+    }
+    (arc(s, t) * q).normalize()
+}
+
+/// Rotation about +Y taking the horizontal part of `from` onto that of `to`.
+fn yaw_between(from: Vec3, to: Vec3) -> f32 {
+    let a = from.z.atan2(from.x);
+    let b = to.z.atan2(to.x);
+    // Rotating by θ about +Y maps the angle atan2(z, x) to atan2(z, x) - θ.
+    a - b
+}
+
+/// Facing direction (horizontal) from the left and right hips: a body facing +Z has its
+/// left side at +X.
+fn facing(left_hip: Vec3, right_hip: Vec3) -> Option<Vec3> {
+    let lateral = left_hip - right_hip;
+    let f = lateral.cross(Vec3::Y);
+    let f = Vec3::new(f.x, 0.0, f.z);
+    (f.length_squared() > 1e-12).then(|| f.normalize())
+}
+
+/// Samples the source at `t` seconds (clamped) into local arrays: slerp and lerp between the
+/// two nearest frames.
+fn sample_source(m: &SourceMotion, t: f64, rot: &mut [Quat], pos: &mut [Vec3]) {
+    let n = m.joints();
+    let frames = m.frames();
+    let ft = (t * m.fps).clamp(0.0, (frames.saturating_sub(1)) as f64);
+    let f0 = (ft.floor() as usize).min(frames.saturating_sub(1));
+    let f1 = (f0 + 1).min(frames.saturating_sub(1));
+    let a = (ft - f0 as f64) as f32;
+    for j in 0..n {
+        let (q0, q1) = (m.rotations[f0 * n + j], m.rotations[f1 * n + j]);
+        rot[j] = q0.slerp(q1, a).normalize();
+        pos[j] = m.translations[f0 * n + j].lerp(m.translations[f1 * n + j], a);
+    }
+}
+
+/// Guesses the up axis from the rest pose: the head (or the deepest joint above the
+/// pelvis) lies above the pelvis.
+fn guess_up(rest: &Pose, pelvis: usize, head: Option<usize>) -> UpAxis {
+    let Some(h) = head else {
+        return UpAxis::Y;
+    };
+    let d = rest.pos[h] - rest.pos[pelvis];
+    if d.z.abs() > d.y.abs() {
+        UpAxis::Z
+    } else {
+        UpAxis::Y
+    }
+}
+
+/// The common units, metres per unit.
+const UNITS: &[(&str, f32)] = &[
+    ("metres", 1.0),
+    ("centimetres", 0.01),
+    ("millimetres", 0.001),
+    ("inches", 0.0254),
+    ("feet", 0.3048),
+];
+
+/// Names a unit for reports.
+pub fn unit_name(metres_per_unit: f32) -> String {
+    UNITS
+        .iter()
+        .find(|(_, m)| (m / metres_per_unit - 1.0).abs() < 1e-3)
+        .map_or_else(|| format!("{metres_per_unit:.4} m per unit"), |(n, _)| (*n).to_string())
+}
+
+/// Guesses metres per unit from a standing height in source units: the common unit that
+/// makes it a human height (1.2–2.3 m), else the one implied by the character's legs.
+fn guess_unit(height: f32, leg_scale: f32) -> (f32, &'static str) {
+    let best = UNITS
+        .iter()
+        .map(|&(_, m)| (m, ((height * m) / 1.6).ln().abs()))
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    match best {
+        Some((m, _)) if (1.2..=2.3).contains(&(height * m)) => (m, "guessed from the skeleton's height"),
+        _ => (leg_scale, "not a common unit: scaled to the character's legs"),
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Retargeting
+
+/// Leg length (hip to knee to ankle) of a side in a pose, if the roles exist.
+fn leg_length(pose: &Pose, roles: &[Option<Role>], side: Side) -> Option<f32> {
+    let f = |r: Role| roles.iter().position(|x| *x == Some(r));
+    let (t, c, a) = (f(Role::Thigh(side))?, f(Role::Calf(side))?, f(Role::Foot(side))?);
+    Some((pose.pos[c] - pose.pos[t]).length() + (pose.pos[a] - pose.pos[c]).length())
+}
+
+/// Retargets `src` onto `body`'s skeleton.
+pub fn retarget(
+    src: &SourceMotion,
+    body: &Body,
+    opts: &RetargetOptions,
+) -> Result<Retargeted, RetargetError> {
+    if !src.is_consistent() || src.frames() == 0 {
+        return Err(RetargetError::Inconsistent);
+    }
+    let skel = &body.skeleton;
+    let (sn, tn) = (src.joints(), skel.len());
+    let all_src = || list(&src.names);
+    let all_tgt = || list(&skel.names);
+
+    // --- The map: roles on both sides, then the scene's overrides.
+    let s_tree = Tree {
+        names: &src.names,
+        parents: &src.parents,
+    };
+    let t_tree = Tree {
+        names: &skel.names,
+        parents: &skel.parents,
+    };
+    let s_roles = s_tree.roles();
+    let t_roles = t_tree.roles();
+    // driver[t] = source joint driving character joint t.
+    let mut driver: Vec<Option<usize>> = vec![None; tn];
+    let mut from_map = vec![false; tn];
+    for t in 0..tn {
+        if let Some(r) = t_roles[t] {
+            driver[t] = s_roles.iter().position(|x| *x == Some(r));
+        }
+    }
+    for (s_name, t_name) in &opts.joint_map {
+        let Some(s) = src.find(s_name) else {
+            return Err(RetargetError::UnknownSource(s_name.clone(), all_src()));
+        };
+        for d in driver.iter_mut() {
+            if *d == Some(s) {
+                *d = None;
+            }
+        }
+        if t_name.is_empty() {
+            continue;
+        }
+        let Some(t) = skel.find(t_name).map(|t| t as usize) else {
+            return Err(RetargetError::UnknownTarget(t_name.clone(), all_tgt()));
+        };
+        driver[t] = Some(s);
+        from_map[t] = true;
+    }
+    let root_t = (0..tn).find(|&t| skel.parents[t] == NO_PARENT).unwrap_or(0);
+    let Some(root_s) = driver[root_t] else {
+        return Err(RetargetError::NoRoot(skel.names[root_t].clone(), all_src()));
+    };
+
+    // --- Frames to play and the rest pose.
+    let total = src.frames();
+    let (first, last) = match opts.frames {
+        Some((a, b)) => (a.min(total), b.min(total)),
+        None => (0, total),
+    };
+    if last <= first {
+        return Err(RetargetError::NoFrames(first, last));
+    }
+    let duration = (last - first - 1) as f64 / src.fps;
+    let out_frames = (duration * CLIP_FPS + 1e-6).floor() as usize + 1;
+    if out_frames.saturating_mul(tn) > super::clip::MAX_CLIP_ROTATIONS {
+        return Err(RetargetError::TooLong(
+            out_frames,
+            tn,
+            super::clip::MAX_CLIP_ROTATIONS,
+        ));
+    }
+    let mut s_rot = src.rest_rotations.clone();
+    let s_pos = src.offsets.clone();
+    if let Some(f) = opts.rest_frame {
+        if f >= total {
+            return Err(RetargetError::RestFrame(f, total - 1));
+        }
+        s_rot.copy_from_slice(&src.rotations[f * sn..(f + 1) * sn]);
+        // The rest pose keeps the skeleton's offsets: a rest frame gives the joints' turns.
+    }
+    let mut s_rest = Pose {
+        rot: vec![Quat::IDENTITY; sn],
+        pos: vec![Vec3::ZERO; sn],
+    };
+    fk(&src.parents, &s_rot, &s_pos, Quat::IDENTITY, &mut s_rest);
+    let head_s = s_roles.iter().position(|x| *x == Some(Role::Head));
+    let (up, up_guessed) = match opts.up.or(src.up) {
+        Some(u) => (u, false),
+        None => (guess_up(&s_rest, root_s, head_s), true),
+    };
+    // Z-up sources turn onto Y-up: +Z becomes +Y, +Y becomes -Z.
+    let to_y_up = match up {
+        UpAxis::Y => Quat::IDENTITY,
+        UpAxis::Z => Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+    };
+    fk(&src.parents, &s_rot, &s_pos, to_y_up, &mut s_rest);
+
+    let mut t_rest = Pose {
+        rot: vec![Quat::IDENTITY; tn],
+        pos: vec![Vec3::ZERO; tn],
+    };
+    let t_offsets: Vec<Vec3> = skel.rest_offsets.iter().map(|&v| Vec3::from(v)).collect();
+    fk(
+        &skel.parents,
+        &skel.rest_rotations,
+        &t_offsets,
+        Quat::IDENTITY,
+        &mut t_rest,
+    );
+
+    // --- Scale and units.
+    let leg = |p: &Pose, roles: &[Option<Role>]| {
+        let l: Vec<f32> = SIDES
+            .iter()
+            .filter_map(|&s| leg_length(p, roles, s))
+            .collect();
+        (!l.is_empty()).then(|| l.iter().sum::<f32>() / l.len() as f32)
+    };
+    let s_leg = leg(&s_rest, &s_roles);
+    let t_leg = leg(&t_rest, &t_roles);
+    let s_height = {
+        let lo = s_rest.pos.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+        let hi = s_rest.pos.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
+        (hi - lo).max(0.0)
+    };
+    let t_height = {
+        let lo = t_rest.pos.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+        let hi = t_rest.pos.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
+        (hi - lo).max(1e-3)
+    };
+    let leg_scale = match (s_leg, t_leg) {
+        (Some(s), Some(t)) if s > 1e-6 => t / s,
+        _ if s_height > 1e-6 => t_height / s_height,
+        _ => 1.0,
+    };
+    let (metres_per_unit, unit_source) = match (opts.metres_per_unit, src.metres_per_unit) {
+        (Some(m), _) => (m, "scene"),
+        (None, Some(m)) => (m, "file"),
+        (None, None) => guess_unit(s_height, leg_scale),
+    };
+
+    // --- Rest alignment: per driven joint, the world turn A with A·(character bone) =
+    // (source bone), measured with the source's rest pose turned to face +Z, so a limb's
+    // twist is the shortest arc in a common frame.
+    let t_find = |r: Role| t_roles.iter().position(|x| *x == Some(r));
+    let s_find = |r: Role| s_roles.iter().position(|x| *x == Some(r));
+    let rest_facing = match (s_find(Role::Thigh(Side::L)), s_find(Role::Thigh(Side::R))) {
+        (Some(l), Some(r)) => facing(s_rest.pos[l], s_rest.pos[r]),
+        _ => None,
+    };
+    let t_facing = match (t_find(Role::Thigh(Side::L)), t_find(Role::Thigh(Side::R))) {
+        (Some(l), Some(r)) => facing(t_rest.pos[l], t_rest.pos[r]),
+        _ => None,
+    }
+    .unwrap_or(Vec3::Z);
+    let face_rest = rest_facing.map_or(Quat::IDENTITY, |f| {
+        Quat::from_rotation_y(yaw_between(f, t_facing))
+    });
+    let align = alignments(
+        src,
+        body,
+        (&s_rest, &t_rest),
+        &driver,
+        (&s_roles, &t_roles),
+        face_rest,
+    );
+
+    // --- Heading of the motion.
+    let mut rot = vec![Quat::IDENTITY; sn];
+    let mut pos = vec![Vec3::ZERO; sn];
+    let mut pose = Pose {
+        rot: vec![Quat::IDENTITY; sn],
+        pos: vec![Vec3::ZERO; sn],
+    };
+    let t0 = first as f64 / src.fps;
+    sample_source(src, t0, &mut rot, &mut pos);
+    fk(&src.parents, &rot, &pos, to_y_up, &mut pose);
+    let yaw = match opts.yaw_deg {
+        Some(d) => d.to_radians(),
+        None => match (s_find(Role::Thigh(Side::L)), s_find(Role::Thigh(Side::R))) {
+            (Some(l), Some(r)) => {
+                facing(pose.pos[l], pose.pos[r]).map_or(0.0, |f| yaw_between(f, t_facing))
+            }
+            _ => 0.0,
+        },
+    };
+    let pre = Quat::from_rotation_y(yaw) * to_y_up;
+    let start_root = {
+        fk(&src.parents, &rot, &pos, pre, &mut pose);
+        pose.pos[root_s]
+    };
+
+    // --- Every 60 Hz frame: world rotations, then locals.
+    let mut clip_rot = vec![Quat::IDENTITY; out_frames * tn];
+    let mut root_pos = vec![Vec3::ZERO; out_frames];
+    let mut t_world = vec![Quat::IDENTITY; tn];
+    // Source ankle positions (metres of the character) for contact detection.
+    let feet_s: Vec<Option<usize>> = SIDES.iter().map(|&s| s_find(Role::Foot(s))).collect();
+    let mut ankle_track = vec![[Vec3::ZERO; 2]; out_frames];
+    for f in 0..out_frames {
+        let t = t0 + f as f64 / CLIP_FPS;
+        sample_source(src, t, &mut rot, &mut pos);
+        fk(&src.parents, &rot, &pos, pre, &mut pose);
+        for j in 0..tn {
+            let parent = skel.parents[j];
+            let parent_rot = if parent == NO_PARENT {
+                Quat::IDENTITY
+            } else {
+                t_world[parent as usize]
+            };
+            t_world[j] = match driver[j] {
+                // Gt = Gs · Gs_rest⁻¹ · A · Gt_rest, in the turned frame of the motion.
+                Some(s) => {
+                    (pose.rot[s] * s_rest.rot[s].inverse() * align[j] * t_rest.rot[j]).normalize()
+                }
+                None => (parent_rot * skel.rest_rotations[j]).normalize(),
+            };
+            clip_rot[f * tn + j] = (parent_rot.inverse() * t_world[j]).normalize();
+        }
+        root_pos[f] = (pose.pos[root_s] - start_root) * leg_scale;
+        for (k, foot) in feet_s.iter().enumerate() {
+            if let Some(a) = foot {
+                ankle_track[f][k] = (pose.pos[*a] - start_root) * leg_scale;
+            }
+        }
+    }
+
+    // --- Root: travel and height. The height is set so the lowest the character's ankles
+    // reach over the clip is their rest height: the capture's floor becomes the scene's.
+    let mut clip = Clip {
+        fps: CLIP_FPS as f32,
+        looping: opts.looping,
+        joints: tn,
+        rotations: clip_rot,
+        root_translation: vec![Vec3A::ZERO; out_frames],
+    };
+    let feet_t: Vec<Option<usize>> = SIDES.iter().map(|&s| t_find(Role::Foot(s))).collect();
+    let mut world = vec![glam::Affine3A::IDENTITY; tn];
+    let mut lowest = f32::INFINITY;
+    let mut local = vec![Quat::IDENTITY; tn];
+    for f in 0..out_frames {
+        local.copy_from_slice(&clip.rotations[f * tn..(f + 1) * tn]);
+        let r = Vec3A::new(0.0, root_pos[f].y, 0.0);
+        skel.forward_kinematics(&local, r, &mut world);
+        for a in feet_t.iter().flatten() {
+            lowest = lowest.min(world[*a].translation.y);
+        }
+    }
+    let ankle_rest = feet_t
+        .iter()
+        .flatten()
+        .map(|&a| t_rest.pos[a].y)
+        .fold(f32::INFINITY, f32::min);
+    let ground = if lowest.is_finite() && ankle_rest.is_finite() {
+        ankle_rest - lowest
+    } else {
+        0.0
+    };
+    for f in 0..out_frames {
+        let p = root_pos[f];
+        let y = p.y + ground;
+        clip.root_translation[f] = Vec3A::from(match opts.root_motion {
+            RootMotion::Full => Vec3::new(p.x, y, p.z),
+            RootMotion::Horizontal => Vec3::new(p.x, 0.0, p.z),
+            RootMotion::InPlace => Vec3::new(0.0, y, 0.0),
+        });
+    }
+
+    // --- Feet that stay planted.
+    let mut planted = [0usize; 2];
+    if opts.foot_lock {
+        for (k, &side) in SIDES.iter().enumerate() {
+            let roles = (
+                t_find(Role::Thigh(side)),
+                t_find(Role::Calf(side)),
+                t_find(Role::Foot(side)),
+            );
+            if let ((Some(th), Some(ca), Some(ft)), Some(_)) = (roles, feet_s[k]) {
+                let track: Vec<Vec3> = ankle_track.iter().map(|a| a[k]).collect();
+                let contact = contacts(&track);
+                planted[k] = plant(&mut clip, skel, (th, ca, ft), &contact);
+            }
+        }
+    }
+    if opts.looping {
+        clip.blend_loop(opts.loop_blend);
+    }
+
+    // --- Report.
+    let mapped: Vec<MappedJoint> = (0..tn)
+        .filter_map(|t| {
+            driver[t].map(|s| MappedJoint {
+                source: src.names[s].clone(),
+                target: skel.names[t].clone(),
+                from_map: from_map[t],
+            })
+        })
+        .collect();
+    let dropped = (0..sn)
+        .filter(|s| !driver.contains(&Some(*s)))
+        .map(|s| src.names[s].clone())
+        .collect();
+    let undriven = (0..tn)
+        .filter(|&t| driver[t].is_none())
+        .map(|t| skel.names[t].clone())
+        .collect();
+    Ok(Retargeted {
+        clip,
+        mapped,
+        dropped,
+        undriven,
+        metres_per_unit,
+        unit_source,
+        up,
+        up_guessed,
+        leg_scale,
+        yaw_deg: yaw.to_degrees(),
+        source_frames: (first, last),
+        source_fps: src.fps,
+        planted_frames: planted,
+    })
+}
+
+fn list(names: &[String]) -> String {
+    const SHOWN: usize = 40;
+    let mut s: Vec<String> = names.iter().take(SHOWN).map(|n| format!("`{n}`")).collect();
+    if names.len() > SHOWN {
+        s.push(format!("and {} more", names.len() - SHOWN));
+    }
+    s.join(", ")
+}
+
+/// Per character joint, the rest alignment turn (see [`retarget`]).
+fn alignments(
+    src: &SourceMotion,
+    body: &Body,
+    (s_rest, t_rest): (&Pose, &Pose),
+    driver: &[Option<usize>],
+    (s_roles, t_roles): (&[Option<Role>], &[Option<Role>]),
+    face_rest: Quat,
+) -> Vec<Quat> {
+    let skel = &body.skeleton;
+    let tn = skel.len();
+    let t_tree = Tree {
+        names: &skel.names,
+        parents: &skel.parents,
+    };
+    let s_tree = Tree {
+        names: &src.names,
+        parents: &src.parents,
+    };
+    let t_find = |r: Role| t_roles.iter().position(|x| *x == Some(r));
+    let s_find = |r: Role| s_roles.iter().position(|x| *x == Some(r));
+    let sp = |s: usize| face_rest * s_rest.pos[s];
+    let mut align = vec![Quat::IDENTITY; tn];
+    let mut done = vec![false; tn];
+    for t in 0..tn {
+        let Some(s) = driver[t] else {
+            continue;
+        };
+        // Character bones: to each child joint that is driven, paired with the source
+        // joint driving it (when it lies below this one's source).
+        let pairs: Vec<(Vec3, Vec3)> = (0..tn)
+            .filter(|&c| skel.parents[c] == t as u32)
+            .filter_map(|c| {
+                let sc = driver[c]?;
+                s_tree.is_ancestor(s, sc).then(|| {
+                    (
+                        t_rest.pos[c] - t_rest.pos[t],
+                        sp(sc) - sp(s),
+                    )
+                })
+            })
+            .collect();
+        let turn = match t_roles[t] {
+            // The pelvis and the chest have a frame: up the spine, across the hips or
+            // shoulders.
+            Some(Role::Pelvis) | Some(Role::Chest) => {
+                let (l, r) = if t_roles[t] == Some(Role::Pelvis) {
+                    (Role::Thigh(Side::L), Role::Thigh(Side::R))
+                } else {
+                    (Role::UpperArm(Side::L), Role::UpperArm(Side::R))
+                };
+                let up = if t_roles[t] == Some(Role::Pelvis) {
+                    (t_find(Role::Spine).or(t_find(Role::Chest)), s_find(Role::Spine).or(s_find(Role::Chest)))
+                } else {
+                    (t_find(Role::Neck).or(t_find(Role::Head)), s_find(Role::Neck).or(s_find(Role::Head)))
+                };
+                match (t_find(l), t_find(r), s_find(l), s_find(r), up) {
+                    (Some(tl), Some(tr), Some(sl), Some(sr), (Some(tu), Some(su))) => Some(frame_turn(
+                        t_rest.pos[tu] - t_rest.pos[t],
+                        t_rest.pos[tl] - t_rest.pos[tr],
+                        sp(su) - sp(s),
+                        sp(sl) - sp(sr),
+                    )),
+                    _ => None,
+                }
+            }
+            _ => None,
+        };
+        let turn = turn.or_else(|| {
+            if let Some(&(a, b)) = pairs.first() {
+                return Some(arc(a, b));
+            }
+            // A leaf (hand, foot, head): its own ellipsoids give the character's bone, the
+            // source child most in line with the bone above gives the source's.
+            let t_dir = {
+                let cs: Vec<Vec3> = body
+                    .ellipsoids
+                    .iter()
+                    .filter(|e| e.joint == t as u32)
+                    .map(|e| Vec3::from(e.rest.center) - t_rest.pos[t])
+                    .collect();
+                (!cs.is_empty()).then(|| cs.iter().copied().sum::<Vec3>() / cs.len() as f32)
+            }?;
+            let above = src.parents.get(s).copied().filter(|&p| p != NO_PARENT)?;
+            let along = (sp(s) - sp(above as usize)).normalize_or_zero();
+            let mut dirs: Vec<Vec3> = (0..src.joints())
+                .filter(|&c| src.parents[c] == s as u32)
+                .map(|c| sp(c) - sp(s))
+                .collect();
+            if let Some(e) = src.end_sites[s] {
+                dirs.push(face_rest * (s_rest.rot[s] * e));
+            }
+            let best = dirs
+                .into_iter()
+                .filter(|d| d.length_squared() > 1e-12)
+                .max_by(|a, b| a.normalize().dot(along).total_cmp(&b.normalize().dot(along)))?;
+            Some(arc(t_dir, best))
+        });
+        if let Some(q) = turn {
+            // A measured in the faced frame; back to the source's own.
+            align[t] = (face_rest.inverse() * q).normalize();
+            done[t] = true;
+        }
+    }
+    // Joints without a bone of their own take their parent's alignment.
+    for t in 0..tn {
+        if !done[t] {
+            if let Some(p) = t_tree.parent(t) {
+                align[t] = align[p];
+            }
+        }
+    }
+    align
+}
+
+/// Frames in which a foot is in contact (`track`: its ankle, in the character's metres):
+/// low (within 4 cm of its lowest over the clip) and nearly still (under 0.25 m/s over the ground). Spans shorter than four
+/// frames are dropped.
+fn contacts(track: &[Vec3]) -> Vec<bool> {
+    let n = track.len();
+    let lowest = track.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+    let mut c: Vec<bool> = (0..n)
+        .map(|f| {
+            let prev = track[f.saturating_sub(1)];
+            let next = track[(f + 1).min(n - 1)];
+            let dt = ((f + 1).min(n - 1) - f.saturating_sub(1)).max(1) as f32 / CLIP_FPS as f32;
+            let v = next - prev;
+            let speed = Vec3::new(v.x, 0.0, v.z).length() / dt;
+            track[f].y - lowest < 0.04 && speed < 0.25
+        })
+        .collect();
+    let mut f = 0;
+    while f < n {
+        if !c[f] {
+            f += 1;
+            continue;
+        }
+        let start = f;
+        while f < n && c[f] {
+            f += 1;
+        }
+        if f - start < 4 {
+            c[start..f].fill(false);
+        }
+    }
+    c
+}
+
+/// Holds the foot of leg `(thigh, calf, foot)` where it landed during each contact span,
+/// blending in and out over a few frames, by two-bone IK; returns the frames held.
+fn plant(
+    clip: &mut Clip,
+    skel: &super::Skeleton,
+    (thigh, calf, foot): (usize, usize, usize),
+    contact: &[bool],
+) -> usize {
+    const BLEND: usize = 4;
+    let tn = skel.len();
+    let n = clip.frames();
+    let mut world = vec![glam::Affine3A::IDENTITY; tn];
+    let mut ankle = vec![Vec3::ZERO; n];
+    let mut local = vec![Quat::IDENTITY; tn];
+    for f in 0..n {
+        local.copy_from_slice(&clip.rotations[f * tn..(f + 1) * tn]);
+        skel.forward_kinematics(&local, clip.root_translation[f], &mut world);
+        ankle[f] = world[foot].translation.into();
+    }
+    // Goal and weight per frame.
+    let mut goal = ankle.clone();
+    let mut weight = vec![0.0f32; n];
+    let mut held = 0;
+    let mut f = 0;
+    while f < n {
+        if !contact[f] {
+            f += 1;
+            continue;
+        }
+        let start = f;
+        while f < n && contact[f] {
+            f += 1;
+        }
+        let landed = ankle[start];
+        let lo = start.saturating_sub(BLEND);
+        let hi = (f + BLEND).min(n);
+        for g in lo..hi {
+            let w = if g < start {
+                (g + 1 - lo) as f32 / (BLEND + 1) as f32
+            } else if g >= f {
+                (hi - g) as f32 / (BLEND + 1) as f32
+            } else {
+                1.0
+            };
+            if w > weight[g] {
+                weight[g] = w;
+                goal[g] = Vec3::new(landed.x, ankle[g].y, landed.z);
+            }
+        }
+        held += f - start;
+    }
+    for f in 0..n {
+        if weight[f] <= 0.0 {
+            continue;
+        }
+        local.copy_from_slice(&clip.rotations[f * tn..(f + 1) * tn]);
+        skel.forward_kinematics(&local, clip.root_translation[f], &mut world);
+        let target = ankle[f].lerp(goal[f], weight[f]);
+        let rot = |m: &glam::Affine3A| Quat::from_mat3a(&m.matrix3).normalize();
+        let (h, k, a) = (
+            Vec3::from(world[thigh].translation),
+            Vec3::from(world[calf].translation),
+            Vec3::from(world[foot].translation),
+        );
+        let (g_thigh, g_calf, g_foot) = (rot(&world[thigh]), rot(&world[calf]), rot(&world[foot]));
+        let (q1, q2) = two_bone(h, k, a, target);
+        let new_thigh = (q1 * g_thigh).normalize();
+        let new_calf = (q2 * q1 * g_calf).normalize();
+        let parent_of = |j: usize| skel.parents[j];
+        let parent_rot = match parent_of(thigh) {
+            NO_PARENT => Quat::IDENTITY,
+            p => rot(&world[p as usize]),
+        };
+        // The thigh's parent, the calf's parent (the thigh, in a plain leg) and the foot's
+        // keep their world turns; the foot keeps its world orientation.
+        clip.rotations[f * tn + thigh] = (parent_rot.inverse() * new_thigh).normalize();
+        if parent_of(calf) == thigh as u32 {
+            clip.rotations[f * tn + calf] = (new_thigh.inverse() * new_calf).normalize();
+        }
+        if parent_of(foot) == calf as u32 {
+            clip.rotations[f * tn + foot] = (new_calf.inverse() * g_foot).normalize();
+        }
+    }
+    held
+}
+
+/// Two-bone IK: the world turns of the upper bone (`q1`, about the hip `h`) and of the
+/// lower bone (`q2`, applied after `q1`, about the new knee) that bring ankle `a` to
+/// `target`, keeping the knee in the plane it bends in now.
+fn two_bone(h: Vec3, k: Vec3, a: Vec3, target: Vec3) -> (Quat, Quat) {
+    let (l1, l2) = ((k - h).length(), (a - k).length());
+    let to = target - h;
+    let d = to.length().clamp((l1 - l2).abs() + 1e-5, l1 + l2 - 1e-5);
+    let Some(dir) = to.try_normalize() else {
+        return (Quat::IDENTITY, Quat::IDENTITY);
+    };
+    let bend = k - h;
+    let mut pole = bend - dir * bend.dot(dir);
+    if pole.length_squared() < 1e-12 {
+        // A straight leg: bend the knee forward, as knees do.
+        pole = Vec3::Z - dir * Vec3::Z.dot(dir);
+    }
+    let pole = pole.normalize_or_zero();
+    let along = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d);
+    let across = (l1 * l1 - along * along).max(0.0).sqrt();
+    let knee = h + dir * along + pole * across;
+    let q1 = arc(k - h, knee - h);
+    let lower_now = q1 * (a - k);
+    let q2 = arc(lower_now, h + dir * d - knee);
+    (q1, q2)
+}

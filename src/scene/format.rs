@@ -173,16 +173,137 @@ impl Default for MaterialDesc {
     }
 }
 
-/// Which clip plays.
+/// Which clip plays, and how an imported one (BVH, glTF) is fitted to the character.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotionDesc {
-    /// Clip file ([`ClipFile`]).
+    /// Clip file: a Drape clip ([`ClipFile`], `.ron`), a BVH file (`.bvh`) or the animations
+    /// of a glTF 2.0 file (`.gltf`, `.glb`).
     pub clip: String,
     /// Playback speed multiplier (> 0).
     #[serde(default = "one")]
     #[serde(deserialize_with = "crate::range::de::playback_speed")]
     pub speed: f32,
+    /// glTF: the animation to play, by name or by index (`"2"`); the first when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub animation: Option<String>,
+    /// Source joint → character joint, overriding or completing the automatic map (an empty
+    /// name drops the source joint).
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub joint_map: std::collections::BTreeMap<String, String>,
+    /// The source's unit, when the file's own or the guess from its height is wrong.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Units>,
+    /// The source's up axis, when the guess from its skeleton is wrong.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub up: Option<crate::rig::UpAxis>,
+    /// What to keep of the root's motion (travel is scaled by the ratio of leg lengths).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub root_motion: crate::rig::retarget::RootMotion,
+    /// Heading in degrees: absent turns the clip so it starts facing the character's
+    /// forward (towards the default camera); a value keeps the file's heading turned by it.
+    #[serde(
+        default,
+        deserialize_with = "crate::range::de::yaw",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub yaw_deg: Option<f32>,
+    /// Keep the feet planted while the source's feet are in contact with the ground.
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub foot_lock: bool,
+    /// Source frame (0-based) whose pose is the source's rest pose, when the file's own rest
+    /// pose is not the pose its bones were captured against (a T-pose first frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rest_frame: Option<u32>,
+    /// Where the played part starts (seconds or source frames); the start of the file when
+    /// absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<ClipTime>,
+    /// Where the played part ends (exclusive); the end of the file when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end: Option<ClipTime>,
+    /// Whether the clip loops, its root travel carried over from loop to loop; absent: the
+    /// clip file's own setting (imported clips loop).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub looping: Option<bool>,
+    /// Frames (at 60 Hz) over which a looping clip's end cross-fades into its start; absent:
+    /// 6 for imported clips, none for Drape clips (made to loop).
+    #[serde(
+        default,
+        deserialize_with = "crate::range::de::loop_blend",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub loop_blend: Option<u32>,
+}
+
+impl MotionDesc {
+    /// A motion that plays `clip` with every option at its default.
+    pub fn new(clip: impl Into<String>) -> Self {
+        Self {
+            clip: clip.into(),
+            speed: 1.0,
+            animation: None,
+            joint_map: Default::default(),
+            units: None,
+            up: None,
+            root_motion: Default::default(),
+            yaw_deg: None,
+            foot_lock: true,
+            rest_frame: None,
+            start: None,
+            end: None,
+            looping: None,
+            loop_blend: None,
+        }
+    }
+}
+
+/// A time in a clip.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ClipTime {
+    /// Seconds from the file's start.
+    Seconds(#[serde(deserialize_with = "crate::range::de::clip_seconds")] f32),
+    /// A frame of the file (0-based, at the file's own rate).
+    Frame(u32),
+}
+
+/// A motion file's length unit.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Units {
+    /// Metres.
+    Metres,
+    /// Centimetres.
+    Centimetres,
+    /// Millimetres.
+    Millimetres,
+    /// Inches.
+    Inches,
+    /// Feet.
+    Feet,
+    /// Any other unit, in metres per unit.
+    MetresPerUnit(#[serde(deserialize_with = "crate::range::de::metres_per_unit")] f32),
+}
+
+impl Units {
+    /// Metres per unit.
+    pub fn metres(self) -> f32 {
+        match self {
+            Units::Metres => 1.0,
+            Units::Centimetres => 0.01,
+            Units::Millimetres => 0.001,
+            Units::Inches => 0.0254,
+            Units::Feet => 0.3048,
+            Units::MetresPerUnit(m) => m,
+        }
+    }
+}
+
+fn is_true(v: &bool) -> bool {
+    *v
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 fn one() -> f32 {

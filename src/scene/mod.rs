@@ -6,6 +6,7 @@ pub mod error;
 pub mod face;
 pub mod format;
 pub mod gltf_motion;
+pub mod motion;
 pub mod obj;
 pub mod source;
 
@@ -37,6 +38,11 @@ pub struct LoadedScene {
     pub files: Vec<PathBuf>,
     /// The face's look (parts, texture), when the scene has a face.
     pub face: Option<face::LoadedFace>,
+    /// What importing the motion did, when it came from a BVH or glTF file.
+    pub motion: Option<motion::MotionReport>,
+    /// Problems that did not stop the load, each naming its file (and line, where one
+    /// exists).
+    pub warnings: Vec<LoadError>,
 }
 
 /// Parses RON text into `T`, with file/line/column errors.
@@ -71,9 +77,35 @@ pub fn layers(meshes: &[MeshDesc]) -> Vec<u32> {
 
 /// Loads a scene and everything it names.
 pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, LoadError> {
+    load_scene_with(src, path, None)
+}
+
+/// Loads a scene, playing the motion file `motion` (a path on the file system, as given on
+/// the command line) instead of the scene's own, with the import options at their defaults
+/// and the scene's playback speed.
+pub fn load_scene_with(
+    src: &dyn AssetSource,
+    path: &Path,
+    motion: Option<&Path>,
+) -> Result<LoadedScene, LoadError> {
     let path = source::normalize(path);
     let text = src.read(&path)?;
-    let file: SceneFile = parse_ron(&path, &text)?;
+    let mut file: SceneFile = parse_ron(&path, &text)?;
+    let overlay;
+    let src = match motion {
+        Some(m) => {
+            let m = source::normalize(m);
+            let speed = file.motion.speed;
+            file.motion = MotionDesc::new(m.to_string_lossy());
+            file.motion.speed = speed;
+            overlay = motion::WithMotion {
+                base: src,
+                motion: m,
+            };
+            &overlay as &dyn AssetSource
+        }
+        None => src,
+    };
     let mut files = vec![path.clone()];
     check_scene_values(&path, &text, &file)?;
 
@@ -83,8 +115,11 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
     files.push(skel_path);
 
     let clip_path = source::resolve(&path, &file.motion.clip);
-    let clip_text = read_ref(src, &path, &text, &file.motion.clip, &clip_path)?;
-    let clip = build_clip(&clip_path, &clip_text, &body.skeleton)?;
+    let loaded_motion = motion::load_motion(src, (&path, &text), &file.motion, &clip_path, &body)?;
+    for w in &loaded_motion.warnings {
+        log::warn!("{w}");
+    }
+    let clip = loaded_motion.clip;
     files.push(clip_path);
 
     let mut meshes = Vec::new();
@@ -198,6 +233,8 @@ pub fn load_scene(src: &dyn AssetSource, path: &Path) -> Result<LoadedScene, Loa
         world,
         trimeshes,
         files,
+        motion: loaded_motion.report,
+        warnings: loaded_motion.warnings,
         face: loaded_face,
     })
 }
@@ -346,8 +383,7 @@ pub(crate) fn refer(scene_path: &Path, scene_text: &str, written: &str, e: LoadE
     }
 }
 
-/// The most keys × joints a clip may hold (8M rotations, 128 MB).
-pub const MAX_CLIP_ROTATIONS: usize = 8 * 1024 * 1024;
+pub use crate::rig::clip::MAX_CLIP_ROTATIONS;
 /// The most joints a skeleton may have.
 pub const MAX_JOINTS: usize = 1024;
 /// The most ellipsoids a body may have.

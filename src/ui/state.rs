@@ -271,8 +271,33 @@ impl Viewer {
         self.orbit.camera(self.follow_offset())
     }
 
-    /// Opens another scene; on failure the current one stays and the error is shown.
+    /// Opens another scene, or plays a motion file (BVH, glTF) on the current character;
+    /// on failure the current scene stays and the error is shown.
     pub fn open(&mut self, path: &Path) {
+        use crate::scene::motion::MotionFormat;
+        if MotionFormat::of(path) != MotionFormat::Drape {
+            match self.doc.play_motion(path) {
+                Ok(()) => {
+                    self.adopt_scene();
+                    self.playback.set_frame(0);
+                    self.goto(0);
+                    let w = self.doc.scene.warnings.len();
+                    self.say(
+                        format!(
+                            "playing {}{}",
+                            path.display(),
+                            if w > 0 { format!(" ({w} warnings, see the log)") } else { String::new() }
+                        ),
+                        false,
+                    );
+                }
+                Err(e) => {
+                    self.open_error = Some(e.to_string());
+                    self.say(format!("cannot play: {e}"), true);
+                }
+            }
+            return;
+        }
         match Document::open(path) {
             Ok(doc) => {
                 self.doc = doc;

@@ -85,6 +85,9 @@ pub struct Document {
     pub builtin: bool,
     /// The error of the last failed load or reload, shown until the next good one.
     pub error: Option<LoadError>,
+    /// A motion file played instead of the scene's own (given on the command line or
+    /// dropped on the window).
+    pub motion: Option<PathBuf>,
     stamps: Vec<(PathBuf, Stamp)>,
     /// Each mesh's per-vertex behaviours as loaded, to tell which meshes were painted.
     loaded_maps: Vec<Vec<Behaviour>>,
@@ -93,12 +96,43 @@ pub struct Document {
 impl Document {
     /// Opens a scene file.
     pub fn open(path: &Path) -> Result<Self, LoadError> {
-        Ok(Self::new(scene::load_scene(&FsSource, path)?, false))
+        Self::open_with(path, None)
+    }
+
+    /// Opens a scene file playing `motion` (a BVH or glTF file, say) instead of its own.
+    pub fn open_with(path: &Path, motion: Option<&Path>) -> Result<Self, LoadError> {
+        let mut d = Self::new(scene::load_scene_with(&FsSource, path, motion)?, false);
+        d.motion = motion.map(Path::to_path_buf);
+        Ok(d)
     }
 
     /// Opens the scene built into the binary.
     pub fn builtin() -> Result<Self, LoadError> {
-        Ok(Self::new(scene::load_builtin()?, true))
+        Self::builtin_with(None)
+    }
+
+    /// Opens the scene built into the binary, playing `motion` instead of its own.
+    pub fn builtin_with(motion: Option<&Path>) -> Result<Self, LoadError> {
+        let scene =
+            scene::load_scene_with(&scene::builtin(), Path::new(scene::BUILTIN_SCENE), motion)?;
+        let mut d = Self::new(scene, true);
+        d.motion = motion.map(Path::to_path_buf);
+        Ok(d)
+    }
+
+    /// Plays a motion file on the current character (a BVH dropped on the window); on
+    /// failure the scene stays as it was.
+    pub fn play_motion(&mut self, motion: &Path) -> Result<(), LoadError> {
+        let scene = if self.builtin {
+            scene::load_scene_with(&scene::builtin(), Path::new(scene::BUILTIN_SCENE), Some(motion))
+        } else {
+            scene::load_scene_with(&FsSource, &self.scene.path, Some(motion))
+        }?;
+        self.scene = scene;
+        self.motion = Some(motion.to_path_buf());
+        self.error = None;
+        self.remember_loaded();
+        Ok(())
     }
 
     fn new(scene: LoadedScene, builtin: bool) -> Self {
@@ -108,6 +142,7 @@ impl Document {
             scene,
             builtin,
             error: None,
+            motion: None,
         };
         d.remember_loaded();
         d
@@ -152,7 +187,7 @@ impl Document {
         if self.builtin {
             return Ok(());
         }
-        match scene::load_scene(&FsSource, &self.scene.path) {
+        match scene::load_scene_with(&FsSource, &self.scene.path, self.motion.as_deref()) {
             Ok(s) => {
                 self.scene = s;
                 self.error = None;

@@ -28,13 +28,15 @@ pub struct ViewOptions {
     pub exit_after_frames: Option<u64>,
     /// Save the window's last image here before exiting.
     pub screenshot: Option<PathBuf>,
+    /// A motion file to play instead of the scene's clip.
+    pub motion: Option<PathBuf>,
 }
 
 /// Opens the window.
 pub fn run(opts: ViewOptions) -> Result<()> {
     let doc = match &opts.scene {
-        Some(p) => Document::open(p)?,
-        None => Document::builtin()?,
+        Some(p) => Document::open_with(p, opts.motion.as_deref())?,
+        None => Document::builtin_with(opts.motion.as_deref())?,
     };
     let has_display =
         std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
