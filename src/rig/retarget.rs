@@ -724,15 +724,32 @@ pub fn retarget(
     let t0 = first as f64 / src.fps;
     sample_source(src, t0, &mut rot, &mut pos);
     fk(&src.parents, &rot, &pos, to_y_up, &mut pose);
+    // The heading over the first second, not of the first frame alone: captures often
+    // start with a calibration T-pose facing the studio's axis.
     let yaw = match opts.yaw_deg {
         Some(d) => d.to_radians(),
         None => match (s_find(Role::Thigh(Side::L)), s_find(Role::Thigh(Side::R))) {
             (Some(l), Some(r)) => {
-                facing(pose.pos[l], pose.pos[r]).map_or(0.0, |f| yaw_between(f, t_facing))
+                let mut sum = Vec3::ZERO;
+                let end = (t0 + 1.0).min((last - 1) as f64 / src.fps);
+                let mut t = t0;
+                while t <= end + 1e-9 {
+                    sample_source(src, t, &mut rot, &mut pos);
+                    fk(&src.parents, &rot, &pos, to_y_up, &mut pose);
+                    sum += facing(pose.pos[l], pose.pos[r]).unwrap_or(Vec3::ZERO);
+                    t += 1.0 / CLIP_FPS;
+                }
+                let f = Vec3::new(sum.x, 0.0, sum.z);
+                if f.length_squared() > 1e-12 {
+                    yaw_between(f, t_facing)
+                } else {
+                    0.0
+                }
             }
             _ => 0.0,
         },
     };
+    sample_source(src, t0, &mut rot, &mut pos);
     let pre = Quat::from_rotation_y(yaw) * to_y_up;
     let start_root = {
         fk(&src.parents, &rot, &pos, pre, &mut pose);
@@ -774,8 +791,10 @@ pub fn retarget(
         }
     }
 
-    // --- Root: travel and height. The height is set so the lowest the character's ankles
-    // reach over the clip is their rest height: the capture's floor becomes the scene's.
+    // --- Root: travel and height. The height is set so the character's ankles, at their
+    // lowest, stand at their rest height: the capture's floor becomes the scene's. "Lowest"
+    // is the 5th percentile of each frame's lower ankle, so a stray frame (a calibration
+    // T-pose with flat feet, a glitch) does not lift the whole clip off the floor.
     let mut clip = Clip {
         fps: CLIP_FPS as f32,
         looping: opts.looping,
@@ -785,16 +804,20 @@ pub fn retarget(
     };
     let feet_t: Vec<Option<usize>> = SIDES.iter().map(|&s| t_find(Role::Foot(s))).collect();
     let mut world = vec![glam::Affine3A::IDENTITY; tn];
-    let mut lowest = f32::INFINITY;
+    let mut lows = Vec::with_capacity(out_frames);
     let mut local = vec![Quat::IDENTITY; tn];
     for f in 0..out_frames {
         local.copy_from_slice(&clip.rotations[f * tn..(f + 1) * tn]);
         let r = Vec3A::new(0.0, root_pos[f].y, 0.0);
         skel.forward_kinematics(&local, r, &mut world);
-        for a in feet_t.iter().flatten() {
-            lowest = lowest.min(world[*a].translation.y);
-        }
+        let low = feet_t
+            .iter()
+            .flatten()
+            .map(|&a| world[a].translation.y)
+            .fold(f32::INFINITY, f32::min);
+        lows.push(low);
     }
+    let lowest = percentile(&mut lows, 0.05);
     let ankle_rest = feet_t
         .iter()
         .flatten()
@@ -827,6 +850,7 @@ pub fn retarget(
             if let ((Some(th), Some(ca), Some(ft)), Some(_)) = (roles, feet_s[k]) {
                 let track: Vec<Vec3> = ankle_track.iter().map(|a| a[k]).collect();
                 let contact = contacts(&track);
+
                 planted[k] = plant(&mut clip, skel, (th, ca, ft), &contact);
             }
         }
@@ -994,12 +1018,24 @@ fn alignments(
     align
 }
 
+/// The `q` quantile of `v` (reordered), infinity when empty.
+fn percentile(v: &mut [f32], q: f32) -> f32 {
+    if v.is_empty() {
+        return f32::INFINITY;
+    }
+    let k = ((v.len() - 1) as f32 * q).round() as usize;
+    let (_, x, _) = v.select_nth_unstable_by(k, f32::total_cmp);
+    *x
+}
+
 /// Frames in which a foot is in contact (`track`: its ankle, in the character's metres):
-/// low (within 4 cm of its lowest over the clip) and nearly still (under 0.25 m/s over the ground). Spans shorter than four
+/// low (within 4 cm of its floor height, the 10th percentile of its height over the clip)
+/// and nearly still (under 0.25 m/s over the ground). Spans shorter than four
 /// frames are dropped.
 fn contacts(track: &[Vec3]) -> Vec<bool> {
     let n = track.len();
-    let lowest = track.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+    let mut heights: Vec<f32> = track.iter().map(|p| p.y).collect();
+    let lowest = percentile(&mut heights, 0.1);
     let mut c: Vec<bool> = (0..n)
         .map(|f| {
             let prev = track[f.saturating_sub(1)];

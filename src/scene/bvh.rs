@@ -28,7 +28,8 @@
 //!
 //! What is read, as tools write it:
 //! - Keywords in any case (`End Site`, `End site`, `END SITE`); braces on their own lines or
-//!   after a keyword; tabs, spaces, CRLF, blank lines, a UTF-8 byte order mark.
+//!   after a keyword; tabs, spaces, blank lines, a UTF-8 byte order mark; lines ended by LF,
+//!   CRLF or a lone CR (classic Mac OS).
 //! - A joint's name is the rest of its `ROOT`/`JOINT` line (up to a `{`), trimmed, so names
 //!   may hold spaces and colons (`Bip01 L Thigh`, `mixamorig:LeftUpLeg`). Names are unique.
 //!   Several `ROOT`s are several roots.
@@ -112,6 +113,16 @@ fn is_space(b: u8) -> bool {
     matches!(b, b' ' | b'\t' | b'\r' | 0x0b | 0x0c)
 }
 
+/// Length of the line break at byte `i`: `\n`, `\r\n` or a lone `\r` (classic Mac OS), or 0.
+fn line_break(bytes: &[u8], i: usize) -> usize {
+    match (bytes.get(i), bytes.get(i + 1)) {
+        (Some(b'\n'), _) => 1,
+        (Some(b'\r'), Some(b'\n')) => 2,
+        (Some(b'\r'), _) => 1,
+        _ => 0,
+    }
+}
+
 /// 1-based column (in characters) of byte `at` on the line starting at byte `line_start`.
 fn column(text: &str, line_start: usize, at: usize) -> usize {
     text.get(line_start..at)
@@ -155,8 +166,12 @@ impl<'a> Cursor<'a> {
     fn skip_space(&mut self, newlines: bool) {
         let bytes = self.text.as_bytes();
         while let Some(&b) = bytes.get(self.pos) {
-            if b == b'\n' && newlines {
-                self.pos += 1;
+            let nl = line_break(bytes, self.pos);
+            if nl > 0 {
+                if !newlines {
+                    break;
+                }
+                self.pos += nl;
                 self.line += 1;
                 self.line_start = self.pos;
             } else if is_space(b) {
@@ -205,7 +220,7 @@ impl<'a> Cursor<'a> {
     fn token_on_line(&mut self) -> Option<Tok<'a>> {
         self.skip_space(false);
         match self.text.as_bytes().get(self.pos) {
-            None | Some(b'\n' | b'{' | b'}') => None,
+            None | Some(b'\n' | b'\r' | b'{' | b'}') => None,
             Some(_) => self.take(),
         }
     }
@@ -213,7 +228,7 @@ impl<'a> Cursor<'a> {
     /// The rest of this line up to a `{` (which is left for the next word), trimmed.
     fn rest_of_line(&mut self) -> Tok<'a> {
         let rest = self.text.get(self.pos..).unwrap_or("");
-        let len = rest.find(['\n', '{']).unwrap_or(rest.len());
+        let len = rest.find(['\n', '\r', '{']).unwrap_or(rest.len());
         let piece = rest.get(..len).unwrap_or("");
         let lead = piece.len() - piece.trim_start().len();
         let tok = Tok {
@@ -295,15 +310,16 @@ impl<'a> Iterator for Lines<'a> {
             return None;
         }
         let rest = self.text.get(self.pos..)?;
-        let (s, step) = match rest.find('\n') {
-            Some(k) => (rest.get(..k)?, k + 1),
+        let bytes = rest.as_bytes();
+        let (s, step) = match bytes.iter().position(|&b| b == b'\n' || b == b'\r') {
+            Some(k) => (rest.get(..k)?, k + line_break(bytes, k)),
             None => {
                 self.done = true;
                 (rest, rest.len())
             }
         };
         let line = Line {
-            s: s.strip_suffix('\r').unwrap_or(s),
+            s,
             line: self.line,
             line_start: self.line_start,
             start: self.pos,
@@ -402,8 +418,17 @@ impl<'a> Parser<'a> {
     /// An error at the end of the file.
     fn at_end(&self, msg: impl Into<String>) -> LoadError {
         let bytes = self.text.as_bytes();
-        let line = bytes.iter().filter(|&&b| b == b'\n').count() + 1;
-        let line_start = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+        let (mut line, mut line_start, mut i) = (1, 0, 0);
+        while i < bytes.len() {
+            match line_break(bytes, i) {
+                0 => i += 1,
+                n => {
+                    i += n;
+                    line += 1;
+                    line_start = i;
+                }
+            }
+        }
         LoadError::at(
             self.path,
             line,
@@ -412,8 +437,11 @@ impl<'a> Parser<'a> {
         )
     }
 
-    fn joint_name(&self, j: usize) -> &str {
-        self.joints.get(j).map_or("", |j| j.name.as_str())
+    /// Joint `j`'s name for a message.
+    fn joint_name(&self, j: usize) -> String {
+        self.joints
+            .get(j)
+            .map_or_else(String::new, |j| shown(&j.name))
     }
 
     fn number(&self, t: &Tok, limit: &Limit) -> Result<f64, LoadError> {
@@ -617,7 +645,11 @@ impl<'a> Parser<'a> {
         if self.joints.len() >= MAX_JOINTS {
             return Err(self.at(
                 kw,
-                format!("joint `{}` is one more than the {MAX_JOINTS} a skeleton may have: expected at most {MAX_JOINTS} joints", shown(name.s)),
+                format!(
+                    "joint `{}` would be joint {}: expected at most {MAX_JOINTS} joints",
+                    shown(name.s),
+                    MAX_JOINTS + 1
+                ),
             ));
         }
         if depth >= MAX_DEPTH {
@@ -951,10 +983,9 @@ impl<'a> Parser<'a> {
             }
             frame += 1;
             frame_rot.fill(DQuat::IDENTITY);
-            frame_pos.copy_from_slice(&offsets);
+            frame_pos.clone_from(&offsets);
             let mut n = 0usize;
-            let mut words = l.words();
-            for (k, w) in words.by_ref() {
+            for (k, w) in l.words() {
                 let Some(&(j, c)) = layout.get(n) else {
                     let extra = 1 + l.words().skip(n + 1).count();
                     return Err(at(

@@ -624,7 +624,7 @@ fn node_local(ctx: &Ctx, root: &Root, i: usize) -> Result<Local, LoadError> {
         }
         let mat = Mat4::from_cols_array(&m);
         let det = glam::Mat3::from_mat4(mat).determinant();
-        if !(det.abs() > 1e-12) {
+        if det.is_nan() || det.abs() <= 1e-12 {
             return Err(ctx.err(
                 &at,
                 format!(
@@ -1305,7 +1305,7 @@ impl Reader<'_> {
         let size = ct.size();
         let elem = comps * size;
         let count = usize::try_from(acc.count.0).unwrap_or(usize::MAX);
-        let values = count.checked_mul(comps).unwrap_or(usize::MAX);
+        let values = count.saturating_mul(comps);
         if count == 0 {
             return Err(ctx.err(
                 &here("count"),
@@ -1697,6 +1697,9 @@ impl Anim {
         let mut weights = 0usize;
         let mut outside: Vec<usize> = Vec::new();
         let mut above: Vec<usize> = Vec::new();
+        // Channel indices with an unknown path, and ones that repeat an earlier target.
+        let mut unknown: Vec<usize> = Vec::new();
+        let mut repeated: Vec<usize> = Vec::new();
         let n = root.nodes.len();
         for (ci, ch) in anim.channels.iter().enumerate() {
             let at_ch = [K("animations"), I(index), K("channels"), I(ci)];
@@ -1723,12 +1726,7 @@ impl Anim {
             let prop = match ch.target.path {
                 Checked::Valid(p) => p,
                 Checked::Invalid => {
-                    warnings.push(ctx.err(
-                        &at_ch,
-                        format!(
-                            "animation `{name}`, channel {ci} has an unknown target path: ignored"
-                        ),
-                    ));
+                    unknown.push(ci);
                     continue;
                 }
             };
@@ -1783,13 +1781,7 @@ impl Anim {
             };
             let rotation = prop == Property::Rotation;
             if !seen.insert((joint, rotation)) {
-                warnings.push(ctx.err(
-                    &at_ch,
-                    format!(
-                        "{} animates what an earlier channel does: the earlier one is used",
-                        what()
-                    ),
-                ));
+                repeated.push(ci);
                 continue;
             }
             let oa = sampler.output.value();
@@ -1855,7 +1847,7 @@ impl Anim {
                         continue;
                     }
                     let len = q.iter().map(|v| v * v).sum::<f32>().sqrt();
-                    if !(len > 1e-6) {
+                    if len.is_nan() || len <= 1e-6 {
                         return Err(ctx.err(
                             &at_s,
                             format!(
@@ -1877,6 +1869,29 @@ impl Anim {
                 times,
                 values,
             });
+        }
+        // One warning per kind, at the first channel of the kind: locating a line costs a
+        // pass over the text.
+        for (list, what) in [
+            (&unknown, "an unknown target path"),
+            (
+                &repeated,
+                "the target of an earlier channel (the earlier one is used)",
+            ),
+        ] {
+            if let Some(&first) = list.first() {
+                let ids: Vec<String> = list.iter().take(20).map(usize::to_string).collect();
+                warnings.push(ctx.err(
+                    &[K("animations"), I(index), K("channels"), I(first)],
+                    format!(
+                        "animation `{name}`: {} channel{} with {what} ignored: {}{}",
+                        list.len(),
+                        if list.len() == 1 { "" } else { "s" },
+                        ids.join(", "),
+                        if list.len() > 20 { ", …" } else { "" }
+                    ),
+                ));
+            }
         }
         if weights > 0 {
             warnings.push(LoadError::file(
