@@ -188,7 +188,9 @@ fn words(name: &str) -> Vec<String> {
             }
             continue;
         }
-        if let Some(p) = cur.chars().last() {
+        // The previous character as written (`cur` holds it lower-cased).
+        let prev = (!cur.is_empty()).then(|| chars[i - 1]);
+        if let Some(p) = prev {
             let next_lower = chars.get(i + 1).is_some_and(|n| n.is_lowercase());
             let split = (p.is_lowercase() && c.is_uppercase())
                 || (p.is_uppercase() && c.is_uppercase() && next_lower)
@@ -1159,8 +1161,11 @@ fn two_bone(h: Vec3, k: Vec3, a: Vec3, target: Vec3) -> (Quat, Quat) {
     let Some(dir) = to.try_normalize() else {
         return (Quat::IDENTITY, Quat::IDENTITY);
     };
+    // The plane the knee bends in now: its offset from the line hip → ankle.
     let bend = k - h;
-    let mut pole = bend - dir * bend.dot(dir);
+    let now = (a - h).normalize_or_zero();
+    let side = bend - now * bend.dot(now);
+    let mut pole = side - dir * side.dot(dir);
     if pole.length_squared() < 1e-12 {
         // A straight leg: bend the knee forward, as knees do.
         pole = Vec3::Z - dir * Vec3::Z.dot(dir);
@@ -1173,4 +1178,346 @@ fn two_bone(h: Vec3, k: Vec3, a: Vec3, target: Vec3) -> (Quat, Quat) {
     let lower_now = q1 * (a - k);
     let q2 = arc(lower_now, h + dir * d - knee);
     (q1, q2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Roles of a skeleton given as (name, parent name) pairs, parents first.
+    fn roles_of(joints: &[(&str, Option<&str>)]) -> Vec<(String, Role)> {
+        let names: Vec<String> = joints.iter().map(|j| j.0.to_string()).collect();
+        let parents: Vec<u32> = joints
+            .iter()
+            .map(|j| match j.1 {
+                None => NO_PARENT,
+                Some(p) => names.iter().position(|n| n == p).unwrap() as u32,
+            })
+            .collect();
+        let t = Tree {
+            names: &names,
+            parents: &parents,
+        };
+        t.roles()
+            .into_iter()
+            .enumerate()
+            .filter_map(|(j, r)| r.map(|r| (names[j].clone(), r)))
+            .collect()
+    }
+
+    fn has(roles: &[(String, Role)], name: &str, role: Role) {
+        assert!(
+            roles.iter().any(|(n, r)| n == name && *r == role),
+            "{name} should be {role:?}: {roles:?}"
+        );
+    }
+
+    /// A humanoid chain in a convention: pelvis, spine joints, neck, head, and per side the
+    /// given limb names (clavicle or none, upper arm, twist or none, forearm, hand, thigh,
+    /// calf, foot, toe).
+    fn humanoid<'a>(
+        pelvis: &'a str,
+        spine: &[&'a str],
+        neck: &'a str,
+        head: &'a str,
+        side: [[&'a str; 9]; 2],
+    ) -> Vec<(&'a str, Option<&'a str>)> {
+        let mut j = vec![(pelvis, None)];
+        let mut prev = pelvis;
+        for s in spine {
+            j.push((*s, Some(prev)));
+            prev = s;
+        }
+        let chest = prev;
+        j.push((neck, Some(chest)));
+        j.push((head, Some(neck)));
+        for [clav, upper, twist, fore, hand, thigh, calf, foot, toe] in side {
+            let mut at = chest;
+            for n in [clav, upper, twist, fore, hand] {
+                if !n.is_empty() {
+                    j.push((n, Some(at)));
+                    at = n;
+                }
+            }
+            let mut at = pelvis;
+            for n in [thigh, calf, foot, toe] {
+                if !n.is_empty() {
+                    j.push((n, Some(at)));
+                    at = n;
+                }
+            }
+        }
+        j
+    }
+
+    fn check_limbs(r: &[(String, Role)], side: [[&str; 9]; 2]) {
+        for (names, s) in side.iter().zip(SIDES) {
+            has(r, names[1], Role::UpperArm(s));
+            has(r, names[3], Role::ForeArm(s));
+            has(r, names[4], Role::Hand(s));
+            has(r, names[5], Role::Thigh(s));
+            has(r, names[6], Role::Calf(s));
+            has(r, names[7], Role::Foot(s));
+        }
+    }
+
+    #[test]
+    fn the_common_naming_conventions_find_every_role() {
+        // Mixamo.
+        let side = [
+            [
+                "mixamorig:LeftShoulder",
+                "mixamorig:LeftArm",
+                "",
+                "mixamorig:LeftForeArm",
+                "mixamorig:LeftHand",
+                "mixamorig:LeftUpLeg",
+                "mixamorig:LeftLeg",
+                "mixamorig:LeftFoot",
+                "mixamorig:LeftToeBase",
+            ],
+            [
+                "mixamorig:RightShoulder",
+                "mixamorig:RightArm",
+                "",
+                "mixamorig:RightForeArm",
+                "mixamorig:RightHand",
+                "mixamorig:RightUpLeg",
+                "mixamorig:RightLeg",
+                "mixamorig:RightFoot",
+                "mixamorig:RightToeBase",
+            ],
+        ];
+        let r = roles_of(&humanoid(
+            "mixamorig:Hips",
+            &["mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Spine2"],
+            "mixamorig:Neck",
+            "mixamorig:Head",
+            side,
+        ));
+        has(&r, "mixamorig:Hips", Role::Pelvis);
+        has(&r, "mixamorig:Spine", Role::Spine);
+        has(&r, "mixamorig:Spine2", Role::Chest);
+        has(&r, "mixamorig:Neck", Role::Neck);
+        has(&r, "mixamorig:Head", Role::Head);
+        check_limbs(&r, side);
+        assert!(!r.iter().any(|(n, _)| n.contains("Shoulder")), "{r:?}");
+
+        // 3ds Max Biped / Truebones: a `Bip01` above the pelvis, spaces, `L`/`R`.
+        let side = [
+            [
+                "Bip01 L Clavicle",
+                "Bip01 L UpperArm",
+                "",
+                "Bip01 L Forearm",
+                "Bip01 L Hand",
+                "Bip01 L Thigh",
+                "Bip01 L Calf",
+                "Bip01 L Foot",
+                "Bip01 L Toe0",
+            ],
+            [
+                "Bip01 R Clavicle",
+                "Bip01 R UpperArm",
+                "",
+                "Bip01 R Forearm",
+                "Bip01 R Hand",
+                "Bip01 R Thigh",
+                "Bip01 R Calf",
+                "Bip01 R Foot",
+                "Bip01 R Toe0",
+            ],
+        ];
+        let mut j = vec![("Bip01", None)];
+        j.extend(
+            humanoid(
+                "Bip01 Pelvis",
+                &["Bip01 Spine", "Bip01 Spine1", "Bip01 Spine2"],
+                "Bip01 Neck",
+                "Bip01 Head",
+                side,
+            )
+            .into_iter()
+            .map(|(n, p)| (n, p.or(Some("Bip01")))),
+        );
+        let r = roles_of(&j);
+        has(&r, "Bip01 Pelvis", Role::Pelvis);
+        has(&r, "Bip01 Spine", Role::Spine);
+        has(&r, "Bip01 Spine2", Role::Chest);
+        has(&r, "Bip01 Neck", Role::Neck);
+        has(&r, "Bip01 Head", Role::Head);
+        check_limbs(&r, side);
+        assert!(!r.iter().any(|(n, _)| n == "Bip01"), "{r:?}");
+
+        // SMPL: `left_shoulder` is the upper arm, `left_ankle` the foot, `left_foot` the toes.
+        let side = [
+            [
+                "left_collar",
+                "left_shoulder",
+                "",
+                "left_elbow",
+                "left_wrist",
+                "left_hip",
+                "left_knee",
+                "left_ankle",
+                "left_foot",
+            ],
+            [
+                "right_collar",
+                "right_shoulder",
+                "",
+                "right_elbow",
+                "right_wrist",
+                "right_hip",
+                "right_knee",
+                "right_ankle",
+                "right_foot",
+            ],
+        ];
+        let mut j = humanoid("pelvis", &["spine1", "spine2", "spine3"], "neck", "head", side);
+        j.push(("left_hand", Some("left_wrist")));
+        j.push(("right_hand", Some("right_wrist")));
+        let r = roles_of(&j);
+        has(&r, "pelvis", Role::Pelvis);
+        has(&r, "spine1", Role::Spine);
+        has(&r, "spine3", Role::Chest);
+        has(&r, "neck", Role::Neck);
+        check_limbs(&r, side);
+        assert!(!r.iter().any(|(n, _)| n == "left_foot" || n == "left_hand"), "{r:?}");
+
+        // MakeHuman: `root`, numbered spine joints counted down, `.L`/`.R`, twist bones.
+        let side = [
+            [
+                "clavicle.L",
+                "upperarm01.L",
+                "upperarm02.L",
+                "lowerarm01.L",
+                "wrist.L",
+                "upperleg01.L",
+                "lowerleg01.L",
+                "foot.L",
+                "toe1-1.L",
+            ],
+            [
+                "clavicle.R",
+                "upperarm01.R",
+                "upperarm02.R",
+                "lowerarm01.R",
+                "wrist.R",
+                "upperleg01.R",
+                "lowerleg01.R",
+                "foot.R",
+                "toe1-1.R",
+            ],
+        ];
+        let r = roles_of(&humanoid(
+            "root",
+            &["spine05", "spine04", "spine03", "spine02", "spine01"],
+            "neck01",
+            "head",
+            side,
+        ));
+        has(&r, "root", Role::Pelvis);
+        has(&r, "spine01", Role::Chest);
+        has(&r, "spine04", Role::Spine);
+        has(&r, "neck01", Role::Neck);
+        // The twist bone nearest the elbow drives the upper arm: it carries the twist.
+        let s2 = side.map(|mut s| {
+            s[1] = s[2];
+            s
+        });
+        check_limbs(&r, s2);
+
+        // Rigify deform bones.
+        let side = [
+            [
+                "DEF-shoulder.L",
+                "DEF-upper_arm.L",
+                "DEF-upper_arm.L.001",
+                "DEF-forearm.L",
+                "DEF-hand.L",
+                "DEF-thigh.L",
+                "DEF-shin.L",
+                "DEF-foot.L",
+                "DEF-toe.L",
+            ],
+            [
+                "DEF-shoulder.R",
+                "DEF-upper_arm.R",
+                "DEF-upper_arm.R.001",
+                "DEF-forearm.R",
+                "DEF-hand.R",
+                "DEF-thigh.R",
+                "DEF-shin.R",
+                "DEF-foot.R",
+                "DEF-toe.R",
+            ],
+        ];
+        let r = roles_of(&humanoid(
+            "DEF-pelvis",
+            &["DEF-spine", "DEF-spine.001", "DEF-spine.003"],
+            "DEF-neck",
+            "DEF-head",
+            side,
+        ));
+        has(&r, "DEF-pelvis", Role::Pelvis);
+        has(&r, "DEF-head", Role::Head);
+        let s2 = side.map(|mut s| {
+            s[1] = s[2];
+            s
+        });
+        check_limbs(&r, s2);
+    }
+
+    #[test]
+    fn names_split_into_side_and_core() {
+        assert_eq!(side_and_core("mixamorig:LeftUpLeg"), (Some(Side::L), "upleg".into()));
+        assert_eq!(side_and_core("LHipJoint"), (Some(Side::L), "hipjoint".into()));
+        assert_eq!(side_and_core("Bip01 R Forearm"), (Some(Side::R), "forearm".into()));
+        assert_eq!(side_and_core("DEF-upper_arm.L.001"), (Some(Side::L), "upperarm".into()));
+        assert_eq!(side_and_core("right_ankle"), (Some(Side::R), "ankle".into()));
+        assert_eq!(side_and_core("Spine1"), (None, "spine".into()));
+        assert_eq!(side_and_core("HeadTop_End"), (None, "headtopend".into()));
+        assert_eq!(side_and_core("Bip01"), (None, "".into()));
+        assert_eq!(side_and_core("hand_r"), (Some(Side::R), "hand".into()));
+    }
+
+    #[test]
+    fn two_bone_ik_reaches_the_target_and_keeps_the_bend_plane() {
+        let h = Vec3::new(0.0, 1.0, 0.0);
+        let k = Vec3::new(0.0, 0.55, 0.05);
+        let a = Vec3::new(0.0, 0.1, 0.0);
+        let target = Vec3::new(0.05, 0.2, 0.1);
+        let (q1, q2) = two_bone(h, k, a, target);
+        let knee = h + q1 * (k - h);
+        let ankle = knee + q2 * (q1 * (a - k));
+        assert!((ankle - target).length() < 1e-4, "{ankle:?}");
+        // Bone lengths are kept.
+        assert!(((knee - h).length() - (k - h).length()).abs() < 1e-5);
+        // The knee still bends forward (+Z), as it did.
+        let dir = (target - h).normalize();
+        let off = (knee - h) - dir * (knee - h).dot(dir);
+        assert!(off.z > 0.0, "{off:?}");
+    }
+
+    #[test]
+    fn a_loop_cross_fade_meets_the_start_and_keeps_the_travel() {
+        let n = 30;
+        let mut clip = Clip {
+            fps: 60.0,
+            looping: true,
+            joints: 1,
+            rotations: (0..n)
+                .map(|k| Quat::from_rotation_y(k as f32 * 0.1))
+                .collect(),
+            root_translation: (0..n).map(|k| Vec3A::new(0.0, 0.0, k as f32 * 0.01)).collect(),
+        };
+        clip.blend_loop(5);
+        assert_eq!(clip.frames(), 25);
+        // Key 0 is nearly the old key 25, moved back by its travel; key 4 nearly the old 4.
+        assert!(clip.rotations[0].angle_between(Quat::from_rotation_y(2.5)) < 0.2 * 2.4);
+        assert!(clip.rotations[4].angle_between(Quat::from_rotation_y(0.4)) < 0.25);
+        assert!((clip.root_translation[0].z - 0.0).abs() < 1e-6);
+        assert!((clip.root_translation[4].z - 0.04).abs() < 1e-6);
+    }
 }
