@@ -247,3 +247,36 @@ fn verbosity_flags_control_the_log() {
     let (code, _, err) = run(&["check", "-q", "-v", "assets/scenes/default.ron"]);
     assert_eq!(code, Some(2), "-q and -v conflict: {err}");
 }
+
+#[test]
+fn check_with_a_bvh_lists_the_joint_map() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let scene = format!("{root}/assets/scenes/default.ron");
+    let bvh = format!("{root}/tests/fixtures/realdata/01_01.bvh");
+    let (code, out, err) = run(&["check", &scene, "--motion", &bvh]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("motion: BVH"), "{out}");
+    assert!(out.contains("31 joints, 2752 frames at 120.0005 fps"), "{out}");
+    for pair in [
+        "Hips                     -> pelvis",
+        "Spine1                   -> chest",
+        "LeftForeArm              -> forearm_l",
+        "RightFoot                -> foot_r",
+    ] {
+        assert!(out.contains(pair), "{pair} in {out}");
+    }
+    assert!(
+        out.contains("source joints dropped (14; their rotation still reaches the joints below): LHipJoint, LeftToeBase"),
+        "{out}"
+    );
+    let (code, out, _) = run(&["check", &scene, "--motion", &bvh, "--json"]);
+    assert_eq!(code, Some(0));
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["motion"]["mapped"][0][0], "Hips");
+    assert_eq!(v["motion"]["mapped"][0][1], "pelvis");
+    assert_eq!(v["motion"]["source_joints"], 31);
+    // A motion file that is not there: exit 2, the file named.
+    let (code, _, err) = run(&["check", &scene, "--motion", "/nonexistent/x.bvh"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("/nonexistent/x.bvh: cannot read file: no such file"), "{err}");
+}

@@ -514,3 +514,32 @@ fn the_builtin_scene_cannot_be_saved_but_exports() {
     assert!(!doc.changed_on_disk());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_bvh_dropped_on_the_viewer_plays_on_the_current_character() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut v = drape::ui::state::Viewer::new(drape::view::Document::builtin().unwrap());
+    let meshes = v.doc.scene.world.meshes.len();
+    let walk_frames = v.doc.scene.world.clip.frames();
+    let bvh = root.join("tests/fixtures/realdata/test_mocapbank.bvh");
+    v.open(&bvh);
+    assert!(v.open_error.is_none(), "{:?}", v.open_error);
+    let m = v.doc.scene.motion.as_ref().unwrap();
+    assert_eq!(m.mapped.len(), 17);
+    assert_eq!(m.source_frames, 455);
+    // Same character and garments, the dropped clip at 60 Hz.
+    assert_eq!(v.doc.scene.world.meshes.len(), meshes);
+    assert_eq!(v.doc.scene.world.clip.fps, 60.0);
+    assert_ne!(v.doc.scene.world.clip.frames(), walk_frames);
+    assert_eq!(v.doc.motion.as_deref(), Some(bvh.as_path()));
+    v.goto(30);
+    assert_eq!(v.doc.scene.world.frame, 30);
+    // A broken file: the error is shown, the clip keeps playing.
+    let bad = std::env::temp_dir().join(format!("drape-bad-{}.bvh", std::process::id()));
+    std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0\n").unwrap();
+    v.open(&bad);
+    let e = v.open_error.clone().unwrap();
+    assert!(e.contains(":4:"), "{e}");
+    assert_eq!(v.doc.scene.motion.as_ref().unwrap().source_frames, 455);
+    std::fs::remove_file(&bad).unwrap();
+}
