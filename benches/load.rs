@@ -125,5 +125,41 @@ fn load(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, load);
+/// Real motion capture: parsing the CMU clip (31 joints, 2,752 frames at 120 fps) and
+/// retargeting it onto the default character (foot locking and the loop cross-fade
+/// included), the work a scene that names a BVH adds to its load.
+fn motion(c: &mut Criterion) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let bvh_path = root.join("assets/motions/cmu_01_01.bvh");
+    let (Ok(text), Ok(scene)) = (
+        std::fs::read_to_string(&bvh_path),
+        drape::scene::load_scene(
+            &drape::scene::FsSource,
+            &root.join("assets/scenes/default.ron"),
+        ),
+    ) else {
+        eprintln!("load/bvh: cannot read the shipped CMU clip or the default scene");
+        return;
+    };
+    let Ok((source, _)) = drape::scene::bvh::parse_bvh(&bvh_path, &text) else {
+        eprintln!("load/bvh: the shipped CMU clip does not parse");
+        return;
+    };
+    let body = scene.world.body.clone();
+    let opts = drape::rig::retarget::RetargetOptions::default();
+    let mut group = c.benchmark_group("load");
+    group
+        .sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .throughput(Throughput::Elements(source.frames() as u64));
+    group.bench_function("bvh_cmu_01_01", |b| {
+        b.iter(|| drape::scene::bvh::parse_bvh(black_box(&bvh_path), black_box(&text)))
+    });
+    group.bench_function("retarget_cmu_01_01", |b| {
+        b.iter(|| drape::rig::retarget::retarget(black_box(&source), black_box(&body), &opts))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, load, motion);
 criterion_main!(benches);
