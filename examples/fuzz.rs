@@ -19,7 +19,7 @@
 //! | `--seconds N` | stop after N seconds (default 60 when `--execs` is not given) |
 //! | `--execs N` | stop after N executions, seeds included |
 //! | `--seed S` | PRNG seed (default 1) |
-//! | `--target NAME[,NAME…]` | only these targets (repeatable): `scene`, `scene_deps`, `skeleton`, `clip`, `behaviour_map`, `obj`, `face`, `track`, `fap` |
+//! | `--target NAME[,NAME…]` | only these targets (repeatable): `scene`, `scene_deps`, `skeleton`, `clip`, `behaviour_map`, `obj`, `face`, `track`, `fap`, `bvh`, `gltf` |
 //! | `--corpus DIR` | extra seeds (named like `tests/fuzz/`), and where kept inputs are written |
 //! | `--crashes DIR` | where failing inputs are saved (default `target/fuzz-crashes/`); the first input of each error without a line number goes to `DIR/noline/` (not a failure) |
 //! | `--timeout-ms N` | deadline per input in the worker's CPU time (default 1000; wall time is capped at 30×); a missed deadline is retried once in a fresh worker with 4× the time before it counts as a hang |
@@ -43,6 +43,10 @@
 //! - `face`: `face.ron` through `load_face_with`, then fitted to the sample track
 //!   (`FaceSim::new`), as a scene does.
 //! - `track` (`parse_track`) and `fap` (`parse_fap`, `fap_to_track`), each then fitted.
+//! - `bvh` (`parse_bvh`): seeded with a small BVH written here and the first frames of the
+//!   two real BVH files in `tests/fixtures/realdata/` (their `Frames:` lines made to match).
+//! - `gltf` (`load_gltf_motion`, the first and the last animation): seeded with a small
+//!   glTF written here, as JSON with a base64 buffer and as a `.glb`.
 //!
 //! Isolation: the fuzzer runs each input in a worker (this binary with `--worker`) that
 //! reads inputs on stdin, runs the loader inside `catch_unwind` under a data limit
@@ -85,9 +89,11 @@ enum Target {
     Face,
     Track,
     Fap,
+    Bvh,
+    Gltf,
 }
 
-const TARGETS: [Target; 9] = [
+const TARGETS: [Target; 11] = [
     Target::Scene,
     Target::SceneDeps,
     Target::Skeleton,
@@ -97,6 +103,8 @@ const TARGETS: [Target; 9] = [
     Target::Face,
     Target::Track,
     Target::Fap,
+    Target::Bvh,
+    Target::Gltf,
 ];
 
 /// Where a mutated scene goes: beside the shipped scenes, so their relative paths resolve.
@@ -109,6 +117,8 @@ const MAP_SLOT: &str = "fuzz/behaviour.map.ron";
 const FACE_SLOT: &str = "assets/face/face.ron";
 const SKELETON: &str = "assets/characters/default/skeleton.ron";
 const TRACK: &str = "assets/face/hello.track.csv";
+/// Where a glTF input is read from (a `.glb` is told by its magic, not its name).
+const GLTF_SLOT: &str = "fuzz/motion.gltf";
 
 impl Target {
     fn name(self) -> &'static str {
@@ -122,6 +132,8 @@ impl Target {
             Target::Face => "face",
             Target::Track => "track",
             Target::Fap => "fap",
+            Target::Bvh => "bvh",
+            Target::Gltf => "gltf",
         }
     }
 
@@ -139,6 +151,8 @@ impl Target {
             Target::Obj => "obj",
             Target::Track => "csv",
             Target::Fap => "fap",
+            Target::Bvh => "bvh",
+            Target::Gltf => "gltf",
             _ => "ron",
         }
     }
@@ -177,6 +191,8 @@ impl Target {
             Target::Face => ("", FACE_SLOT),
             Target::Track => ("", "fuzz/track.csv"),
             Target::Fap => ("", "fuzz/sequence.fap"),
+            Target::Bvh => ("", "fuzz/motion.bvh"),
+            Target::Gltf => ("", GLTF_SLOT),
         }
     }
 
@@ -434,6 +450,25 @@ const TOKENS: &[&str] = &[
     "\u{feff}",
     "é",
     "\u{0}",
+    "JOINT j\n{\n",
+    "End Site\n{\nOFFSET 0 1 0\n}\n",
+    "OFFSET 0 0 0\n",
+    "CHANNELS 3 Zrotation Xrotation Yrotation\n",
+    "ROOT r\n{\n",
+    "MOTION\n",
+    "Frames: ",
+    "Frame Time: ",
+    "Xposition",
+    "Yrotation",
+    "\"bufferView\":0,",
+    "\"byteStride\":12,",
+    "\"byteOffset\":4,",
+    "\"normalized\":true,",
+    "\"children\":[0],",
+    "\"interpolation\":\"CUBICSPLINE\",",
+    "\"matrix\":[1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1],",
+    "\"uri\":\"../x.bin\",",
+    "glTF",
 ];
 
 const NON_UTF8: &[&[u8]] = &[
@@ -902,6 +937,44 @@ fn run_input(
             let sim = drape::face::FaceSim::new(model, env.face.params.clone(), track);
             Ok(fit_summary(&sim))
         }
+        Target::Gltf => {
+            use scene::gltf_motion::{load_gltf_motion, AnimationChoice};
+            // The bytes as given; buffer URIs resolve beside the slot among shipped files.
+            let g = load_gltf_motion(&src, &slot, data, AnimationChoice::First, 60.0)?;
+            let last = g.animations.len().saturating_sub(1);
+            let l = load_gltf_motion(&src, &slot, data, AnimationChoice::Index(last), 60.0)?;
+            if !g.motion.is_consistent() || !l.motion.is_consistent() {
+                panic!("load_gltf_motion returned an inconsistent motion");
+            }
+            Ok(format!(
+                "joints={} frames={}/{} animations={} warnings={}",
+                bucket(g.motion.joints()),
+                bucket(g.motion.frames()),
+                bucket(l.motion.frames()),
+                bucket(g.animations.len()),
+                g.warnings.len() + l.warnings.len()
+            ))
+        }
+        Target::Bvh => {
+            let text = src.read(&slot)?;
+            let (m, warnings) = scene::bvh::parse_bvh(&slot, &text)?;
+            if !m.is_consistent() {
+                // Not a loader error: the fuzzer reports it as a finding.
+                panic!("parse_bvh returned an inconsistent motion");
+            }
+            Ok(format!(
+                "joints={} frames={} roots={} warnings={}",
+                bucket(m.joints()),
+                bucket(m.frames()),
+                bucket(
+                    m.parents
+                        .iter()
+                        .filter(|&&p| p == drape::rig::NO_PARENT)
+                        .count()
+                ),
+                warnings.len()
+            ))
+        }
     }
 }
 
@@ -1291,6 +1364,7 @@ impl Input {
     /// File extension for saving it: its slot's for `scene_deps`, else its target's.
     fn ext(&self) -> String {
         match self.target {
+            Target::Gltf if self.data.starts_with(b"glTF") => "glb".to_string(),
             Target::SceneDeps => Path::new(&self.slot)
                 .extension()
                 .map_or_else(|| "txt".to_string(), |e| e.to_string_lossy().into_owned()),
@@ -1600,6 +1674,287 @@ fn classify(path: &Path) -> Option<(Target, String, String)> {
     ))
 }
 
+/// A small BVH of the shapes tools write: two roots, six and three channels in different
+/// orders, an End Site, braces after keywords, a name with spaces and a colon.
+const SMALL_BVH: &str = "HIERARCHY
+ROOT Hips
+{
+	OFFSET 0 0 0
+	CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+	JOINT mixamorig:Left Up Leg {
+		OFFSET 1.5 -2 0.25
+		CHANNELS 3 Zrotation Yrotation Xrotation
+		End Site
+		{
+			OFFSET 0 -4 0
+		}
+	}
+}
+ROOT Prop
+{
+	OFFSET 10 0 0
+	CHANNELS 2 Yposition Xrotation
+}
+MOTION
+Frames: 3
+Frame Time: 0.0333333
+1 2 3 10 20 30 -5 .5 1e-5 7 -1.2E+02
+1.5 2 3 11 21 31 -5 .5 0 7 0
+
+2 2 3 12 22 32 -5 .5 0 7 90
+";
+
+/// The BVH seeds: [`SMALL_BVH`] and the first `frames` frames of each real BVH fixture.
+fn bvh_seeds(root: &Path) -> Vec<Input> {
+    let seed = |data: Vec<u8>, origin: String| Input {
+        target: Target::Bvh,
+        scene: String::new(),
+        slot: Target::Bvh.default_scene_slot().1.to_string(),
+        data,
+        origin,
+        ok: false,
+    };
+    let mut seeds = vec![seed(SMALL_BVH.as_bytes().to_vec(), "SMALL_BVH".to_string())];
+    for (name, frames) in [("test_mocapbank.bvh", 20), ("01_01.bvh", 8)] {
+        let path = root.join("tests/fixtures/realdata").join(name);
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        // Keep the hierarchy, `Frames:` (set to the frames kept), `Frame Time:` and the
+        // first frames.
+        let mut out = String::new();
+        let mut frame_lines = None;
+        for line in text.split_inclusive('\n') {
+            match frame_lines {
+                None => {
+                    if line.trim_start().starts_with("Frames:") {
+                        let eol = if line.ends_with("\r\n") { "\r\n" } else { "\n" };
+                        out.push_str(&format!("Frames: {frames}{eol}"));
+                        continue;
+                    }
+                    if line.trim_start().starts_with("Frame Time:") {
+                        frame_lines = Some(0);
+                    }
+                    out.push_str(line);
+                }
+                Some(n) if n < frames => {
+                    out.push_str(line);
+                    frame_lines = Some(n + 1);
+                }
+                Some(_) => break,
+            }
+        }
+        seeds.push(seed(
+            out.into_bytes(),
+            format!("{} (first {frames} frames)", path.display()),
+        ));
+    }
+    seeds
+}
+
+/// Accessors over one binary buffer, for the glTF seeds.
+#[derive(Default)]
+struct GltfSeed {
+    bin: Vec<u8>,
+    views: Vec<String>,
+    accessors: Vec<String>,
+}
+
+impl GltfSeed {
+    /// Adds `bytes` as a buffer view (with `stride` when not 0) and an accessor over it
+    /// (`accessor` is its JSON with `{view}` where the view's index goes).
+    fn add(&mut self, bytes: &[u8], stride: usize, accessor: &str) -> usize {
+        while !self.bin.len().is_multiple_of(4) {
+            self.bin.push(0);
+        }
+        let stride = if stride > 0 {
+            format!(",\"byteStride\":{stride}")
+        } else {
+            String::new()
+        };
+        self.views.push(format!(
+            "{{\"buffer\":0,\"byteOffset\":{},\"byteLength\":{}{stride}}}",
+            self.bin.len(),
+            bytes.len()
+        ));
+        self.bin.extend_from_slice(bytes);
+        self.accessors
+            .push(accessor.replace("{view}", &(self.views.len() - 1).to_string()));
+        self.accessors.len() - 1
+    }
+
+    /// FLOAT values of type `ty` (`SCALAR`, `VEC3`, `VEC4`).
+    fn floats(&mut self, v: &[f32], ty: &str) -> usize {
+        let comps = match ty {
+            "SCALAR" => 1,
+            "VEC3" => 3,
+            _ => 4,
+        };
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let acc = format!(
+            "{{\"bufferView\":{{view}},\"componentType\":5126,\"count\":{},\"type\":\"{ty}\"}}",
+            v.len() / comps
+        );
+        self.add(&bytes, 0, &acc)
+    }
+}
+
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::new();
+    for c in bytes.chunks(3) {
+        let at = |k: usize| u32::from(c.get(k).copied().unwrap_or(0));
+        let n = (at(0) << 16) | (at(1) << 8) | at(2);
+        for k in 0..4 {
+            if k <= c.len() {
+                s.push(A[((n >> (18 - 6 * k)) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
+}
+
+/// A small glTF of the shape Blender writes: an `Armature` node (-90° about X, scale 0.01)
+/// above a three-joint skin, and two animations with LINEAR, STEP and CUBICSPLINE
+/// channels, normalized SHORT rotations in an interleaved view, a sparse accessor, and
+/// scale and weights channels. Returns the JSON (one line per top-level member, so line
+/// mutations have something to work on) and the buffer.
+fn gltf_seed(uri: Option<&str>) -> (String, Vec<u8>) {
+    let mut g = GltfSeed::default();
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    let t0 = g.floats(&[0.0, 1.0 / 30.0, 2.0 / 30.0, 3.0 / 30.0], "SCALAR");
+    let q0 = g.floats(
+        &[
+            0.0, 0.0, 0.0, 1.0, 0.0, 0.17, 0.0, 0.985, 0.0, -0.42, 0.0, -0.906, 0.0, s, 0.0, s,
+        ],
+        "VEC4",
+    );
+    let t1 = g.floats(&[0.0, 0.1, 0.2], "SCALAR");
+    let v1 = g.floats(&[0.0, 0.0, 100.0, 5.0, 0.0, 102.0, 10.0, 0.0, 98.0], "VEC3");
+    let t2 = g.floats(&[0.0, 0.5], "SCALAR");
+    let c2 = g.floats(
+        &[
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 0.9987, 0.3, 0.0, 0.1, -0.05, //
+            -0.2, 0.1, 0.0, 0.0, 0.2955, 0.0, 0.0, 0.9553, 0.0, 0.0, 0.0, 0.0,
+        ],
+        "VEC4",
+    );
+    let t3 = g.floats(&[1.0, 1.5], "SCALAR");
+    // Two normalized SHORT quaternions, 8 bytes each, 12 bytes apart.
+    let mut shorts = Vec::new();
+    for q in [[0.0f32, 0.087, 0.0, 0.996], [0.0, -0.259, 0.0, 0.966]] {
+        for c in q {
+            shorts.extend(((c * 32767.0).round() as i16).to_le_bytes());
+        }
+        shorts.extend([0u8; 4]);
+    }
+    let q3 = g.add(
+        &shorts,
+        12,
+        "{\"bufferView\":{view},\"componentType\":5122,\"normalized\":true,\"count\":2,\"type\":\"VEC4\"}",
+    );
+    // Sparse: zeros, element 1 replaced.
+    let idx = g.add(
+        &1u16.to_le_bytes(),
+        0,
+        "{\"bufferView\":{view},\"componentType\":5123,\"count\":1,\"type\":\"SCALAR\"}",
+    );
+    let vals = g.floats(&[0.0, 10.0, 0.0], "VEC3");
+    let idx_view = idx;
+    let vals_view = vals;
+    g.accessors.push(format!(
+        "{{\"componentType\":5126,\"count\":2,\"type\":\"VEC3\",\"sparse\":{{\"count\":1,\"indices\":{{\"bufferView\":{idx_view},\"componentType\":5123}},\"values\":{{\"bufferView\":{vals_view}}}}}}}"
+    ));
+    let sp = g.accessors.len() - 1;
+    let sc = g.floats(&[1.0, 1.0, 1.0, 1.0, 1.2, 1.0], "VEC3");
+    let w = g.floats(&[0.0, 1.0], "SCALAR");
+    let buffer = match uri {
+        Some(u) => format!("{{\"byteLength\":{},\"uri\":\"{u}\"}}", g.bin.len()),
+        None => format!("{{\"byteLength\":{}}}", g.bin.len()),
+    };
+    let json = format!(
+        "{{\n\"asset\":{{\"version\":\"2.0\",\"generator\":\"drape fuzz seed\"}},\n\
+\"scene\":0,\n\
+\"scenes\":[{{\"nodes\":[1,3]}}],\n\
+\"nodes\":[\n\
+{{\"name\":\"Head\",\"translation\":[0,30,0],\"rotation\":[-0.0998,0,0,0.995]}},\n\
+{{\"name\":\"Armature\",\"rotation\":[-{s},0,0,{s}],\"scale\":[0.01,0.01,0.01],\"children\":[4]}},\n\
+{{\"name\":\"Spine\",\"translation\":[0,20,0],\"children\":[0]}},\n\
+{{\"name\":\"Body\",\"matrix\":[1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1]}},\n\
+{{\"name\":\"Hips\",\"translation\":[0,0,100],\"children\":[2]}}\n\
+],\n\
+\"skins\":[{{\"joints\":[0,4,2],\"skeleton\":4}}],\n\
+\"animations\":[\n\
+{{\"name\":\"Walk\",\"channels\":[\n\
+{{\"sampler\":0,\"target\":{{\"node\":4,\"path\":\"rotation\"}}}},\n\
+{{\"sampler\":1,\"target\":{{\"node\":4,\"path\":\"translation\"}}}},\n\
+{{\"sampler\":2,\"target\":{{\"node\":2,\"path\":\"rotation\"}}}}\n\
+],\"samplers\":[\n\
+{{\"input\":{t0},\"output\":{q0},\"interpolation\":\"LINEAR\"}},\n\
+{{\"input\":{t1},\"output\":{v1},\"interpolation\":\"STEP\"}},\n\
+{{\"input\":{t2},\"output\":{c2},\"interpolation\":\"CUBICSPLINE\"}}\n\
+]}},\n\
+{{\"name\":\"Jump\",\"channels\":[\n\
+{{\"sampler\":0,\"target\":{{\"node\":0,\"path\":\"rotation\"}}}},\n\
+{{\"sampler\":1,\"target\":{{\"node\":0,\"path\":\"translation\"}}}},\n\
+{{\"sampler\":2,\"target\":{{\"node\":2,\"path\":\"scale\"}}}},\n\
+{{\"sampler\":3,\"target\":{{\"node\":3,\"path\":\"weights\"}}}}\n\
+],\"samplers\":[\n\
+{{\"input\":{t3},\"output\":{q3}}},\n\
+{{\"input\":{t3},\"output\":{sp},\"interpolation\":\"STEP\"}},\n\
+{{\"input\":{t3},\"output\":{sc}}},\n\
+{{\"input\":{t3},\"output\":{w}}}\n\
+]}}\n\
+],\n\
+\"buffers\":[{buffer}],\n\
+\"bufferViews\":[\n{}\n],\n\
+\"accessors\":[\n{}\n]\n}}\n",
+        g.views.join(",\n"),
+        g.accessors.join(",\n"),
+    );
+    (json, g.bin)
+}
+
+/// The glTF seeds: [`gltf_seed`] with its buffer embedded as base64, and as a `.glb`.
+fn gltf_seeds() -> Vec<Input> {
+    let seed = |data: Vec<u8>, slot: &str, origin: &str| Input {
+        target: Target::Gltf,
+        scene: String::new(),
+        slot: slot.to_string(),
+        data,
+        origin: origin.to_string(),
+        ok: false,
+    };
+    let (_, bin) = gltf_seed(None);
+    let uri = format!("data:application/octet-stream;base64,{}", base64(&bin));
+    let (text, _) = gltf_seed(Some(&uri));
+    let (json, mut bin) = gltf_seed(None);
+    let mut json = json.into_bytes();
+    while !json.len().is_multiple_of(4) {
+        json.push(b' ');
+    }
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut glb = Vec::with_capacity(total);
+    glb.extend_from_slice(b"glTF");
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&(total as u32).to_le_bytes());
+    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&json);
+    glb.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"BIN\0");
+    glb.extend_from_slice(&bin);
+    vec![
+        seed(text.into_bytes(), GLTF_SLOT, "gltf_seed (base64 buffer)"),
+        seed(glb, "fuzz/motion.glb", "gltf_seed (.glb)"),
+    ]
+}
+
 /// Seeds from a folder named like `tests/fuzz/` (notes and other files are skipped).
 fn folder_seeds(dir: &Path) -> Vec<Input> {
     let Ok(rd) = std::fs::read_dir(dir) else {
@@ -1700,6 +2055,8 @@ fn fuzz(args: &Args) -> Result<i32, String> {
         .clone()
         .unwrap_or_else(|| args.root.join("target/fuzz-crashes"));
     let mut seeds = shipped_seeds(&args.root)?;
+    seeds.extend(bvh_seeds(&args.root));
+    seeds.extend(gltf_seeds());
     seeds.extend(folder_seeds(&args.root.join("tests/fuzz")));
     if let Some(dir) = &args.corpus {
         seeds.extend(folder_seeds(dir));

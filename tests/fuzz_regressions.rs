@@ -10,6 +10,8 @@
 //! | `clip_*.ron` | `build_clip` against the shipped skeleton |
 //! | `map_*.ron` | `load_behaviour_map` for the blouse (456 vertices) |
 //! | `obj_*.obj` | `parse_obj` |
+//! | `bvh_*.bvh` | `parse_bvh` |
+//! | `gltf_*.gltf`, `gltf_*.glb` | `load_gltf_motion` (first animation, no other files); a `.glb` error need not have a line |
 //! | `face_*.ron` | in place of `assets/face/face.ron`, through `load_scene` of the talking-head scene (so the face is also fitted) |
 //! | `fap_*.fap`, `track_*.csv` | the talking-head scene's `fap` or `track`, through `load_scene` |
 //! | `deps_*` | with a `NAME.txt` note (`scene: PATH`, `slot: PATH`): the shipped scene `scene` with the file at `slot` replaced |
@@ -176,9 +178,23 @@ fn case_for(path: &Path) -> Result<Case, String> {
             })
         }
         "obj" => text_case(&name, bytes, |p, t| scene::obj::parse_obj(p, t).map(|_| ())),
+        "bvh" => text_case(&name, bytes, |p, t| scene::bvh::parse_bvh(p, t).map(|_| ())),
+        "gltf" => {
+            use scene::gltf_motion::{load_gltf_motion, AnimationChoice};
+            let slot = normalize(&Path::new("tests/fuzz").join(&name));
+            let path = slot.clone();
+            Case {
+                slot,
+                run: Box::new(move || {
+                    let none = MemorySource::new();
+                    load_gltf_motion(&none, &path, &bytes, AnimationChoice::First, 60.0)
+                        .map(|_| ())
+                }),
+            }
+        }
         _ => {
             return Err(
-                "unknown prefix: expected scene_, skeleton_, clip_, map_, obj_, face_, fap_, track_ or deps_"
+                "unknown prefix: expected scene_, skeleton_, clip_, map_, obj_, bvh_, gltf_, face_, fap_, track_ or deps_"
                     .to_string(),
             )
         }
@@ -263,7 +279,8 @@ fn regression_inputs_are_refused_quickly_at_a_line() {
                         slot.display()
                     ));
                 }
-                if e.line.is_none() {
+                // A binary .glb has no lines to point at.
+                if e.line.is_none() && !name.ends_with(".glb") {
                     why.push("the error has no line".to_string());
                 }
                 if why.is_empty() {

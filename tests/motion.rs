@@ -156,7 +156,7 @@ fn walk_as_bvh(scene: &LoadedScene, fps: f64, seconds: f64) -> String {
         let mut line = Vec::new();
         let p = c * (Vec3::from(skel.rest_offsets[0]) + root) * 100.0;
         line.extend([p.x, p.y, p.z]);
-        for (name, _, role) in MIXAMO {
+        for (_, _, role) in MIXAMO {
             let local = match role {
                 Some(r) => rot[joint(skel, r)],
                 None => Quat::IDENTITY,

@@ -167,16 +167,16 @@ fn name_list(names: &[String]) -> String {
 
 fn choose(ctx: &Ctx, names: &[String], choice: AnimationChoice) -> Result<usize, LoadError> {
     if names.is_empty() {
-        return Err(LoadError::file(
-            ctx.path,
+        return Err(ctx.err(
+            &[K("animations")],
             "the file has no animations: expected at least one (export with animation enabled)",
         ));
     }
     match choice {
         AnimationChoice::First => Ok(0),
         AnimationChoice::Index(i) if i < names.len() => Ok(i),
-        AnimationChoice::Index(i) => Err(LoadError::file(
-            ctx.path,
+        AnimationChoice::Index(i) => Err(ctx.err(
+            &[K("animations")],
             format!(
                 "animation #{i} does not exist: the file has {} animation{} ({})",
                 names.len(),
@@ -192,8 +192,8 @@ fn choose(ctx: &Ctx, names: &[String], choice: AnimationChoice) -> Result<usize,
                 (i < names.len()).then_some(i)
             })
             .ok_or_else(|| {
-                LoadError::file(
-                    ctx.path,
+                ctx.err(
+                    &[K("animations")],
                     format!(
                         "no animation is called `{want}`: the file has {}",
                         name_list(names)
@@ -549,6 +549,16 @@ fn node_parents(ctx: &Ctx, root: &Root) -> Result<Vec<Option<usize>>, LoadError>
                 ));
             }
             if let Some(q) = parent.get(c).copied().flatten() {
+                if q == p {
+                    return Err(ctx.err(
+                        &at,
+                        format!(
+                            "{} lists {} as its child twice",
+                            node_label(root, p),
+                            node_label(root, c)
+                        ),
+                    ));
+                }
                 return Err(ctx.err(
                     &at,
                     format!(
@@ -751,8 +761,8 @@ impl Skeleton {
                 }
             }
             if seeds.is_empty() {
-                return Err(LoadError::file(
-                    ctx.path,
+                return Err(ctx.err(
+                    &[K("animations")],
                     "the file has no skin and no animation moves a node (translation, rotation or scale): nothing to play",
                 ));
             }
@@ -789,8 +799,13 @@ impl Skeleton {
         }
         let count = state.iter().filter(|&&s| s == 1).count();
         if count > MAX_JOINTS {
-            return Err(LoadError::file(
-                ctx.path,
+            let at: &[Seg] = if root.skins.is_empty() {
+                &[K("nodes")]
+            } else {
+                &[K("skins"), I(0), K("joints")]
+            };
+            return Err(ctx.err(
+                at,
                 format!("the skeleton has {count} joints: expected at most {MAX_JOINTS}"),
             ));
         }
@@ -1659,6 +1674,7 @@ fn hermite(v0: Vec4, b0: Vec4, v1: Vec4, a1: Vec4, u: f32, dt: f32) -> Vec4 {
 
 /// The chosen animation's tracks and time range.
 struct Anim {
+    index: usize,
     name: String,
     tracks: Vec<Track>,
     start: f64,
@@ -1933,6 +1949,7 @@ impl Anim {
             end = 0.0;
         }
         Ok(Self {
+            index,
             name,
             tracks,
             start,
@@ -1949,8 +1966,8 @@ fn sample(ctx: &Ctx, skel: &Skeleton, anim: &Anim, fps: f64) -> Result<SourceMot
     let n = skel.joints();
     let duration = anim.end - anim.start;
     if duration > MAX_SECONDS {
-        return Err(LoadError::file(
-            ctx.path,
+        return Err(ctx.err(
+            &[K("animations"), I(anim.index)],
             format!(
                 "animation `{}` runs from {} s to {} s ({duration:.0} s): expected at most {MAX_SECONDS} s",
                 anim.name, anim.start, anim.end
@@ -1959,8 +1976,8 @@ fn sample(ctx: &Ctx, skel: &Skeleton, anim: &Anim, fps: f64) -> Result<SourceMot
     }
     let frames = (duration * fps + 1e-6).floor() as usize + 1;
     if frames.saturating_mul(n) > MAX_CLIP_ROTATIONS {
-        return Err(LoadError::file(
-            ctx.path,
+        return Err(ctx.err(
+            &[K("animations"), I(anim.index)],
             format!(
                 "animation `{}` is {frames} frames at {fps} fps of {n} joints: expected at most {MAX_CLIP_ROTATIONS} joint rotations in all",
                 anim.name
