@@ -572,7 +572,10 @@ fn print_motion(m: &scene::motion::MotionReport) -> Result<()> {
         m.duration_s
     ))?;
     if m.animations.len() > 1 {
-        out(format_args!("    animations in the file: {}", m.animations.join(", ")))?;
+        out(format_args!(
+            "    animations in the file: {}",
+            m.animations.join(", ")
+        ))?;
     }
     out(format_args!(
         "    unit {}, up {}, root travel x{:.4} (leg lengths), turned {:.1}°, feet planted {} + {} frames",

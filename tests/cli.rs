@@ -256,7 +256,10 @@ fn check_with_a_bvh_lists_the_joint_map() {
     let (code, out, err) = run(&["check", &scene, "--motion", &bvh]);
     assert_eq!(code, Some(0), "{err}");
     assert!(out.contains("motion: BVH"), "{out}");
-    assert!(out.contains("31 joints, 2752 frames at 120.0005 fps"), "{out}");
+    assert!(
+        out.contains("31 joints, 2752 frames at 120.0005 fps"),
+        "{out}"
+    );
     for pair in [
         "Hips                     -> pelvis",
         "Spine1                   -> chest",
@@ -278,5 +281,8 @@ fn check_with_a_bvh_lists_the_joint_map() {
     // A motion file that is not there: exit 2, the file named.
     let (code, _, err) = run(&["check", &scene, "--motion", "/nonexistent/x.bvh"]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("/nonexistent/x.bvh: cannot read file: no such file"), "{err}");
+    assert!(
+        err.contains("/nonexistent/x.bvh: cannot read file: no such file"),
+        "{err}"
+    );
 }

@@ -66,19 +66,67 @@ const MIXAMO: &[(&str, Option<&str>, Option<&str>)] = &[
     ("mixamorig:Neck", Some("mixamorig:Spine2"), Some("neck")),
     ("mixamorig:Head", Some("mixamorig:Neck"), Some("head")),
     ("mixamorig:LeftShoulder", Some("mixamorig:Spine2"), None),
-    ("mixamorig:LeftArm", Some("mixamorig:LeftShoulder"), Some("upperarm_l")),
-    ("mixamorig:LeftForeArm", Some("mixamorig:LeftArm"), Some("forearm_l")),
-    ("mixamorig:LeftHand", Some("mixamorig:LeftForeArm"), Some("hand_l")),
+    (
+        "mixamorig:LeftArm",
+        Some("mixamorig:LeftShoulder"),
+        Some("upperarm_l"),
+    ),
+    (
+        "mixamorig:LeftForeArm",
+        Some("mixamorig:LeftArm"),
+        Some("forearm_l"),
+    ),
+    (
+        "mixamorig:LeftHand",
+        Some("mixamorig:LeftForeArm"),
+        Some("hand_l"),
+    ),
     ("mixamorig:RightShoulder", Some("mixamorig:Spine2"), None),
-    ("mixamorig:RightArm", Some("mixamorig:RightShoulder"), Some("upperarm_r")),
-    ("mixamorig:RightForeArm", Some("mixamorig:RightArm"), Some("forearm_r")),
-    ("mixamorig:RightHand", Some("mixamorig:RightForeArm"), Some("hand_r")),
-    ("mixamorig:LeftUpLeg", Some("mixamorig:Hips"), Some("thigh_l")),
-    ("mixamorig:LeftLeg", Some("mixamorig:LeftUpLeg"), Some("calf_l")),
-    ("mixamorig:LeftFoot", Some("mixamorig:LeftLeg"), Some("foot_l")),
-    ("mixamorig:RightUpLeg", Some("mixamorig:Hips"), Some("thigh_r")),
-    ("mixamorig:RightLeg", Some("mixamorig:RightUpLeg"), Some("calf_r")),
-    ("mixamorig:RightFoot", Some("mixamorig:RightLeg"), Some("foot_r")),
+    (
+        "mixamorig:RightArm",
+        Some("mixamorig:RightShoulder"),
+        Some("upperarm_r"),
+    ),
+    (
+        "mixamorig:RightForeArm",
+        Some("mixamorig:RightArm"),
+        Some("forearm_r"),
+    ),
+    (
+        "mixamorig:RightHand",
+        Some("mixamorig:RightForeArm"),
+        Some("hand_r"),
+    ),
+    (
+        "mixamorig:LeftUpLeg",
+        Some("mixamorig:Hips"),
+        Some("thigh_l"),
+    ),
+    (
+        "mixamorig:LeftLeg",
+        Some("mixamorig:LeftUpLeg"),
+        Some("calf_l"),
+    ),
+    (
+        "mixamorig:LeftFoot",
+        Some("mixamorig:LeftLeg"),
+        Some("foot_l"),
+    ),
+    (
+        "mixamorig:RightUpLeg",
+        Some("mixamorig:Hips"),
+        Some("thigh_r"),
+    ),
+    (
+        "mixamorig:RightLeg",
+        Some("mixamorig:RightUpLeg"),
+        Some("calf_r"),
+    ),
+    (
+        "mixamorig:RightFoot",
+        Some("mixamorig:RightLeg"),
+        Some("foot_r"),
+    ),
 ];
 
 /// Writes the default scene's walk as a Mixamo-named BVH in centimetres, Z up, facing +Y
@@ -187,10 +235,7 @@ fn a_mixamo_bvh_in_centimetres_z_up_facing_away_plays_the_walk_it_was_written_fr
     for (source, _, role) in MIXAMO {
         match role {
             Some(r) => assert!(
-                report
-                    .mapped
-                    .iter()
-                    .any(|(a, b)| a == source && b == r),
+                report.mapped.iter().any(|(a, b)| a == source && b == r),
                 "{source} -> {r} in {:?}",
                 report.mapped
             ),
@@ -200,8 +245,16 @@ fn a_mixamo_bvh_in_centimetres_z_up_facing_away_plays_the_walk_it_was_written_fr
     assert!(report.undriven.is_empty(), "{:?}", report.undriven);
     assert!(report.unit.starts_with("centimetres"), "{}", report.unit);
     assert!(report.up.starts_with('Z'), "{}", report.up);
-    assert!((report.yaw_deg.abs() - 180.0).abs() < 1e-3, "{}", report.yaw_deg);
-    assert!((report.leg_scale - 0.01).abs() < 1e-4, "{}", report.leg_scale);
+    assert!(
+        (report.yaw_deg.abs() - 180.0).abs() < 1e-3,
+        "{}",
+        report.yaw_deg
+    );
+    assert!(
+        (report.leg_scale - 0.01).abs() < 1e-4,
+        "{}",
+        report.leg_scale
+    );
     let skel = &s.world.body.skeleton;
     let clip = &s.world.clip;
     assert_eq!(clip.fps, 60.0);
@@ -289,9 +342,15 @@ fn the_cmu_clip_maps_every_character_joint_and_plays_at_60_hz() {
     // The standing ankle (5th percentile of the lower ankle) at its rest height; a foot
     // planted on the floor never sinks far below it.
     let standing = lows[lows.len() / 20];
-    assert!((standing - ankle_rest).abs() < 3e-3, "{standing} vs {ankle_rest}");
+    assert!(
+        (standing - ankle_rest).abs() < 3e-3,
+        "{standing} vs {ankle_rest}"
+    );
     assert!(lows[0] > ankle_rest - 0.03, "{} vs {ankle_rest}", lows[0]);
-    assert!(lowest_pelvis > 0.5 && highest_pelvis < 1.6, "{lowest_pelvis}..{highest_pelvis}");
+    assert!(
+        lowest_pelvis > 0.5 && highest_pelvis < 1.6,
+        "{lowest_pelvis}..{highest_pelvis}"
+    );
 }
 
 /// Horizontal distance an ankle moves between keys while it is low (within 2 cm of its
@@ -333,7 +392,10 @@ fn planted_feet_stay_where_they_landed() {
             let (total_free, _) = slide(&free, foot);
             let (total, worst) = slide(&locked, foot);
             eprintln!("{file} {foot}: slide {total_free:.3} m free, {total:.3} m locked (worst step {worst:.4} m)");
-            assert!(total < 0.5 * total_free, "{file} {foot}: {total} vs {total_free}");
+            assert!(
+                total < 0.5 * total_free,
+                "{file} {foot}: {total} vs {total_free}"
+            );
         }
     }
 }
@@ -397,7 +459,10 @@ fn trim_loop_speed_root_and_heading_options_do_what_they_say() {
         &joints_at(skel, &l.world.clip, d / 2.0),
         &joints_at(skel, &l.world.clip, d / 2.0 + 1.0 / 60.0),
     );
-    assert!(wrap < 0.05, "pose jump at the wrap {wrap} m (mid-clip step {inner} m)");
+    assert!(
+        wrap < 0.05,
+        "pose jump at the wrap {wrap} m (mid-clip step {inner} m)"
+    );
     // In place: no travel; the height still follows the source.
     let p = scene_with(&format!("{clip}\n        root_motion: InPlace,"), &files).unwrap();
     let full = scene_with(clip, &files).unwrap();
@@ -415,7 +480,11 @@ fn trim_loop_speed_root_and_heading_options_do_what_they_say() {
         s.world.clip.root_translation.iter().map(|t| t.y).collect()
     };
     let (hp, hf) = (heights(&p), heights(&full));
-    let hmax = hp.iter().zip(&hf).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    let hmax = hp
+        .iter()
+        .zip(&hf)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
     assert!(hmax < 0.1, "{hmax}");
     // Horizontal: travel kept, height fixed.
     let h = scene_with(&format!("{clip}\n        root_motion: Horizontal,"), &files).unwrap();
@@ -431,7 +500,10 @@ fn trim_loop_speed_root_and_heading_options_do_what_they_say() {
         y90.world.clip.root_translation[k],
     );
     // Rotating (x, z) by +90° about +Y gives (z, -x).
-    assert!((t90.x - t0.z).abs() < 1e-3 && (t90.z + t0.x).abs() < 1e-3, "{t0:?} {t90:?}");
+    assert!(
+        (t90.x - t0.z).abs() < 1e-3 && (t90.z + t0.x).abs() < 1e-3,
+        "{t0:?} {t90:?}"
+    );
     // Playback speed still applies to imported clips.
     let fast = scene_with(&format!("{clip}\n        speed: 2.0,"), &files).unwrap();
     assert_eq!(fast.world.clip_speed, 2.0);
@@ -457,7 +529,10 @@ fn joint_map_overrides_and_its_errors_point_at_the_scene_line() {
         &files,
     )
     .unwrap();
-    assert_eq!(s.motion.as_ref().unwrap().undriven, vec!["head".to_string()]);
+    assert_eq!(
+        s.motion.as_ref().unwrap().undriven,
+        vec!["head".to_string()]
+    );
     // Unknown names: the scene line and column of the name.
     let e = scene_with(
         &format!("{clip}\n        joint_map: {{\"Hipz\": \"pelvis\"}},"),
@@ -490,7 +565,11 @@ fn a_bvh_error_names_the_bvh_file_and_its_line() {
     let mut text = String::from_utf8(read(MOCAPBANK)).unwrap();
     // Drop the last value of the third frame line.
     let lines: Vec<&str> = text.lines().collect();
-    let first_frame = lines.iter().position(|l| l.starts_with("Frame Time")).unwrap() + 1;
+    let first_frame = lines
+        .iter()
+        .position(|l| l.starts_with("Frame Time"))
+        .unwrap()
+        + 1;
     let bad = first_frame + 2;
     let mut out: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
     let trimmed = out[bad].trim_end();
@@ -504,4 +583,197 @@ fn a_bvh_error_names_the_bvh_file_and_its_line() {
     .unwrap_err();
     assert!(e.path.ends_with("assets/motions/m.bvh"), "{e}");
     assert_eq!(e.line, Some(bad + 1), "{e}");
+}
+
+// ---------------------------------------------------------------------------------------
+// The same walk as a glTF file, as Blender writes a Mixamo rig: an `Armature` node that
+// turns Z-up centimetres into Y-up metres (rotation -90° about X, scale 0.01)
+
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::new();
+    for c in bytes.chunks(3) {
+        let n = (c[0] as u32) << 16
+            | (*c.get(1).unwrap_or(&0) as u32) << 8
+            | *c.get(2).unwrap_or(&0) as u32;
+        for k in 0..4 {
+            if k <= c.len() {
+                s.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
+}
+
+fn walk_as_gltf(scene: &LoadedScene, fps: f64, seconds: f64) -> String {
+    let skel = &scene.world.body.skeleton;
+    let clip = &scene.world.clip;
+    let c = Quat::from_rotation_x(std::f32::consts::FRAC_PI_2);
+    let joints: Vec<(&str, Option<&str>, Option<&str>)> = MIXAMO.to_vec();
+    let offset = |k: usize| -> Vec3 {
+        let (name, _, role) = joints[k];
+        let own = |r: &str| Vec3::from(skel.rest_offsets[joint(skel, r)]);
+        let o = match role {
+            Some(r) if r.starts_with("upperarm") => own(r) * (2.0 / 3.0),
+            Some(r) => own(r),
+            None => {
+                own(if name.contains("Left") {
+                    "upperarm_l"
+                } else {
+                    "upperarm_r"
+                }) / 3.0
+            }
+        };
+        c * o * 100.0
+    };
+    let frames = (seconds * fps).round() as usize;
+    let mut buf: Vec<u8> = Vec::new();
+    let put = |v: &[f32], buf: &mut Vec<u8>| -> (usize, usize) {
+        let at = buf.len();
+        for x in v {
+            buf.extend_from_slice(&x.to_le_bytes());
+        }
+        (at, v.len() * 4)
+    };
+    let mut views = Vec::new();
+    let mut accessors = Vec::new();
+    let times: Vec<f32> = (0..frames).map(|f| (f as f64 / fps) as f32).collect();
+    let (at, len) = put(&times, &mut buf);
+    views.push(format!(
+        "{{\"buffer\":0,\"byteOffset\":{at},\"byteLength\":{len}}}"
+    ));
+    accessors.push(format!(
+        "{{\"bufferView\":0,\"componentType\":5126,\"count\":{frames},\"type\":\"SCALAR\",\"min\":[0],\"max\":[{}]}}",
+        times[frames - 1]
+    ));
+    let mut rot = vec![Quat::IDENTITY; skel.len()];
+    let mut channels = Vec::new();
+    let mut samplers = Vec::new();
+    for (k, (_, _, role)) in joints.iter().enumerate() {
+        let mut v = Vec::new();
+        for f in 0..frames {
+            clip.sample(f as f64 / fps, &mut rot);
+            let local = role.map_or(Quat::IDENTITY, |r| rot[joint(skel, r)]);
+            let q = c * local * c.inverse();
+            v.extend([q.x, q.y, q.z, q.w]);
+        }
+        let (at, len) = put(&v, &mut buf);
+        views.push(format!(
+            "{{\"buffer\":0,\"byteOffset\":{at},\"byteLength\":{len}}}"
+        ));
+        accessors.push(format!(
+            "{{\"bufferView\":{},\"componentType\":5126,\"count\":{frames},\"type\":\"VEC4\"}}",
+            views.len() - 1
+        ));
+        samplers.push(format!(
+            "{{\"input\":0,\"output\":{},\"interpolation\":\"LINEAR\"}}",
+            accessors.len() - 1
+        ));
+        channels.push(format!(
+            "{{\"sampler\":{},\"target\":{{\"node\":{},\"path\":\"rotation\"}}}}",
+            samplers.len() - 1,
+            k + 1
+        ));
+    }
+    let mut v = Vec::new();
+    for f in 0..frames {
+        let root = clip.sample(f as f64 / fps, &mut rot).as_vec3();
+        let p = c * (Vec3::from(skel.rest_offsets[0]) + root) * 100.0;
+        v.extend([p.x, p.y, p.z]);
+    }
+    let (at, len) = put(&v, &mut buf);
+    views.push(format!(
+        "{{\"buffer\":0,\"byteOffset\":{at},\"byteLength\":{len}}}"
+    ));
+    accessors.push(format!(
+        "{{\"bufferView\":{},\"componentType\":5126,\"count\":{frames},\"type\":\"VEC3\"}}",
+        views.len() - 1
+    ));
+    samplers.push(format!(
+        "{{\"input\":0,\"output\":{},\"interpolation\":\"LINEAR\"}}",
+        accessors.len() - 1
+    ));
+    channels.push(format!(
+        "{{\"sampler\":{},\"target\":{{\"node\":1,\"path\":\"translation\"}}}}",
+        samplers.len() - 1
+    ));
+    // Node 0 is the Armature; joint k is node k + 1.
+    let r = Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+    let mut nodes = vec![format!(
+        "{{\"name\":\"Armature\",\"rotation\":[{},{},{},{}],\"scale\":[0.01,0.01,0.01],\"children\":[1]}}",
+        r.x, r.y, r.z, r.w
+    )];
+    for (k, (name, _, _)) in joints.iter().enumerate() {
+        let kids: Vec<String> = joints
+            .iter()
+            .enumerate()
+            .filter(|(_, j)| j.1 == Some(*name))
+            .map(|(i, _)| (i + 1).to_string())
+            .collect();
+        let o = if k == 0 { Vec3::ZERO } else { offset(k) };
+        let children = if kids.is_empty() {
+            String::new()
+        } else {
+            format!(",\"children\":[{}]", kids.join(","))
+        };
+        nodes.push(format!(
+            "{{\"name\":\"{name}\",\"translation\":[{},{},{}]{children}}}",
+            o.x, o.y, o.z
+        ));
+    }
+    let skin_joints: Vec<String> = (1..=joints.len()).map(|i| i.to_string()).collect();
+    format!(
+        "{{\"asset\":{{\"version\":\"2.0\",\"generator\":\"Khronos glTF Blender I/O v4.2\"}},\"scene\":0,\"scenes\":[{{\"nodes\":[0]}}],\"nodes\":[{}],\"skins\":[{{\"joints\":[{}]}}],\"animations\":[{{\"name\":\"Walk\",\"channels\":[{}],\"samplers\":[{}]}}],\"buffers\":[{{\"byteLength\":{},\"uri\":\"data:application/octet-stream;base64,{}\"}}],\"bufferViews\":[{}],\"accessors\":[{}]}}",
+        nodes.join(","),
+        skin_joints.join(","),
+        channels.join(","),
+        samplers.join(","),
+        buf.len(),
+        base64(&buf),
+        views.join(","),
+        accessors.join(",")
+    )
+}
+
+#[test]
+fn a_blender_style_gltf_of_the_walk_plays_the_walk() {
+    let base = common::load_scene("default.ron");
+    let gltf = walk_as_gltf(&base, 30.0, 2.0);
+    let s = scene_with(
+        "        clip: \"../motions/walk.gltf\",\n        animation: Some(\"Walk\"),\n        foot_lock: false,\n        looping: Some(false),\n        yaw_deg: Some(0.0),",
+        &[("walk.gltf", gltf.into_bytes())],
+    )
+    .unwrap();
+    let report = s.motion.as_ref().unwrap();
+    assert_eq!(report.format, "glTF animation \"Walk\"");
+    assert_eq!(report.mapped.len(), 17, "{:?}", report.mapped);
+    assert!(report.unit.starts_with("metres"), "{}", report.unit);
+    assert_eq!(report.up, "Y");
+    assert!(
+        (report.leg_scale - 1.0).abs() < 1e-3,
+        "{}",
+        report.leg_scale
+    );
+    let skel = &s.world.body.skeleton;
+    let clip = &s.world.clip;
+    let start = joints_at(skel, &base.world.clip, 0.0)[0];
+    let start_here = joints_at(skel, clip, 0.0)[0];
+    for k in [0usize, 10, 33, 59, 90, 116] {
+        let t = k as f64 / 60.0;
+        let want = joints_at(skel, &base.world.clip, t);
+        let got = joints_at(skel, clip, t);
+        for j in 0..skel.len() {
+            let (w, g) = (want[j] - want[0], got[j] - got[0]);
+            // Keys at 30 Hz, slerped to 60: the walk's own keys are at 30 Hz too.
+            assert!(
+                (w - g).length() < 2e-3,
+                "key {k}, {}: {w:?} vs {g:?}",
+                skel.names[j]
+            );
+        }
+        let (w, g) = (want[0] - start, got[0] - start_here);
+        assert!((w - g).length() < 2e-3, "key {k}: travel {w:?} vs {g:?}");
+    }
 }

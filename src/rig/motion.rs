@@ -75,7 +75,7 @@ impl SourceMotion {
             && self.end_sites.len() == n
             && self.fps.is_finite()
             && self.fps > 0.0
-            && self.rotations.len() % n == 0
+            && self.rotations.len().is_multiple_of(n)
             && self.translations.len() == self.rotations.len()
             && self
                 .parents

@@ -90,7 +90,9 @@ pub enum RetargetError {
     #[error("rest frame {0} is past the motion's last frame ({1})")]
     RestFrame(usize, usize),
     /// A joint map entry names a source joint the file does not have.
-    #[error("joint map names source joint `{0}`, which the motion does not have: expected one of {1}")]
+    #[error(
+        "joint map names source joint `{0}`, which the motion does not have: expected one of {1}"
+    )]
     UnknownSource(String, String),
     /// A joint map entry names a character joint the skeleton does not have.
     #[error("joint map names character joint `{0}`, which the skeleton does not have: expected one of {1}")]
@@ -212,7 +214,18 @@ fn words(name: &str) -> Vec<String> {
 /// `DEF-upper_arm.L.001` → (L, "upperarm"), `left_hip` → (L, "hip")).
 fn side_and_core(name: &str) -> (Option<Side>, String) {
     const PREFIXES: &[&str] = &[
-        "mixamorig", "bip", "def", "org", "mch", "jnt", "cc", "base", "b", "j", "bn", "sk",
+        "mixamorig",
+        "bip",
+        "def",
+        "org",
+        "mch",
+        "jnt",
+        "cc",
+        "base",
+        "b",
+        "j",
+        "bn",
+        "sk",
     ];
     let w = words(name);
     let mut side = None;
@@ -303,7 +316,9 @@ impl Tree<'_> {
             self.names.iter().map(|s| side_and_core(s)).collect();
         let mut roles = vec![None; n];
         let shallowest = |pred: &dyn Fn(usize) -> bool| -> Option<usize> {
-            (0..n).filter(|&j| pred(j)).min_by_key(|&j| (self.depth(j), j))
+            (0..n)
+                .filter(|&j| pred(j))
+                .min_by_key(|&j| (self.depth(j), j))
         };
         // Limbs from the extremity inwards: the hand or foot nearest the root (an SMPL
         // `left_wrist` above `left_hand`, an `ankle` above a `foot` that is the toes), then
@@ -321,11 +336,10 @@ impl Tree<'_> {
                 };
                 out.push(at);
                 for &r in roles_up {
-                    let Some(a) = self
-                        .ancestors(at)
-                        .into_iter()
-                        .find(|&a| parsed[a].0 == Some(side) && limb_role(&parsed[a].1).is_some_and(|f| f(side) == r(side)))
-                    else {
+                    let Some(a) = self.ancestors(at).into_iter().find(|&a| {
+                        parsed[a].0 == Some(side)
+                            && limb_role(&parsed[a].1).is_some_and(|f| f(side) == r(side))
+                    }) else {
                         break;
                     };
                     out.push(a);
@@ -352,8 +366,13 @@ impl Tree<'_> {
             parsed[j].0.is_none() && matches!(parsed[j].1.as_str(), "hips" | "hip" | "pelvis")
         })
         .or_else(|| {
-            let (l, r) = (find(&roles, Role::Thigh(Side::L))?, find(&roles, Role::Thigh(Side::R))?);
-            self.ancestors(l).into_iter().find(|&a| self.is_ancestor(a, r))
+            let (l, r) = (
+                find(&roles, Role::Thigh(Side::L))?,
+                find(&roles, Role::Thigh(Side::R))?,
+            );
+            self.ancestors(l)
+                .into_iter()
+                .find(|&a| self.is_ancestor(a, r))
         })
         .or_else(|| (0..n).find(|&j| self.parent(j).is_none()));
         let Some(pelvis) = pelvis else {
@@ -520,7 +539,10 @@ pub fn unit_name(metres_per_unit: f32) -> String {
     UNITS
         .iter()
         .find(|(_, m)| (m / metres_per_unit - 1.0).abs() < 1e-3)
-        .map_or_else(|| format!("{metres_per_unit:.4} m per unit"), |(n, _)| (*n).to_string())
+        .map_or_else(
+            || format!("{metres_per_unit:.4} m per unit"),
+            |(n, _)| (*n).to_string(),
+        )
 }
 
 /// Guesses metres per unit from a standing height in source units: the common unit that
@@ -531,8 +553,13 @@ fn guess_unit(height: f32, leg_scale: f32) -> (f32, &'static str) {
         .map(|&(_, m)| (m, ((height * m) / 1.6).ln().abs()))
         .min_by(|a, b| a.1.total_cmp(&b.1));
     match best {
-        Some((m, _)) if (1.2..=2.3).contains(&(height * m)) => (m, "guessed from the skeleton's height"),
-        _ => (leg_scale, "not a common unit: scaled to the character's legs"),
+        Some((m, _)) if (1.2..=2.3).contains(&(height * m)) => {
+            (m, "guessed from the skeleton's height")
+        }
+        _ => (
+            leg_scale,
+            "not a common unit: scaled to the character's legs",
+        ),
     }
 }
 
@@ -542,7 +569,11 @@ fn guess_unit(height: f32, leg_scale: f32) -> (f32, &'static str) {
 /// Leg length (hip to knee to ankle) of a side in a pose, if the roles exist.
 fn leg_length(pose: &Pose, roles: &[Option<Role>], side: Side) -> Option<f32> {
     let f = |r: Role| roles.iter().position(|x| *x == Some(r));
-    let (t, c, a) = (f(Role::Thigh(side))?, f(Role::Calf(side))?, f(Role::Foot(side))?);
+    let (t, c, a) = (
+        f(Role::Thigh(side))?,
+        f(Role::Calf(side))?,
+        f(Role::Foot(side))?,
+    );
     Some((pose.pos[c] - pose.pos[t]).length() + (pose.pos[a] - pose.pos[c]).length())
 }
 
@@ -671,12 +702,20 @@ pub fn retarget(
     let t_leg = leg(&t_rest, &t_roles);
     let s_height = {
         let lo = s_rest.pos.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
-        let hi = s_rest.pos.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
+        let hi = s_rest
+            .pos
+            .iter()
+            .map(|p| p.y)
+            .fold(f32::NEG_INFINITY, f32::max);
         (hi - lo).max(0.0)
     };
     let t_height = {
         let lo = t_rest.pos.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
-        let hi = t_rest.pos.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
+        let hi = t_rest
+            .pos
+            .iter()
+            .map(|p| p.y)
+            .fold(f32::NEG_INFINITY, f32::max);
         (hi - lo).max(1e-3)
     };
     let leg_scale = match (s_leg, t_leg) {
@@ -808,9 +847,9 @@ pub fn retarget(
     let mut world = vec![glam::Affine3A::IDENTITY; tn];
     let mut lows = Vec::with_capacity(out_frames);
     let mut local = vec![Quat::IDENTITY; tn];
-    for f in 0..out_frames {
+    for (f, p) in root_pos.iter().enumerate() {
         local.copy_from_slice(&clip.rotations[f * tn..(f + 1) * tn]);
-        let r = Vec3A::new(0.0, root_pos[f].y, 0.0);
+        let r = Vec3A::new(0.0, p.y, 0.0);
         skel.forward_kinematics(&local, r, &mut world);
         let low = feet_t
             .iter()
@@ -830,10 +869,9 @@ pub fn retarget(
     } else {
         0.0
     };
-    for f in 0..out_frames {
-        let p = root_pos[f];
+    for (out, &p) in clip.root_translation.iter_mut().zip(&root_pos) {
         let y = p.y + ground;
-        clip.root_translation[f] = Vec3A::from(match opts.root_motion {
+        *out = Vec3A::from(match opts.root_motion {
             RootMotion::Full => Vec3::new(p.x, y, p.z),
             RootMotion::Horizontal => Vec3::new(p.x, 0.0, p.z),
             RootMotion::InPlace => Vec3::new(0.0, y, 0.0),
@@ -939,12 +977,9 @@ fn alignments(
             .filter(|&c| skel.parents[c] == t as u32)
             .filter_map(|c| {
                 let sc = driver[c]?;
-                s_tree.is_ancestor(s, sc).then(|| {
-                    (
-                        t_rest.pos[c] - t_rest.pos[t],
-                        sp(sc) - sp(s),
-                    )
-                })
+                s_tree
+                    .is_ancestor(s, sc)
+                    .then(|| (t_rest.pos[c] - t_rest.pos[t], sp(sc) - sp(s)))
             })
             .collect();
         let turn = match t_roles[t] {
@@ -957,17 +992,25 @@ fn alignments(
                     (Role::UpperArm(Side::L), Role::UpperArm(Side::R))
                 };
                 let up = if t_roles[t] == Some(Role::Pelvis) {
-                    (t_find(Role::Spine).or(t_find(Role::Chest)), s_find(Role::Spine).or(s_find(Role::Chest)))
+                    (
+                        t_find(Role::Spine).or(t_find(Role::Chest)),
+                        s_find(Role::Spine).or(s_find(Role::Chest)),
+                    )
                 } else {
-                    (t_find(Role::Neck).or(t_find(Role::Head)), s_find(Role::Neck).or(s_find(Role::Head)))
+                    (
+                        t_find(Role::Neck).or(t_find(Role::Head)),
+                        s_find(Role::Neck).or(s_find(Role::Head)),
+                    )
                 };
                 match (t_find(l), t_find(r), s_find(l), s_find(r), up) {
-                    (Some(tl), Some(tr), Some(sl), Some(sr), (Some(tu), Some(su))) => Some(frame_turn(
-                        t_rest.pos[tu] - t_rest.pos[t],
-                        t_rest.pos[tl] - t_rest.pos[tr],
-                        sp(su) - sp(s),
-                        sp(sl) - sp(sr),
-                    )),
+                    (Some(tl), Some(tr), Some(sl), Some(sr), (Some(tu), Some(su))) => {
+                        Some(frame_turn(
+                            t_rest.pos[tu] - t_rest.pos[t],
+                            t_rest.pos[tl] - t_rest.pos[tr],
+                            sp(su) - sp(s),
+                            sp(sl) - sp(sr),
+                        ))
+                    }
                     _ => None,
                 }
             }
@@ -1000,7 +1043,11 @@ fn alignments(
             let best = dirs
                 .into_iter()
                 .filter(|d| d.length_squared() > 1e-12)
-                .max_by(|a, b| a.normalize().dot(along).total_cmp(&b.normalize().dot(along)))?;
+                .max_by(|a, b| {
+                    a.normalize()
+                        .dot(along)
+                        .total_cmp(&b.normalize().dot(along))
+                })?;
             Some(arc(t_dir, best))
         });
         if let Some(q) = turn {
@@ -1079,10 +1126,10 @@ fn plant(
     let mut world = vec![glam::Affine3A::IDENTITY; tn];
     let mut ankle = vec![Vec3::ZERO; n];
     let mut local = vec![Quat::IDENTITY; tn];
-    for f in 0..n {
+    for (f, a) in ankle.iter_mut().enumerate() {
         local.copy_from_slice(&clip.rotations[f * tn..(f + 1) * tn]);
         skel.forward_kinematics(&local, clip.root_translation[f], &mut world);
-        ankle[f] = world[foot].translation.into();
+        *a = world[foot].translation.into();
     }
     // Goal and weight per frame.
     let mut goal = ankle.clone();
@@ -1374,7 +1421,13 @@ mod tests {
                 "right_foot",
             ],
         ];
-        let mut j = humanoid("pelvis", &["spine1", "spine2", "spine3"], "neck", "head", side);
+        let mut j = humanoid(
+            "pelvis",
+            &["spine1", "spine2", "spine3"],
+            "neck",
+            "head",
+            side,
+        );
         j.push(("left_hand", Some("left_wrist")));
         j.push(("right_hand", Some("right_wrist")));
         let r = roles_of(&j);
@@ -1383,7 +1436,10 @@ mod tests {
         has(&r, "spine3", Role::Chest);
         has(&r, "neck", Role::Neck);
         check_limbs(&r, side);
-        assert!(!r.iter().any(|(n, _)| n == "left_foot" || n == "left_hand"), "{r:?}");
+        assert!(
+            !r.iter().any(|(n, _)| n == "left_foot" || n == "left_hand"),
+            "{r:?}"
+        );
 
         // MakeHuman: `root`, numbered spine joints counted down, `.L`/`.R`, twist bones.
         let side = [
@@ -1471,11 +1527,26 @@ mod tests {
 
     #[test]
     fn names_split_into_side_and_core() {
-        assert_eq!(side_and_core("mixamorig:LeftUpLeg"), (Some(Side::L), "upleg".into()));
-        assert_eq!(side_and_core("LHipJoint"), (Some(Side::L), "hipjoint".into()));
-        assert_eq!(side_and_core("Bip01 R Forearm"), (Some(Side::R), "forearm".into()));
-        assert_eq!(side_and_core("DEF-upper_arm.L.001"), (Some(Side::L), "upperarm".into()));
-        assert_eq!(side_and_core("right_ankle"), (Some(Side::R), "ankle".into()));
+        assert_eq!(
+            side_and_core("mixamorig:LeftUpLeg"),
+            (Some(Side::L), "upleg".into())
+        );
+        assert_eq!(
+            side_and_core("LHipJoint"),
+            (Some(Side::L), "hipjoint".into())
+        );
+        assert_eq!(
+            side_and_core("Bip01 R Forearm"),
+            (Some(Side::R), "forearm".into())
+        );
+        assert_eq!(
+            side_and_core("DEF-upper_arm.L.001"),
+            (Some(Side::L), "upperarm".into())
+        );
+        assert_eq!(
+            side_and_core("right_ankle"),
+            (Some(Side::R), "ankle".into())
+        );
         assert_eq!(side_and_core("Spine1"), (None, "spine".into()));
         assert_eq!(side_and_core("HeadTop_End"), (None, "headtopend".into()));
         assert_eq!(side_and_core("Bip01"), (None, "".into()));
@@ -1510,7 +1581,9 @@ mod tests {
             rotations: (0..n)
                 .map(|k| Quat::from_rotation_y(k as f32 * 0.1))
                 .collect(),
-            root_translation: (0..n).map(|k| Vec3A::new(0.0, 0.0, k as f32 * 0.01)).collect(),
+            root_translation: (0..n)
+                .map(|k| Vec3A::new(0.0, 0.0, k as f32 * 0.01))
+                .collect(),
         };
         clip.blend_loop(5);
         assert_eq!(clip.frames(), 25);

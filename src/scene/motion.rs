@@ -244,7 +244,12 @@ fn retarget_error(
 ) -> LoadError {
     match e {
         RetargetError::UnknownSource(name, _) | RetargetError::UnknownTarget(name, _) => {
-            LoadError::near(scene_path, scene_text, &format!("\"{name}\""), e.to_string())
+            LoadError::near(
+                scene_path,
+                scene_text,
+                &format!("\"{name}\""),
+                e.to_string(),
+            )
         }
         RetargetError::RestFrame(..) => {
             LoadError::near(scene_path, scene_text, "rest_frame", e.to_string())
@@ -271,7 +276,9 @@ impl AssetSource for WithMotion<'_> {
         if path == self.motion {
             FsSource.read(path)
         } else {
-            self.base.read(path).or_else(|e| FsSource.read(path).map_err(|_| e))
+            self.base
+                .read(path)
+                .or_else(|e| FsSource.read(path).map_err(|_| e))
         }
     }
 

@@ -286,7 +286,11 @@ impl Viewer {
                         format!(
                             "playing {}{}",
                             path.display(),
-                            if w > 0 { format!(" ({w} warnings, see the log)") } else { String::new() }
+                            if w > 0 {
+                                format!(" ({w} warnings, see the log)")
+                            } else {
+                                String::new()
+                            }
                         ),
                         false,
                     );

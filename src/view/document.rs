@@ -124,7 +124,11 @@ impl Document {
     /// failure the scene stays as it was.
     pub fn play_motion(&mut self, motion: &Path) -> Result<(), LoadError> {
         let scene = if self.builtin {
-            scene::load_scene_with(&scene::builtin(), Path::new(scene::BUILTIN_SCENE), Some(motion))
+            scene::load_scene_with(
+                &scene::builtin(),
+                Path::new(scene::BUILTIN_SCENE),
+                Some(motion),
+            )
         } else {
             scene::load_scene_with(&FsSource, &self.scene.path, Some(motion))
         }?;
