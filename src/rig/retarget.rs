@@ -246,7 +246,7 @@ fn side_and_core(name: &str) -> (Option<Side>, String) {
 /// The limb roles a name can have by its core alone.
 fn limb_role(core: &str) -> Option<fn(Side) -> Role> {
     Some(match core {
-        "upperarm" | "uparm" | "arm" | "shoulder" | "humerus" => Role::UpperArm,
+        "upperarm" | "uparm" | "arm" | "shoulder" | "shldr" | "humerus" => Role::UpperArm,
         "forearm" | "lowerarm" | "elbow" | "lowarm" | "radius" => Role::ForeArm,
         "hand" | "wrist" => Role::Hand,
         "thigh" | "upleg" | "upperleg" | "hip" | "femur" | "uleg" => Role::Thigh,
@@ -1523,6 +1523,59 @@ mod tests {
             s
         });
         check_limbs(&r, s2);
+    }
+
+    #[test]
+    fn daz_xsens_and_kinect_names_find_every_role() {
+        // The Daz / MotionBuilder-friendly CMU conversion.
+        let side = [
+            ["lCollar", "lShldr", "", "lForeArm", "lHand", "lThigh", "lShin", "lFoot", ""],
+            ["rCollar", "rShldr", "", "rForeArm", "rHand", "rThigh", "rShin", "rFoot", ""],
+        ];
+        let r = roles_of(&humanoid("hip", &["abdomen", "chest"], "neck", "head", side));
+        has(&r, "hip", Role::Pelvis);
+        has(&r, "abdomen", Role::Spine);
+        has(&r, "chest", Role::Chest);
+        check_limbs(&r, side);
+        // Xsens MVN: spine segments named after vertebrae (`L5` is not a left anything).
+        let side = [
+            [
+                "LeftShoulder",
+                "LeftUpperArm",
+                "",
+                "LeftForeArm",
+                "LeftHand",
+                "LeftUpperLeg",
+                "LeftLowerLeg",
+                "LeftFoot",
+                "LeftToe",
+            ],
+            [
+                "RightShoulder",
+                "RightUpperArm",
+                "",
+                "RightForeArm",
+                "RightHand",
+                "RightUpperLeg",
+                "RightLowerLeg",
+                "RightFoot",
+                "RightToe",
+            ],
+        ];
+        let r = roles_of(&humanoid("Pelvis", &["L5", "L3", "T12", "T8"], "Neck", "Head", side));
+        has(&r, "Pelvis", Role::Pelvis);
+        has(&r, "T8", Role::Chest);
+        has(&r, "L3", Role::Spine);
+        check_limbs(&r, side);
+        // Kinect v2: sides as suffixes, the pelvis named `SpineBase`.
+        let side = [
+            ["", "ShoulderLeft", "", "ElbowLeft", "WristLeft", "HipLeft", "KneeLeft", "AnkleLeft", "FootLeft"],
+            ["", "ShoulderRight", "", "ElbowRight", "WristRight", "HipRight", "KneeRight", "AnkleRight", "FootRight"],
+        ];
+        let r = roles_of(&humanoid("SpineBase", &["SpineMid", "SpineShoulder"], "Neck", "Head", side));
+        has(&r, "SpineBase", Role::Pelvis);
+        has(&r, "SpineShoulder", Role::Chest);
+        check_limbs(&r, side);
     }
 
     #[test]
