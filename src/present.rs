@@ -488,9 +488,13 @@ pub fn lights(file: &SceneFile) -> Vec<Light> {
         .collect()
 }
 
-/// How far the character's root has travelled over the ground since the rest pose (the
-/// offset a following camera adds).
+/// How far the character's root has travelled since the rest pose: the offset a following
+/// camera adds. Over the ground all of it; vertically only what goes past a dead zone (15 cm
+/// up, 50 cm down), so a walk's bob and a squat keep a steady camera while a jump or a climb
+/// stays in frame.
 pub fn follow_shift(world: &World) -> Vec3 {
+    const UP_M: f32 = 0.15;
+    const DOWN_M: f32 = 0.5;
     let r = world.root_position();
     let r0 = world
         .body
@@ -498,7 +502,15 @@ pub fn follow_shift(world: &World) -> Vec3 {
         .rest_world
         .first()
         .map_or(Vec3::ZERO, |m| m.translation.into());
-    Vec3::new(r.x - r0.x, 0.0, r.z - r0.z)
+    let dy = r.y - r0.y;
+    let y = if dy > UP_M {
+        dy - UP_M
+    } else if dy < -DOWN_M {
+        dy + DOWN_M
+    } else {
+        0.0
+    };
+    Vec3::new(r.x - r0.x, y, r.z - r0.z)
 }
 
 /// What turns a point in scene coordinates into the world's (which follow the character in

@@ -777,3 +777,38 @@ fn a_blender_style_gltf_of_the_walk_plays_the_walk() {
         assert!((w - g).length() < 2e-3, "key {k}: travel {w:?} vs {g:?}");
     }
 }
+
+#[test]
+fn a_following_camera_keeps_the_jumping_character_in_frame() {
+    // The shipped motion-capture scene: forward jumps and a turn, travelling metres.
+    let mut s = common::load_scene("mocap.ron");
+    assert!(s.file.camera.follow);
+    let aspect = s.file.render.width as f32 / s.file.render.height as f32;
+    let skel = s.world.body.skeleton.clone();
+    let (head, feet) = (
+        joint(&skel, "head"),
+        [joint(&skel, "foot_l"), joint(&skel, "foot_r")],
+    );
+    let mut worst = 0.0f32;
+    let mut travelled = 0.0f32;
+    let start = s.world.root_position();
+    for _ in 0..(22 * 60) {
+        s.world.pose(s.world.time + 1.0 / 60.0);
+        s.world.time += 1.0 / 60.0;
+        let cam = drape::present::scene_camera(&s.file, &s.world);
+        let vp = cam.view_proj(aspect);
+        let w = s.world.joint_world();
+        for j in [0, head, feet[0], feet[1]] {
+            let p = vp * Vec3::from(w[j].translation).extend(1.0);
+            let ndc = p.truncate() / p.w;
+            worst = worst.max(ndc.x.abs()).max(ndc.y.abs());
+        }
+        let r: Vec3A = s.world.root_position() + Vec3A::from(s.world.origin.as_vec3());
+        travelled = travelled.max((r - start).length());
+    }
+    assert!(travelled > 2.0, "the clip travels: {travelled} m");
+    assert!(
+        worst < 0.9,
+        "a joint left the middle 90% of the image: {worst}"
+    );
+}

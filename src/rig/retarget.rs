@@ -1529,10 +1529,20 @@ mod tests {
     fn daz_xsens_and_kinect_names_find_every_role() {
         // The Daz / MotionBuilder-friendly CMU conversion.
         let side = [
-            ["lCollar", "lShldr", "", "lForeArm", "lHand", "lThigh", "lShin", "lFoot", ""],
-            ["rCollar", "rShldr", "", "rForeArm", "rHand", "rThigh", "rShin", "rFoot", ""],
+            [
+                "lCollar", "lShldr", "", "lForeArm", "lHand", "lThigh", "lShin", "lFoot", "",
+            ],
+            [
+                "rCollar", "rShldr", "", "rForeArm", "rHand", "rThigh", "rShin", "rFoot", "",
+            ],
         ];
-        let r = roles_of(&humanoid("hip", &["abdomen", "chest"], "neck", "head", side));
+        let r = roles_of(&humanoid(
+            "hip",
+            &["abdomen", "chest"],
+            "neck",
+            "head",
+            side,
+        ));
         has(&r, "hip", Role::Pelvis);
         has(&r, "abdomen", Role::Spine);
         has(&r, "chest", Role::Chest);
@@ -1562,17 +1572,49 @@ mod tests {
                 "RightToe",
             ],
         ];
-        let r = roles_of(&humanoid("Pelvis", &["L5", "L3", "T12", "T8"], "Neck", "Head", side));
+        let r = roles_of(&humanoid(
+            "Pelvis",
+            &["L5", "L3", "T12", "T8"],
+            "Neck",
+            "Head",
+            side,
+        ));
         has(&r, "Pelvis", Role::Pelvis);
         has(&r, "T8", Role::Chest);
         has(&r, "L3", Role::Spine);
         check_limbs(&r, side);
         // Kinect v2: sides as suffixes, the pelvis named `SpineBase`.
         let side = [
-            ["", "ShoulderLeft", "", "ElbowLeft", "WristLeft", "HipLeft", "KneeLeft", "AnkleLeft", "FootLeft"],
-            ["", "ShoulderRight", "", "ElbowRight", "WristRight", "HipRight", "KneeRight", "AnkleRight", "FootRight"],
+            [
+                "",
+                "ShoulderLeft",
+                "",
+                "ElbowLeft",
+                "WristLeft",
+                "HipLeft",
+                "KneeLeft",
+                "AnkleLeft",
+                "FootLeft",
+            ],
+            [
+                "",
+                "ShoulderRight",
+                "",
+                "ElbowRight",
+                "WristRight",
+                "HipRight",
+                "KneeRight",
+                "AnkleRight",
+                "FootRight",
+            ],
         ];
-        let r = roles_of(&humanoid("SpineBase", &["SpineMid", "SpineShoulder"], "Neck", "Head", side));
+        let r = roles_of(&humanoid(
+            "SpineBase",
+            &["SpineMid", "SpineShoulder"],
+            "Neck",
+            "Head",
+            side,
+        ));
         has(&r, "SpineBase", Role::Pelvis);
         has(&r, "SpineShoulder", Role::Chest);
         check_limbs(&r, side);
