@@ -532,6 +532,8 @@ fn a_bvh_dropped_on_the_viewer_plays_on_the_current_character() {
     assert_eq!(v.doc.scene.world.clip.fps, 60.0);
     assert_ne!(v.doc.scene.world.clip.frames(), walk_frames);
     assert_eq!(v.doc.motion.as_deref(), Some(bvh.as_path()));
+    // The timeline covers the whole clip (15 s of capture at 60 Hz).
+    assert!(v.playback.end >= 900, "{}", v.playback.end);
     v.goto(30);
     assert_eq!(v.doc.scene.world.frame, 30);
     // A broken file: the error is shown, the clip keeps playing.

@@ -60,6 +60,7 @@ pub fn build(ui: &mut Ui, v: &mut Viewer, view_texture: egui::TextureId) {
                 .show(ui, |ui| {
                     timing(ui, v);
                     face_panel(ui, v);
+                    motion_panel(ui, v);
                     forces(ui, v);
                     solver(ui, v);
                     debug_views(ui, v);
@@ -510,6 +511,68 @@ fn face_panel(ui: &mut Ui, v: &mut Viewer) {
                     v.load_track();
                 }
             });
+        });
+}
+
+fn motion_panel(ui: &mut Ui, v: &mut Viewer) {
+    let clip = &v.doc.scene.world.clip;
+    let summary = format!(
+        "{} · {:.2} s at {} keys/s{}",
+        v.doc.scene.file.motion.clip,
+        clip.duration(),
+        clip.fps,
+        if clip.looping { ", looping" } else { "" }
+    );
+    let report = v.doc.scene.motion.clone();
+    egui::CollapsingHeader::new("Motion")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.label(summary);
+            if let Some(m) = &report {
+                ui.label(format!(
+                    "{}: {} joints, {} frames at {:.1} fps",
+                    m.format, m.source_joints, m.source_frames, m.source_fps
+                ));
+                ui.label(format!(
+                    "unit {} · up {} · travel ×{:.4} · turned {:.0}° · feet planted {} + {} frames",
+                    m.unit, m.up, m.leg_scale, m.yaw_deg, m.planted_frames[0], m.planted_frames[1]
+                ));
+                egui::CollapsingHeader::new(format!(
+                    "joint map ({} mapped, {} dropped)",
+                    m.mapped.len(),
+                    m.dropped.len()
+                ))
+                .id_salt("joint map")
+                .show(ui, |ui| {
+                    egui::Grid::new("joint map grid")
+                        .striped(true)
+                        .show(ui, |ui| {
+                            for (s, t) in &m.mapped {
+                                ui.label(s);
+                                ui.label(t);
+                                ui.end_row();
+                            }
+                        });
+                    if !m.undriven.is_empty() {
+                        ui.label(format!("not driven: {}", m.undriven.join(", ")));
+                    }
+                    if !m.dropped.is_empty() {
+                        ui.label(format!("dropped: {}", m.dropped.join(", ")));
+                    }
+                });
+            }
+            ui.horizontal(|ui| {
+                ui.add(
+                    egui::TextEdit::singleline(&mut v.motion_path)
+                        .hint_text("clip.bvh, .gltf, .glb")
+                        .desired_width(190.0),
+                );
+                if ui.button("Play").clicked() {
+                    let path = std::path::PathBuf::from(&v.motion_path);
+                    v.play_motion(&path);
+                }
+            });
+            ui.label("or drop a BVH or glTF file on the window");
         });
 }
 

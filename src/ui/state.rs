@@ -155,6 +155,8 @@ pub struct Viewer {
     /// Face panel: the sentence to speak and a track file to load.
     pub speech_text: String,
     pub track_path: String,
+    /// The motion file field of the Motion panel.
+    pub motion_path: String,
 }
 
 impl Viewer {
@@ -200,6 +202,7 @@ impl Viewer {
             face_labels: false,
             speech_text: "Hello! I am Drape, and I can talk.".into(),
             track_path: String::new(),
+            motion_path: String::new(),
             doc,
         };
         v.adopt_scene();
@@ -271,35 +274,48 @@ impl Viewer {
         self.orbit.camera(self.follow_offset())
     }
 
+    /// Plays a motion file (BVH, glTF or a Drape clip) on the current character; on failure
+    /// the clip playing stays and the error is shown.
+    pub fn play_motion(&mut self, path: &Path) {
+        match self.doc.play_motion(path) {
+            Ok(()) => {
+                self.adopt_scene();
+                // The timeline covers one play of the clip, at least the usual ten seconds.
+                let w = &self.doc.scene.world;
+                let frames = (f64::from(w.clip.duration())
+                    / f64::from(w.clip_speed)
+                    / f64::from(w.solver.frame_dt))
+                .ceil() as u64;
+                self.playback.set_range(0, frames.max(DEFAULT_RANGE));
+                self.playback.set_frame(0);
+                self.goto(0);
+                let w = self.doc.scene.warnings.len();
+                self.say(
+                    format!(
+                        "playing {}{}",
+                        path.display(),
+                        if w > 0 {
+                            format!(" ({w} warnings, see the log)")
+                        } else {
+                            String::new()
+                        }
+                    ),
+                    false,
+                );
+            }
+            Err(e) => {
+                self.open_error = Some(e.to_string());
+                self.say(format!("cannot play: {e}"), true);
+            }
+        }
+    }
+
     /// Opens another scene, or plays a motion file (BVH, glTF) on the current character;
     /// on failure the current scene stays and the error is shown.
     pub fn open(&mut self, path: &Path) {
         use crate::scene::motion::MotionFormat;
         if MotionFormat::of(path) != MotionFormat::Drape {
-            match self.doc.play_motion(path) {
-                Ok(()) => {
-                    self.adopt_scene();
-                    self.playback.set_frame(0);
-                    self.goto(0);
-                    let w = self.doc.scene.warnings.len();
-                    self.say(
-                        format!(
-                            "playing {}{}",
-                            path.display(),
-                            if w > 0 {
-                                format!(" ({w} warnings, see the log)")
-                            } else {
-                                String::new()
-                            }
-                        ),
-                        false,
-                    );
-                }
-                Err(e) => {
-                    self.open_error = Some(e.to_string());
-                    self.say(format!("cannot play: {e}"), true);
-                }
-            }
+            self.play_motion(path);
             return;
         }
         match Document::open(path) {
