@@ -738,6 +738,8 @@ fn mutate(
 struct Env {
     base: MemorySource,
     skeleton: drape::rig::Skeleton,
+    /// The shipped character, for retargeting imported motion onto it.
+    body: drape::rig::Body,
     face: scene::face::LoadedFace,
     track: drape::face::Track,
     /// (OBJ path, vertex count) of every shipped mesh.
@@ -784,11 +786,11 @@ impl Env {
             }
         }
         let sk = Path::new(SKELETON);
-        let skeleton = base
+        let body = base
             .read(sk)
             .and_then(|t| scene::build_body(sk, &t))
-            .map_err(|e| e.to_string())?
-            .skeleton;
+            .map_err(|e| e.to_string())?;
+        let skeleton = body.skeleton.clone();
         let face =
             scene::face::load_face(&base, Path::new(FACE_SLOT)).map_err(|e| e.to_string())?;
         let tp = Path::new(TRACK);
@@ -799,6 +801,7 @@ impl Env {
         Ok(Self {
             base,
             skeleton,
+            body,
             face,
             track,
             vertices,
@@ -946,8 +949,9 @@ fn run_input(
             if !g.motion.is_consistent() || !l.motion.is_consistent() {
                 panic!("load_gltf_motion returned an inconsistent motion");
             }
+            let fit = retarget_summary(&g.motion, &env.body);
             Ok(format!(
-                "joints={} frames={}/{} animations={} warnings={}",
+                "joints={} frames={}/{} animations={} warnings={} {fit}",
                 bucket(g.motion.joints()),
                 bucket(g.motion.frames()),
                 bucket(l.motion.frames()),
@@ -962,8 +966,9 @@ fn run_input(
                 // Not a loader error: the fuzzer reports it as a finding.
                 panic!("parse_bvh returned an inconsistent motion");
             }
+            let fit = retarget_summary(&m, &env.body);
             Ok(format!(
-                "joints={} frames={} roots={} warnings={}",
+                "joints={} frames={} roots={} warnings={} {fit}",
                 bucket(m.joints()),
                 bucket(m.frames()),
                 bucket(
@@ -975,6 +980,30 @@ fn run_input(
                 warnings.len()
             ))
         }
+    }
+}
+
+/// Retargets an imported motion onto the shipped character, as a scene naming it would: a
+/// clip with a non-finite value is a finding; a motion that cannot be retargeted (no
+/// joint to drive the root) is an ordinary outcome.
+fn retarget_summary(m: &drape::rig::SourceMotion, body: &drape::rig::Body) -> String {
+    if m.frames() > 20_000 {
+        return "retarget=skipped".into();
+    }
+    match drape::rig::retarget::retarget(m, body, &Default::default()) {
+        Ok(r) => {
+            let c = &r.clip;
+            let finite = c.rotations.iter().all(|q| q.is_finite())
+                && c.root_translation.iter().all(|t| t.is_finite());
+            if !finite {
+                panic!("retarget produced a non-finite clip");
+            }
+            format!("mapped={}", bucket(r.mapped.len()))
+        }
+        Err(e) => format!(
+            "retarget_error={}",
+            e.to_string().split(':').next().unwrap_or("")
+        ),
     }
 }
 

@@ -64,9 +64,25 @@ impl SourceMotion {
         self.names.iter().position(|n| n == name)
     }
 
-    /// Whether the arrays agree with each other and the hierarchy is parents-first; the
-    /// importers guarantee it, and the retargeter refuses a motion that breaks it.
+    /// Whether every value is finite and every rotation a unit quaternion (to 1e-3).
+    pub fn values_are_sound(&self) -> bool {
+        let unit = |q: &Quat| q.is_finite() && (q.length_squared() - 1.0).abs() < 2e-3;
+        self.offsets.iter().all(|v| v.is_finite())
+            && self.translations.iter().all(|v| v.is_finite())
+            && self.end_sites.iter().flatten().all(|v| v.is_finite())
+            && self.rest_rotations.iter().all(unit)
+            && self.rotations.iter().all(unit)
+    }
+
+    /// Whether the arrays agree with each other, the hierarchy is parents-first and the
+    /// values are sound ([`Self::values_are_sound`]); the importers guarantee it, and the
+    /// retargeter refuses a motion that breaks it.
     pub fn is_consistent(&self) -> bool {
+        self.structure_is_consistent() && self.values_are_sound()
+    }
+
+    /// Whether the arrays agree with each other and the hierarchy is parents-first.
+    pub fn structure_is_consistent(&self) -> bool {
         let n = self.joints();
         n > 0
             && self.parents.len() == n

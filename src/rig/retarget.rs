@@ -14,6 +14,10 @@ use glam::{Quat, Vec3, Vec3A};
 use super::motion::{SourceMotion, UpAxis};
 use super::{Body, Clip, NO_PARENT};
 
+/// The farthest a retargeted root may go from its start, metres (as far as a clip file's
+/// root translation may say).
+pub const MAX_ROOT_M: f32 = 1e4;
+
 /// Key rate of retargeted clips: the simulation's fixed step.
 pub const CLIP_FPS: f64 = 60.0;
 
@@ -100,6 +104,9 @@ pub enum RetargetError {
     /// Nothing could be matched to the character's pelvis (or root).
     #[error("no source joint could be matched to the character's root `{0}`: add it to joint_map (source joints: {1})")]
     NoRoot(String, String),
+    /// The root goes farther than a scene allows.
+    #[error("the root goes {0:.3e} m from where it starts (source frame {1}): expected at most {2} m, as a clip file allows; check the file's units")]
+    TooFar(f32, usize, f32),
     /// Too many frames after resampling.
     #[error("{0} frames at 60 Hz of a {1}-joint skeleton is more than the {2} rotations a clip may hold")]
     TooLong(usize, usize, usize),
@@ -876,6 +883,20 @@ pub fn retarget(
             RootMotion::Horizontal => Vec3::new(p.x, 0.0, p.z),
             RootMotion::InPlace => Vec3::new(0.0, y, 0.0),
         });
+    }
+
+    if let Some((f, t)) = clip
+        .root_translation
+        .iter()
+        .enumerate()
+        .find(|(_, t)| !(t.is_finite() && t.abs().max_element() <= MAX_ROOT_M))
+    {
+        let source_frame = first + (f as f64 * src.fps / CLIP_FPS) as usize;
+        return Err(RetargetError::TooFar(
+            t.abs().max_element(),
+            source_frame,
+            MAX_ROOT_M,
+        ));
     }
 
     // --- Feet that stay planted.

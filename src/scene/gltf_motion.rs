@@ -1998,7 +1998,7 @@ fn sample(ctx: &Ctx, skel: &Skeleton, anim: &Anim, fps: f64) -> Result<SourceMot
             let i = f * n + track.joint;
             if track.rotation {
                 if let Some(q) = rotations.get_mut(i) {
-                    *q = Quat::from_vec4(v);
+                    *q = unit_quat(v);
                 }
             } else if let Some(p) = translations.get_mut(i) {
                 *p = v.truncate();
@@ -2038,18 +2038,54 @@ fn sample(ctx: &Ctx, skel: &Skeleton, anim: &Anim, fps: f64) -> Result<SourceMot
         metres_per_unit: Some(1.0),
         up: Some(UpAxis::Y),
     };
-    if !motion.is_consistent() {
+    if !motion.structure_is_consistent() {
         return Err(LoadError::file(
             ctx.path,
             "the skeleton read is not consistent (a bug in the glTF importer)",
         ));
     }
+    if !motion.values_are_sound() {
+        return Err(ctx.err(
+            &[K("animations")],
+            "a rotation, translation or node transform is too large or degenerate to represent (a value overflows, or a rotation has no length): expected finite values and non-zero rotations",
+        ));
+    }
     Ok(motion)
+}
+
+/// A rotation key as a unit quaternion, scaled before it is normalised so that keys written
+/// at any magnitude (or overflowing when squared) keep their direction; identity for a key
+/// with no length.
+fn unit_quat(v: Vec4) -> Quat {
+    let m = v.abs().max_element();
+    if !(m.is_finite() && m > 0.0) {
+        return Quat::IDENTITY;
+    }
+    let u = (v / m).normalize();
+    if u.is_finite() {
+        Quat::from_vec4(u)
+    } else {
+        Quat::IDENTITY
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rotation_keys_of_any_magnitude_keep_their_direction() {
+        let q = unit_quat(Vec4::new(0.0, 3e37, 0.0, 3e37));
+        let want = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2);
+        assert!(q.dot(want) > 1.0 - 1e-6, "{q:?}");
+        assert_eq!(unit_quat(Vec4::ZERO), Quat::IDENTITY);
+        assert_eq!(
+            unit_quat(Vec4::new(f32::NAN, 0.0, 0.0, 1.0)),
+            Quat::IDENTITY
+        );
+        let small = unit_quat(Vec4::new(1e-30, 0.0, 0.0, 1e-30));
+        assert!((small.length() - 1.0).abs() < 1e-6);
+    }
 
     #[test]
     fn base64_round_trips_and_names_a_bad_character() {
