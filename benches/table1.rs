@@ -55,7 +55,10 @@ fn mesh(name: &str, skirt: &scene::LoadedScene, default: &scene::LoadedScene) ->
         behaviour,
         desc.params.clone(),
         &src.world.body,
-        &BindOptions { joints },
+        &BindOptions {
+            joints,
+            skin: desc.kind == scene::MeshKind::Skin,
+        },
     )
 }
 

@@ -161,7 +161,10 @@ pub fn load_scene_with(
             behaviour,
             m.params.clone(),
             &body,
-            &BindOptions { joints },
+            &BindOptions {
+                joints,
+                skin: m.kind == MeshKind::Skin,
+            },
         ));
         trimeshes.push(tri);
     }

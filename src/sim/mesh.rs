@@ -27,6 +27,9 @@ const BURIED_DEPTH: f32 = 0.002;
 pub struct BindOptions {
     /// Joints whose ellipsoids may carry (skin) the mesh; empty means every joint.
     pub joints: Vec<u32>,
+    /// The mesh is the body's skin: a particle's parent ellipsoid is one its main bone
+    /// carries where one lies nearly as close as the nearest (see `PARENT_SLACK_M`).
+    pub skin: bool,
 }
 
 /// A particle-spring mesh. Every per-particle attribute is its own array, indexed by `u32`.
@@ -191,6 +194,13 @@ impl Ord for Near {
 /// about `edge × √k`, so the round count is chosen from the mean edge length to spread
 /// over [`SMOOTH_RADIUS`] whatever the mesh's resolution. Particles without a carrier
 /// (none of the allowed joints) keep their first joint and take no part.
+/// How much farther than the nearest ellipsoid one of a particle's main bone may be and
+/// still be its parent (metres).
+const PARENT_SLACK_M: f32 = 0.03;
+
+/// The least weight of a particle's main bone for its parent to follow that bone.
+const MAIN_WEIGHT: f32 = 0.7;
+
 fn smooth_weights(
     rest: &[Vec3A],
     adj: &crate::sim::layers::Adjacency,
@@ -368,6 +378,38 @@ impl ParticleMesh {
         let weights = smooth_weights(&rest, &adjacency, &bones, &bone_weight, &has_bones);
         let bones: Vec<[u32; INFLUENCES]> = weights.iter().map(|w| w.0).collect();
         let bone_weight: Vec<[f32; INFLUENCES]> = weights.iter().map(|w| w.1).collect();
+        // A skin particle held off an ellipsoid that another bone carries is dragged
+        // whenever that bone moves relative to its own: at an armpit, skin that follows the
+        // chest but is held off the upper arm tears when the arm swings. Where an ellipsoid
+        // of the particle's main bone lies nearly as close, that one is its parent.
+        // (Garments keep the nearest: cloth lies on whatever it is nearest to.)
+        for (i, &p) in rest.iter().enumerate() {
+            if !bind.skin || !has_bones[i] {
+                continue;
+            }
+            let main = bones[i][0];
+            let own = body.ellipsoids[parent[i] as usize].joint;
+            if own == main || bone_weight[i][0] < MAIN_WEIGHT {
+                continue;
+            }
+            let nearest = ellipsoids[parent[i] as usize].exact_distance(p);
+            let mut best = (f32::INFINITY, usize::MAX);
+            for (k, e) in ellipsoids.iter().enumerate() {
+                if body.ellipsoids[k].joint == main {
+                    let d = e.exact_distance(p);
+                    if d < best.0 {
+                        best = (d, k);
+                    }
+                }
+            }
+            if best.1 != usize::MAX && best.0 - nearest < PARENT_SLACK_M {
+                parent[i] = best.1 as u32;
+                rest_distance[i] = crate::geometry::ellipsoid::local_level_distance(
+                    ellipsoids[best.1].to_local(p),
+                    ellipsoids[best.1].radii,
+                );
+            }
+        }
         let mut normals = vec![Vec3A::Y; n];
         compute_normals(&rest, &tri.triangles, &mut normals);
         let mut mesh = Self {
