@@ -568,7 +568,13 @@ fn motion_panel(ui: &mut Ui, v: &mut Viewer) {
                         .desired_width(190.0),
                 );
                 if ui.button("Play").clicked() {
-                    let path = std::path::PathBuf::from(&v.motion_path);
+                    // Typed paths are relative to where drape was started, not to the scene.
+                    let typed = std::path::PathBuf::from(&v.motion_path);
+                    let path = if typed.is_absolute() {
+                        typed
+                    } else {
+                        std::env::current_dir().map_or(typed.clone(), |d| d.join(&typed))
+                    };
                     v.play_motion(&path);
                 }
             });
