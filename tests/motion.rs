@@ -221,6 +221,30 @@ fn walk_as_bvh(scene: &LoadedScene, fps: f64, seconds: f64) -> String {
     s
 }
 
+/// `s` plays `base`'s clip: at each key (60 Hz), every joint within 2 mm of it relative to
+/// the pelvis, and the pelvis's travel and height from the start within 2 mm.
+fn assert_plays(base: &LoadedScene, s: &LoadedScene, keys: &[usize]) {
+    let skel = &s.world.body.skeleton;
+    let clip = &s.world.clip;
+    let start = joints_at(skel, &base.world.clip, 0.0)[0];
+    let start_here = joints_at(skel, clip, 0.0)[0];
+    for &k in keys {
+        let t = k as f64 / 60.0;
+        let want = joints_at(skel, &base.world.clip, t);
+        let got = joints_at(skel, clip, t);
+        for j in 0..skel.len() {
+            let (w, g) = (want[j] - want[0], got[j] - got[0]);
+            assert!(
+                (w - g).length() < 2e-3,
+                "key {k}, joint {}: {w:?} vs {g:?}",
+                skel.names[j]
+            );
+        }
+        let (w, g) = (want[0] - start, got[0] - start_here);
+        assert!((w - g).length() < 2e-3, "key {k}: travel {w:?} vs {g:?}");
+    }
+}
+
 #[test]
 fn a_mixamo_bvh_in_centimetres_z_up_facing_away_plays_the_walk_it_was_written_from() {
     let base = common::load_scene("default.ron");
@@ -255,33 +279,10 @@ fn a_mixamo_bvh_in_centimetres_z_up_facing_away_plays_the_walk_it_was_written_fr
         "{}",
         report.leg_scale
     );
-    let skel = &s.world.body.skeleton;
     let clip = &s.world.clip;
     assert_eq!(clip.fps, 60.0);
     assert_eq!(clip.frames(), 120);
-    let start = joints_at(skel, &base.world.clip, 0.0)[0];
-    let start_here = joints_at(skel, clip, 0.0)[0];
-    for k in [0usize, 17, 40, 77, 118] {
-        let t = k as f64 / 60.0;
-        let want = joints_at(skel, &base.world.clip, t);
-        let got = joints_at(skel, clip, t);
-        for j in 0..skel.len() {
-            // Relative to the pelvis: the pose itself.
-            let (w, g) = (want[j] - want[0], got[j] - got[0]);
-            assert!(
-                (w - g).length() < 2e-3,
-                "key {k}, joint {}: {w:?} vs {g:?}",
-                skel.names[j]
-            );
-        }
-        // The travel over the ground, scaled by leg lengths (here 1:1 after centimetres).
-        let (w, g) = (want[0] - start, got[0] - start_here);
-        assert!(
-            (Vec3::new(w.x - g.x, 0.0, w.z - g.z)).length() < 2e-3,
-            "key {k}: travel {w:?} vs {g:?}"
-        );
-        assert!((w.y - g.y).abs() < 2e-3, "key {k}: height {w:?} vs {g:?}");
-    }
+    assert_plays(&base, &s, &[0, 17, 40, 77, 118]);
 }
 
 #[test]
@@ -756,26 +757,7 @@ fn a_blender_style_gltf_of_the_walk_plays_the_walk() {
         "{}",
         report.leg_scale
     );
-    let skel = &s.world.body.skeleton;
-    let clip = &s.world.clip;
-    let start = joints_at(skel, &base.world.clip, 0.0)[0];
-    let start_here = joints_at(skel, clip, 0.0)[0];
-    for k in [0usize, 10, 33, 59, 90, 116] {
-        let t = k as f64 / 60.0;
-        let want = joints_at(skel, &base.world.clip, t);
-        let got = joints_at(skel, clip, t);
-        for j in 0..skel.len() {
-            let (w, g) = (want[j] - want[0], got[j] - got[0]);
-            // Keys at 30 Hz, slerped to 60: the walk's own keys are at 30 Hz too.
-            assert!(
-                (w - g).length() < 2e-3,
-                "key {k}, {}: {w:?} vs {g:?}",
-                skel.names[j]
-            );
-        }
-        let (w, g) = (want[0] - start, got[0] - start_here);
-        assert!((w - g).length() < 2e-3, "key {k}: travel {w:?} vs {g:?}");
-    }
+    assert_plays(&base, &s, &[0, 10, 33, 59, 90, 116]);
 }
 
 #[test]
