@@ -125,6 +125,69 @@ pub fn mend_spring(
     len2 / limit2
 }
 
+/// Squared ratio to its limit from which a spring counts as at the limit in [`share_strain`].
+const AT_LIMIT2: f32 = 0.999 * 0.999;
+
+/// Jacobi passes of the strain limit that share what cannot be met: each spring longer than
+/// `max` times its rest length asks its ends to close the excess in proportion to their
+/// inverse masses, and each particle moves by the average of what its springs ask, weighted
+/// by their inverse rest lengths. Gauss-Seidel passes leave the whole excess on whichever
+/// spring they mend last where no position meets every limit (a free vertex between two
+/// pinned ones the input pulls apart); these passes settle where the springs share it in
+/// equal ratios. Positions only: the Gauss-Seidel passes before have taken the stretching
+/// velocity out. `corr` and `weight` are per-particle scratch. Returns the squared worst
+/// ratio of length to limit of the last pass (0 when nothing was over).
+pub fn share_strain(
+    (pos, inv_mass): (&mut [Vec3A], &[f32]),
+    (springs, rest): (&[[u32; 2]], &[f32]),
+    max: f32,
+    (corr, weight): (&mut [Vec3A], &mut [f32]),
+    passes: u32,
+) -> f32 {
+    let mut worst = 0.0f32;
+    for _ in 0..passes {
+        corr.fill(Vec3A::ZERO);
+        weight.fill(0.0);
+        worst = 0.0;
+        for (&[a, b], &r) in springs.iter().zip(rest) {
+            let (a, b) = (a as usize, b as usize);
+            let limit = r * max;
+            let d = pos[b] - pos[a];
+            let len2 = d.length_squared();
+            let limit2 = limit * limit;
+            // Springs the passes before left at their limit take part with nothing to
+            // close: they hold their ends back from being moved onto them.
+            if len2 < limit2 * AT_LIMIT2 || r <= 0.0 {
+                continue;
+            }
+            let (wa, wb) = (inv_mass[a], inv_mass[b]);
+            let wsum = wa + wb;
+            if wsum <= 0.0 {
+                continue;
+            }
+            if len2 > limit2 * STRAIN_SLACK2 {
+                worst = worst.max(len2 / limit2);
+            }
+            let len = len2.sqrt();
+            let w = 1.0 / r;
+            let c = d * ((len - limit).max(0.0) / (len * wsum) * w);
+            corr[a] += c * wa;
+            weight[a] += w;
+            corr[b] -= c * wb;
+            weight[b] += w;
+        }
+        if worst == 0.0 {
+            break;
+        }
+        for ((p, &c), &w) in pos.iter_mut().zip(corr.iter()).zip(weight.iter()) {
+            if w > 0.0 {
+                *p += c / w;
+            }
+        }
+    }
+    worst
+}
+
 /// Advances one particle by `h` seconds under acceleration `accel` (its force times its
 /// inverse mass) with the chosen integrator.
 #[inline]
@@ -238,6 +301,46 @@ mod tests {
         accumulate_springs(&springs, &[1.0], &[10.0], &[0.5], &pos, &vel, &mut force);
         assert_eq!(force[0], Vec3A::new(10.0, 0.5, 0.0));
         assert_eq!(force[1], -force[0]);
+    }
+
+    #[test]
+    fn a_free_particle_between_pinned_ones_pulled_apart_shares_the_stretch() {
+        // Rest lengths 1 and 2 along x; the pinned ends are pulled to 4.5 apart, 1.5 times
+        // the rest path, where a limit of 1.25 cannot hold.
+        let springs = [[0u32, 1], [1, 2]];
+        let rest = [1.0, 2.0];
+        let inv_mass = [0.0, 1.0, 0.0];
+        let mut pos = [
+            Vec3A::ZERO,
+            Vec3A::new(1.0, 0.0, 0.0),
+            Vec3A::new(4.5, 0.0, 0.0),
+        ];
+        let mut vel = [Vec3A::ZERO; 3];
+        for _ in 0..8 {
+            for (k, &[a, b]) in springs.iter().enumerate() {
+                mend_spring(
+                    &mut pos,
+                    &mut vel,
+                    &inv_mass,
+                    (a as usize, b as usize),
+                    rest[k] * 1.25,
+                );
+            }
+        }
+        // Gauss-Seidel meets the spring it mends last and leaves the first at 2.25.
+        assert!((pos[1].x - 2.0).abs() < 1e-5, "{:?}", pos[1]);
+        let mut corr = [Vec3A::ZERO; 3];
+        let mut weight = [0.0; 3];
+        share_strain(
+            (&mut pos, &inv_mass),
+            (&springs, &rest),
+            1.25,
+            (&mut corr, &mut weight),
+            4,
+        );
+        // Both at 1.5 of their rest length.
+        assert!((pos[1].x - 1.5).abs() < 1e-4, "{:?}", pos[1]);
+        assert_eq!((pos[0], pos[2]), (Vec3A::ZERO, Vec3A::new(4.5, 0.0, 0.0)));
     }
 
     #[test]

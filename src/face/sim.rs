@@ -16,6 +16,10 @@ use crate::particles::{self, unique_edges, DistanceMode};
 /// Most strain-limiting passes over the mask a frame.
 const STRAIN_PASSES: u32 = 8;
 
+/// Passes of [`particles::share_strain`] after the strain passes, where they left a limit
+/// unmet.
+const SHARE_PASSES: u32 = 4;
+
 /// 3D feature-point positions over time (face space, metres).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Track {
@@ -102,6 +106,8 @@ pub struct FaceSim {
     /// Velocities.
     pub vel: Vec<Vec3A>,
     force: Vec<Vec3A>,
+    /// Scratch for [`particles::share_strain`].
+    strain_weight: Vec<f32>,
     /// 1 / mass; zero for pinned particles (border and feature points).
     pub inv_mass: Vec<f32>,
     /// Springs: the mesh's edges first, then the muscles'.
@@ -223,6 +229,7 @@ impl FaceSim {
             pos: generic.clone(),
             vel: vec![Vec3A::ZERO; n],
             force: vec![Vec3A::ZERO; n],
+            strain_weight: vec![0.0; n],
             inv_mass,
             springs: edges.clone(),
             spring_rest: vec![0.0; edges.len()],
@@ -703,8 +710,9 @@ impl FaceSim {
             return false;
         };
         let mut moved = false;
+        let mut busy = false;
         for _ in 0..STRAIN_PASSES {
-            let mut busy = false;
+            busy = false;
             for (&[a, b], &rest) in self.springs[..self.edge_springs]
                 .iter()
                 .zip(&self.spring_rest)
@@ -722,6 +730,20 @@ impl FaceSim {
             if !busy {
                 break;
             }
+        }
+        if busy {
+            // What the passes could not meet is a vertex between tracked points pulled
+            // apart by more than the limit allows: share it (the forces are spent by now).
+            particles::share_strain(
+                (&mut self.pos, &self.inv_mass),
+                (
+                    &self.springs[..self.edge_springs],
+                    &self.spring_rest[..self.edge_springs],
+                ),
+                max,
+                (&mut self.force, &mut self.strain_weight),
+                SHARE_PASSES,
+            );
         }
         moved
     }

@@ -4,4 +4,4 @@ pub mod ellipsoid;
 pub mod trimesh;
 
 pub use ellipsoid::{Ellipsoid, EllipsoidFrame};
-pub use trimesh::{compute_normals, TriMesh};
+pub use trimesh::{closest_on_triangle, compute_normals, TriMesh};

@@ -168,6 +168,20 @@ pub fn load_scene_with(
         ));
         trimeshes.push(tri);
     }
+    // Sticky garment particles lying on the skin move as the skin beneath them does.
+    if let Some(skin) = file
+        .character
+        .meshes
+        .iter()
+        .position(|m| m.kind == MeshKind::Skin)
+    {
+        let beneath = meshes[skin].clone();
+        for (mesh, desc) in meshes.iter_mut().zip(&file.character.meshes) {
+            if desc.kind == MeshKind::Garment {
+                mesh.inherit_binding(&beneath, &body);
+            }
+        }
+    }
     let face_joint = match &file.face {
         Some(d) => Some(body.skeleton.find(&d.joint).ok_or_else(|| {
             LoadError::near(

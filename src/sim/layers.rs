@@ -13,7 +13,7 @@ use glam::Vec3A;
 
 use super::mesh::unique_edges;
 use super::mesh::ParticleMesh;
-use crate::geometry::EllipsoidFrame;
+use crate::geometry::{closest_on_triangle, EllipsoidFrame};
 
 /// Farthest (metres) an outer particle may be from an inner vertex at rest to be bound to
 /// it; beyond that the layers do not touch there (a hem far below the trousers).
@@ -29,6 +29,10 @@ const RIM_M: f32 = 0.002;
 /// Depth (metres) behind an inner layer, beyond the layer's own gap from the body, that still
 /// counts as being between the layer and the body (see [`Backstop::room`]).
 pub const ROOM_M: f32 = 0.02;
+
+/// Squared cosine of the largest angle between a particle's offset from the nearest point
+/// of an inner surface and the surface's normal there for it to count as behind the surface.
+const SQUARELY2: f32 = 0.5;
 
 /// Longest push (metres) one application of a backstop gives a particle.
 pub const MAX_PUSH_M: f32 = 0.005;
@@ -64,6 +68,28 @@ impl Adjacency {
             fill[b as usize] += 1;
         }
         Self { start: count, list }
+    }
+
+    /// The triangles around each vertex of a triangle list.
+    pub fn fans(vertices: usize, triangles: &[[u32; 3]]) -> Self {
+        let mut start = vec![0u32; vertices + 1];
+        for t in triangles {
+            for &v in t {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..vertices {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; triangles.len() * 3];
+        for (k, t) in triangles.iter().enumerate() {
+            for &v in t {
+                list[fill[v as usize] as usize] = k as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        Self { start, list }
     }
 
     /// Neighbours of `v`.
@@ -102,6 +128,9 @@ pub struct Backstop {
     pub boundary: Vec<bool>,
     /// The inner mesh's vertex adjacency, for the sliding search.
     pub adjacency: Adjacency,
+    /// The triangles around each inner vertex (indices into its `triangles`), where the
+    /// surface nearest a particle bound to the vertex is looked for.
+    pub fans: Adjacency,
     /// Per inner vertex, how deep (metres) the space behind it can be: its gap from the
     /// body at rest plus [`ROOM_M`]. A particle farther behind the vertex's tangent plane
     /// than that is not between the layer and the body, which the projection keeps it out
@@ -171,6 +200,7 @@ impl Backstop {
                     .fold(0.0f32, f32::max)
             })
             .collect();
+        let fans = Adjacency::fans(inner.len(), &inner.triangles);
         let mut binding_of = vec![u32::MAX; outer.len()];
         for (b, &i) in particle.iter().enumerate() {
             binding_of[i as usize] = b as u32;
@@ -186,6 +216,7 @@ impl Backstop {
             skip,
             boundary,
             adjacency,
+            fans,
             room: inner
                 .clearance
                 .iter()
@@ -204,9 +235,10 @@ impl Backstop {
         outer: &mut ParticleMesh,
         inner: &ParticleMesh,
         body: &[EllipsoidFrame],
+        max_gap: f32,
     ) {
         for b in 0..self.particle.len() {
-            self.hold(b, (outer, inner, body), f32::INFINITY);
+            self.hold(b, (outer, inner, body), max_gap);
         }
     }
 
@@ -278,6 +310,13 @@ impl Backstop {
         if hidden(inner, j, self.at_rest[j], body) {
             return;
         }
+        // Behind the vertex's tangent plane is not yet behind the surface: where the layer
+        // curves inwards (a hip crease in a squat) the plane cuts through the surface beside
+        // the vertex. The surface nearest the particle among the vertex's triangles says.
+        let (d, n) = self.surface(inner, j, p);
+        if d >= keep || d < -self.room[j] {
+            return;
+        }
         // A binding gone wrong (a vertex of the far side of a thin part, a fold) could ask
         // for a long push; no real layer goes through by more than a few millimetres in a
         // frame, so the push is capped and a genuine one completes over the next frames.
@@ -286,6 +325,34 @@ impl Backstop {
         if vn < 0.0 {
             outer.vel[i] -= n * vn;
         }
+    }
+
+    /// Signed distance (metres, negative behind) of `p` from the inner surface around
+    /// vertex `j`, and the surface's normal there: the point nearest `p` on the triangles
+    /// around `j`, with the vertex normals blended at it (smooth across the triangles, so
+    /// the side a particle is on does not flip from one triangle to the next).
+    #[inline]
+    fn surface(&self, inner: &ParticleMesh, j: usize, p: Vec3A) -> (f32, Vec3A) {
+        let mut best = (f32::INFINITY, Vec3A::ZERO, inner.normals[j]);
+        for &t in self.fans.of_vertex(j) {
+            let [a, b, c] = inner.triangles[t as usize].map(|v| v as usize);
+            let w = closest_on_triangle(p, inner.pos[a], inner.pos[b], inner.pos[c]);
+            let q = inner.pos[a] * w[0] + inner.pos[b] * w[1] + inner.pos[c] * w[2];
+            let d2 = p.distance_squared(q);
+            if d2 < best.0 {
+                let n = inner.normals[a] * w[0] + inner.normals[b] * w[1] + inner.normals[c] * w[2];
+                best = (d2, q, n.normalize_or(inner.normals[j]));
+            }
+        }
+        let (dist2, q, n) = best;
+        let d = (p - q).dot(n);
+        // Off to the side of the nearest point rather than behind it, the particle is past
+        // the edge of these triangles (a waistband's, or the ring's when the binding lags):
+        // they say nothing about what is behind.
+        if d < 0.0 && d * d < SQUARELY2 * dist2 {
+            return (f32::INFINITY, n);
+        }
+        (d, n)
     }
 
     /// Largest depth (metres) of a bound dynamic outer particle behind the inner surface
@@ -341,8 +408,11 @@ impl Backstop {
                 && fit.min(0.0) - d > most
                 && !hidden(inner, j as usize, self.at_rest[j as usize], body)
             {
-                most = fit.min(0.0) - d;
-                deepest = Some((b, most));
+                let (d, _) = self.surface(inner, j as usize, outer.pos[i as usize]);
+                if fit.min(0.0) - d > most && d >= -self.room[j as usize] {
+                    most = fit.min(0.0) - d;
+                    deepest = Some((b, most));
+                }
             }
         }
         deepest
@@ -468,7 +538,7 @@ fn slide(adj: &Adjacency, skip: &[bool], pos: &[Vec3A], p: Vec3A, mut j: u32) ->
 
 /// A uniform grid over points for nearest-point queries at build time, as sorted cell keys
 /// (no hash map), so binding a large garment to a large body is not quadratic.
-struct Grid {
+pub(crate) struct Grid {
     cell: f32,
     origin: Vec3A,
     /// (cell key, point index), sorted by key.
@@ -476,7 +546,7 @@ struct Grid {
 }
 
 impl Grid {
-    fn new(points: &[Vec3A], cell: f32) -> Self {
+    pub(crate) fn new(points: &[Vec3A], cell: f32) -> Self {
         let origin = points
             .iter()
             .fold(Vec3A::splat(f32::INFINITY), |a, &p| a.min(p));
@@ -503,7 +573,7 @@ impl Grid {
     }
 
     /// Nearest point within `reach` of `p`, if any.
-    fn nearest(&self, points: &[Vec3A], p: Vec3A, reach: f32) -> Option<u32> {
+    pub(crate) fn nearest(&self, points: &[Vec3A], p: Vec3A, reach: f32) -> Option<u32> {
         let c = self.coords(p)?;
         let mut best = (reach * reach, None);
         for dx in -1..=1 {

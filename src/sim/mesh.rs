@@ -19,6 +19,10 @@ pub const INFLUENCES: usize = 4;
 /// with both thighs, where two would switch thighs abruptly at the middle.
 const SMOOTH_RADIUS: f32 = 0.08;
 
+/// Farthest (metres) a sticky garment particle may lie from the layer beneath at rest to
+/// take that layer's binding (see [`ParticleMesh::inherit_binding`]).
+pub const INHERIT_REACH_M: f32 = 0.04;
+
 /// Depth (metres) inside an ellipsoid at rest past which a particle counts as buried.
 const BURIED_DEPTH: f32 = 0.002;
 
@@ -65,6 +69,10 @@ pub struct ParticleMesh {
     pub is_buried: Vec<bool>,
     /// Parent ellipsoid per particle (index into the body's ellipsoids).
     pub parent: Vec<u32>,
+    /// Per particle, the ellipsoids (the first 64) it lies within `collision_offset` of at
+    /// rest, besides its parent: where parts overlap at a joint, cloth lies inside the next
+    /// part all along, and projecting it out of it would fight the distance force.
+    pub rest_inside: Vec<u64>,
     /// Fast distance to the parent ellipsoid at rest (metres), held by the distance force.
     pub rest_distance: Vec<f32>,
     /// Up to [`INFLUENCES`] skinning joints per particle (see `bone_weight`).
@@ -429,6 +437,7 @@ impl ParticleMesh {
             requested,
             is_buried,
             parent,
+            rest_inside: Vec::new(),
             rest_distance,
             bones,
             bone_weight,
@@ -458,8 +467,69 @@ impl ParticleMesh {
             near_ids: Vec::with_capacity(body.ellipsoids.len()),
             near_inv_radii: Vec::with_capacity(body.ellipsoids.len()),
         };
+        mesh.rest_inside = mesh
+            .rest
+            .iter()
+            .map(|&p| {
+                ellipsoids
+                    .iter()
+                    .take(64)
+                    .enumerate()
+                    .fold(0u64, |mask, (k, e)| {
+                        let inflated = e.radii + Vec3A::splat(mesh.collision_offset);
+                        if (e.to_local(p) / inflated).length_squared() < 1.0 {
+                            mask | (1 << k)
+                        } else {
+                            mask
+                        }
+                    })
+            })
+            .collect();
         mesh.derive();
         mesh
+    }
+
+    /// Binds the sticky particles that lie on the layer `beneath` (the skin) as that layer
+    /// is bound where they lie on it: each takes the parent ellipsoid, skinning joints and
+    /// weights of the nearest vertex of `beneath` within [`INHERIT_REACH_M`], and holds its
+    /// own distance from that ellipsoid. Bound on their own, a waistband held off the pelvis
+    /// over skin held off the abdomen sinks through the skin whenever the spine bends; bound
+    /// alike, the two layers move alike and keep their gap. (As garment tools transfer the
+    /// body's weights onto clothing.) Free particles keep their own binding: a hem is pushed
+    /// by the thigh, not carried by it. Returns how many particles took the binding.
+    pub fn inherit_binding(&mut self, beneath: &ParticleMesh, body: &Body) -> usize {
+        let ellipsoids = body.rest_ellipsoids();
+        // Buried vertices of the layer beneath lie off its surface.
+        let surface: Vec<Vec3A> = beneath
+            .rest
+            .iter()
+            .zip(&beneath.is_buried)
+            .map(|(&p, &b)| if b { Vec3A::splat(f32::INFINITY) } else { p })
+            .collect();
+        let grid = crate::sim::layers::Grid::new(&surface, INHERIT_REACH_M);
+        let mut taken = 0;
+        for i in 0..self.len() {
+            if self.requested[i] != Behaviour::Sticky || self.is_buried[i] {
+                continue;
+            }
+            let p = self.rest[i];
+            let Some(j) = grid.nearest(&surface, p, INHERIT_REACH_M) else {
+                continue;
+            };
+            let j = j as usize;
+            let Some(e) = ellipsoids.get(beneath.parent[j] as usize) else {
+                continue;
+            };
+            self.parent[i] = beneath.parent[j];
+            self.clearance[i] = e.exact_distance(p).max(-BURIED_DEPTH);
+            self.rest_distance[i] =
+                crate::geometry::ellipsoid::local_level_distance(e.to_local(p), e.radii);
+            self.bones[i] = beneath.bones[j];
+            self.bone_weight[i] = beneath.bone_weight[j];
+            taken += 1;
+        }
+        self.derive();
+        taken
     }
 
     /// Applies new parameters and requested behaviours (one per particle) without binding

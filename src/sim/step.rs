@@ -364,10 +364,11 @@ fn project_one(
     max_shell: f32,
 ) {
     let offset = mesh.shell[i].min(max_shell);
-    // Sticky particles are held at their distance from the parent by the distance force;
-    // pushing them out of neighbouring ellipsoids would fight it at every joint, where
-    // skin legitimately lies inside the next part. Only free particles roam the body.
-    let all = mode == ProjectionMode::All && mesh.behaviour[i] == Behaviour::Free;
+    // With `All`, sticky particles too are kept out of every part, except those they lie
+    // in at rest (skin at a joint lies inside the next part, and the distance force holds
+    // it there): a waistband held off the pelvis must not sink into the belly.
+    let all = mode == ProjectionMode::All;
+    let sticky = mesh.behaviour[i] != Behaviour::Free;
     if !all {
         let e = &ellipsoids[mesh.parent[i] as usize];
         if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
@@ -391,6 +392,9 @@ fn project_one(
         let p = mesh.pos[i];
         let d = p - Vec3A::from(s.truncate());
         if d.length_squared() >= s.w {
+            continue;
+        }
+        if sticky && k != parent && k < 64 && mesh.rest_inside[i] & (1 << k) != 0 {
             continue;
         }
         let e = &ellipsoids[k as usize];
