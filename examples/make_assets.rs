@@ -959,6 +959,10 @@ fn pants_desc() -> MeshDesc {
         distance_stiffness: 20.0,
         distance_damping: 0.45,
         max_stretch: Some(1.08),
+        // The distance force holds the trousers off the body, not along it: without a pull
+        // towards their place they creep over the skin in a squat until the waistband
+        // lies behind it.
+        hold: 2.0,
         ..sticky_params()
     };
     mesh_desc(

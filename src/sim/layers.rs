@@ -34,8 +34,11 @@ pub const ROOM_M: f32 = 0.02;
 /// of an inner surface and the surface's normal there for it to count as behind the surface.
 const SQUARELY2: f32 = 0.5;
 
-/// Longest push (metres) one application of a backstop gives a particle.
-pub const MAX_PUSH_M: f32 = 0.005;
+/// Longest push (metres) one application of a backstop gives a particle. Only a binding
+/// gone wrong asks for more; a sticky layer the body carries through the one beneath (a
+/// waistband in a deep squat) asks for centimetres in a frame, which a smaller cap would
+/// spread over several frames spent behind the layer.
+pub const MAX_PUSH_M: f32 = 0.04;
 
 /// Vertex adjacency of a mesh in compressed rows: the neighbours of `v` are
 /// `list[start[v]..start[v + 1]]`.
