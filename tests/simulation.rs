@@ -556,3 +556,72 @@ fn the_trousers_do_not_show_through_the_blouse_in_the_walk() {
         worst.1
     );
 }
+
+#[test]
+fn trousers_take_the_binding_of_the_skin_they_lie_on() {
+    let s = load("default.ron");
+    let w = &s.world;
+    let (skin, pants) = (mesh(w, "skin"), mesh(w, "pants"));
+    let mut checked = 0;
+    for i in 0..pants.len() {
+        if pants.is_buried[i] {
+            continue;
+        }
+        let p = pants.rest[i];
+        // The nearest skin vertex on the surface (not buried), as the binding looks for it.
+        let (j, d) = (0..skin.len())
+            .filter(|&j| !skin.is_buried[j])
+            .map(|j| (j, skin.rest[j].distance(p)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        if d > drape::sim::mesh::INHERIT_REACH_M {
+            continue;
+        }
+        assert_eq!(
+            pants.parent[i], skin.parent[j],
+            "trouser particle {i} (skin {j})"
+        );
+        assert_eq!(
+            pants.bones[i], skin.bones[j],
+            "trouser particle {i} (skin {j})"
+        );
+        assert_eq!(pants.bone_weight[i], skin.bone_weight[j]);
+        // Its own distance from that ellipsoid, which it is held at.
+        let e = &w.body.ellipsoids[pants.parent[i] as usize].rest;
+        let level = drape::geometry::ellipsoid::local_level_distance(e.to_local(p), e.radii);
+        assert!((pants.rest_distance[i] - level).abs() < 1e-6);
+        checked += 1;
+    }
+    // All but the few trouser particles farther than 4 cm from the skin.
+    assert!(
+        checked * 10 > pants.len() * 9,
+        "{checked} of {}",
+        pants.len()
+    );
+}
+
+#[test]
+fn trousers_stay_over_the_skin_through_the_first_squat() {
+    // Down over 1.4 s, held, and up again: the waistband and the hip creases once went
+    // 19 mm behind the skin here (bound apart from the skin, and held back by a 5 mm push).
+    let mut s = load("squat.ron");
+    let w = &mut s.world;
+    let pants = w.meshes.iter().position(|m| m.name == "pants").unwrap();
+    let mut worst = (0.0f32, 0u32);
+    let mut stretch = 0.0f32;
+    for f in 1..=300u32 {
+        w.step();
+        let d = w.mesh_layer_penetration[pants];
+        if d > worst.0 {
+            worst = (d, f);
+        }
+        stretch = stretch.max(drape::sim::step::max_stretch(&w.meshes[pants]));
+    }
+    assert!(
+        worst.0 <= 0.002,
+        "{} m behind the skin at frame {}",
+        worst.0,
+        worst.1
+    );
+    assert!(stretch <= 1.2, "trouser stretch {stretch}");
+}
