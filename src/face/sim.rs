@@ -18,7 +18,7 @@ const STRAIN_PASSES: u32 = 8;
 
 /// Passes of [`particles::share_strain`] after the strain passes, where they left a limit
 /// unmet.
-const SHARE_PASSES: u32 = 4;
+const SHARE_PASSES: u32 = 2;
 
 /// 3D feature-point positions over time (face space, metres).
 #[derive(Clone, Debug, PartialEq)]
