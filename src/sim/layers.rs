@@ -238,10 +238,9 @@ impl Backstop {
         outer: &mut ParticleMesh,
         inner: &ParticleMesh,
         body: &[EllipsoidFrame],
-        max_gap: f32,
     ) {
         for b in 0..self.particle.len() {
-            self.hold(b, (outer, inner, body), max_gap);
+            self.hold(b, (outer, inner, body), f32::INFINITY);
         }
     }
 

@@ -482,7 +482,7 @@ impl World {
             );
             for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                 let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                b.apply(outer, inner, &self.frames, f32::INFINITY);
+                b.apply(outer, inner, &self.frames);
             }
         }
         // Passes go on until no spring is more than 3% over its limit: a deep knee bend
