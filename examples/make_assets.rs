@@ -917,6 +917,7 @@ fn mesh_desc(
             roughness: if double_sided { 0.85 } else { 0.6 },
         },
         visible: true,
+        transform: None,
     }
 }
 

@@ -109,6 +109,10 @@ limits! {
     LOOP_BLEND = 0.0, 600.0, "a whole number of frames";
     /// Clip playback speed multiplier.
     PLAYBACK_SPEED = 1e-3, 100.0, "a playback speed multiplier";
+    /// A mesh file's uniform scale at load.
+    MESH_SCALE = 1e-4, 1e4, "a scale factor";
+    /// A rotation angle about one axis.
+    ANGLE_DEG = -360.0, 360.0, "an angle in degrees";
     /// A position in the world (camera, ellipsoid centre, face offset).
     POSITION = -1e4, 1e4, "a coordinate in metres";
     /// A joint's offset from its parent.
@@ -248,6 +252,7 @@ pub mod de {
         fov: f32 => FOV;
         light_intensity: f32 => LIGHT_INTENSITY;
         image_side: u32 => IMAGE_SIDE;
+        mesh_scale: f32 => MESH_SCALE;
     }
 
     /// An optional strain limit inside [`MAX_STRETCH`].
@@ -305,6 +310,7 @@ pub mod de {
         joint_offset => JOINT_OFFSET;
         radii => RADIUS;
         wind_direction => DIRECTION;
+        angles_deg => ANGLE_DEG;
     }
 
     /// A non-zero direction.

@@ -131,6 +131,62 @@ pub struct MeshDesc {
     /// Whether it is drawn.
     #[serde(default = "yes")]
     pub visible: bool,
+    /// Where the file's coordinates sit relative to the skeleton, for a mesh not made in
+    /// metres, Y up, in the skeleton's rest pose (none: as the file has them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transform: Option<MeshTransform>,
+}
+
+/// How a mesh file's coordinates become the scene's, applied to every vertex at load in
+/// this order: unit, up axis, scale, rotation, translation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeshTransform {
+    /// The file's length unit.
+    pub units: Units,
+    /// The file's up axis: a Z-up file (CAD, 3ds Max, Blender without axis conversion) is
+    /// turned a quarter turn about X, so its +Z becomes +Y and its -Y (the front, in
+    /// Blender) becomes +Z, the way Drape's characters face.
+    pub up: crate::rig::UpAxis,
+    /// Uniform scale, after the unit.
+    #[serde(deserialize_with = "crate::range::de::mesh_scale")]
+    pub scale: f32,
+    /// Rotation in degrees about the X, then the Y, then the Z axis (of the scene), after
+    /// the up axis.
+    #[serde(deserialize_with = "crate::range::de::angles_deg")]
+    pub rotation_deg: Vec3,
+    /// Translation in metres, last.
+    #[serde(deserialize_with = "crate::range::de::position")]
+    pub translation: Vec3,
+}
+
+impl Default for MeshTransform {
+    fn default() -> Self {
+        Self {
+            units: Units::Metres,
+            up: crate::rig::UpAxis::Y,
+            scale: 1.0,
+            rotation_deg: Vec3::ZERO,
+            translation: Vec3::ZERO,
+        }
+    }
+}
+
+impl MeshTransform {
+    /// The whole transform as one affine map.
+    pub fn matrix(&self) -> glam::Affine3A {
+        let up = match self.up {
+            crate::rig::UpAxis::Y => glam::Quat::IDENTITY,
+            crate::rig::UpAxis::Z => glam::Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+        };
+        let r = self.rotation_deg * (std::f32::consts::PI / 180.0);
+        let turn = glam::Quat::from_euler(glam::EulerRot::ZYX, r.z, r.y, r.x);
+        glam::Affine3A::from_scale_rotation_translation(
+            Vec3::splat(self.units.metres() * self.scale),
+            turn * up,
+            self.translation,
+        )
+    }
 }
 
 /// Multisampling: 1 (off) or 4.
@@ -267,7 +323,7 @@ pub enum ClipTime {
     Frame(u32),
 }
 
-/// A motion file's length unit.
+/// A file's length unit.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Units {
     /// Metres.

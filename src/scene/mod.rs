@@ -119,7 +119,11 @@ pub fn load_scene_with(
     for w in &loaded_motion.warnings {
         log::warn!("{w}");
     }
-    let clip = loaded_motion.clip;
+    let motion::LoadedMotion {
+        clip,
+        report: motion_report,
+        warnings: mut load_warnings,
+    } = loaded_motion;
     files.push(clip_path);
 
     let mut meshes = Vec::new();
@@ -138,7 +142,25 @@ pub fn load_scene_with(
         }
         let obj_path = source::resolve(&path, &m.obj);
         let obj_text = read_ref(src, &path, &text, &m.obj, &obj_path)?;
-        let tri = obj::parse_obj(&obj_path, &obj_text)?;
+        let mut tri = obj::parse_obj(&obj_path, &obj_text)?;
+        if let Some(t) = &m.transform {
+            place_mesh(&mut tri, t).map_err(|msg| {
+                LoadError::near(
+                    &path,
+                    &text,
+                    &format!("\"{}\"", m.name),
+                    format!("mesh `{}`: {msg}", m.name),
+                )
+            })?;
+        }
+        if let Some(msg) = placement_warning(&tri, &body, m.kind == MeshKind::Skin) {
+            load_warnings.push(LoadError::near(
+                &path,
+                &text,
+                &format!("\"{}\"", m.name),
+                format!("mesh `{}` {msg}", m.name),
+            ));
+        }
         files.push(obj_path);
         let behaviour = mesh_behaviour(src, &path, &text, m, &tri, &mut files)?;
         let mut joints = Vec::new();
@@ -250,8 +272,8 @@ pub fn load_scene_with(
         world,
         trimeshes,
         files,
-        motion: loaded_motion.report,
-        warnings: loaded_motion.warnings,
+        motion: motion_report,
+        warnings: load_warnings,
         face: loaded_face,
     })
 }
@@ -700,4 +722,116 @@ pub fn to_ron<T: serde::Serialize>(value: &T) -> Result<String, ron::Error> {
 /// Convenience: a vector as a RON-friendly tuple.
 pub fn vec3_tuple(v: Vec3) -> (f32, f32, f32) {
     (v.x, v.y, v.z)
+}
+
+/// Moves a mesh's vertices by its scene transform; refuses one that carries a vertex out
+/// of the world's range.
+fn place_mesh(tri: &mut TriMesh, t: &format::MeshTransform) -> Result<(), String> {
+    let a = t.matrix();
+    for (k, p) in tri.positions.iter_mut().enumerate() {
+        let q = a.transform_point3(*p);
+        if !q.is_finite() || q.abs().max_element() > crate::range::OBJ_COORD.max as f32 {
+            return Err(format!(
+                "its transform puts vertex {} at ({:.1}, {:.1}, {:.1}): expected every vertex within {} m of the origin",
+                k + 1,
+                q.x,
+                q.y,
+                q.z,
+                crate::range::OBJ_COORD.max
+            ));
+        }
+        *p = q;
+    }
+    Ok(())
+}
+
+/// Half a mesh's vertices farther than this (metres) from every ellipsoid, and the mesh is
+/// not where its skeleton is.
+const AWAY_M: f32 = 0.1;
+
+/// A skin whose bounds' centre is farther than this fraction of the skeleton's height from
+/// the skeleton's, or whose height differs from it by more than this fraction, is not on it.
+const SKIN_OFF: f32 = 0.1;
+
+/// A warning for a mesh that does not lie on its skeleton's ellipsoids in the rest pose:
+/// off to one side, in another unit or with another up axis. It says by how much and which
+/// transform would bring it there. `None` when at least half its vertices lie within
+/// [`AWAY_M`] of an ellipsoid and, for a skin, its bounds match the skeleton's (within
+/// [`SKIN_OFF`]): a skin overlapping the legs' ellipsoids half a metre too low is still off.
+fn placement_warning(tri: &TriMesh, body: &Body, skin: bool) -> Option<String> {
+    if tri.positions.is_empty() || body.ellipsoids.is_empty() {
+        return None;
+    }
+    let mut gaps: Vec<f32> = tri
+        .positions
+        .iter()
+        .map(|&p| {
+            body.ellipsoids
+                .iter()
+                .map(|e| e.rest.fast_distance(p.into()).max(0.0))
+                .fold(f32::INFINITY, f32::min)
+        })
+        .collect();
+    let half = gaps.len() / 2;
+    let (_, &mut median, _) = gaps.select_nth_unstable_by(half, f32::total_cmp);
+    let (lo, hi) = tri.positions.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    );
+    let (blo, bhi) = body.ellipsoids.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), e| {
+            let c = Vec3::from(e.rest.center);
+            let r = Vec3::splat(e.rest.radii.max_element());
+            (lo.min(c - r), hi.max(c + r))
+        },
+    );
+    let size = hi - lo;
+    let body_size = bhi - blo;
+    let height = body_size.max_element().max(1e-6);
+    let shift = (blo + bhi) * 0.5 - (lo + hi) * 0.5;
+    let skin_off = skin
+        && (shift.length() > SKIN_OFF * height
+            || (size.max_element() / height - 1.0).abs() > SKIN_OFF);
+    if median <= AWAY_M && !skin_off {
+        return None;
+    }
+    let mut hints = Vec::new();
+    // Another unit shows as a size off by a unit's factor; another up axis as the mesh
+    // tallest along Z where the skeleton is tallest along Y.
+    let ratio = size.max_element() / height;
+    for (name, factor) in [
+        ("Centimetres", 100.0f32),
+        ("Millimetres", 1000.0),
+        ("Inches", 39.37),
+        ("Feet", 3.281),
+    ] {
+        if (ratio / factor - 1.0).abs() < 0.25 {
+            hints.push(format!(
+                "it is about {factor} times the skeleton's size: `units: {name}`"
+            ));
+        }
+    }
+    if size.z > 1.5 * size.y && body_size.y > 1.5 * body_size.z {
+        hints.push("it is tallest along Z, the skeleton along Y: `up: Z`".to_string());
+    }
+    if hints.is_empty() {
+        hints.push(format!(
+            "its bounds' centre is ({:.2}, {:.2}, {:.2}) m from the skeleton's: `translation: ({:.3}, {:.3}, {:.3})`",
+            -shift.x, -shift.y, -shift.z, shift.x, shift.y, shift.z
+        ));
+    }
+    let how = if median > AWAY_M {
+        format!("half its vertices are more than {median:.2} m from every ellipsoid")
+    } else {
+        format!(
+            "it is {:.2} m tall and its centre {:.2} m from the skeleton's, which is {height:.2} m tall",
+            size.max_element(),
+            shift.length()
+        )
+    };
+    Some(format!(
+        "lies away from its skeleton: {how} (expected the mesh on the skeleton, in its rest pose, in metres, Y up); {}; set them in the mesh's `transform`",
+        hints.join("; ")
+    ))
 }
