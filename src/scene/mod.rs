@@ -774,18 +774,18 @@ fn placement_warning(tri: &TriMesh, body: &Body, skin: bool) -> Option<String> {
         .collect();
     let half = gaps.len() / 2;
     let (_, &mut median, _) = gaps.select_nth_unstable_by(half, f32::total_cmp);
-    let (lo, hi) = tri.positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), &p| (lo.min(p), hi.max(p)),
-    );
-    let (blo, bhi) = body.ellipsoids.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), e| {
-            let c = Vec3::from(e.rest.center);
-            let r = Vec3::splat(e.rest.radii.max_element());
-            (lo.min(c - r), hi.max(c + r))
-        },
-    );
+    let bounds = |boxes: &mut dyn Iterator<Item = (Vec3, Vec3)>| {
+        boxes.fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), (a, b)| (lo.min(a), hi.max(b)),
+        )
+    };
+    let (lo, hi) = bounds(&mut tri.positions.iter().map(|&p| (p, p)));
+    let (blo, bhi) = bounds(&mut body.ellipsoids.iter().map(|e| {
+        let c = Vec3::from(e.rest.center);
+        let r = Vec3::splat(e.rest.radii.max_element());
+        (c - r, c + r)
+    }));
     let size = hi - lo;
     let body_size = bhi - blo;
     let height = body_size.max_element().max(1e-6);
