@@ -102,11 +102,71 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         motion: Option<PathBuf>,
     },
+    /// Fit the skeleton and its ellipsoids to a body mesh: writes OUT/skeleton.ron,
+    /// skin.map.ron, walk.ron and scene.ron (a scene that plays the body), and reports how
+    /// closely the ellipsoids follow the skin.
+    Fit {
+        /// The body mesh (OBJ), standing, facing +Z with its left along +X, arms away from
+        /// the body (a T- or A-pose) unless --skeleton gives the joints.
+        body: PathBuf,
+        /// The joints: a joint-centre file (JSON: joint name → [x, y, z], in the body file's
+        /// coordinates) or a BVH whose rest pose is the body's pose.
+        #[arg(long, value_name = "FILE")]
+        skeleton: Option<PathBuf>,
+        /// Output folder (created when missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// The body file's unit.
+        #[arg(long, value_enum, default_value = "m")]
+        units: UnitArg,
+        /// The body file's up axis.
+        #[arg(long, value_enum, default_value = "y")]
+        up: UpArg,
+        /// Turn the body about the vertical by this many degrees first (180 for a body that
+        /// faces -Z).
+        #[arg(
+            long,
+            value_name = "DEG",
+            default_value = "0",
+            allow_negative_numbers = true
+        )]
+        yaw: f32,
+        /// Print the joints (name → position, metres), the ellipsoids and the report as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Replace files of the same names already in OUT.
+        #[arg(long)]
+        force: bool,
+    },
     /// Print a shell completion script.
     Completions {
         /// The shell.
         shell: clap_complete::Shell,
     },
+}
+
+/// A length unit on the command line.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum UnitArg {
+    /// Metres.
+    M,
+    /// Centimetres.
+    Cm,
+    /// Millimetres.
+    Mm,
+    /// Inches.
+    In,
+    /// Feet.
+    Ft,
+}
+
+/// An up axis on the command line.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum UpArg {
+    /// +Y up.
+    Y,
+    /// +Z up.
+    Z,
 }
 
 /// Errors in what the user gave us (exit code 2), as opposed to failures of the machine.
@@ -310,6 +370,23 @@ fn run(cli: Cli) -> Result<()> {
             json,
             motion,
         } => soak(scene.as_deref(), motion.as_deref(), frames, json),
+        Command::Fit {
+            body,
+            skeleton,
+            out,
+            units,
+            up,
+            yaw,
+            json,
+            force,
+        } => fit(
+            &body,
+            skeleton.as_deref(),
+            &out,
+            (units, up, yaw),
+            json,
+            force,
+        ),
         Command::Completions { shell } => {
             let mut cmd = Cli::command();
             let mut buf = Vec::new();
@@ -623,4 +700,151 @@ fn soak(scene_path: Option<&Path>, motion: Option<&Path>, frames: u64, json: boo
         out(serde_json::to_string(&report)?)?;
     }
     Ok(())
+}
+
+/// `drape fit`: fits, writes the skeleton, the skin's behaviour map, the walk and a scene.
+fn fit(
+    body: &Path,
+    skeleton: Option<&Path>,
+    out_dir: &Path,
+    (units, up, yaw): (UnitArg, UpArg, f32),
+    json: bool,
+    force: bool,
+) -> Result<()> {
+    if !(yaw.is_finite() && yaw.abs() <= 360.0) {
+        return Err(bad(format!(
+            "--yaw {yaw}: expected an angle in degrees within ±360"
+        )));
+    }
+    let transform = scene::MeshTransform {
+        units: match units {
+            UnitArg::M => scene::Units::Metres,
+            UnitArg::Cm => scene::Units::Centimetres,
+            UnitArg::Mm => scene::Units::Millimetres,
+            UnitArg::In => scene::Units::Inches,
+            UnitArg::Ft => scene::Units::Feet,
+        },
+        up: match up {
+            UpArg::Y => drape::rig::UpAxis::Y,
+            UpArg::Z => drape::rig::UpAxis::Z,
+        },
+        rotation_deg: glam::Vec3::new(0.0, yaw, 0.0),
+        ..Default::default()
+    };
+    let body = absolute(body);
+    let skeleton = skeleton.map(absolute);
+    let outcome = scene::fit::fit_body_file(
+        &FsSource,
+        &scene::fit::FitRequest {
+            body: &body,
+            skeleton: skeleton.as_deref(),
+            transform,
+        },
+    )?;
+    for w in &outcome.warnings {
+        eprintln!("drape: warning: {w}");
+    }
+    std::fs::create_dir_all(out_dir)
+        .with_context(|| format!("cannot create the output folder {}", out_dir.display()))?;
+    let names = ["skeleton.ron", "skin.map.ron", "walk.ron", "scene.ron"];
+    if !force {
+        let taken: Vec<String> = names
+            .iter()
+            .map(|n| out_dir.join(n))
+            .filter(|p| p.exists())
+            .map(|p| p.display().to_string())
+            .collect();
+        if !taken.is_empty() {
+            return Err(bad(format!(
+                "{} already exist: expected an empty output folder (or --force to replace them)",
+                taken.join(", ")
+            )));
+        }
+    }
+    let body_ref = relative_to(&absolute(out_dir), &body);
+    let stem = body
+        .file_stem()
+        .map_or_else(|| "body".into(), |s| s.to_string_lossy().into_owned());
+    let scene_file = scene::fit::fitted_scene(&body_ref, &outcome.transform, &stem)?;
+    let files = [
+        scene::to_ron(&scene::fit::skeleton_file(&outcome.fit))?,
+        scene::to_ron(&scene::fit::skin_map(&outcome.fit))?,
+        scene::fit::walk_clip()?,
+        scene::to_ron(&scene_file)?,
+    ];
+    for (name, text) in names.iter().zip(&files) {
+        let path = out_dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if json {
+        return out(serde_json::to_string_pretty(&scene::fit::fit_json(
+            &outcome,
+        ))?);
+    }
+    let f = &outcome.fit;
+    let t = outcome.transform.translation;
+    out(format!(
+        "{}: {} vertices, moved by ({:.3}, {:.3}, {:.3}) m to stand on the floor at the origin",
+        body.display(),
+        f.segment.len(),
+        t.x,
+        t.y,
+        t.z
+    ))?;
+    match &outcome.skeleton_note {
+        Some(n) => out(format!("joints: {n}; the rest placed from the mesh"))?,
+        None => out("joints: placed from the mesh's cross sections")?,
+    }
+    out(format!(
+        "{:<12} {:<12} {:>8} {:>8} {:>8}   radii (m)",
+        "ellipsoid", "joint", "vertices", "mean mm", "max mm"
+    ))?;
+    for e in &f.ellipsoids {
+        let r = e.ellipsoid.radii;
+        out(format!(
+            "{:<12} {:<12} {:>8} {:>8.1} {:>8.1}   {:.3} {:.3} {:.3}",
+            e.name,
+            drape::rig::fit::JOINTS[e.joint].0,
+            e.vertices,
+            e.mean_m * 1000.0,
+            e.max_m * 1000.0,
+            r.x,
+            r.y,
+            r.z
+        ))?;
+    }
+    out(format!(
+        "{:.1}% of the skin's vertices lie within 1 cm of the ellipsoids; {} lie more than 3 mm inside one",
+        f.within_1cm * 100.0,
+        f.inside
+    ))?;
+    out(format!(
+        "wrote {}: view it with `drape {}`",
+        names
+            .map(|n| out_dir.join(n).display().to_string())
+            .join(", "),
+        out_dir.join("scene.ron").display()
+    ))
+}
+
+/// `to` as a path relative to the folder `from` (both absolute), for a file that refers
+/// to another; `to` itself when they share no root.
+fn relative_to(from: &Path, to: &Path) -> String {
+    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let (from, to) = (canon(from), canon(to));
+    let a: Vec<_> = from.components().collect();
+    let b: Vec<_> = to.components().collect();
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    if common == 0 {
+        return to.display().to_string();
+    }
+    let mut rel = PathBuf::new();
+    for _ in common..a.len() {
+        rel.push("..");
+    }
+    for c in &b[common..] {
+        rel.push(c);
+    }
+    // Scene paths are written with forward slashes on every platform.
+    rel.to_string_lossy().replace('\\', "/")
 }

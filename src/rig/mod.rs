@@ -2,6 +2,7 @@
 
 pub mod body;
 pub mod clip;
+pub mod fit;
 pub mod motion;
 pub mod retarget;
 pub mod skeleton;

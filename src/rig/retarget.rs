@@ -437,6 +437,69 @@ impl Tree<'_> {
     }
 }
 
+impl Role {
+    /// The shipped character's name for the joint with this role.
+    fn character_name(self) -> &'static str {
+        let sided = |s: Side, l: &'static str, r: &'static str| if s == Side::L { l } else { r };
+        match self {
+            Role::Pelvis => "pelvis",
+            Role::Spine => "spine",
+            Role::Chest => "chest",
+            Role::Neck => "neck",
+            Role::Head => "head",
+            Role::UpperArm(s) => sided(s, "upperarm_l", "upperarm_r"),
+            Role::ForeArm(s) => sided(s, "forearm_l", "forearm_r"),
+            Role::Hand(s) => sided(s, "hand_l", "hand_r"),
+            Role::Thigh(s) => sided(s, "thigh_l", "thigh_r"),
+            Role::Calf(s) => sided(s, "calf_l", "calf_r"),
+            Role::Foot(s) => sided(s, "foot_l", "foot_r"),
+        }
+    }
+}
+
+/// Which of the shipped character's joints (`pelvis`, `thigh_l`…) each joint of a humanoid
+/// hierarchy is, by the rules of the automatic motion map; `None` for joints with no role.
+pub fn humanoid_roles(names: &[String], parents: &[u32]) -> Vec<Option<&'static str>> {
+    Tree { names, parents }
+        .roles()
+        .into_iter()
+        .map(|r| r.map(Role::character_name))
+        .collect()
+}
+
+/// The shipped character's joint that a lone name (no hierarchy, as in a joint-centre file)
+/// stands for: the character's own names, limb names with a side (`LeftUpLeg`, `l_knee`),
+/// and the torso's usual names (`hips`, `spine1`, `spine2`, `chest`, `neck`, `head`).
+pub fn humanoid_role_of_name(name: &str) -> Option<&'static str> {
+    // Numbered spines (Mixamo's Spine, Spine1, Spine2) differ only in the digits, which
+    // the word splitter drops: the top one is the chest, the middle one has no joint here.
+    let raw: String = name
+        .rsplit(':')
+        .next()
+        .unwrap_or(name)
+        .chars()
+        .filter(|c| c.is_alphanumeric())
+        .flat_map(char::to_lowercase)
+        .collect();
+    match raw.as_str() {
+        "spine2" | "spine02" | "spine3" | "spine03" => return Some("chest"),
+        "spine1" | "spine01" => return None,
+        _ => {}
+    }
+    let (side, core) = side_and_core(name);
+    if let Some(side) = side {
+        return limb_role(&core).map(|f| f(side).character_name());
+    }
+    Some(match core.as_str() {
+        "pelvis" | "hips" | "hip" | "root" => "pelvis",
+        "spine" | "abdomen" | "waist" | "lowerback" => "spine",
+        "chest" | "upperchest" | "thorax" | "upperback" => "chest",
+        "neck" | "neck1" => "neck",
+        "head" => "head",
+        _ => return None,
+    })
+}
+
 // ---------------------------------------------------------------------------------------
 // Poses
 

@@ -4,6 +4,7 @@
 pub mod bvh;
 pub mod error;
 pub mod face;
+pub mod fit;
 pub mod format;
 pub mod gltf_motion;
 pub mod motion;
@@ -726,7 +727,7 @@ pub fn vec3_tuple(v: Vec3) -> (f32, f32, f32) {
 
 /// Moves a mesh's vertices by its scene transform; refuses one that carries a vertex out
 /// of the world's range.
-fn place_mesh(tri: &mut TriMesh, t: &format::MeshTransform) -> Result<(), String> {
+pub(crate) fn place_mesh(tri: &mut TriMesh, t: &format::MeshTransform) -> Result<(), String> {
     let a = t.matrix();
     for (k, p) in tri.positions.iter_mut().enumerate() {
         let q = a.transform_point3(*p);
