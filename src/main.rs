@@ -814,9 +814,10 @@ fn fit(
         ))?;
     }
     out(format!(
-        "{:.1}% of the skin's vertices lie within 1 cm of the ellipsoids; {} lie more than 3 mm inside one",
+        "{:.1}% of the skin's vertices lie within 1 cm of the ellipsoids; {} lie more than {} mm inside one",
         f.within_1cm * 100.0,
-        f.inside
+        f.inside,
+        drape::rig::fit::INSIDE_TOLERANCE_M * 1000.0
     ))?;
     out(format!(
         "wrote {}: view it with `drape {}`",

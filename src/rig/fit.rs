@@ -162,16 +162,24 @@ pub struct BodyFit {
     pub segment: Vec<u32>,
     /// Share of the vertices within 1 cm of the union of the ellipsoids.
     pub within_1cm: f32,
-    /// Vertices more than 3 mm inside some ellipsoid (skin the field would push out at load).
+    /// Vertices deeper than [`INSIDE_TOLERANCE_M`] inside some ellipsoid (skin the field
+    /// would push out at load).
     pub inside: usize,
 }
 
 /// How deep (metres) a skin vertex may lie inside a fitted ellipsoid: the triangles between
 /// vertices are flat, so a vertex a few millimetres in is noise, not a bulge.
-const INSIDE_TOLERANCE_M: f32 = 0.003;
+pub const INSIDE_TOLERANCE_M: f32 = 0.002;
 /// Share of a bone's vertices that may lie deeper than [`INSIDE_TOLERANCE_M`]: concave creases
 /// (the armpit, the back of the knee) would otherwise shrink a whole limb's ellipsoid.
-const INSIDE_SHARE: f32 = 0.01;
+const INSIDE_SHARE: f32 = 0.005;
+
+/// Mean distance (share of the height) from a ring's centre to its vertices beyond which a
+/// ring of the arm has reached the torso.
+const ARM_RING_MAX: f32 = 0.055;
+
+/// A ring this many times wider than the median of the arm's rings so far is the armpit's.
+const ARM_RING_GROWTH: f32 = 1.3;
 
 // ---------------------------------------------------------------------------------------
 // Cross sections.
@@ -433,6 +441,7 @@ pub fn place_joints(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<Joints
     let shoulder_y = at(0.81);
     let shoulder_z = torso_z(shoulder_y, pelvis_z);
     let mut fingers = [Vec3::ZERO; 2];
+    let adj = adjacency(positions.len(), triangles);
     for (k, (s, side)) in [(LEFT, 1.0f32), (RIGHT, -1.0)].into_iter().enumerate() {
         let tip = positions
             .iter()
@@ -446,15 +455,47 @@ pub fn place_joints(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<Joints
                 reach,
             });
         }
-        let shoulder = Vec3::new(mid + side * chest_hw, shoulder_y, shoulder_z);
-        let axis = tip - shoulder;
-        let centred = |frac: f32| -> Vec3 {
-            let p = shoulder + axis * frac;
-            section_centroid(positions, p, axis.normalize(), 0.015 * h, 0.07 * h).unwrap_or(p)
+        // Up the arm along the surface: the centres of rings of equal distance from the
+        // fingertip follow the arm however it is held, until a ring spreads over the torso.
+        let tip_index = positions.iter().position(|p| *p == tip).unwrap_or_default();
+        let rings = arm_centreline(positions, triangles, &adj, tip_index, h);
+        let (shoulder, elbow, wrist) = if rings.len() >= 6 {
+            let line: Vec<Vec3> = rings.iter().map(|r| r.0).collect();
+            let mut len = vec![0.0f32; line.len()];
+            for i in (0..line.len() - 1).rev() {
+                len[i] = len[i + 1] + line[i].distance(line[i + 1]);
+            }
+            // `len[i]`: the path from ring i up to the shoulder (the last ring).
+            let total = len[0];
+            let at_len = |target: f32| -> Vec3 {
+                for i in 0..line.len() - 1 {
+                    if len[i] >= target && len[i + 1] <= target {
+                        let span = (len[i] - len[i + 1]).max(1e-9);
+                        return line[i + 1].lerp(line[i], (target - len[i + 1]) / span);
+                    }
+                }
+                line[0]
+            };
+            // The wrist is the arm's thinnest ring between the hand and the forearm (15–50%
+            // of the way up from the fingertip); the elbow divides the rest as a forearm
+            // and an upper arm do (0.146 : 0.186 of the height, Drillis and Contini).
+            let wrist = (0..line.len())
+                .filter(|&i| (0.5..=0.85).contains(&(len[i] / total.max(1e-9))))
+                .min_by(|&a, &b| rings[a].1.total_cmp(&rings[b].1))
+                .map_or(total * 0.755, |i| len[i]);
+            (line[line.len() - 1], at_len(wrist * 0.56), at_len(wrist))
+        } else {
+            let shoulder = Vec3::new(mid + side * chest_hw, shoulder_y, shoulder_z);
+            let axis = tip - shoulder;
+            let centred = |frac: f32| -> Vec3 {
+                let p = shoulder + axis * frac;
+                section_centroid(positions, p, axis.normalize(), 0.015 * h, 0.07 * h).unwrap_or(p)
+            };
+            (shoulder, centred(0.423), centred(0.755))
         };
         positions_out[s] = shoulder;
-        positions_out[s + 1] = centred(0.423);
-        positions_out[s + 2] = centred(0.755);
+        positions_out[s + 1] = elbow;
+        positions_out[s + 2] = wrist;
         fingers[k] = tip;
     }
     for (k, (s, side)) in [(LEFT, 1.0f32), (RIGHT, -1.0)].into_iter().enumerate() {
@@ -480,6 +521,121 @@ pub fn place_joints(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<Joints
             toes,
         },
     })
+}
+
+/// Centres of the rings of vertices at equal distance along the surface (1% of the height
+/// apart) from vertex `tip`, the tip first, for as long as they stay limb-sized: the arm's
+/// centre line from the fingertip to the shoulder.
+fn arm_centreline(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    adj: &(Vec<u32>, Vec<u32>),
+    tip: usize,
+    h: f32,
+) -> Vec<(Vec3, f32)> {
+    use std::cmp::Reverse;
+    let (start, nbr) = adj;
+    let n = positions.len();
+    let limit = 0.6 * h;
+    let mut dist = vec![f32::INFINITY; n];
+    let mut heap = std::collections::BinaryHeap::new();
+    dist[tip] = 0.0;
+    heap.push(Reverse((0u32, tip as u32)));
+    while let Some(Reverse((d, v))) = heap.pop() {
+        let (d, v) = (f32::from_bits(d), v as usize);
+        if d > dist[v] || d > limit {
+            continue;
+        }
+        for &w in &nbr[start[v] as usize..start[v + 1] as usize] {
+            let w = w as usize;
+            let nd = d + positions[v].distance(positions[w]);
+            if nd < dist[w] {
+                dist[w] = nd;
+                // Non-negative floats order as their bits do.
+                heap.push(Reverse((nd.to_bits(), w as u32)));
+            }
+        }
+    }
+    // The rings are measured over the surface, not the vertices: points spread over each
+    // triangle by area, with the distance interpolated, so that a coarse forearm of a few
+    // long triangles and a dense hand weigh as their skin does.
+    let step = 0.01 * h;
+    let bins = (limit / step) as usize + 1;
+    let mut samples: Vec<(Vec3, f32, f32)> = Vec::new();
+    for t in triangles {
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        let [da, db, dc] = t.map(|i| dist[i as usize]);
+        if da.min(db).min(dc) > limit {
+            continue;
+        }
+        let longest = a.distance(b).max(b.distance(c)).max(c.distance(a));
+        let m = ((longest / step).ceil() as usize).clamp(1, 64);
+        let area = 0.5 * (b - a).cross(c - a).length() / (m * m) as f32;
+        for i in 0..m {
+            for j in 0..m - i {
+                for flip in [false, true] {
+                    if flip && i + j + 1 >= m {
+                        continue;
+                    }
+                    let (u, v) = if flip {
+                        (
+                            (i as f32 + 2.0 / 3.0) / m as f32,
+                            (j as f32 + 2.0 / 3.0) / m as f32,
+                        )
+                    } else {
+                        (
+                            (i as f32 + 1.0 / 3.0) / m as f32,
+                            (j as f32 + 1.0 / 3.0) / m as f32,
+                        )
+                    };
+                    let w = 1.0 - u - v;
+                    samples.push((a * w + b * u + c * v, da * w + db * u + dc * v, area));
+                }
+            }
+        }
+    }
+    let mut sum = vec![Vec3::ZERO; bins];
+    let mut weight = vec![0.0f32; bins];
+    for &(p, d, w) in &samples {
+        if d <= limit {
+            let b = ((d / step) as usize).min(bins - 1);
+            sum[b] += p * w;
+            weight[b] += w;
+        }
+    }
+    let centre: Vec<Option<Vec3>> = sum
+        .iter()
+        .zip(&weight)
+        .map(|(s, &w)| (w > 0.0).then(|| *s / w))
+        .collect();
+    let mut spread = vec![0.0f32; bins];
+    for &(p, d, w) in &samples {
+        if d <= limit {
+            let b = ((d / step) as usize).min(bins - 1);
+            if let Some(c) = centre[b] {
+                spread[b] += p.distance(c) * w / weight[b];
+            }
+        }
+    }
+    let mut out = Vec::new();
+    let mut arm: Vec<f32> = Vec::new();
+    for b in 0..bins {
+        let Some(c) = centre[b] else {
+            continue;
+        };
+        // Past the hand, a ring clearly wider than the arm's rings so far has reached the
+        // armpit and spreads over the torso.
+        if b as f32 * step > 0.15 * h {
+            arm.push(spread[b]);
+            let mut sorted = arm.clone();
+            let base = percentile(&mut sorted, 0.5);
+            if arm.len() > 3 && spread[b] > ARM_RING_GROWTH * base || spread[b] > ARM_RING_MAX * h {
+                break;
+            }
+        }
+        out.push((c, spread[b]));
+    }
+    out
 }
 
 fn side_name(side: f32) -> &'static str {
@@ -785,6 +941,13 @@ fn within_chain(chain: &[usize], bones: &[Bone; 17], p: Vec3) -> usize {
         let normal = ((parent.b - parent.a).normalize_or(Vec3::Y)
             + (child.b - child.a).normalize_or(Vec3::Y))
         .normalize_or(Vec3::Y);
+        // The jaw hangs in front of and below the head's joint: the head's plane leans
+        // forward by 45° so that the chin is the head's and the throat the neck's.
+        let normal = if pair[1] == HEAD {
+            (normal + Vec3::Z).normalize_or(Vec3::Y)
+        } else {
+            normal
+        };
         if (p - child.a).dot(normal) > 0.0 {
             bone = pair[1];
         } else {
@@ -803,8 +966,10 @@ fn percentile(v: &mut [f32], q: f32) -> f32 {
     *x
 }
 
-/// Which cells of a grid over the body lie inside it, from the parity of crossings along X
-/// rows; a row with an odd count (a hole in the mesh) is left unknown and counts as inside.
+/// Which cells of a grid over the body lie inside it. Each axis casts a line through every
+/// row of cells and fills between pairs of crossings; a cell is inside when two of the three
+/// axes say so, so that a line grazing a surface along its length (an arm held out along X)
+/// or a row through a hole in the mesh (an odd count, filled whole) cannot decide alone.
 struct InsideGrid {
     origin: Vec3,
     cell: f32,
@@ -835,59 +1000,76 @@ impl InsideGrid {
         // The body's bounds are at most 2.5 m tall (checked) and a few metres wide, so the
         // grid is bounded; the cap keeps a degenerate sliver from asking for more.
         let dims = [
-            (size.x.ceil() as usize).clamp(1, 2048),
-            (size.y.ceil() as usize).clamp(1, 2048),
-            (size.z.ceil() as usize).clamp(1, 2048),
+            (size.x.ceil() as usize).clamp(1, 1024),
+            (size.y.ceil() as usize).clamp(1, 1024),
+            (size.z.ceil() as usize).clamp(1, 1024),
         ];
-        let mut hits: Vec<(u32, f32)> = Vec::new();
-        for t in triangles {
-            let [a, b, c] = t.map(|i| positions[i as usize]);
-            let (ylo, yhi) = (a.y.min(b.y).min(c.y), a.y.max(b.y).max(c.y));
-            let (zlo, zhi) = (a.z.min(b.z).min(c.z), a.z.max(b.z).max(c.z));
-            let row =
-                |v: f32, o: f32, n: usize| (((v - o) / cell - 0.5).max(0.0) as usize).min(n - 1);
-            let (j0, j1) = (row(ylo, origin.y, dims[1]), row(yhi, origin.y, dims[1]) + 1);
-            let (k0, k1) = (row(zlo, origin.z, dims[2]), row(zhi, origin.z, dims[2]) + 1);
-            for k in k0..=k1.min(dims[2] - 1) {
-                for j in j0..=j1.min(dims[1] - 1) {
-                    let y = origin.y + (j as f32 + 0.5) * cell;
-                    let z = origin.z + (k as f32 + 0.5) * cell;
-                    if let Some(x) = ray_x(a, b, c, y, z) {
-                        hits.push(((j + dims[1] * k) as u32, x));
-                    }
-                }
-            }
-        }
-        hits.sort_unstable_by(|p, q| p.0.cmp(&q.0).then(p.1.total_cmp(&q.1)));
-        let rows = dims[1] * dims[2];
-        let mut inside = vec![false; dims[0] * rows];
-        let mut start = 0;
-        while start < hits.len() {
-            let r = hits[start].0;
-            let end = start + hits[start..].iter().take_while(|h| h.0 == r).count();
-            let xs = &hits[start..end];
-            let base = dims[0] * r as usize;
-            if xs.len() % 2 == 1 {
-                inside[base..base + dims[0]].fill(true);
-            } else {
-                for pair in xs.chunks(2) {
-                    let i0 = ((pair[0].1 - origin.x) / cell - 0.5).ceil().max(0.0) as usize;
-                    let i1 = ((pair[1].1 - origin.x) / cell - 0.5).floor();
-                    if i1 >= 0.0 {
-                        let i1 = (i1 as usize).min(dims[0] - 1);
-                        if i0 <= i1 {
-                            inside[base + i0..=base + i1].fill(true);
+        let mut votes = vec![0u8; dims[0] * dims[1] * dims[2]];
+        for axis in 0..3 {
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            let stride = |k: usize| match k {
+                0 => 1,
+                1 => dims[0],
+                _ => dims[0] * dims[1],
+            };
+            let mut hits: Vec<(u32, f32)> = Vec::new();
+            let row = |x: f32, k: usize| {
+                (((x - origin[k]) / cell - 0.5).max(0.0) as usize).min(dims[k] - 1)
+            };
+            for t in triangles {
+                let [a, b, c] = t.map(|i| positions[i as usize]);
+                let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+                for jv in row(lo[v], v)..=(row(hi[v], v) + 1).min(dims[v] - 1) {
+                    for ju in row(lo[u], u)..=(row(hi[u], u) + 1).min(dims[u] - 1) {
+                        let pu = origin[u] + (ju as f32 + 0.5) * cell;
+                        let pv = origin[v] + (jv as f32 + 0.5) * cell;
+                        let along = |p: Vec3| Vec3::new(p[u], p[v], p[axis]);
+                        if let Some(x) = ray_cross(along(a), along(b), along(c), pu, pv) {
+                            hits.push(((ju + dims[u] * jv) as u32, x));
                         }
                     }
                 }
             }
-            start = end;
+            hits.sort_unstable_by(|p, q| p.0.cmp(&q.0).then(p.1.total_cmp(&q.1)));
+            let mut start = 0;
+            while start < hits.len() {
+                let r = hits[start].0 as usize;
+                let end = start
+                    + hits[start..]
+                        .iter()
+                        .take_while(|h| h.0 as usize == r)
+                        .count();
+                let xs = &hits[start..end];
+                let (ju, jv) = (r % dims[u], r / dims[u]);
+                let base = ju * stride(u) + jv * stride(v);
+                let n = dims[axis];
+                let mut fill = |i0: usize, i1: usize| {
+                    for i in i0..=i1 {
+                        votes[base + i * stride(axis)] += 1;
+                    }
+                };
+                if xs.len() % 2 == 1 {
+                    fill(0, n - 1);
+                } else {
+                    for pair in xs.chunks(2) {
+                        let i0 = ((pair[0].1 - origin[axis]) / cell - 0.5).ceil().max(0.0) as usize;
+                        let i1 = ((pair[1].1 - origin[axis]) / cell - 0.5).floor();
+                        if i1 >= 0.0 {
+                            let i1 = (i1 as usize).min(n - 1);
+                            if i0 <= i1 {
+                                fill(i0, i1);
+                            }
+                        }
+                    }
+                }
+                start = end;
+            }
         }
         Self {
             origin,
             cell,
             dims,
-            inside,
+            inside: votes.into_iter().map(|v| v >= 2).collect(),
         }
     }
 
@@ -908,15 +1090,12 @@ impl InsideGrid {
     }
 }
 
-/// Where the line through (y, z) along X crosses a triangle, if it does (half-open edges, so
-/// a line through a shared edge counts once).
-fn ray_x(a: Vec3, b: Vec3, c: Vec3, y: f32, z: f32) -> Option<f32> {
-    let (a2, b2, c2) = (
-        Vec2::new(a.y, a.z),
-        Vec2::new(b.y, b.z),
-        Vec2::new(c.y, c.z),
-    );
-    let p = Vec2::new(y, z);
+/// Where the line through (u, v) along the third coordinate crosses a triangle given as
+/// (u, v, along) points, if it does (half-open edges, so a line through a shared edge
+/// counts once).
+fn ray_cross(a: Vec3, b: Vec3, c: Vec3, u: f32, v: f32) -> Option<f32> {
+    let (a2, b2, c2) = (a.truncate(), b.truncate(), c.truncate());
+    let p = Vec2::new(u, v);
     let area = (b2 - a2).perp_dot(c2 - a2);
     if area.abs() < 1e-14 {
         return None;
@@ -924,7 +1103,7 @@ fn ray_x(a: Vec3, b: Vec3, c: Vec3, y: f32, z: f32) -> Option<f32> {
     let w0 = (b2 - p).perp_dot(c2 - p) / area;
     let w1 = (c2 - p).perp_dot(a2 - p) / area;
     let w2 = 1.0 - w0 - w1;
-    (w0 >= 0.0 && w1 >= 0.0 && w2 > 0.0).then_some(w0 * a.x + w1 * b.x + w2 * c.x)
+    (w0 >= 0.0 && w1 >= 0.0 && w2 > 0.0).then_some(w0 * a.z + w1 * b.z + w2 * c.z)
 }
 
 /// Points spread evenly over the unit sphere (a Fibonacci lattice).
@@ -1001,7 +1180,7 @@ impl Skin<'_> {
         // Test a point a little inside the surface: the grid is a few millimetres coarse.
         let inset = (0.5 * self.grid.cell).max(INSIDE_TOLERANCE_M);
         let mut out = 0usize;
-        let limit = self.sphere.len() * 3 / 100;
+        let limit = self.sphere.len() * 2 / 100;
         for u in &self.sphere {
             let normal = (frame * (*u / radii)).normalize_or(Vec3::Y);
             let p = Vec3::from(e.center) + frame * (*u * radii) - normal * inset;
@@ -1023,7 +1202,7 @@ impl Skin<'_> {
 fn fit_ellipsoid(skin: &Skin, fit: &[u32], center: Vec3, frame: Mat3, shape: Vec3) -> Ellipsoid {
     let positions = skin.positions;
     let rotation = Quat::from_mat3(&frame).normalize();
-    let allowed = ((fit.len() as f32 * INSIDE_SHARE) as usize).max(1);
+    let allowed = (fit.len() as f32 * INSIDE_SHARE) as usize;
     let cap = shape * 1.3;
     let reach = cap.max_element() * 1.2 + INSIDE_TOLERANCE_M;
     let mut near: Vec<u32> = Vec::new();
@@ -1078,7 +1257,7 @@ fn fit_ellipsoid(skin: &Skin, fit: &[u32], center: Vec3, frame: Mat3, shape: Vec
         let mut best: Option<(Vec3, Vec3, f32)> = None;
         for axis in 0..3 {
             for sign in [1.0f32, -1.0] {
-                let moved = c + frame.col(axis) * (sign * 0.1 * radii[axis]);
+                let moved = c + frame.col(axis) * (sign * (0.1 * radii[axis]).max(0.002));
                 if let Some(r) = grow(moved, radii * 0.8) {
                     let s = score(moved, r);
                     if s < best.map_or(now * 0.99, |b| b.2) {
@@ -1180,12 +1359,30 @@ pub fn fit_body(
             .map(|&i| frame.transpose() * (positions[i as usize] - b.a))
             .collect();
         let mut ys: Vec<f32> = local.iter().map(|q| q.y).collect();
-        let (lo, hi) = (percentile(&mut ys, 0.02), percentile(&mut ys, 0.98));
+        let (mut lo, mut hi) = (percentile(&mut ys, 0.02), percentile(&mut ys, 0.98));
+        // A bone between two joints spans them, so that neighbouring ellipsoids meet at the
+        // joint (a sparse mesh may have few vertices near either end).
+        let bone_len = (b.b - b.a).length();
+        if !matches!(
+            JOINTS[j].0,
+            "head" | "hand_l" | "hand_r" | "foot_l" | "foot_r"
+        ) {
+            lo = lo.min(0.05 * bone_len);
+            hi = hi.max(0.95 * bone_len);
+        }
         // Mid-range, not the mean: meshes are denser at the face and hands than elsewhere.
         let mut xs: Vec<f32> = local.iter().map(|q| q.x).collect();
         let mut zs: Vec<f32> = local.iter().map(|q| q.z).collect();
-        let cx = 0.5 * (percentile(&mut xs, 0.03) + percentile(&mut xs, 0.97));
-        let cz = 0.5 * (percentile(&mut zs, 0.03) + percentile(&mut zs, 0.97));
+        // A limb's joints are centred in it, so its bone runs down the middle; the torso's
+        // joints sit on the midline, which a belly or buttocks can leave off-centre.
+        let (cx, cz) = if central {
+            (
+                0.5 * (percentile(&mut xs, 0.03) + percentile(&mut xs, 0.97)),
+                0.5 * (percentile(&mut zs, 0.03) + percentile(&mut zs, 0.97)),
+            )
+        } else {
+            (0.0, 0.0)
+        };
         let mut xs: Vec<f32> = local.iter().map(|q| (q.x - cx).abs()).collect();
         let mut zs: Vec<f32> = local.iter().map(|q| (q.z - cz).abs()).collect();
         let shape = Vec3::new(

@@ -1,0 +1,734 @@
+//! `drape fit`: the skeleton and its ellipsoids fitted to a real body (a MakeHuman mesh made
+//! outside Drape), the same body with its arms raised to a T-pose, joints from a file (JSON or
+//! BVH), the scene it writes, and bad input.
+
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use drape::rig::fit::{self, JOINTS};
+use drape::scene::fit::{fit_body_file, parse_joint_centres, FitOutcome, FitRequest};
+use drape::scene::{self, FsSource, MeshTransform, Units};
+use glam::{Quat, Vec3};
+
+const DRAPE: &str = env!("CARGO_BIN_EXE_drape");
+
+fn fixture() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/realdata/mh_body_1229.obj")
+}
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("drape-fit-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn fit_file(body: &Path, skeleton: Option<&Path>, transform: MeshTransform) -> FitOutcome {
+    fit_body_file(
+        &FsSource,
+        &FitRequest {
+            body,
+            skeleton,
+            transform,
+        },
+    )
+    .unwrap()
+}
+
+fn j(name: &str) -> usize {
+    fit::joint_index(name).unwrap()
+}
+
+fn mirror(p: Vec3) -> Vec3 {
+    Vec3::new(-p.x, p.y, p.z)
+}
+
+/// The body as OBJ text with its vertices moved by `f`.
+fn obj_with(f: impl Fn(usize, Vec3) -> Vec3) -> String {
+    let text = std::fs::read_to_string(fixture()).unwrap();
+    let m = scene::obj::parse_obj(&fixture(), &text).unwrap();
+    let mut out = String::new();
+    for (i, p) in m.positions.iter().enumerate() {
+        let q = f(i, *p);
+        out += &format!("v {} {} {}\n", q.x, q.y, q.z);
+    }
+    for t in &m.triangles {
+        out += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    out
+}
+
+#[test]
+fn joints_of_the_real_body_stand_where_a_body_has_them() {
+    let o = fit_file(&fixture(), None, MeshTransform::default());
+    let f = &o.fit;
+    assert!(f.placed.iter().all(|&p| p));
+    let p = &f.joints.positions;
+    // Stood on the floor at the origin: the file is centred on its middle, 0.817 m up.
+    assert!(
+        (o.transform.translation.y - 0.8167).abs() < 1e-3,
+        "{:?}",
+        o.transform
+    );
+    let h = f.joints.tips.head.y;
+    assert!((1.60..1.70).contains(&h), "height {h}");
+    let at = |name: &str| p[j(name)].y / h;
+    // Heights as shares of the body's (Drillis and Contini's tables give 0.53, 0.285, 0.039,
+    // 0.818 for hip, knee, ankle and shoulder; the bounds allow for a real body's build).
+    for (name, lo, hi) in [
+        ("thigh_l", 0.48, 0.56),
+        ("calf_l", 0.25, 0.31),
+        ("foot_l", 0.03, 0.07),
+        ("pelvis", 0.51, 0.60),
+        ("chest", 0.66, 0.76),
+        ("neck", 0.80, 0.88),
+        ("head", 0.87, 0.94),
+        ("upperarm_l", 0.76, 0.84),
+    ] {
+        assert!(
+            (lo..hi).contains(&at(name)),
+            "{name} at {:.3} of the height",
+            at(name)
+        );
+    }
+    // The mesh is symmetric, and so is the skeleton, to the millimetre.
+    for (l, r) in JOINTS
+        .iter()
+        .map(|j| j.0)
+        .filter(|n| n.ends_with("_l"))
+        .map(|n| {
+            let r = n.replace("_l", "_r");
+            (j(n), j(&r))
+        })
+    {
+        assert!(
+            p[l].distance(mirror(p[r])) < 1e-3,
+            "{} vs {}",
+            JOINTS[l].0,
+            JOINTS[r].0
+        );
+        assert!(p[l].x > 0.05, "{} is on the left (+X)", JOINTS[l].0);
+    }
+    for c in ["pelvis", "spine", "chest", "neck", "head"] {
+        assert!(p[j(c)].x.abs() < 1e-3, "{c} on the midline");
+    }
+    // Arm: shoulder, elbow, wrist and fingertip go out and down the A-pose arm in order,
+    // with a forearm shorter than the upper arm.
+    let (sh, el, wr) = (p[j("upperarm_l")], p[j("forearm_l")], p[j("hand_l")]);
+    let tip = f.joints.tips.fingers[0];
+    assert!(sh.x < el.x && el.x < wr.x && wr.x < tip.x);
+    assert!(sh.y > el.y && el.y > wr.y && wr.y > tip.y);
+    let (upper, fore) = (sh.distance(el), el.distance(wr));
+    assert!((0.17..0.32).contains(&upper), "upper arm {upper}");
+    assert!(
+        (0.15..0.27).contains(&fore) && fore < upper,
+        "forearm {fore}"
+    );
+    // Leg: the knee between hip and ankle, the thigh a little longer than the shin.
+    let (hip, knee, ankle) = (p[j("thigh_l")], p[j("calf_l")], p[j("foot_l")]);
+    let (thigh, shin) = (hip.distance(knee), knee.distance(ankle));
+    assert!(
+        (0.35..0.48).contains(&thigh) && (0.33..0.46).contains(&shin),
+        "{thigh} {shin}"
+    );
+    // Toes ahead of the ankle.
+    assert!(f.joints.tips.toes[0].z > ankle.z + 0.08);
+}
+
+#[test]
+fn ellipsoids_lie_inside_the_skin_and_follow_it() {
+    let o = fit_file(&fixture(), None, MeshTransform::default());
+    let f = &o.fit;
+    assert_eq!(f.ellipsoids.len(), 19);
+    let text = std::fs::read_to_string(fixture()).unwrap();
+    let mut m = scene::obj::parse_obj(&fixture(), &text).unwrap();
+    for v in &mut m.positions {
+        *v += o.transform.translation;
+    }
+    // Every vertex outside every ellipsoid, but for a few in creases within tolerance.
+    let deep = m
+        .positions
+        .iter()
+        .filter(|v| {
+            f.ellipsoids
+                .iter()
+                .map(|e| e.ellipsoid.exact_distance((**v).into()))
+                .fold(f32::INFINITY, f32::min)
+                < -fit::INSIDE_TOLERANCE_M
+        })
+        .count();
+    assert!(
+        deep <= m.positions.len() / 100,
+        "{deep} vertices inside an ellipsoid"
+    );
+    assert_eq!(deep, f.inside);
+    for e in &f.ellipsoids {
+        assert!(e.ellipsoid.is_valid());
+        assert!(
+            e.ellipsoid.radii.min_element() > 0.008,
+            "{} collapsed: {:?}",
+            e.name,
+            e.ellipsoid.radii
+        );
+        assert!(e.vertices > 0);
+        // Limbs and torso follow their skin to a few centimetres on average.
+        let bound = if e.name.starts_with("hand") || e.name.starts_with("foot") || e.name == "head"
+        {
+            0.06
+        } else {
+            0.035
+        };
+        assert!(e.mean_m < bound, "{}: mean {} m", e.name, e.mean_m);
+        assert!(e.max_m >= e.mean_m);
+        // Each is carried by its own bone's joint (shoulders by the chest).
+        let carrier = if e.name.starts_with("shoulder") {
+            "chest"
+        } else {
+            e.name.as_str()
+        };
+        assert_eq!(JOINTS[e.joint].0, carrier);
+    }
+    // The report's share, recomputed.
+    let near = m
+        .positions
+        .iter()
+        .filter(|v| {
+            f.ellipsoids
+                .iter()
+                .map(|e| e.ellipsoid.exact_distance((**v).into()))
+                .fold(f32::INFINITY, f32::min)
+                .abs()
+                <= 0.01
+        })
+        .count();
+    assert!((near as f32 / m.positions.len() as f32 - f.within_1cm).abs() < 1e-6);
+    assert!(f.within_1cm > 0.22, "{}", f.within_1cm);
+    // The body's own segments: hands and feet are the parts the skin's map leaves geometric.
+    let map = drape::scene::fit::skin_map(f);
+    let geometric: usize = map
+        .runs
+        .iter()
+        .filter(|r| r.0 == drape::sim::Behaviour::Geometric)
+        .map(|r| r.1)
+        .sum();
+    let ends = f
+        .segment
+        .iter()
+        .filter(|&&b| ["hand_l", "hand_r", "foot_l", "foot_r"].contains(&JOINTS[b as usize].0))
+        .count();
+    assert_eq!(geometric, ends);
+    assert!(ends > 200 && ends < 600, "{ends}");
+}
+
+/// The same body with each arm turned about its shoulder to lie along ±X.
+fn t_posed(o: &FitOutcome) -> String {
+    let f = &o.fit;
+    let t = o.transform.translation;
+    obj_with(|i, p| {
+        let b = f.segment[i] as usize;
+        for (k, s) in [(0usize, j("upperarm_l")), (1, j("upperarm_r"))] {
+            if (s..=s + 2).contains(&b) {
+                let sh = f.joints.positions[s];
+                let tip = f.joints.tips.fingers[k];
+                let side = if k == 0 { 1.0 } else { -1.0 };
+                let q = Quat::from_rotation_arc((tip - sh).normalize(), Vec3::X * side);
+                return sh + q * (p + t - sh) - t;
+            }
+        }
+        p
+    })
+}
+
+#[test]
+fn a_t_pose_gives_the_same_skeleton_as_an_a_pose() {
+    let a = fit_file(&fixture(), None, MeshTransform::default());
+    let dir = tmp("tpose");
+    let body = dir.join("t.obj");
+    std::fs::write(&body, t_posed(&a)).unwrap();
+    let t = fit_file(&body, None, MeshTransform::default());
+    // In the file's coordinates: the arms' new bounds move the centring in Z.
+    let pa = a.fit.joints.positions.map(|p| p - a.transform.translation);
+    let pt = t.fit.joints.positions.map(|p| p - t.transform.translation);
+    // Torso and legs do not move.
+    for n in ["pelvis", "spine", "thigh_l", "calf_l", "foot_r", "chest"] {
+        assert!(
+            pa[j(n)].distance(pt[j(n)]) < 0.01,
+            "{n}: {} vs {}",
+            pa[j(n)],
+            pt[j(n)]
+        );
+    }
+    // The arm bones keep their lengths within 2 cm.
+    for (x, y) in [
+        ("upperarm_l", "forearm_l"),
+        ("forearm_l", "hand_l"),
+        ("upperarm_r", "forearm_r"),
+    ] {
+        let la = pa[j(x)].distance(pa[j(y)]);
+        let lt = pt[j(x)].distance(pt[j(y)]);
+        assert!((la - lt).abs() < 0.02, "{x}–{y}: {la} vs {lt}");
+    }
+    // And the T-pose arm lies along X.
+    let arm = (pt[j("hand_l")] - pt[j("upperarm_l")]).normalize();
+    assert!(arm.x > 0.97, "{arm}");
+    for e in &t.fit.ellipsoids {
+        assert!(
+            e.ellipsoid.radii.min_element() > 0.008,
+            "{} collapsed",
+            e.name
+        );
+    }
+}
+
+#[test]
+fn units_and_up_axis_are_undone_before_fitting() {
+    let a = fit_file(&fixture(), None, MeshTransform::default());
+    let dir = tmp("units");
+    // Centimetres, Z up: (x, y, z) m → (100x, -100z, 100y) cm.
+    let body = dir.join("cmz.obj");
+    std::fs::write(&body, obj_with(|_, p| Vec3::new(p.x, -p.z, p.y) * 100.0)).unwrap();
+    let b = fit_file(
+        &body,
+        None,
+        MeshTransform {
+            units: Units::Centimetres,
+            up: drape::rig::UpAxis::Z,
+            ..Default::default()
+        },
+    );
+    for k in 0..JOINTS.len() {
+        let (pa, pb) = (a.fit.joints.positions[k], b.fit.joints.positions[k]);
+        assert!(pa.distance(pb) < 2e-3, "{}: {pa} vs {pb}", JOINTS[k].0);
+    }
+    // Without them the body is 165 m tall, which is refused with the likely cause.
+    let e = fit_body_file(
+        &FsSource,
+        &FitRequest {
+            body: &body,
+            skeleton: None,
+            transform: MeshTransform::default(),
+        },
+    )
+    .unwrap_err();
+    assert_eq!(e.path, body);
+    assert!(
+        e.message
+            .contains("expected a standing body 0.5 to 2.5 m tall"),
+        "{e}"
+    );
+    assert!(e.message.contains("centimetres"), "{e}");
+}
+
+#[test]
+fn joints_from_a_file_are_used_as_given() {
+    let a = fit_file(&fixture(), None, MeshTransform::default());
+    let t = a.transform.translation;
+    let dir = tmp("json");
+    // Joint centres in the body file's coordinates, as a rig tool writes them, with a
+    // Mixamo-style name for the left thigh and one joint the character lacks.
+    let mut entries = Vec::new();
+    for (k, (name, _)) in JOINTS.iter().enumerate() {
+        let p = a.fit.joints.positions[k] - t + Vec3::new(0.0, 0.0, 0.01);
+        let name = if *name == "thigh_l" {
+            "mixamorig:LeftUpLeg"
+        } else {
+            name
+        };
+        entries.push(format!("  \"{name}\": [{}, {}, {}]", p.x, p.y, p.z));
+    }
+    entries.push("  \"LeftToeBase\": [0.1, -0.8, 0.15]".into());
+    let text = format!("{{\n{}\n}}\n", entries.join(",\n"));
+    let file = dir.join("joints.json");
+    std::fs::write(&file, &text).unwrap();
+    let o = fit_file(&fixture(), Some(&file), MeshTransform::default());
+    assert!(o.fit.placed.iter().all(|&p| !p));
+    for k in 0..JOINTS.len() {
+        let want = a.fit.joints.positions[k] + Vec3::new(0.0, 0.0, 0.01);
+        assert!(
+            o.fit.joints.positions[k].distance(want) < 1e-5,
+            "{}",
+            JOINTS[k].0
+        );
+    }
+    // The ignored joint is named, at its line and column.
+    assert_eq!(o.warnings.len(), 1);
+    let w = &o.warnings[0];
+    assert_eq!((w.line, w.col), (Some(19), Some(3)));
+    assert!(
+        w.message
+            .contains("`LeftToeBase` is none of the character's joints"),
+        "{w}"
+    );
+    assert!(o
+        .skeleton_note
+        .as_deref()
+        .unwrap()
+        .starts_with("17 of 17 joints from"));
+
+    // A partial file: the rest are placed from the mesh.
+    let part = dir.join("part.json");
+    let knee = a.fit.joints.positions[j("calf_l")] - t + Vec3::new(0.0, 0.02, 0.0);
+    std::fs::write(
+        &part,
+        format!(
+            "{{\"joints\": {{\"l_knee\": [{}, {}, {}]}}}}",
+            knee.x, knee.y, knee.z
+        ),
+    )
+    .unwrap();
+    let o = fit_file(&fixture(), Some(&part), MeshTransform::default());
+    assert_eq!(o.fit.placed.iter().filter(|&&p| !p).count(), 1);
+    assert!(!o.fit.placed[j("calf_l")]);
+    assert!(o.fit.joints.positions[j("calf_l")].distance(knee + t) < 1e-5);
+    assert!(
+        o.fit.joints.positions[j("calf_r")].distance(a.fit.joints.positions[j("calf_r")]) < 1e-5
+    );
+}
+
+#[test]
+fn bad_joint_files_are_refused_at_their_line_and_column() {
+    let p = Path::new("joints.json");
+    let e = parse_joint_centres(p, "{\n  \"pelvis\": [0, 1, 0],\n  \"head\" [0, 1.6, 0]\n}")
+        .unwrap_err();
+    assert_eq!((e.line, e.col), (Some(3), Some(10)));
+    assert!(
+        e.message
+            .contains("expected a JSON object of joint name → [x, y, z]"),
+        "{e}"
+    );
+    let e = parse_joint_centres(
+        p,
+        "{\n  \"pelvis\": [0, 1, 0],\n  \"head\": [0, \"up\", 0]\n}",
+    )
+    .unwrap_err();
+    assert_eq!((e.line, e.col), (Some(3), Some(3)));
+    assert!(
+        e.message
+            .contains("joint `head`: expected [x, y, z], three numbers within ±10000"),
+        "{e}"
+    );
+    let e = parse_joint_centres(p, "{\"pelvis\": [0, 1e30, 0]}").unwrap_err();
+    assert!(e.message.contains("three numbers within ±10000"), "{e}");
+    let e = parse_joint_centres(p, "{\"Hips\": [0, 1, 0],\n\"pelvis\": [0, 1, 0]}").unwrap_err();
+    assert_eq!((e.line, e.col), (Some(2), Some(1)));
+    assert!(
+        e.message
+            .contains("`Hips` and `pelvis` both stand for the character's `pelvis`"),
+        "{e}"
+    );
+    let e = parse_joint_centres(p, "[[0, 1, 0]]").unwrap_err();
+    assert_eq!((e.line, e.col), (Some(1), Some(1)));
+    let e = parse_joint_centres(p, "{\"tail\": [0, 1, 0]}").unwrap_err();
+    assert!(e.message.contains("no joint the character has"), "{e}");
+    // Names as rigs write them.
+    let (got, w) = parse_joint_centres(
+        p,
+        "{\"mixamorig:Hips\": [0,1,0], \"Spine2\": [0,1.3,0], \"Spine1\": [0,1.2,0], \"RightForeArm\": [-0.4,1.2,0], \"Bip01 L Calf\": [0.1,0.5,0]}",
+    )
+    .unwrap();
+    let mut names: Vec<&str> = got.iter().map(|g| JOINTS[g.0].0).collect();
+    names.sort_unstable();
+    assert_eq!(names, ["calf_l", "chest", "forearm_r", "pelvis"]);
+    assert_eq!(w.len(), 1, "Spine1 has no joint here");
+    // Joints that coincide with their parents cannot be bones.
+    let dir = tmp("coincide");
+    let file = dir.join("j.json");
+    std::fs::write(&file, "{\"thigh_l\": [0, 0.1, 0], \"calf_l\": [0, 0.1, 0]}").unwrap();
+    let e = fit_body_file(
+        &FsSource,
+        &FitRequest {
+            body: &fixture(),
+            skeleton: Some(&file),
+            transform: MeshTransform::default(),
+        },
+    )
+    .unwrap_err();
+    assert_eq!(e.path, file);
+    assert!(e.message.contains("joint `calf_l`"), "{e}");
+    assert!(
+        e.message.contains("coincides with its parent `thigh_l`"),
+        "{e}"
+    );
+}
+
+/// A BVH whose rest pose puts the character's joints at `p` (metres, scene space) in
+/// centimetres, Z up, 2 m to one side, with Mixamo-style names.
+fn bvh_of(p: &[Vec3; 17]) -> String {
+    let names = [
+        "Hips",
+        "Spine",
+        "Spine2",
+        "Neck",
+        "Head",
+        "LeftArm",
+        "LeftForeArm",
+        "LeftHand",
+        "LeftUpLeg",
+        "LeftLeg",
+        "LeftFoot",
+        "RightArm",
+        "RightForeArm",
+        "RightHand",
+        "RightUpLeg",
+        "RightLeg",
+        "RightFoot",
+    ];
+    let to_file = |v: Vec3| Vec3::new(v.x, -v.z, v.y) * 100.0;
+    let mut out = String::from("HIERARCHY\n");
+    fn write(
+        out: &mut String,
+        k: usize,
+        depth: usize,
+        p: &[Vec3; 17],
+        names: &[&str; 17],
+        to_file: &dyn Fn(Vec3) -> Vec3,
+    ) {
+        let pad = "  ".repeat(depth);
+        let parent = JOINTS[k].1.and_then(fit::joint_index);
+        let off = match parent {
+            Some(q) => to_file(p[k] - p[q]),
+            None => to_file(p[k]) + Vec3::new(200.0, 0.0, 0.0),
+        };
+        let kind = if parent.is_none() { "ROOT" } else { "JOINT" };
+        out.push_str(&format!(
+            "{pad}{kind} {}\n{pad}{{\n{pad}  OFFSET {} {} {}\n",
+            names[k], off.x, off.y, off.z
+        ));
+        if parent.is_none() {
+            out.push_str(&format!(
+                "{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+            ));
+        } else {
+            out.push_str(&format!(
+                "{pad}  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+            ));
+        }
+        let children: Vec<usize> = (0..17)
+            .filter(|&c| JOINTS[c].1 == Some(JOINTS[k].0))
+            .collect();
+        if children.is_empty() {
+            out.push_str(&format!(
+                "{pad}  End Site\n{pad}  {{\n{pad}    OFFSET 0 0 5\n{pad}  }}\n"
+            ));
+        }
+        for c in children {
+            write(out, c, depth + 1, p, names, to_file);
+        }
+        out.push_str(&format!("{pad}}}\n"));
+    }
+    write(&mut out, 0, 0, p, &names, &to_file);
+    out.push_str("MOTION\nFrames: 1\nFrame Time: 0.0333333\n");
+    let zeros = vec!["0"; 6 + 16 * 3];
+    out.push_str(&zeros.join(" "));
+    out.push('\n');
+    out
+}
+
+#[test]
+fn a_bvh_rest_pose_is_scaled_and_moved_onto_the_body() {
+    let a = fit_file(&fixture(), None, MeshTransform::default());
+    let dir = tmp("bvh");
+    // The mesh's own joints, written as a rig in centimetres, Z up, 2 m away: recovered.
+    let file = dir.join("rig.bvh");
+    std::fs::write(&file, bvh_of(&a.fit.joints.positions)).unwrap();
+    let o = fit_file(&fixture(), Some(&file), MeshTransform::default());
+    assert!(o.fit.placed.iter().all(|&x| !x));
+    for k in 0..17 {
+        let (got, want) = (o.fit.joints.positions[k], a.fit.joints.positions[k]);
+        assert!(
+            got.distance(want) < 1e-3,
+            "{}: {got} vs {want}",
+            JOINTS[k].0
+        );
+    }
+    let note = o.skeleton_note.unwrap();
+    assert!(
+        note.contains("17 of 17 joints from the rest pose of"),
+        "{note}"
+    );
+    assert!(note.contains("(× 0.0100)"), "centimetres: {note}");
+    // The user's rig puts the knees 3 cm lower than the cross sections do: the fit keeps
+    // that (the similarity spreads a little of it over the other joints).
+    let mut p = a.fit.joints.positions;
+    for k in [j("calf_l"), j("calf_r")] {
+        p[k].y -= 0.03;
+    }
+    std::fs::write(&file, bvh_of(&p)).unwrap();
+    let o = fit_file(&fixture(), Some(&file), MeshTransform::default());
+    for k in 0..17 {
+        let d = o.fit.joints.positions[k].distance(p[k]);
+        assert!(
+            d < 0.012,
+            "{}: {} vs {} ({d})",
+            JOINTS[k].0,
+            o.fit.joints.positions[k],
+            p[k]
+        );
+    }
+    let drop = a.fit.joints.positions[j("calf_l")].y - o.fit.joints.positions[j("calf_l")].y;
+    assert!((0.022..0.032).contains(&drop), "{drop}");
+}
+
+#[test]
+fn the_written_scene_plays_the_body_without_tearing() {
+    let dir = tmp("scene");
+    let out = Command::new(DRAPE)
+        .args(["fit"])
+        .arg(fixture())
+        .args(["--out"])
+        .arg(&dir)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let joints = json["joints"].as_object().unwrap();
+    assert_eq!(joints.len(), 17);
+    let knee: Vec<f64> = joints["calf_l"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!((0.40..0.52).contains(&knee[1]), "{knee:?}");
+    assert_eq!(json["ellipsoids"].as_array().unwrap().len(), 19);
+    assert_eq!(json["placed_from_mesh"].as_array().unwrap().len(), 17);
+    let share = json["share_within_1cm"].as_f64().unwrap();
+    assert!(share > 0.2 && share <= 1.0);
+    for f in ["skeleton.ron", "skin.map.ron", "walk.ron", "scene.ron"] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+    // The scene loads with no warning (the skin lies on its skeleton), and an hour's first
+    // ten seconds hold: the skin stretches no more than the bound.
+    let mut s = scene::load_scene(&FsSource, &dir.join("scene.ron")).unwrap();
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    let report = drape::soak::soak(
+        &mut s.world,
+        "fitted",
+        &drape::soak::SoakOptions {
+            frames: 600,
+            window: 600,
+        },
+        |_| {},
+    );
+    let skin = report.mesh("skin").unwrap();
+    assert_eq!(skin.nonfinite, 0);
+    assert!(skin.max_stretch < 1.35, "{}", skin.max_stretch);
+    assert!(skin.max_penetration_m < 0.001, "{}", skin.max_penetration_m);
+
+    // A second run does not overwrite what is there.
+    let again = Command::new(DRAPE)
+        .arg("fit")
+        .arg(fixture())
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(again.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        err.contains("already exist: expected an empty output folder (or --force"),
+        "{err}"
+    );
+    let forced = Command::new(DRAPE)
+        .arg("fit")
+        .arg(fixture())
+        .arg("--out")
+        .arg(&dir)
+        .arg("--force")
+        .output()
+        .unwrap();
+    assert!(forced.status.success());
+    let text = String::from_utf8_lossy(&forced.stdout);
+    assert!(
+        text.contains("joints: placed from the mesh's cross sections"),
+        "{text}"
+    );
+    assert!(
+        text.contains("of the skin's vertices lie within 1 cm of the ellipsoids"),
+        "{text}"
+    );
+}
+
+#[test]
+fn bodies_that_cannot_be_fitted_say_why() {
+    let dir = tmp("bad");
+    // Arms hanging against the body: no T- or A-pose.
+    let a = fit_file(&fixture(), None, MeshTransform::default());
+    let f = &a.fit;
+    let t = a.transform.translation;
+    let down = obj_with(|i, p| {
+        let b = f.segment[i] as usize;
+        for (k, s) in [(0usize, j("upperarm_l")), (1, j("upperarm_r"))] {
+            if (s..=s + 2).contains(&b) {
+                let sh = f.joints.positions[s];
+                let tip = f.joints.tips.fingers[k];
+                let q = Quat::from_rotation_arc((tip - sh).normalize(), -Vec3::Y);
+                return sh + q * (p + t - sh) - t;
+            }
+        }
+        p
+    });
+    let body = dir.join("down.obj");
+    std::fs::write(&body, down).unwrap();
+    let e = fit_body_file(
+        &FsSource,
+        &FitRequest {
+            body: &body,
+            skeleton: None,
+            transform: MeshTransform::default(),
+        },
+    )
+    .unwrap_err();
+    assert!(e.message.contains("hand reaches only"), "{e}");
+    assert!(
+        e.message
+            .contains("expected the arms away from the body in a T- or A-pose"),
+        "{e}"
+    );
+    // A tiny mesh, and a file that is not an OBJ.
+    let tiny = dir.join("tiny.obj");
+    std::fs::write(&tiny, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let e = fit_body_file(
+        &FsSource,
+        &FitRequest {
+            body: &tiny,
+            skeleton: None,
+            transform: MeshTransform::default(),
+        },
+    )
+    .unwrap_err();
+    assert!(
+        e.message
+            .contains("the mesh has 3 vertices and 1 triangles"),
+        "{e}"
+    );
+    let e = fit_body_file(
+        &FsSource,
+        &FitRequest {
+            body: Path::new("body.fbx"),
+            skeleton: None,
+            transform: MeshTransform::default(),
+        },
+    )
+    .unwrap_err();
+    assert!(
+        e.message
+            .contains("`.fbx` bodies are not read: expected an OBJ body mesh (.obj)"),
+        "{e}"
+    );
+    // A missing file is named.
+    let out = Command::new(DRAPE)
+        .args(["fit", "no/such/body.obj", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/body.obj"));
+}
