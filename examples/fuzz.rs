@@ -19,7 +19,7 @@
 //! | `--seconds N` | stop after N seconds (default 60 when `--execs` is not given) |
 //! | `--execs N` | stop after N executions, seeds included |
 //! | `--seed S` | PRNG seed (default 1) |
-//! | `--target NAME[,NAME…]` | only these targets (repeatable): `scene`, `scene_deps`, `skeleton`, `clip`, `behaviour_map`, `obj`, `face`, `track`, `fap`, `bvh`, `gltf` |
+//! | `--target NAME[,NAME…]` | only these targets (repeatable): `scene`, `scene_deps`, `skeleton`, `clip`, `behaviour_map`, `obj`, `face`, `track`, `fap`, `bvh`, `gltf`, `joints` |
 //! | `--corpus DIR` | extra seeds (named like `tests/fuzz/`), and where kept inputs are written |
 //! | `--crashes DIR` | where failing inputs are saved (default `target/fuzz-crashes/`); the first input of each error without a line number goes to `DIR/noline/` (not a failure) |
 //! | `--timeout-ms N` | deadline per input in the worker's CPU time (default 1000; wall time is capped at 30×); a missed deadline is retried once in a fresh worker with 4× the time before it counts as a hang |
@@ -91,9 +91,10 @@ enum Target {
     Fap,
     Bvh,
     Gltf,
+    Joints,
 }
 
-const TARGETS: [Target; 11] = [
+const TARGETS: [Target; 12] = [
     Target::Scene,
     Target::SceneDeps,
     Target::Skeleton,
@@ -105,6 +106,7 @@ const TARGETS: [Target; 11] = [
     Target::Fap,
     Target::Bvh,
     Target::Gltf,
+    Target::Joints,
 ];
 
 /// Where a mutated scene goes: beside the shipped scenes, so their relative paths resolve.
@@ -117,6 +119,10 @@ const MAP_SLOT: &str = "fuzz/behaviour.map.ron";
 const FACE_SLOT: &str = "assets/face/face.ron";
 const SKELETON: &str = "assets/characters/default/skeleton.ron";
 const TRACK: &str = "assets/face/hello.track.csv";
+/// Where a joint-centre file (`drape fit --skeleton`) is read from.
+const JOINTS_SLOT: &str = "fuzz/joints.json";
+/// The real body `drape fit` is tried on, under the project root.
+const REAL_BODY: &str = "tests/fixtures/realdata/mh_body_1229.obj";
 /// Where a glTF input is read from (a `.glb` is told by its magic, not its name).
 const GLTF_SLOT: &str = "fuzz/motion.gltf";
 
@@ -134,6 +140,7 @@ impl Target {
             Target::Fap => "fap",
             Target::Bvh => "bvh",
             Target::Gltf => "gltf",
+            Target::Joints => "joints",
         }
     }
 
@@ -153,6 +160,7 @@ impl Target {
             Target::Fap => "fap",
             Target::Bvh => "bvh",
             Target::Gltf => "gltf",
+            Target::Joints => "json",
             _ => "ron",
         }
     }
@@ -193,6 +201,7 @@ impl Target {
             Target::Fap => ("", "fuzz/sequence.fap"),
             Target::Bvh => ("", "fuzz/motion.bvh"),
             Target::Gltf => ("", GLTF_SLOT),
+            Target::Joints => ("", JOINTS_SLOT),
         }
     }
 
@@ -744,6 +753,8 @@ struct Env {
     track: drape::face::Track,
     /// (OBJ path, vertex count) of every shipped mesh.
     vertices: Vec<(String, usize)>,
+    /// A real body (a MakeHuman mesh) as its file has it, for fitting with joint files.
+    real_body: drape::geometry::TriMesh,
     steps: u32,
 }
 
@@ -798,6 +809,10 @@ impl Env {
             .read(tp)
             .and_then(|t| scene::face::parse_track(tp, &t, 60.0))
             .map_err(|e| e.to_string())?;
+        let rp = root.join(REAL_BODY);
+        let real_body = std::fs::read_to_string(&rp)
+            .map_err(|e| format!("{}: {e}", rp.display()))
+            .and_then(|t| scene::obj::parse_obj(&rp, &t).map_err(|e| e.to_string()))?;
         Ok(Self {
             base,
             skeleton,
@@ -805,6 +820,7 @@ impl Env {
             face,
             track,
             vertices,
+            real_body,
             steps,
         })
     }
@@ -913,12 +929,29 @@ fn run_input(
         Target::Obj => {
             let text = src.read(&slot)?;
             let m = scene::obj::parse_obj(&slot, &text)?;
+            // `drape fit` on it: a refusal is an outcome, a panic or a hang a finding.
+            let fit = fit_summary_of(drape::rig::fit::fit_body(&m.positions, &m.triangles, &[]));
             Ok(format!(
-                "v={} t={} groups={} uv={}",
+                "v={} t={} groups={} uv={} {fit}",
                 bucket(m.positions.len()),
                 bucket(m.triangles.len()),
                 bucket(m.groups.len()),
                 !m.uvs.is_empty()
+            ))
+        }
+        Target::Joints => {
+            let text = src.read(&slot)?;
+            let (joints, warnings) = scene::fit::parse_joint_centres(&slot, &text)?;
+            let b = &env.real_body;
+            let fit = fit_summary_of(drape::rig::fit::fit_body(
+                &b.positions,
+                &b.triangles,
+                &joints,
+            ));
+            Ok(format!(
+                "joints={} warnings={} {fit}",
+                bucket(joints.len()),
+                bucket(warnings.len())
             ))
         }
         Target::Face => {
@@ -979,6 +1012,22 @@ fn run_input(
                 ),
                 warnings.len()
             ))
+        }
+    }
+}
+
+/// How a fit ended, for the fuzzer's outcome signature; a non-finite ellipsoid is a finding.
+fn fit_summary_of(r: Result<drape::rig::fit::BodyFit, drape::rig::fit::FitError>) -> String {
+    match r {
+        Ok(f) => {
+            if f.ellipsoids.iter().any(|e| !e.ellipsoid.is_valid()) {
+                panic!("fit_body returned an invalid ellipsoid");
+            }
+            format!("fit={}", bucket(f.ellipsoids.len()))
+        }
+        Err(e) => {
+            let msg = e.to_string();
+            format!("fit_refused={}", msg.split(':').next().unwrap_or("").len())
         }
     }
 }
@@ -1984,6 +2033,48 @@ fn gltf_seeds() -> Vec<Input> {
     ]
 }
 
+/// Joint-centre seeds: the real body's joints as a rig tool names them, one file flat and one
+/// under `"joints"` with a few joints only.
+fn joints_seeds() -> Vec<Input> {
+    let seed = |text: &str, origin: &str| Input {
+        target: Target::Joints,
+        scene: String::new(),
+        slot: JOINTS_SLOT.to_string(),
+        data: text.as_bytes().to_vec(),
+        origin: origin.to_string(),
+        ok: false,
+    };
+    vec![
+        seed(JOINTS_SEED, "JOINTS_SEED"),
+        seed(
+            "{\"joints\": {\"mixamorig:LeftUpLeg\": [0.11, 0.04, 0.03], \"RightLeg\": [-0.15, -0.35, 0.03], \"Spine2\": [0.0, 0.37, 0.06], \"LeftToeBase\": [0.2, -0.8, 0.15]}}\n",
+            "joints (partial, rig names)",
+        ),
+    ]
+}
+
+/// The real body's joints (the file's coordinates, metres), as `drape fit` places them.
+const JOINTS_SEED: &str = r#"{
+  "pelvis": [0.0, 0.095, 0.023],
+  "spine": [0.0, 0.198, 0.052],
+  "chest": [0.0, 0.368, 0.062],
+  "neck": [0.0, 0.581, 0.009],
+  "head": [0.0, 0.690, 0.027],
+  "upperarm_l": [0.202, 0.483, 0.013],
+  "forearm_l": [0.326, 0.338, 0.042],
+  "hand_l": [0.409, 0.258, 0.148],
+  "thigh_l": [0.115, 0.046, 0.030],
+  "calf_l": [0.152, -0.348, 0.026],
+  "foot_l": [0.220, -0.742, 0.001],
+  "upperarm_r": [-0.202, 0.483, 0.013],
+  "forearm_r": [-0.326, 0.338, 0.042],
+  "hand_r": [-0.409, 0.258, 0.148],
+  "thigh_r": [-0.115, 0.046, 0.030],
+  "calf_r": [-0.152, -0.348, 0.026],
+  "foot_r": [-0.220, -0.742, 0.001]
+}
+"#;
+
 /// Seeds from a folder named like `tests/fuzz/` (notes and other files are skipped).
 fn folder_seeds(dir: &Path) -> Vec<Input> {
     let Ok(rd) = std::fs::read_dir(dir) else {
@@ -2086,6 +2177,7 @@ fn fuzz(args: &Args) -> Result<i32, String> {
     let mut seeds = shipped_seeds(&args.root)?;
     seeds.extend(bvh_seeds(&args.root));
     seeds.extend(gltf_seeds());
+    seeds.extend(joints_seeds());
     seeds.extend(folder_seeds(&args.root.join("tests/fuzz")));
     if let Some(dir) = &args.corpus {
         seeds.extend(folder_seeds(dir));

@@ -11,6 +11,7 @@
 //! | `map_*.ron` | `load_behaviour_map` for the blouse (456 vertices) |
 //! | `obj_*.obj` | `parse_obj` |
 //! | `bvh_*.bvh` | `parse_bvh` |
+//! | `joints_*.json` | `parse_joint_centres` (`drape fit --skeleton`) |
 //! | `gltf_*.gltf`, `gltf_*.glb` | `load_gltf_motion` (first animation, no other files); a `.glb` error need not have a line |
 //! | `face_*.ron` | in place of `assets/face/face.ron`, through `load_scene` of the talking-head scene (so the face is also fitted) |
 //! | `fap_*.fap`, `track_*.csv` | the talking-head scene's `fap` or `track`, through `load_scene` |
@@ -179,6 +180,9 @@ fn case_for(path: &Path) -> Result<Case, String> {
         }
         "obj" => text_case(&name, bytes, |p, t| scene::obj::parse_obj(p, t).map(|_| ())),
         "bvh" => text_case(&name, bytes, |p, t| scene::bvh::parse_bvh(p, t).map(|_| ())),
+        "joints" => text_case(&name, bytes, |p, t| {
+            scene::fit::parse_joint_centres(p, t).map(|_| ())
+        }),
         "gltf" => {
             use scene::gltf_motion::{load_gltf_motion, AnimationChoice};
             let slot = normalize(&Path::new("tests/fuzz").join(&name));

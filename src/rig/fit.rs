@@ -181,6 +181,13 @@ const ARM_RING_MAX: f32 = 0.055;
 /// A ring this many times wider than the median of the arm's rings so far is the armpit's.
 const ARM_RING_GROWTH: f32 = 1.3;
 
+/// The most cells the inside grid may have.
+const GRID_CELLS: f32 = 16e6;
+/// The most triangle–row tests building the inside grid may take.
+const GRID_WORK: f64 = 4e7;
+/// The most vertices the ellipsoid fit tests against (a finer mesh is sampled evenly).
+const FIT_VERTICES: usize = 50_000;
+
 // ---------------------------------------------------------------------------------------
 // Cross sections.
 
@@ -561,6 +568,16 @@ fn arm_centreline(
     // long triangles and a dense hand weigh as their skin does.
     let step = 0.01 * h;
     let bins = (limit / step) as usize + 1;
+    // Samples a ring apart, or sparser where that would be more than a million of them.
+    let area: f32 = triangles
+        .iter()
+        .filter(|t| t.iter().any(|&i| dist[i as usize] <= limit))
+        .map(|t| {
+            let [a, b, c] = t.map(|i| positions[i as usize]);
+            0.5 * (b - a).cross(c - a).length()
+        })
+        .sum();
+    let spacing = step.max((area / 1e6).sqrt());
     let mut samples: Vec<(Vec3, f32, f32)> = Vec::new();
     for t in triangles {
         let [a, b, c] = t.map(|i| positions[i as usize]);
@@ -569,7 +586,7 @@ fn arm_centreline(
             continue;
         }
         let longest = a.distance(b).max(b.distance(c)).max(c.distance(a));
-        let m = ((longest / step).ceil() as usize).clamp(1, 64);
+        let m = ((longest / spacing).ceil() as usize).clamp(1, 64);
         let area = 0.5 * (b - a).cross(c - a).length() / (m * m) as f32;
         for i in 0..m {
             for j in 0..m - i {
@@ -980,29 +997,41 @@ struct InsideGrid {
 
 impl InsideGrid {
     fn new(positions: &[Vec3], triangles: &[[u32; 3]], height: f32) -> Self {
-        let cell = (height / 400.0).max(0.002);
         let (lo, hi) = positions.iter().fold(
             (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
             |(lo, hi), p| (lo.min(*p), hi.max(*p)),
         );
+        let extent = (hi - lo).max(Vec3::splat(1e-3));
+        // A few millimetres for a body; coarser for bounds or triangles that would ask for
+        // more than GRID_CELLS cells or GRID_WORK row crossings (a hostile file).
+        let mut cell = (height / 400.0)
+            .max(0.002)
+            .max((extent.x * extent.y * extent.z / GRID_CELLS).cbrt())
+            .max(extent.max_element() / 1000.0);
+        loop {
+            let mut work = 0.0f64;
+            for t in triangles {
+                let [a, b, c] = t.map(|i| positions[i as usize]);
+                let span = (a.max(b).max(c) - a.min(b).min(c)) / cell + 2.0;
+                work += (span.x * span.y + span.y * span.z + span.z * span.x) as f64;
+            }
+            if work <= GRID_WORK {
+                break;
+            }
+            cell *= 1.5;
+        }
         // Symmetric about the bounds' centre in X, so a symmetric body's sides fit alike.
-        let half_x = ((0.5 * (hi.x - lo.x)) / cell).ceil() + 2.0;
+        let half_x = ((0.5 * extent.x) / cell).ceil() + 2.0;
         let origin = Vec3::new(
             0.5 * (lo.x + hi.x) - half_x * cell,
             lo.y - 2.0 * cell,
             lo.z - 2.0 * cell,
         );
-        let size = Vec3::new(
-            2.0 * half_x,
-            (hi.y - lo.y) / cell + 4.0,
-            (hi.z - lo.z) / cell + 4.0,
-        );
-        // The body's bounds are at most 2.5 m tall (checked) and a few metres wide, so the
-        // grid is bounded; the cap keeps a degenerate sliver from asking for more.
+        let size = Vec3::new(2.0 * half_x, extent.y / cell + 4.0, extent.z / cell + 4.0);
         let dims = [
-            (size.x.ceil() as usize).clamp(1, 1024),
-            (size.y.ceil() as usize).clamp(1, 1024),
-            (size.z.ceil() as usize).clamp(1, 1024),
+            (size.x.ceil() as usize).clamp(1, 1100),
+            (size.y.ceil() as usize).clamp(1, 1100),
+            (size.z.ceil() as usize).clamp(1, 1100),
         ];
         let mut votes = vec![0u8; dims[0] * dims[1] * dims[2]];
         for axis in 0..3 {
@@ -1123,6 +1152,8 @@ fn sphere_points() -> Vec<Vec3> {
 /// What an ellipsoid must respect to lie inside the skin.
 struct Skin<'a> {
     positions: &'a [Vec3],
+    /// The vertices the constraints test: all, or an even sample of a very fine mesh.
+    sample: Vec<u32>,
     grid: InsideGrid,
     sphere: Vec<Vec3>,
 }
@@ -1132,9 +1163,9 @@ impl Skin<'_> {
     /// one inside the body farthest from any vertex; `center` if none is inside.
     fn deepest(&self, center: Vec3, frame: Mat3, shape: Vec3, reach: f32) -> Vec3 {
         let near: Vec<Vec3> = self
-            .positions
+            .sample
             .iter()
-            .copied()
+            .map(|&i| self.positions[i as usize])
             .filter(|p| p.distance(center) < 2.0 * reach)
             .collect();
         let mut best = (f32::NEG_INFINITY, center);
@@ -1202,14 +1233,22 @@ impl Skin<'_> {
 fn fit_ellipsoid(skin: &Skin, fit: &[u32], center: Vec3, frame: Mat3, shape: Vec3) -> Ellipsoid {
     let positions = skin.positions;
     let rotation = Quat::from_mat3(&frame).normalize();
-    let allowed = (fit.len() as f32 * INSIDE_SHARE) as usize;
+    // Allowed in proportion to the vertices tested, which may be a sample.
+    let allowed = (fit.len() as f32 * INSIDE_SHARE * skin.sample.len() as f32
+        / positions.len().max(1) as f32) as usize;
+    let stride = fit.len().div_ceil(FIT_VERTICES / 10).max(1);
+    let fit: Vec<u32> = fit.iter().copied().step_by(stride).collect();
+    let fit = fit.as_slice();
     let cap = shape * 1.3;
     let reach = cap.max_element() * 1.2 + INSIDE_TOLERANCE_M;
     let mut near: Vec<u32> = Vec::new();
     let mut grow = |c: Vec3, start: Vec3| -> Option<Vec3> {
         near.clear();
         near.extend(
-            (0..positions.len() as u32).filter(|&i| positions[i as usize].distance(c) < reach),
+            skin.sample
+                .iter()
+                .copied()
+                .filter(|&i| positions[i as usize].distance(c) < reach),
         );
         let mut radii = start.min(cap);
         if !skin.holds(&Ellipsoid::new(c, rotation, radii), &near, allowed) {
@@ -1330,6 +1369,9 @@ pub fn fit_body(
 
     let skin = Skin {
         positions,
+        sample: (0..positions.len() as u32)
+            .step_by(positions.len().div_ceil(FIT_VERTICES).max(1))
+            .collect(),
         grid: InsideGrid::new(positions, triangles, h),
         sphere: sphere_points(),
     };

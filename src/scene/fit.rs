@@ -214,8 +214,10 @@ pub fn parse_joint_centres(
         out.push((j, p));
     }
     if out.is_empty() {
-        return Err(LoadError::file(
+        return Err(LoadError::near(
             path,
+            text,
+            "{",
             format!(
                 "no joint the character has: expected some of {}",
                 JOINTS.map(|j| j.0).join(", ")
