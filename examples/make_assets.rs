@@ -905,6 +905,7 @@ fn mesh_desc(
         kind,
         obj: obj.into(),
         behaviour,
+        preset: None,
         groups: Vec::new(),
         behaviour_map: None,
         painted: None,

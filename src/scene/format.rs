@@ -100,6 +100,10 @@ pub struct MeshDesc {
     pub obj: String,
     /// Behaviour of every vertex not overridden below.
     pub behaviour: Behaviour,
+    /// A garment's kind, whose starting behaviour map (from where each vertex sits on the
+    /// body) replaces `behaviour`; groups, a map file and painting still override it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<crate::sim::GarmentPreset>,
     /// Behaviour per OBJ group (`g name`), overriding `behaviour`.
     #[serde(default)]
     pub groups: Vec<(String, Behaviour)>,

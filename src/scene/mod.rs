@@ -163,7 +163,7 @@ pub fn load_scene_with(
             ));
         }
         files.push(obj_path);
-        let behaviour = mesh_behaviour(src, &path, &text, m, &tri, &mut files)?;
+        let behaviour = mesh_behaviour(src, &path, &text, m, &tri, &body, &mut files)?;
         let mut joints = Vec::new();
         for j in &m.bind_joints {
             match body.skeleton.find(j) {
@@ -459,9 +459,31 @@ fn mesh_behaviour(
     scene_text: &str,
     m: &MeshDesc,
     tri: &TriMesh,
+    body: &Body,
     files: &mut Vec<PathBuf>,
 ) -> Result<Vec<Behaviour>, LoadError> {
-    let mut map = vec![m.behaviour; tri.positions.len()];
+    let mut map = match m.preset {
+        Some(preset) if m.kind == MeshKind::Garment => {
+            crate::sim::preset_behaviour(preset, &tri.positions, body)
+        }
+        Some(_) => {
+            let quoted = format!("\"{}\"", m.name);
+            let (line, col) = scene_text
+                .find(&quoted)
+                .and_then(|b| Some(b + error::field_offset(&scene_text[b..], "preset")?))
+                .map_or((1, 1), |o| error::position(scene_text, o));
+            return Err(LoadError::at(
+                scene_path,
+                line,
+                Some(col),
+                format!(
+                    "mesh `{}` is a skin: a preset is for garments (Pants, Shirt, Skirt, Dress)",
+                    m.name
+                ),
+            ));
+        }
+        None => vec![m.behaviour; tri.positions.len()],
+    };
     for (group, b) in &m.groups {
         let Some(verts) = tri.group_vertices(group) else {
             let known: Vec<&str> = tri.groups.iter().map(|(n, _)| n.as_str()).collect();

@@ -4,6 +4,7 @@ pub mod cache;
 pub mod layers;
 pub mod mesh;
 pub mod params;
+pub mod preset;
 pub mod step;
 pub mod world;
 
@@ -12,4 +13,5 @@ pub use mesh::{BindOptions, ParticleMesh};
 pub use params::{
     Behaviour, DistanceMode, Forces, Integrator, MeshParams, ProjectionMode, SolverParams, Wind,
 };
+pub use preset::{preset_behaviour, GarmentPreset};
 pub use world::{AttachedFace, FrameStats, StageTimes, World};
