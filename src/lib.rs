@@ -5,6 +5,7 @@
 //! projected out of the ellipsoids (Rudomin and Castillo's hybrid method).
 
 pub mod dump;
+pub mod export;
 pub mod face;
 pub mod geometry;
 pub mod gpu;

@@ -102,6 +102,28 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         motion: Option<PathBuf>,
     },
+    /// Simulate a scene and write its meshes out, frame by frame, for Blender, Maya or 3ds
+    /// Max: PC2 point caches (with each mesh's OBJ), an OBJ sequence, or one glTF file.
+    Export {
+        /// Scene file (the built-in default scene when none is given).
+        scene: Option<PathBuf>,
+        /// Frames to export, from the first.
+        #[arg(long, value_name = "N", value_parser = frames, conflicts_with = "range")]
+        frames: Option<u64>,
+        /// Frames A to B (1-based, inclusive): the run is simulated from frame 1.
+        #[arg(long, value_name = "A..B", value_parser = frame_range)]
+        range: Option<(u64, u64)>,
+        /// Output folder (created when missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// What to write.
+        #[arg(long, value_enum, default_value = "pc2")]
+        format: FormatArg,
+        /// Play this motion file (BVH, glTF, or a Drape clip) on the scene's character
+        /// instead of the scene's own clip, with the import options at their defaults.
+        #[arg(long, value_name = "FILE")]
+        motion: Option<PathBuf>,
+    },
     /// Fit the skeleton and its ellipsoids to a body mesh: writes OUT/skeleton.ron,
     /// skin.map.ron, walk.ron and scene.ron (a scene that plays the body), and reports how
     /// closely the ellipsoids follow the skin.
@@ -143,6 +165,17 @@ enum Command {
         /// The shell.
         shell: clap_complete::Shell,
     },
+}
+
+/// An export format on the command line.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum FormatArg {
+    /// MESH.pc2 point caches with MESH.obj.
+    Pc2,
+    /// MESH/frame_0001.obj…
+    Obj,
+    /// animation.gltf + animation.bin (a morph target per frame).
+    Gltf,
 }
 
 /// A length unit on the command line.
@@ -282,6 +315,18 @@ fn frames(v: &str) -> Result<u64, String> {
 }
 
 /// Parses `WIDTHxHEIGHT`.
+/// `A..B`: 1-based frames, A ≤ B.
+fn frame_range(v: &str) -> Result<(u64, u64), String> {
+    let (a, b) = v
+        .split_once("..")
+        .ok_or_else(|| format!("`{v}`: expected A..B, two frame numbers (1..600)"))?;
+    let (a, b) = (frames(a.trim())?, frames(b.trim())?);
+    if a == 0 || a > b {
+        return Err(format!("`{v}`: expected 1 ≤ A ≤ B"));
+    }
+    Ok((a, b))
+}
+
 fn size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once('x')
@@ -370,6 +415,19 @@ fn run(cli: Cli) -> Result<()> {
             json,
             motion,
         } => soak(scene.as_deref(), motion.as_deref(), frames, json),
+        Command::Export {
+            scene,
+            frames,
+            range,
+            out,
+            format,
+            motion,
+        } => export(
+            (scene.as_deref(), motion.as_deref()),
+            range.unwrap_or((1, frames.unwrap_or(60))),
+            &out,
+            format,
+        ),
         Command::Fit {
             body,
             skeleton,
@@ -848,4 +906,46 @@ fn relative_to(from: &Path, to: &Path) -> String {
     }
     // Scene paths are written with forward slashes on every platform.
     rel.to_string_lossy().replace('\\', "/")
+}
+
+/// `drape export`: simulates frames 1..=B and writes A..=B.
+fn export(
+    (scene_path, motion): (Option<&Path>, Option<&Path>),
+    (first, last): (u64, u64),
+    out_dir: &Path,
+    format: FormatArg,
+) -> Result<()> {
+    let count = u32::try_from(last - first + 1).map_err(|_| {
+        bad(format!(
+            "{} frames: expected at most {}",
+            last - first + 1,
+            u32::MAX
+        ))
+    })?;
+    let format = match format {
+        FormatArg::Pc2 => drape::export::ExportFormat::Pc2,
+        FormatArg::Obj => drape::export::ExportFormat::Obj,
+        FormatArg::Gltf => drape::export::ExportFormat::Gltf,
+    };
+    let mut scene = load(scene_path, motion)?;
+    let mut exporter = match drape::export::Exporter::new(&scene, out_dir, format, count, first) {
+        Err(e @ drape::export::ExportError::TooManyFrames { .. }) => {
+            return Err(bad(e.to_string()))
+        }
+        r => r?,
+    };
+    for frame in 1..=last {
+        scene.world.step();
+        if frame >= first {
+            exporter.record(&scene, &scene.world)?;
+        }
+    }
+    let files = exporter.finish()?;
+    eprintln!(
+        "wrote frames {first}..{last} of `{}` ({} files) to {}",
+        scene.file.name,
+        files.len(),
+        out_dir.display()
+    );
+    Ok(())
 }
