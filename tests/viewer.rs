@@ -545,3 +545,51 @@ fn a_bvh_dropped_on_the_viewer_plays_on_the_current_character() {
     assert_eq!(v.doc.scene.motion.as_ref().unwrap().source_frames, 455);
     std::fs::remove_file(&bad).unwrap();
 }
+
+#[test]
+fn the_viewers_export_writes_the_playback_range() {
+    let mut v = drape::ui::state::Viewer::new(drape::view::Document::builtin().unwrap());
+    let dir = std::env::temp_dir().join(format!("drape-viewer-export-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    v.anim_dir = dir.display().to_string();
+    v.playback.start = 2;
+    v.playback.end = 6;
+    v.goto(4);
+    v.export_animation();
+    let status = v.status.as_ref().unwrap();
+    assert!(!status.error, "{}", status.text);
+    assert!(
+        status
+            .text
+            .starts_with("exported frames 2..=6 (6 files) to"),
+        "{}",
+        status.text
+    );
+    assert_eq!(v.doc.scene.world.frame, 4, "back on the frame shown");
+    let b = std::fs::read(dir.join("skin.pc2")).unwrap();
+    let i32_at = |o: usize| i32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+    let f32_at = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+    let points = i32_at(16) as usize;
+    assert_eq!((f32_at(20), i32_at(28)), (2.0, 5));
+    // Sample 3 is frame 5, as a fresh simulation has it.
+    let mut s = drape::scene::load_builtin().unwrap();
+    for _ in 0..5 {
+        s.world.step();
+    }
+    let skin = &s.world.meshes[0];
+    assert_eq!(points, skin.len());
+    let o = 32 + 3 * points * 12;
+    let shift = s.world.origin.as_vec3();
+    for (i, p) in skin.pos.iter().enumerate().step_by(97) {
+        let got = glam::Vec3::new(
+            f32_at(o + i * 12),
+            f32_at(o + i * 12 + 4),
+            f32_at(o + i * 12 + 8),
+        );
+        assert!(
+            got.distance(glam::Vec3::from(*p) + shift) < 1e-5,
+            "vertex {i}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -205,6 +205,28 @@ fn menu(ui: &mut Ui, v: &mut Viewer) {
                 {
                     v.start_recording();
                 }
+                ui.separator();
+                ui.add(egui::TextEdit::singleline(&mut v.anim_dir).desired_width(110.0));
+                use crate::export::ExportFormat;
+                egui::ComboBox::from_id_salt("export_format")
+                    .width(56.0)
+                    .selected_text(match v.anim_format {
+                        ExportFormat::Pc2 => "PC2",
+                        ExportFormat::Obj => "OBJ",
+                        ExportFormat::Gltf => "glTF",
+                    })
+                    .show_ui(ui, |ui| {
+                        ui.selectable_value(&mut v.anim_format, ExportFormat::Pc2, "PC2");
+                        ui.selectable_value(&mut v.anim_format, ExportFormat::Obj, "OBJ");
+                        ui.selectable_value(&mut v.anim_format, ExportFormat::Gltf, "glTF");
+                    });
+                if ui
+                    .button("Export")
+                    .on_hover_text("Write the playback range's meshes for Blender, Maya or 3ds Max, as `drape export` does: PC2 point caches with their OBJ, an OBJ sequence, or glTF morph targets")
+                    .clicked()
+                {
+                    v.export_animation();
+                }
             }
         }
     });

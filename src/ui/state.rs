@@ -137,6 +137,9 @@ pub struct Viewer {
     pub open_path: String,
     pub export_dir: String,
     pub record_dir: String,
+    /// Where Export writes the playback range's meshes, and in which format.
+    pub anim_dir: String,
+    pub anim_format: crate::export::ExportFormat,
     /// The scene was replaced: the renderer must be rebuilt for its meshes.
     pub scene_changed: bool,
     /// A full-window screenshot is wanted at this path.
@@ -191,6 +194,8 @@ impl Viewer {
             open_path: String::new(),
             export_dir: "drape-scene".into(),
             record_dir: "drape-record".into(),
+            anim_dir: "drape-export".into(),
+            anim_format: crate::export::ExportFormat::Pc2,
             scene_changed: true,
             screenshot: None,
             view_px: (1, 1),
@@ -489,6 +494,50 @@ impl Viewer {
                 );
             }
             Err(e) => self.say(format!("cannot record: {e}"), true),
+        }
+    }
+
+    /// Writes the playback range's meshes into `anim_dir` as `anim_format`, as
+    /// `drape export` does, and comes back to the frame shown.
+    pub fn export_animation(&mut self) {
+        let (start, end) = (
+            self.playback.start,
+            self.playback.end.max(self.playback.start),
+        );
+        let shown = self.doc.scene.world.frame;
+        let dir = PathBuf::from(&self.anim_dir);
+        let count = u32::try_from(end - start + 1).unwrap_or(u32::MAX);
+        let result = match crate::export::Exporter::new(
+            &self.doc.scene,
+            &dir,
+            self.anim_format,
+            count,
+            start,
+        ) {
+            Ok(mut exporter) => {
+                let mut result = Ok(());
+                for f in start..=end {
+                    self.goto(f);
+                    result = exporter.record(&self.doc.scene, &self.doc.scene.world);
+                    if result.is_err() {
+                        break;
+                    }
+                }
+                result.and_then(|()| exporter.finish())
+            }
+            Err(e) => Err(e),
+        };
+        self.goto(shown);
+        match result {
+            Ok(files) => self.say(
+                format!(
+                    "exported frames {start}..={end} ({} files) to {}",
+                    files.len(),
+                    dir.display()
+                ),
+                false,
+            ),
+            Err(e) => self.say(format!("export failed: {e}"), true),
         }
     }
 
