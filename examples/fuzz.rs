@@ -973,6 +973,22 @@ fn run_input(
             let sim = drape::face::FaceSim::new(model, env.face.params.clone(), track);
             Ok(fit_summary(&sim))
         }
+        Target::Gltf if data.len() > 4 && body_seed_marker(data) => {
+            // A body (`drape fit` on a glTF file): its meshes and skin, then the fit.
+            let b = scene::gltf_motion::load_gltf_body(&src, &slot, data)?;
+            let fit = fit_summary_of(drape::rig::fit::fit_body(
+                &b.mesh.positions,
+                &b.mesh.triangles,
+                &[],
+            ));
+            Ok(format!(
+                "body v={} t={} joints={} warnings={} {fit}",
+                bucket(b.mesh.positions.len()),
+                bucket(b.mesh.triangles.len()),
+                bucket(b.joint_names.len()),
+                b.warnings.len()
+            ))
+        }
         Target::Gltf => {
             use scene::gltf_motion::{load_gltf_motion, AnimationChoice};
             // The bytes as given; buffer URIs resolve beside the slot among shipped files.
@@ -1014,6 +1030,12 @@ fn run_input(
             ))
         }
     }
+}
+
+/// Whether a glTF input is a body (it has meshes): those go to the body loader, the rest to
+/// the animation loader.
+fn body_seed_marker(data: &[u8]) -> bool {
+    data.windows(9).any(|w| w == b"\"meshes\":")
 }
 
 /// How a fit ended, for the fuzzer's outcome signature; a non-finite ellipsoid is a finding.
@@ -1995,6 +2017,55 @@ fn gltf_seed(uri: Option<&str>) -> (String, Vec<u8>) {
     (json, g.bin)
 }
 
+/// A skinned body for `drape fit`: a box standing 1.7 m tall on two joints, its mesh under
+/// a Z-up `Armature` node, as a rig exporter writes one.
+fn body_seed() -> String {
+    let mut pos = Vec::new();
+    for &(x, y, z) in &[
+        (-0.2f32, -0.1f32, 0.0f32),
+        (0.2, -0.1, 0.0),
+        (0.2, 0.1, 0.0),
+        (-0.2, 0.1, 0.0),
+        (-0.2, -0.1, 1.7),
+        (0.2, -0.1, 1.7),
+        (0.2, 0.1, 1.7),
+        (-0.2, 0.1, 1.7),
+    ] {
+        pos.extend([x, y, z]);
+    }
+    let idx: [u16; 36] = [
+        0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6,
+        3, 0, 4, 3, 4, 7,
+    ];
+    let joints: [u8; 32] = [
+        0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0,
+        0, 0,
+    ];
+    let weights: Vec<f32> = (0..8).flat_map(|_| [1.0f32, 0.0, 0.0, 0.0]).collect();
+    let mut bin: Vec<u8> = pos.iter().flat_map(|f| f.to_le_bytes()).collect();
+    bin.extend(idx.iter().flat_map(|i| i.to_le_bytes()));
+    bin.extend(joints);
+    bin.extend(weights.iter().flat_map(|f| f.to_le_bytes()));
+    format!(
+        "{{\"asset\":{{\"version\":\"2.0\"}},\"nodes\":[\
+{{\"name\":\"Armature\",\"rotation\":[-0.70710677,0,0,0.70710677],\"children\":[1,2]}},\
+{{\"name\":\"Body\",\"mesh\":0,\"skin\":0}},\
+{{\"name\":\"Hips\",\"translation\":[0,0,0.9],\"children\":[3]}},\
+{{\"name\":\"Head\",\"translation\":[0,0,0.7]}}],\
+\"meshes\":[{{\"primitives\":[{{\"attributes\":{{\"POSITION\":0,\"JOINTS_0\":2,\"WEIGHTS_0\":3}},\"indices\":1}}]}}],\
+\"skins\":[{{\"joints\":[2,3]}}],\
+\"buffers\":[{{\"byteLength\":{},\"uri\":\"data:application/octet-stream;base64,{}\"}}],\
+\"bufferViews\":[{{\"buffer\":0,\"byteOffset\":0,\"byteLength\":96}},{{\"buffer\":0,\"byteOffset\":96,\"byteLength\":72}},\
+{{\"buffer\":0,\"byteOffset\":168,\"byteLength\":32}},{{\"buffer\":0,\"byteOffset\":200,\"byteLength\":128}}],\
+\"accessors\":[{{\"bufferView\":0,\"componentType\":5126,\"count\":8,\"type\":\"VEC3\"}},\
+{{\"bufferView\":1,\"componentType\":5123,\"count\":36,\"type\":\"SCALAR\"}},\
+{{\"bufferView\":2,\"componentType\":5121,\"count\":8,\"type\":\"VEC4\"}},\
+{{\"bufferView\":3,\"componentType\":5126,\"count\":8,\"type\":\"VEC4\"}}]}}\n",
+        bin.len(),
+        base64(&bin)
+    )
+}
+
 /// The glTF seeds: [`gltf_seed`] with its buffer embedded as base64, and as a `.glb`.
 fn gltf_seeds() -> Vec<Input> {
     let seed = |data: Vec<u8>, slot: &str, origin: &str| Input {
@@ -2030,6 +2101,11 @@ fn gltf_seeds() -> Vec<Input> {
     vec![
         seed(text.into_bytes(), GLTF_SLOT, "gltf_seed (base64 buffer)"),
         seed(glb, "fuzz/motion.glb", "gltf_seed (.glb)"),
+        seed(
+            body_seed().into_bytes(),
+            GLTF_SLOT,
+            "body_seed (skinned box)",
+        ),
     ]
 }
 

@@ -128,8 +128,9 @@ enum Command {
     /// skin.map.ron, walk.ron and scene.ron (a scene that plays the body), and reports how
     /// closely the ellipsoids follow the skin.
     Fit {
-        /// The body mesh (OBJ), standing, facing +Z with its left along +X, arms away from
-        /// the body (a T- or A-pose) unless --skeleton gives the joints.
+        /// The body mesh (OBJ, or a glTF file whose skin gives the joints), standing, facing
+        /// +Z with its left along +X, arms away from the body (a T- or A-pose) unless
+        /// joints are given.
         body: PathBuf,
         /// The joints: a joint-centre file (JSON: joint name → [x, y, z], in the body file's
         /// coordinates) or a BVH whose rest pose is the body's pose.
@@ -819,11 +820,34 @@ fn fit(
             )));
         }
     }
-    let body_ref = relative_to(&absolute(out_dir), &body);
     let stem = body
         .file_stem()
         .map_or_else(|| "body".into(), |s| s.to_string_lossy().into_owned());
-    let scene_file = scene::fit::fitted_scene(&body_ref, &outcome.transform, &stem)?;
+    // Scenes read OBJ meshes: a glTF body is written beside them as one.
+    let (body_ref, converted) = match &outcome.converted {
+        Some(mesh) => {
+            let header = format!("{stem}: the meshes of {} (metres, Y up)", body.display());
+            let normals: Vec<glam::Vec3> = Vec::new();
+            (
+                "body.obj".to_string(),
+                Some(scene::obj::write_obj(mesh, &normals, &header)),
+            )
+        }
+        None => (relative_to(&absolute(out_dir), &body), None),
+    };
+    if converted.is_some() && !force && out_dir.join("body.obj").exists() {
+        return Err(bad(format!(
+            "{} already exists: expected an empty output folder (or --force to replace it)",
+            out_dir.join("body.obj").display()
+        )));
+    }
+    // A glTF body's own animations play on it; otherwise the built-in walk.
+    let clip = if outcome.animations > 0 {
+        relative_to(&absolute(out_dir), &body)
+    } else {
+        "walk.ron".to_string()
+    };
+    let scene_file = scene::fit::fitted_scene(&body_ref, &outcome.transform, &stem, &clip)?;
     let files = [
         scene::to_ron(&scene::fit::skeleton_file(&outcome.fit))?,
         scene::to_ron(&scene::fit::skin_map(&outcome.fit))?,
@@ -832,6 +856,10 @@ fn fit(
     ];
     for (name, text) in names.iter().zip(&files) {
         let path = out_dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(text) = converted {
+        let path = out_dir.join("body.obj");
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
     }
     if json {

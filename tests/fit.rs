@@ -719,8 +719,9 @@ fn bodies_that_cannot_be_fitted_say_why() {
     )
     .unwrap_err();
     assert!(
-        e.message
-            .contains("`.fbx` bodies are not read: expected an OBJ body mesh (.obj)"),
+        e.message.contains(
+            "`.fbx` bodies are not read: expected an OBJ (.obj) or glTF (.gltf, .glb) body mesh"
+        ),
         "{e}"
     );
     // A missing file is named.
@@ -731,4 +732,282 @@ fn bodies_that_cannot_be_fitted_say_why() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/body.obj"));
+}
+
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::new();
+    for c in bytes.chunks(3) {
+        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        for k in 0..4 {
+            if k <= c.len() {
+                out.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+/// The fixture body as Blender exports a rigged character: an `Armature` node turned from
+/// Z up and scaled from centimetres, the mesh in its space skinned to Mixamo-named joints
+/// at `joints` (metres, the OBJ's coordinates), each vertex fully on its nearest joint, and
+/// one animation that raises the left arm.
+fn rigged_gltf(joints: &[Vec3; 17]) -> String {
+    let text = std::fs::read_to_string(fixture()).unwrap();
+    let m = scene::obj::parse_obj(&fixture(), &text).unwrap();
+    let to_file = |v: Vec3| Vec3::new(v.x, -v.z, v.y) * 100.0;
+    let names = [
+        "mixamorig:Hips",
+        "mixamorig:Spine",
+        "mixamorig:Spine2",
+        "mixamorig:Neck",
+        "mixamorig:Head",
+        "mixamorig:LeftArm",
+        "mixamorig:LeftForeArm",
+        "mixamorig:LeftHand",
+        "mixamorig:LeftUpLeg",
+        "mixamorig:LeftLeg",
+        "mixamorig:LeftFoot",
+        "mixamorig:RightArm",
+        "mixamorig:RightForeArm",
+        "mixamorig:RightHand",
+        "mixamorig:RightUpLeg",
+        "mixamorig:RightLeg",
+        "mixamorig:RightFoot",
+    ];
+    let mut bin: Vec<u8> = Vec::new();
+    let mut views = Vec::new();
+    let mut push = |bin: &mut Vec<u8>, bytes: Vec<u8>| -> usize {
+        while !bin.len().is_multiple_of(4) {
+            bin.push(0);
+        }
+        views.push(format!(
+            "{{\"buffer\":0,\"byteOffset\":{},\"byteLength\":{}}}",
+            bin.len(),
+            bytes.len()
+        ));
+        bin.extend(bytes);
+        views.len() - 1
+    };
+    let f32s = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let pos: Vec<f32> = m
+        .positions
+        .iter()
+        .flat_map(|p| to_file(*p).to_array())
+        .collect();
+    let (lo, hi) = m
+        .positions
+        .iter()
+        .fold((Vec3::splat(1e9), Vec3::splat(-1e9)), |(l, h), p| {
+            (l.min(to_file(*p)), h.max(to_file(*p)))
+        });
+    let vp = push(&mut bin, f32s(&pos));
+    let idx: Vec<u8> = m
+        .triangles
+        .iter()
+        .flat_map(|t| t.iter().flat_map(|i| i.to_le_bytes()))
+        .collect();
+    let vi = push(&mut bin, idx);
+    let nearest: Vec<u8> = m
+        .positions
+        .iter()
+        .flat_map(|p| {
+            let j = (0..17)
+                .min_by(|&a, &b| p.distance(joints[a]).total_cmp(&p.distance(joints[b])))
+                .unwrap();
+            [j as u16, 0, 0, 0]
+                .into_iter()
+                .flat_map(|x| x.to_le_bytes())
+        })
+        .collect();
+    let vj = push(&mut bin, nearest);
+    let weights: Vec<f32> = m
+        .positions
+        .iter()
+        .flat_map(|_| [1.0f32, 0.0, 0.0, 0.0])
+        .collect();
+    let vw = push(&mut bin, f32s(&weights));
+    // Inverse bind matrices: each joint's placement in the armature's space, inverted.
+    let ibm: Vec<f32> = (0..17)
+        .flat_map(|k| {
+            glam::Mat4::from_translation(to_file(joints[k]))
+                .inverse()
+                .to_cols_array()
+        })
+        .collect();
+    let vb = push(&mut bin, f32s(&ibm));
+    let times = push(&mut bin, f32s(&[0.0, 1.0]));
+    let q = glam::Quat::from_rotation_y(0.5);
+    let keys = push(&mut bin, f32s(&[0.0, 0.0, 0.0, 1.0, q.x, q.y, q.z, q.w]));
+    let accessors = [
+        format!("{{\"bufferView\":{vp},\"componentType\":5126,\"count\":{},\"type\":\"VEC3\",\"min\":[{},{},{}],\"max\":[{},{},{}]}}", m.positions.len(), lo.x, lo.y, lo.z, hi.x, hi.y, hi.z),
+        format!("{{\"bufferView\":{vi},\"componentType\":5125,\"count\":{},\"type\":\"SCALAR\"}}", m.triangles.len() * 3),
+        format!("{{\"bufferView\":{vj},\"componentType\":5123,\"count\":{},\"type\":\"VEC4\"}}", m.positions.len()),
+        format!("{{\"bufferView\":{vw},\"componentType\":5126,\"count\":{},\"type\":\"VEC4\"}}", m.positions.len()),
+        format!("{{\"bufferView\":{vb},\"componentType\":5126,\"count\":17,\"type\":\"MAT4\"}}"),
+        format!("{{\"bufferView\":{times},\"componentType\":5126,\"count\":2,\"type\":\"SCALAR\",\"min\":[0],\"max\":[1]}}"),
+        format!("{{\"bufferView\":{keys},\"componentType\":5126,\"count\":2,\"type\":\"VEC4\"}}"),
+    ];
+    // Nodes: 0 Armature, 1 the mesh, 2.. the joints in `JOINTS` order.
+    let mut nodes = Vec::new();
+    let r = glam::Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+    nodes.push(format!(
+        "{{\"name\":\"Armature\",\"rotation\":[{},{},{},{}],\"scale\":[0.01,0.01,0.01],\"children\":[1,2]}}",
+        r.x, r.y, r.z, r.w
+    ));
+    nodes.push("{\"name\":\"Body\",\"mesh\":0,\"skin\":0}".to_string());
+    for k in 0..17 {
+        let parent = JOINTS[k].1.and_then(fit::joint_index);
+        let t = to_file(joints[k] - parent.map_or(Vec3::ZERO, |p| joints[p]));
+        let children: Vec<String> = (0..17)
+            .filter(|&c| JOINTS[c].1 == Some(JOINTS[k].0))
+            .map(|c| (c + 2).to_string())
+            .collect();
+        let kids = if children.is_empty() {
+            String::new()
+        } else {
+            format!(",\"children\":[{}]", children.join(","))
+        };
+        nodes.push(format!(
+            "{{\"name\":\"{}\",\"translation\":[{},{},{}]{kids}}}",
+            names[k], t.x, t.y, t.z
+        ));
+    }
+    let joint_list: Vec<String> = (0..17).map(|k| (k + 2).to_string()).collect();
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
+    format!(
+        "{{\"asset\":{{\"version\":\"2.0\",\"generator\":\"test (Blender-style)\"}},\"scene\":0,\"scenes\":[{{\"nodes\":[0]}}],\
+\"nodes\":[{}],\"meshes\":[{{\"name\":\"Body\",\"primitives\":[{{\"attributes\":{{\"POSITION\":0,\"JOINTS_0\":2,\"WEIGHTS_0\":3}},\"indices\":1}}]}}],\
+\"skins\":[{{\"joints\":[{}],\"inverseBindMatrices\":4}}],\
+\"animations\":[{{\"name\":\"Wave\",\"samplers\":[{{\"input\":5,\"output\":6}}],\"channels\":[{{\"sampler\":0,\"target\":{{\"node\":7,\"path\":\"rotation\"}}}}]}}],\
+\"buffers\":[{{\"byteLength\":{},\"uri\":\"data:application/octet-stream;base64,{}\"}}],\"bufferViews\":[{}],\"accessors\":[{}]}}",
+        nodes.join(","),
+        joint_list.join(","),
+        bin.len(),
+        base64(&bin),
+        views.join(","),
+        accessors.join(",")
+    )
+}
+
+#[test]
+fn a_rigged_gltf_body_brings_its_mesh_joints_and_animation() {
+    let a = fit_file(&fixture(), None, MeshTransform::default());
+    let t = a.transform.translation;
+    // The user's rig: joints where the cross sections put them, the knees 2 cm higher.
+    let mut joints = a.fit.joints.positions.map(|p| p - t);
+    for k in [j("calf_l"), j("calf_r")] {
+        joints[k].y += 0.02;
+    }
+    let dir = tmp("gltf");
+    let body = dir.join("rigged.gltf");
+    std::fs::write(&body, rigged_gltf(&joints)).unwrap();
+    let o = fit_file(&body, None, MeshTransform::default());
+    // The mesh comes out in metres, Y up, where the OBJ has it, and the skin's joints are
+    // used as given (Mixamo names found by role).
+    let mesh = o.converted.as_ref().unwrap();
+    let text = std::fs::read_to_string(fixture()).unwrap();
+    let obj = scene::obj::parse_obj(&fixture(), &text).unwrap();
+    assert_eq!(mesh.positions.len(), obj.positions.len());
+    assert_eq!(mesh.triangles, obj.triangles);
+    for (p, q) in mesh.positions.iter().zip(&obj.positions) {
+        assert!(p.distance(*q) < 1e-5, "{p} vs {q}");
+    }
+    assert!(o.fit.placed.iter().all(|&p| !p));
+    assert!((o.transform.translation - t).length() < 1e-5);
+    for k in 0..17 {
+        assert!(
+            o.fit.joints.positions[k].distance(joints[k] + t) < 1e-4,
+            "{}",
+            JOINTS[k].0
+        );
+    }
+    assert_eq!(o.animations, 1);
+    assert!(o
+        .skeleton_note
+        .unwrap()
+        .starts_with("17 of 17 joints from the skin of"));
+
+    // The command line writes the mesh as body.obj and a scene that plays the file's own
+    // animation on it.
+    let out = dir.join("out");
+    let r = Command::new(DRAPE)
+        .arg("fit")
+        .arg(&body)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(out.join("body.obj").is_file());
+    let scene_text = std::fs::read_to_string(out.join("scene.ron")).unwrap();
+    assert!(scene_text.contains("obj: \"body.obj\""), "{scene_text}");
+    assert!(
+        scene_text.contains("clip: \"../rigged.gltf\""),
+        "{scene_text}"
+    );
+    let mut s = scene::load_scene(&FsSource, &out.join("scene.ron")).unwrap();
+    assert!(
+        s.warnings.iter().all(|w| !w.message.contains("lies away")),
+        "{:?}",
+        s.warnings
+    );
+    let m = s.motion.as_ref().unwrap();
+    assert!(m.mapped.len() >= 16, "{:?}", m.mapped);
+    for _ in 0..120 {
+        s.world.step();
+    }
+    assert!(s.world.meshes[0].pos.iter().all(|p| p.is_finite()));
+}
+
+#[test]
+fn broken_gltf_bodies_are_refused_where_they_break() {
+    let dir = tmp("badgltf");
+    let good = rigged_gltf(
+        &fit_file(&fixture(), None, MeshTransform::default())
+            .fit
+            .joints
+            .positions,
+    );
+    for (from, to, want) in [
+        (
+            "\"indices\":1",
+            "\"indices\":9",
+            "accessor 9 does not exist",
+        ),
+        (
+            "\"mesh\":0,\"skin\":0",
+            "\"mesh\":3,\"skin\":0",
+            "node 1 names mesh 3, but the file has 1 meshes",
+        ),
+        (
+            "\"mesh\":0,\"skin\":0",
+            "\"mesh\":0,\"skin\":4",
+            "node 1 names skin 4, but the file has 1 skins",
+        ),
+        ("\"POSITION\":0,", "", "has no POSITION"),
+    ] {
+        assert!(good.contains(from), "{from}");
+        let body = dir.join("b.gltf");
+        let text = good.replacen(from, to, 1);
+        std::fs::write(&body, &text).unwrap();
+        let e = fit_body_file(
+            &FsSource,
+            &FitRequest {
+                body: &body,
+                skeleton: None,
+                transform: MeshTransform::default(),
+            },
+        )
+        .unwrap_err();
+        assert_eq!(e.path, body);
+        assert!(e.message.contains(want), "{want}: {e}");
+        assert_eq!(e.line, Some(1), "{e}");
+        assert!(e.col.is_some(), "{e}");
+    }
 }

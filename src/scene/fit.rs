@@ -45,19 +45,53 @@ pub struct FitOutcome {
     pub skeleton_note: Option<String>,
     /// Things the user should know (ignored joint names).
     pub warnings: Vec<LoadError>,
+    /// For a glTF body: its mesh in the file's coordinates, for the caller to write as the
+    /// OBJ a scene reads (scenes read OBJ meshes).
+    pub converted: Option<crate::geometry::TriMesh>,
+    /// For a glTF body: how many animations the file has (a scene can play them).
+    pub animations: usize,
 }
 
 /// Reads the body (and the joint file) and fits the skeleton and its ellipsoids.
 pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutcome, LoadError> {
     let ext = extension(req.body);
-    if ext != "obj" {
-        return Err(LoadError::file(
-            req.body,
-            format!("`.{ext}` bodies are not read: expected an OBJ body mesh (.obj)"),
-        ));
-    }
-    let text = src.read(req.body)?;
-    let mut tri = super::obj::parse_obj(req.body, &text)?;
+    let mut warnings = Vec::new();
+    let mut from_file: GivenJoints = Vec::new();
+    let mut converted = None;
+    let mut animations = 0;
+    let mut note = None;
+    let mut tri = match ext.as_str() {
+        "obj" => super::obj::parse_obj(req.body, &src.read(req.body)?)?,
+        "gltf" | "glb" => {
+            let bytes = src.read_bytes(req.body)?;
+            let g = super::gltf_motion::load_gltf_body(src, req.body, &bytes)?;
+            warnings.extend(g.warnings);
+            // The skin's joints by role, as motion import finds them.
+            let roles = humanoid_roles(&g.joint_names, &g.joint_parents);
+            for (r, p) in roles.iter().zip(&g.joint_positions) {
+                if let Some(j) = r.and_then(fit::joint_index) {
+                    from_file.push((j, *p));
+                }
+            }
+            if !from_file.is_empty() {
+                note = Some(format!(
+                    "{} of {} joints from the skin of {}",
+                    from_file.len(),
+                    JOINTS.len(),
+                    req.body.display()
+                ));
+            }
+            animations = g.animations;
+            converted = Some(g.mesh.clone());
+            g.mesh
+        }
+        _ => {
+            return Err(LoadError::file(
+                req.body,
+                format!("`.{ext}` bodies are not read: expected an OBJ (.obj) or glTF (.gltf, .glb) body mesh"),
+            ))
+        }
+    };
     let mut transform = MeshTransform {
         translation: Vec3::ZERO,
         ..req.transform.clone()
@@ -78,9 +112,11 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
     }
     transform.translation = shift;
 
-    let mut warnings = Vec::new();
-    let mut note = None;
-    let mut given = Vec::new();
+    let m = transform.matrix();
+    let mut given: GivenJoints = from_file
+        .iter()
+        .map(|&(j, p)| (j, m.transform_point3(p)))
+        .collect();
     if let Some(path) = req.skeleton {
         let text = src.read(path)?;
         match extension(path).as_str() {
@@ -124,6 +160,8 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
         transform,
         skeleton_note: note,
         warnings,
+        converted,
+        animations,
     })
 }
 
@@ -384,12 +422,14 @@ pub fn skin_map(fit: &BodyFit) -> BehaviourMapFile {
     BehaviourMapFile::encode(&map)
 }
 
-/// A scene that plays the fitted body as the character's skin, with the built-in walk:
-/// the built-in default scene with its skin replaced and its garments left out.
+/// A scene that plays the fitted body as the character's skin, with `clip` (the built-in
+/// walk, or the body file's own animations): the built-in default scene with its skin
+/// replaced and its garments left out.
 pub fn fitted_scene(
     body_ref: &str,
     transform: &MeshTransform,
     name: &str,
+    clip: &str,
 ) -> Result<SceneFile, LoadError> {
     let src = super::builtin();
     let path = Path::new(super::BUILTIN_SCENE);
@@ -404,7 +444,7 @@ pub fn fitted_scene(
         m.transform = Some(transform.clone());
     }
     scene.face = None;
-    scene.motion = MotionDesc::new("walk.ron");
+    scene.motion = MotionDesc::new(clip);
     Ok(scene)
 }
 

@@ -515,6 +515,325 @@ fn check_asset(ctx: &Ctx, root: &Root) -> Result<(), LoadError> {
 }
 
 // ---------------------------------------------------------------------------------------
+// Bodies
+
+/// The most vertices a glTF body may have (indices are decoded exactly up to 2^24).
+pub const MAX_BODY_VERTICES: usize = 1 << 24;
+
+/// A body read from a glTF file, for `drape fit`: its meshes and its first skin's joints.
+#[derive(Clone, Debug)]
+pub struct GltfBody {
+    /// Every triangle primitive of every mesh node, merged, in the file's space (metres, Y
+    /// up): a skinned mesh posed by its skin at the nodes' rest transforms, any other by its
+    /// node's world transform.
+    pub mesh: crate::geometry::TriMesh,
+    /// The first skin's joints (node names, or `node N`), parents first as the file lists
+    /// them: empty without a skin.
+    pub joint_names: Vec<String>,
+    /// Parent of each joint within `joint_names` ([`NO_PARENT`] for a top joint).
+    pub joint_parents: Vec<u32>,
+    /// Rest world position of each joint, metres.
+    pub joint_positions: Vec<Vec3>,
+    /// How many animations the file has (`motion.clip` can play them).
+    pub animations: usize,
+    /// Primitives left out (points, lines) and the like.
+    pub warnings: Vec<LoadError>,
+}
+
+/// Reads the meshes and the first skin of a `.gltf` or `.glb` body.
+pub fn load_gltf_body(
+    src: &dyn AssetSource,
+    path: &Path,
+    bytes: &[u8],
+) -> Result<GltfBody, LoadError> {
+    use gltf::json::mesh::{Mode, Semantic};
+    let glb = bytes.starts_with(b"glTF");
+    let (json, bin) = if glb {
+        split_glb(path, bytes)?
+    } else {
+        (bytes, None)
+    };
+    let (json, bom) = match json.strip_prefix(b"\xEF\xBB\xBF") {
+        Some(rest) => (rest, true),
+        None => (json, false),
+    };
+    let root = parse_json(path, json, glb, bom)?;
+    let ctx = Ctx {
+        path,
+        text: if glb {
+            None
+        } else {
+            std::str::from_utf8(json).ok()
+        },
+        bom,
+    };
+    check_asset(&ctx, &root)?;
+    let parents = node_parents(&ctx, &root)?;
+    let mut memo = HashMap::new();
+    let mut world = Vec::with_capacity(root.nodes.len());
+    for i in 0..root.nodes.len() {
+        world.push(world_of(&ctx, &root, &parents, i, &mut memo)?.0);
+    }
+    let mut reader = Reader {
+        ctx: &ctx,
+        root: &root,
+        src,
+        bin,
+        buffers: HashMap::new(),
+        inputs: HashMap::new(),
+        budget: MAX_KEY_VALUES,
+    };
+    let mut warnings = Vec::new();
+    let mut mesh = crate::geometry::TriMesh::default();
+    for (ni, node) in root.nodes.iter().enumerate() {
+        let Some(mi) = node.mesh.map(|m| m.value()) else {
+            continue;
+        };
+        let Some(m) = root.meshes.get(mi) else {
+            return Err(ctx.err(
+                &[K("nodes"), I(ni), K("mesh")],
+                format!(
+                    "node {ni} names mesh {mi}, but the file has {} meshes",
+                    root.meshes.len()
+                ),
+            ));
+        };
+        // A skinned mesh is posed by its joints: joint world × inverse bind matrix.
+        let skin = match node.skin.map(|s| s.value()) {
+            Some(si) => {
+                let Some(skin) = root.skins.get(si) else {
+                    return Err(ctx.err(
+                        &[K("nodes"), I(ni), K("skin")],
+                        format!(
+                            "node {ni} names skin {si}, but the file has {} skins",
+                            root.skins.len()
+                        ),
+                    ));
+                };
+                let ibm = match skin.inverse_bind_matrices.map(|a| a.value()) {
+                    Some(a) => {
+                        let at = [K("skins"), I(si), K("inverseBindMatrices")];
+                        let (v, layout) = reader.read(a, &at)?;
+                        if layout.comps != 16 || layout.count < skin.joints.len() {
+                            return Err(ctx.err(
+                                &at,
+                                format!(
+                                    "skin {si}: inverseBindMatrices holds {} × {}: expected {} MAT4",
+                                    layout.count,
+                                    type_name(layout.ty),
+                                    skin.joints.len()
+                                ),
+                            ));
+                        }
+                        v.chunks_exact(16).map(Mat4::from_cols_slice).collect()
+                    }
+                    None => vec![Mat4::IDENTITY; skin.joints.len()],
+                };
+                let mut mats = Vec::with_capacity(skin.joints.len());
+                for (k, j) in skin.joints.iter().enumerate() {
+                    let Some(w) = world.get(j.value()) else {
+                        return Err(ctx.err(
+                            &[K("skins"), I(si), K("joints"), I(k)],
+                            format!(
+                                "skin {si} names joint node {}, but the file has {} nodes",
+                                j.value(),
+                                root.nodes.len()
+                            ),
+                        ));
+                    };
+                    mats.push(*w * ibm[k]);
+                }
+                Some(mats)
+            }
+            None => None,
+        };
+        for (pi, prim) in m.primitives.iter().enumerate() {
+            let here = |f: &'static str| [K("meshes"), I(mi), K("primitives"), I(pi), K(f)];
+            match prim.mode {
+                Checked::Valid(Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) => {}
+                _ => {
+                    warnings.push(ctx.err(
+                        &here("mode"),
+                        format!(
+                            "mesh {mi} primitive {pi} is points or lines: left out of the body"
+                        ),
+                    ));
+                    continue;
+                }
+            }
+            let attr = |s: Semantic| prim.attributes.get(&Checked::Valid(s)).map(|a| a.value());
+            let Some(pa) = attr(Semantic::Positions) else {
+                return Err(ctx.err(
+                    &here("attributes"),
+                    format!("mesh {mi} primitive {pi} has no POSITION: expected vertex positions"),
+                ));
+            };
+            let (pos, layout) = reader.read(pa, &here("attributes"))?;
+            if layout.comps != 3 {
+                return Err(ctx.err(
+                    &here("attributes"),
+                    format!(
+                        "mesh {mi} primitive {pi}: POSITION is {}: expected VEC3",
+                        type_name(layout.ty)
+                    ),
+                ));
+            }
+            let n = layout.count;
+            let base = mesh.positions.len();
+            if base + n > MAX_BODY_VERTICES {
+                return Err(ctx.err(
+                    &here("attributes"),
+                    format!("the body has more than {MAX_BODY_VERTICES} vertices: expected at most that many"),
+                ));
+            }
+            let weights = match (&skin, attr(Semantic::Joints(0)), attr(Semantic::Weights(0))) {
+                (Some(mats), Some(ja), Some(wa)) => {
+                    let (js, jl) = reader.read(ja, &here("attributes"))?;
+                    let (ws, wl) = reader.read(wa, &here("attributes"))?;
+                    if jl.comps != 4 || wl.comps != 4 || jl.count != n || wl.count != n {
+                        return Err(ctx.err(
+                            &here("attributes"),
+                            format!("mesh {mi} primitive {pi}: JOINTS_0 and WEIGHTS_0 must be VEC4 with one element per vertex ({n})"),
+                        ));
+                    }
+                    Some((mats, js, ws))
+                }
+                _ => None,
+            };
+            for v in 0..n {
+                let p = Vec3::new(pos[3 * v], pos[3 * v + 1], pos[3 * v + 2]);
+                let placed = match &weights {
+                    Some((mats, js, ws)) => {
+                        let mut acc = Vec3::ZERO;
+                        let mut total = 0.0;
+                        for k in 0..4 {
+                            let w = ws[4 * v + k];
+                            let j = js[4 * v + k] as usize;
+                            if w > 0.0 {
+                                let Some(m) = mats.get(j) else {
+                                    return Err(ctx.err(
+                                        &here("attributes"),
+                                        format!("mesh {mi} primitive {pi}: vertex {v} names joint {j} of a skin with {}", mats.len()),
+                                    ));
+                                };
+                                acc += m.transform_point3(p) * w;
+                                total += w;
+                            }
+                        }
+                        if total > 1e-6 {
+                            acc / total
+                        } else {
+                            world[ni].transform_point3(p)
+                        }
+                    }
+                    None => world[ni].transform_point3(p),
+                };
+                if !placed.is_finite() || placed.abs().max_element() > 1e4 {
+                    return Err(ctx.err(
+                        &here("attributes"),
+                        format!("mesh {mi} primitive {pi}: vertex {v} lands at ({:.1}, {:.1}, {:.1}): expected a body within 10 km of the origin", placed.x, placed.y, placed.z),
+                    ));
+                }
+                mesh.positions.push(placed);
+            }
+            let idx: Vec<u32> = match prim.indices.map(|a| a.value()) {
+                Some(ia) => {
+                    let (iv, il) = reader.read(ia, &here("indices"))?;
+                    if il.comps != 1 {
+                        return Err(ctx.err(
+                            &here("indices"),
+                            format!("mesh {mi} primitive {pi}: indices must be SCALAR"),
+                        ));
+                    }
+                    let mut out = Vec::with_capacity(iv.len());
+                    for (k, x) in iv.iter().enumerate() {
+                        if !(x.is_finite() && *x >= 0.0 && (*x as usize) < n) {
+                            return Err(ctx.err(
+                                &here("indices"),
+                                format!("mesh {mi} primitive {pi}: index {k} is {x}, but the primitive has {n} vertices"),
+                            ));
+                        }
+                        out.push(*x as u32);
+                    }
+                    out
+                }
+                None => (0..n as u32).collect(),
+            };
+            let tri = |a: u32, b: u32, c: u32| [a + base as u32, b + base as u32, c + base as u32];
+            match prim.mode {
+                Checked::Valid(Mode::TriangleStrip) => {
+                    for k in 2..idx.len() {
+                        let (a, b, c) = (idx[k - 2], idx[k - 1], idx[k]);
+                        mesh.triangles.push(if k % 2 == 0 {
+                            tri(a, b, c)
+                        } else {
+                            tri(b, a, c)
+                        });
+                    }
+                }
+                Checked::Valid(Mode::TriangleFan) => {
+                    for k in 2..idx.len() {
+                        mesh.triangles.push(tri(idx[0], idx[k - 1], idx[k]));
+                    }
+                }
+                _ => {
+                    for t in idx.chunks_exact(3) {
+                        mesh.triangles.push(tri(t[0], t[1], t[2]));
+                    }
+                }
+            }
+        }
+    }
+    mesh.triangles
+        .retain(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]);
+    if mesh.triangles.is_empty() {
+        return Err(ctx.err(
+            &[K("meshes")],
+            "no triangles in any mesh node: expected a body mesh",
+        ));
+    }
+    let (mut joint_names, mut joint_parents, mut joint_positions) =
+        (Vec::new(), Vec::new(), Vec::new());
+    if let Some(skin) = root.skins.first() {
+        if skin.joints.len() > MAX_JOINTS {
+            return Err(ctx.err(
+                &[K("skins"), I(0), K("joints")],
+                format!(
+                    "skin 0 has {} joints: expected at most {MAX_JOINTS}",
+                    skin.joints.len()
+                ),
+            ));
+        }
+        let nodes: Vec<usize> = skin.joints.iter().map(|j| j.value()).collect();
+        for &j in &nodes {
+            joint_names.push(match root.nodes.get(j).and_then(|n| n.name.clone()) {
+                Some(n) if !n.is_empty() => n,
+                _ => format!("node {j}"),
+            });
+            let mut p = parents.get(j).copied().flatten();
+            let mut parent = NO_PARENT;
+            while let Some(q) = p {
+                if let Some(k) = nodes.iter().position(|&n| n == q) {
+                    parent = k as u32;
+                    break;
+                }
+                p = parents.get(q).copied().flatten();
+            }
+            joint_parents.push(parent);
+            joint_positions.push(world.get(j).map_or(Vec3::ZERO, |w| w.w_axis.truncate()));
+        }
+    }
+    Ok(GltfBody {
+        mesh,
+        joint_names,
+        joint_parents,
+        joint_positions,
+        animations: root.animations.len(),
+        warnings,
+    })
+}
+
+// ---------------------------------------------------------------------------------------
 // Nodes and the skeleton
 
 /// The display name of node `i` in messages.
