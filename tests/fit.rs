@@ -1011,3 +1011,115 @@ fn broken_gltf_bodies_are_refused_where_they_break() {
         assert!(e.col.is_some(), "{e}");
     }
 }
+
+/// Tights cut from the body itself: its vertices between the ankles and the waist, away from
+/// the arms, 6 mm out along their normals, with the triangles among them.
+fn tights_obj() -> String {
+    let text = std::fs::read_to_string(fixture()).unwrap();
+    let m = scene::obj::parse_obj(&fixture(), &text).unwrap();
+    let pos: Vec<glam::Vec3A> = m.positions.iter().map(|p| (*p).into()).collect();
+    let mut nrm = vec![glam::Vec3A::Y; pos.len()];
+    drape::geometry::compute_normals(&pos, &m.triangles, &mut nrm);
+    let (floor, top) = m
+        .positions
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), p| {
+            (l.min(p.y), h.max(p.y))
+        });
+    let h = top - floor;
+    let keep_v: Vec<bool> = m
+        .positions
+        .iter()
+        .map(|p| (floor + 0.08 * h..=floor + 0.6 * h).contains(&p.y) && p.x.abs() < 0.22)
+        .collect();
+    let tris: Vec<[u32; 3]> = m
+        .triangles
+        .iter()
+        .copied()
+        .filter(|t| t.iter().all(|&i| keep_v[i as usize]))
+        .collect();
+    let mut index = vec![u32::MAX; pos.len()];
+    let mut out = String::from("# tights\n");
+    let mut n = 0;
+    for t in &tris {
+        for &i in t {
+            if index[i as usize] == u32::MAX {
+                index[i as usize] = n;
+                n += 1;
+                let p = Vec3::from(pos[i as usize] + nrm[i as usize] * 0.006);
+                out += &format!("v {} {} {}\n", p.x, p.y, p.z);
+            }
+        }
+    }
+    for t in &tris {
+        out += &format!(
+            "f {} {} {}\n",
+            index[t[0] as usize] + 1,
+            index[t[1] as usize] + 1,
+            index[t[2] as usize] + 1
+        );
+    }
+    out
+}
+
+#[test]
+fn tights_on_the_fitted_body_hold_for_a_minute() {
+    // The issue's case: a real body in its own tights. With the fitted ellipsoids the skin
+    // neither tears nor shows through.
+    let dir = tmp("tights");
+    let out = Command::new(DRAPE)
+        .arg("fit")
+        .arg(fixture())
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    std::fs::write(dir.join("tights.obj"), tights_obj()).unwrap();
+    let text = std::fs::read_to_string(dir.join("scene.ron")).unwrap();
+    let transform = text[text.find("transform: Some(").unwrap()..]
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
+    let end = text.find("        ],\n    ),\n    motion:").unwrap();
+    let tights = format!(
+        "            MeshDesc(name: \"tights\", kind: Garment, obj: \"tights.obj\", behaviour: Free, preset: Some(Pants),\n\
+         params: MeshParams(particle_mass: 0.05, stiffness: 10.0, damping: 0.25, distance_stiffness: 20.0, distance_damping: 0.45, hold: 2.0, collision_offset: 0.01, layer_gap: 0.004, max_stretch: Some(1.08)),\n\
+         {transform}\n            ),\n"
+    );
+    let scene_text = format!("{}{tights}{}", &text[..end], &text[end..]);
+    std::fs::write(dir.join("tights.ron"), &scene_text).unwrap();
+    let mut s = scene::load_scene(&FsSource, &dir.join("tights.ron")).unwrap();
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    let t = s.world.meshes.iter().find(|m| m.name == "tights").unwrap();
+    assert!(t.len() > 200);
+    assert!(t
+        .requested
+        .iter()
+        .all(|&b| b == drape::sim::Behaviour::Sticky));
+    let report = drape::soak::soak(
+        &mut s.world,
+        "tights",
+        &drape::soak::SoakOptions {
+            frames: 3600,
+            window: 600,
+        },
+        |_| {},
+    );
+    for name in ["skin", "tights"] {
+        let m = report.mesh(name).unwrap();
+        assert_eq!(m.nonfinite, 0, "{name}");
+        assert!(m.max_stretch < 1.2, "{name}: stretch {}", m.max_stretch);
+        assert!(
+            m.max_penetration_m < 0.001,
+            "{name}: {}",
+            m.max_penetration_m
+        );
+        assert!(
+            m.max_layer_penetration_m < 0.002,
+            "{name}: layer {}",
+            m.max_layer_penetration_m
+        );
+    }
+}
