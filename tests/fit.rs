@@ -959,6 +959,14 @@ fn a_rigged_gltf_body_brings_its_mesh_joints_and_animation() {
     );
     let m = s.motion.as_ref().unwrap();
     assert!(m.mapped.len() >= 16, "{:?}", m.mapped);
+    // A scene may name the glTF file as the mesh itself: the same particles.
+    let direct = scene_text.replacen("obj: \"body.obj\"", "obj: \"../rigged.gltf\"", 1);
+    std::fs::write(out.join("direct.ron"), direct).unwrap();
+    let d = scene::load_scene(&FsSource, &out.join("direct.ron")).unwrap();
+    assert_eq!(d.world.meshes[0].rest.len(), s.world.meshes[0].rest.len());
+    for (a, b) in d.world.meshes[0].rest.iter().zip(&s.world.meshes[0].rest) {
+        assert!(a.distance(*b) < 1e-4);
+    }
     for _ in 0..120 {
         s.world.step();
     }

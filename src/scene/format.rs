@@ -96,7 +96,8 @@ pub struct MeshDesc {
     pub name: String,
     /// Skin or garment.
     pub kind: MeshKind,
-    /// OBJ file, in the skeleton's rest pose, metres.
+    /// Mesh file in the skeleton's rest pose, metres: an OBJ, or a glTF file (`.gltf`,
+    /// `.glb`) whose triangle meshes are read (a skinned one posed by its skin at rest).
     pub obj: String,
     /// Behaviour of every vertex not overridden below.
     pub behaviour: Behaviour,

@@ -142,8 +142,23 @@ pub fn load_scene_with(
             ));
         }
         let obj_path = source::resolve(&path, &m.obj);
-        let obj_text = read_ref(src, &path, &text, &m.obj, &obj_path)?;
-        let mut tri = obj::parse_obj(&obj_path, &obj_text)?;
+        let ext = obj_path
+            .extension()
+            .map(|e| e.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        let mut tri = if ext == "gltf" || ext == "glb" {
+            // A glTF file's meshes, posed by its skin at rest (its joints are not used here:
+            // the scene's skeleton carries the mesh).
+            let bytes = src
+                .read_bytes(&obj_path)
+                .map_err(|e| refer(&path, &text, &m.obj, e))?;
+            let g = gltf_motion::load_gltf_body(src, &obj_path, &bytes)?;
+            load_warnings.extend(g.warnings);
+            g.mesh
+        } else {
+            let obj_text = read_ref(src, &path, &text, &m.obj, &obj_path)?;
+            obj::parse_obj(&obj_path, &obj_text)?
+        };
         if let Some(t) = &m.transform {
             place_mesh(&mut tri, t).map_err(|msg| {
                 LoadError::near(
