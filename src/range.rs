@@ -77,6 +77,16 @@ limits! {
     COLLISION_OFFSET = 0.0, 0.1, "an offset in metres";
     /// Gap kept from the layers beneath.
     LAYER_GAP = 0.0, 0.05, "a gap in metres";
+    /// A cloth's areal density: tulle to heavy leather.
+    AREAL_DENSITY = 0.005, 5.0, "an areal density in kg/m²";
+    /// A cloth's stretch (membrane) stiffness.
+    MEMBRANE_STIFFNESS = 0.0, 1e5, "a stretch stiffness in N/m";
+    /// A cloth's stretch damping.
+    MEMBRANE_DAMPING = 0.0, 100.0, "a stretch damping in N·s/m";
+    /// A force per area and per metre of displacement (distance force, goal pulls).
+    AREAL_STIFFNESS = 0.0, 1e7, "a stiffness per area in N/m³";
+    /// A damping per area.
+    AREAL_DAMPING = 0.0, 1e5, "a damping per area in N·s/m³";
     /// Layer order of a mesh.
     LAYER = 0.0, 64.0, "a layer number";
     /// Strain limit.
@@ -253,6 +263,11 @@ pub mod de {
         light_intensity: f32 => LIGHT_INTENSITY;
         image_side: u32 => IMAGE_SIDE;
         mesh_scale: f32 => MESH_SCALE;
+        areal_density: f32 => AREAL_DENSITY;
+        membrane_stiffness: f32 => MEMBRANE_STIFFNESS;
+        membrane_damping: f32 => MEMBRANE_DAMPING;
+        areal_stiffness: f32 => AREAL_STIFFNESS;
+        areal_damping: f32 => AREAL_DAMPING;
     }
 
     /// An optional strain limit inside [`MAX_STRETCH`].

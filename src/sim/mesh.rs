@@ -632,8 +632,87 @@ impl ParticleMesh {
         self.spring_k = spring_k;
         self.spring_c = spring_c;
         self.structural_springs = structural_springs;
+        if let Some(cloth) = self.params.cloth {
+            self.apply_cloth(&cloth);
+        }
         self.index_springs();
         self.tethers();
+    }
+
+    /// Derives masses, spring stiffness and damping and the per-particle forces from a
+    /// cloth given per area (see [`super::params::ClothMaterial`]), and shows the means in
+    /// the mesh's parameters.
+    fn apply_cloth(&mut self, cloth: &super::params::ClothMaterial) {
+        let n = self.rest.len();
+        let mut vertex_area = vec![0.0f32; n];
+        // Each edge's strip: a third of each triangle beside it; bend springs (across an
+        // edge) take the same of the two triangles they span.
+        let mut edge_area: Vec<(u32, u32, f32)> = Vec::with_capacity(self.triangles.len() * 3);
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|i| self.rest[i as usize]);
+            let third = (b - a).cross(c - a).length() / 6.0;
+            for k in 0..3 {
+                vertex_area[t[k] as usize] += third;
+                let (p, q) = (t[k], t[(k + 1) % 3]);
+                edge_area.push((p.min(q), p.max(q), third));
+            }
+        }
+        edge_area.sort_unstable_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        let area_of = |a: u32, b: u32| -> f32 {
+            let key = (a.min(b), a.max(b));
+            let start = edge_area.partition_point(|e| (e.0, e.1) < key);
+            edge_area[start..]
+                .iter()
+                .take_while(|e| (e.0, e.1) == key)
+                .map(|e| e.2)
+                .sum()
+        };
+        for s in 0..self.springs.len() {
+            let [a, b] = self.springs[s];
+            let l2 = self.spring_rest[s].max(1e-6).powi(2);
+            let area = if s < self.structural_springs {
+                area_of(a, b)
+            } else {
+                // A bend spring spans two triangles: its strip is the pair's shared edge's.
+                vertex_area[a as usize].min(vertex_area[b as usize])
+            };
+            let k = if s < self.structural_springs {
+                cloth.stretch
+            } else {
+                cloth.bend
+            };
+            self.spring_k[s] = k * area / l2;
+            self.spring_c[s] = cloth.stretch_damping * area / l2;
+        }
+        let mut area_sum = 0.0f32;
+        for &i in &self.dynamic {
+            let i = i as usize;
+            let m = (cloth.density * vertex_area[i]).max(1e-7);
+            self.mass[i] = m;
+            self.inv_mass[i] = 1.0 / m;
+            area_sum += vertex_area[i];
+        }
+        let mean_area = if self.dynamic.is_empty() {
+            0.0
+        } else {
+            area_sum / self.dynamic.len() as f32
+        };
+        // The derived values stay inside the ranges the fields accept, so the parameters
+        // still validate when the viewer edits them (the arrays keep the exact values).
+        use crate::range::*;
+        let clamp = |v: f32, l: &Limit| (v as f64).clamp(l.min, l.max) as f32;
+        let p = &mut self.params;
+        p.particle_mass = clamp(cloth.density * mean_area, &PARTICLE_MASS);
+        p.distance_stiffness = clamp(cloth.distance * mean_area, &STIFFNESS);
+        p.distance_damping = clamp(cloth.distance_damping * mean_area, &DISTANCE_DAMPING);
+        p.attract = clamp(cloth.attract * mean_area, &STIFFNESS);
+        p.hold = clamp(cloth.hold * mean_area, &STIFFNESS);
+        p.wind_drag = clamp(cloth.wind_drag * mean_area, &WIND_DRAG);
+        let structural = self.structural_springs.max(1) as f32;
+        let mean_k = self.spring_k[..self.structural_springs].iter().sum::<f32>() / structural;
+        let mean_c = self.spring_c[..self.structural_springs].iter().sum::<f32>() / structural;
+        p.stiffness = clamp(mean_k, &STIFFNESS);
+        p.damping = clamp(mean_c, &SPRING_DAMPING);
     }
 
     /// Each particle's structural springs in compressed rows, and the strain limit's

@@ -204,6 +204,73 @@ pub struct MeshParams {
     /// Projection for this mesh, overriding the solver's: a free garment that swings across
     /// the body needs every ellipsoid, while skin and sticky garments only need their parent.
     pub projection: Option<ProjectionMode>,
+    /// A cloth given per area and per strain: when present, the per-particle masses,
+    /// per-spring stiffness and damping and the per-particle forces above are derived from
+    /// it and the mesh's rest areas at build (and shown in their fields), so the same cloth
+    /// meshed finely or coarsely hangs and swings alike.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cloth: Option<ClothMaterial>,
+}
+
+/// A cloth's physical properties per area and per strain, independent of its mesh.
+///
+/// A spring between two particles stands for the strip of cloth around its edge: one third
+/// of the area of each triangle beside it, `A`. Its stiffness is `stretch × A / L²` (L its
+/// rest length), which makes a regular mesh's membrane stiffness `stretch` whatever its
+/// resolution; its damping `stretch_damping × A / L²` likewise. A particle's mass is
+/// `density ×` its third of the triangles around it. The per-particle forces (the sticky
+/// distance force, goal pulls, air drag) scale with the mesh's mean particle area.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClothMaterial {
+    /// Areal density in kg/m² (cotton shirting about 0.12, denim about 0.4).
+    #[serde(deserialize_with = "crate::range::de::areal_density")]
+    pub density: f32,
+    /// Stretch stiffness in N/m: the force per metre of width that would stretch the cloth
+    /// to twice its length.
+    #[serde(deserialize_with = "crate::range::de::membrane_stiffness")]
+    pub stretch: f32,
+    /// Stretch damping in N·s/m: force per metre of width per unit strain rate.
+    #[serde(deserialize_with = "crate::range::de::membrane_damping")]
+    pub stretch_damping: f32,
+    /// Bend springs' stiffness in N/m, by the same area rule (when `bend` is on).
+    #[serde(deserialize_with = "crate::range::de::membrane_stiffness")]
+    pub bend: f32,
+    /// Sticky particles' distance force in N/m per m² of cloth.
+    #[serde(deserialize_with = "crate::range::de::areal_stiffness")]
+    pub distance: f32,
+    /// Damping of that force in N·s/m per m².
+    #[serde(deserialize_with = "crate::range::de::areal_damping")]
+    pub distance_damping: f32,
+    /// Free particles' pull towards their geometric target in N/m per m².
+    #[serde(deserialize_with = "crate::range::de::areal_stiffness")]
+    pub attract: f32,
+    /// Sticky particles' pull towards their geometric target in N/m per m².
+    #[serde(deserialize_with = "crate::range::de::areal_stiffness")]
+    pub hold: f32,
+    /// Air drag in N·s/m per m².
+    #[serde(deserialize_with = "crate::range::de::areal_damping")]
+    pub wind_drag: f32,
+}
+
+impl Default for ClothMaterial {
+    fn default() -> Self {
+        // A light cotton, 120 g/m², that stretches 1% under a metre of its own weight;
+        // soft enough in damping that the stability bound does not ask a 2 cm mesh for more
+        // than about twenty substeps (viscous damping per area weighs more on a fine mesh's
+        // lighter particles).
+        Self {
+            density: 0.12,
+            stretch: 100.0,
+            stretch_damping: 0.01,
+            bend: 2.0,
+            distance: 2.0e4,
+            distance_damping: 20.0,
+            attract: 0.0,
+            hold: 2.0e3,
+            wind_drag: 2.0,
+        }
+    }
 }
 
 impl Default for MeshParams {
@@ -226,6 +293,7 @@ impl Default for MeshParams {
             layer_gap: 0.004,
             max_stretch: None,
             projection: None,
+            cloth: None,
         }
     }
 }
@@ -258,6 +326,22 @@ impl MeshParams {
             MAX_STRETCH
                 .check(s as f64)
                 .map_err(|e| ("max_stretch", e))?;
+        }
+        if let Some(c) = &self.cloth {
+            let fields: [(&'static str, f32, &Limit); 9] = [
+                ("density", c.density, &AREAL_DENSITY),
+                ("stretch", c.stretch, &MEMBRANE_STIFFNESS),
+                ("stretch_damping", c.stretch_damping, &MEMBRANE_DAMPING),
+                ("bend", c.bend, &MEMBRANE_STIFFNESS),
+                ("distance", c.distance, &AREAL_STIFFNESS),
+                ("distance_damping", c.distance_damping, &AREAL_DAMPING),
+                ("attract", c.attract, &AREAL_STIFFNESS),
+                ("hold", c.hold, &AREAL_STIFFNESS),
+                ("wind_drag", c.wind_drag, &AREAL_DAMPING),
+            ];
+            for (name, v, limit) in fields {
+                limit.check(v as f64).map_err(|e| (name, e))?;
+            }
         }
         Ok(())
     }
