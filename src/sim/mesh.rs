@@ -657,7 +657,7 @@ impl ParticleMesh {
                 edge_area.push((p.min(q), p.max(q), third));
             }
         }
-        edge_area.sort_unstable_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        edge_area.sort_unstable_by_key(|e| (e.0, e.1));
         let area_of = |a: u32, b: u32| -> f32 {
             let key = (a.min(b), a.max(b));
             let start = edge_area.partition_point(|e| (e.0, e.1) < key);
