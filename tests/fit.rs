@@ -141,7 +141,12 @@ fn joints_of_the_real_body_stand_where_a_body_has_them() {
 fn ellipsoids_lie_inside_the_skin_and_follow_it() {
     let o = fit_file(&fixture(), None, MeshTransform::default());
     let f = &o.fit;
-    assert_eq!(f.ellipsoids.len(), 19);
+    // One per bone and one per shoulder, then those added where the skin lay far from them.
+    assert!(
+        f.ellipsoids.len() > 19 && f.ellipsoids.len() <= 19 + 96,
+        "{}",
+        f.ellipsoids.len()
+    );
     let text = std::fs::read_to_string(fixture()).unwrap();
     let mut m = scene::obj::parse_obj(&fixture(), &text).unwrap();
     for v in &mut m.positions {
@@ -164,10 +169,12 @@ fn ellipsoids_lie_inside_the_skin_and_follow_it() {
         "{deep} vertices inside an ellipsoid"
     );
     assert_eq!(deep, f.inside);
-    for e in &f.ellipsoids {
+    for (k, e) in f.ellipsoids.iter().enumerate() {
         assert!(e.ellipsoid.is_valid());
+        // Bones' ellipsoids are limb-sized; added ones may be as small as a finger.
+        let least = if k < 19 { 0.008 } else { 0.002 };
         assert!(
-            e.ellipsoid.radii.min_element() > 0.008,
+            e.ellipsoid.radii.min_element() > least,
             "{} collapsed: {:?}",
             e.name,
             e.ellipsoid.radii
@@ -180,15 +187,22 @@ fn ellipsoids_lie_inside_the_skin_and_follow_it() {
         } else {
             0.035
         };
-        assert!(e.mean_m < bound, "{}: mean {} m", e.name, e.mean_m);
+        // (An added one is measured against the far skin it was fitted to, part of which
+        // it could not reach.)
+        if k < 19 {
+            assert!(e.mean_m < bound, "{}: mean {} m", e.name, e.mean_m);
+        }
         assert!(e.max_m >= e.mean_m);
-        // Each is carried by its own bone's joint (shoulders by the chest).
+        // Each is carried by its own bone's joint (shoulders by the chest; an added one is
+        // named after its bone with a number).
         let carrier = if e.name.starts_with("shoulder") {
             "chest"
-        } else {
+        } else if k < 19 {
             e.name.as_str()
+        } else {
+            e.name.rsplit_once('_').unwrap().0
         };
-        assert_eq!(JOINTS[e.joint].0, carrier);
+        assert_eq!(JOINTS[e.joint].0, carrier, "{}", e.name);
     }
     // The report's share, recomputed.
     let near = m
@@ -204,7 +218,8 @@ fn ellipsoids_lie_inside_the_skin_and_follow_it() {
         })
         .count();
     assert!((near as f32 / m.positions.len() as f32 - f.within_1cm).abs() < 1e-6);
-    assert!(f.within_1cm > 0.22, "{}", f.within_1cm);
+    // The bar: at least 80% of the skin within 1 cm of the ellipsoids.
+    assert!(f.within_1cm >= 0.8, "{}", f.within_1cm);
     // The body's own segments: hands and feet are the parts the skin's map leaves geometric.
     let map = drape::scene::fit::skin_map(f);
     let geometric: usize = map
@@ -273,13 +288,14 @@ fn a_t_pose_gives_the_same_skeleton_as_an_a_pose() {
     // And the T-pose arm lies along X.
     let arm = (pt[j("hand_l")] - pt[j("upperarm_l")]).normalize();
     assert!(arm.x > 0.97, "{arm}");
-    for e in &t.fit.ellipsoids {
+    for e in &t.fit.ellipsoids[..19] {
         assert!(
             e.ellipsoid.radii.min_element() > 0.008,
             "{} collapsed",
             e.name
         );
     }
+    assert!(t.fit.within_1cm >= 0.8, "{}", t.fit.within_1cm);
 }
 
 #[test]
@@ -597,7 +613,7 @@ fn the_written_scene_plays_the_body_without_tearing() {
         .map(|v| v.as_f64().unwrap())
         .collect();
     assert!((0.40..0.52).contains(&knee[1]), "{knee:?}");
-    assert_eq!(json["ellipsoids"].as_array().unwrap().len(), 19);
+    assert!(json["ellipsoids"].as_array().unwrap().len() > 19);
     assert_eq!(json["placed_from_mesh"].as_array().unwrap().len(), 17);
     let share = json["share_within_1cm"].as_f64().unwrap();
     assert!(share > 0.2 && share <= 1.0);

@@ -181,6 +181,11 @@ const ARM_RING_MAX: f32 = 0.055;
 /// A ring this many times wider than the median of the arm's rings so far is the armpit's.
 const ARM_RING_GROWTH: f32 = 1.3;
 
+/// A skin vertex this close (metres) to the ellipsoids is followed by them.
+const NEAR_M: f32 = 0.01;
+/// The most ellipsoids added where the skin lies far from the first ones.
+const EXTRA_ELLIPSOIDS: usize = 96;
+
 /// The most cells the inside grid may have.
 const GRID_CELLS: f32 = 16e6;
 /// The most triangle–row tests building the inside grid may take.
@@ -1230,7 +1235,14 @@ impl Skin<'_> {
 /// `center`. Its radii grow one axis at a time, each by 3% while the skin stays outside,
 /// from a seed a fifth of `shape` until no axis can grow or each reaches 1.3 × `shape`; then
 /// the centre moves a step along an axis while that lets the ellipsoid grow by more than 1%.
-fn fit_ellipsoid(skin: &Skin, fit: &[u32], center: Vec3, frame: Mat3, shape: Vec3) -> Ellipsoid {
+fn fit_ellipsoid(
+    skin: &Skin,
+    fit: &[u32],
+    center: Vec3,
+    frame: Mat3,
+    shape: Vec3,
+    moves: usize,
+) -> Ellipsoid {
     let positions = skin.positions;
     let rotation = Quat::from_mat3(&frame).normalize();
     // Allowed in proportion to the vertices tested, which may be a sample.
@@ -1241,12 +1253,19 @@ fn fit_ellipsoid(skin: &Skin, fit: &[u32], center: Vec3, frame: Mat3, shape: Vec
     let fit = fit.as_slice();
     let cap = shape * 1.3;
     let reach = cap.max_element() * 1.2 + INSIDE_TOLERANCE_M;
+    // The vertices any placement tried here can touch: the centre moves a few steps at
+    // most, so a ball twice the reach holds them all.
+    let pool: Vec<u32> = skin
+        .sample
+        .iter()
+        .copied()
+        .filter(|&i| positions[i as usize].distance(center) < 2.0 * reach + 0.05)
+        .collect();
     let mut near: Vec<u32> = Vec::new();
     let mut grow = |c: Vec3, start: Vec3| -> Option<Vec3> {
         near.clear();
         near.extend(
-            skin.sample
-                .iter()
+            pool.iter()
                 .copied()
                 .filter(|&i| positions[i as usize].distance(c) < reach),
         );
@@ -1254,20 +1273,23 @@ fn fit_ellipsoid(skin: &Skin, fit: &[u32], center: Vec3, frame: Mat3, shape: Vec
         if !skin.holds(&Ellipsoid::new(c, rotation, radii), &near, allowed) {
             return None;
         }
-        let mut grown = [true; 3];
-        while grown.iter().any(|&g| g) {
-            for axis in 0..3 {
-                if !grown[axis] {
-                    continue;
-                }
-                let mut next = radii;
-                next[axis] = (radii[axis] * 1.03).min(cap[axis]);
-                if next[axis] > radii[axis]
-                    && skin.holds(&Ellipsoid::new(c, rotation, next), &near, allowed)
-                {
-                    radii = next;
-                } else {
-                    grown[axis] = false;
+        // Coarse steps of 12% until an axis is blocked, then 3% steps from there.
+        for factor in [1.12f32, 1.03] {
+            let mut grown = [true; 3];
+            while grown.iter().any(|&g| g) {
+                for axis in 0..3 {
+                    if !grown[axis] {
+                        continue;
+                    }
+                    let mut next = radii;
+                    next[axis] = (radii[axis] * factor).min(cap[axis]);
+                    if next[axis] > radii[axis]
+                        && skin.holds(&Ellipsoid::new(c, rotation, next), &near, allowed)
+                    {
+                        radii = next;
+                    } else {
+                        grown[axis] = false;
+                    }
                 }
             }
         }
@@ -1292,7 +1314,7 @@ fn fit_ellipsoid(skin: &Skin, fit: &[u32], center: Vec3, frame: Mat3, shape: Vec
     };
     let mut c = center;
     let mut now = score(c, radii);
-    for _ in 0..24 {
+    for _ in 0..moves {
         let mut best: Option<(Vec3, Vec3, f32)> = None;
         for axis in 0..3 {
             for sign in [1.0f32, -1.0] {
@@ -1433,7 +1455,7 @@ pub fn fit_body(
             percentile(&mut zs, 0.9).max(0.005),
         );
         let center = b.a + frame * Vec3::new(cx, 0.5 * (lo + hi), cz);
-        let e = fit_ellipsoid(&skin, &fit, center, frame, shape);
+        let e = fit_ellipsoid(&skin, &fit, center, frame, shape, 24);
         ellipsoids.push(measured(JOINTS[j].0.to_string(), j, e, positions, &fit));
     }
     for (s, side, name) in [(LEFT, 1.0f32, "shoulder_l"), (RIGHT, -1.0, "shoulder_r")] {
@@ -1458,19 +1480,18 @@ pub fn fit_body(
         );
         let center = 0.5 * (lo + hi) - Vec3::Y * 0.25 * (hi.y - lo.y);
         let shape = 0.5 * (hi - lo);
-        let e = fit_ellipsoid(&skin, &fit, center, Mat3::IDENTITY, shape);
+        let e = fit_ellipsoid(&skin, &fit, center, Mat3::IDENTITY, shape, 24);
         ellipsoids.push(measured(name.to_string(), CHEST, e, positions, &fit));
     }
+
+    cover(&skin, &segment, h, &mut ellipsoids);
 
     let rest: Vec<Ellipsoid> = ellipsoids.iter().map(|e| e.ellipsoid).collect();
     let mut near = 0usize;
     let mut inside = 0usize;
     for p in positions {
         let p = Vec3A::from(*p);
-        let d = rest
-            .iter()
-            .map(|e| e.exact_distance(p))
-            .fold(f32::INFINITY, f32::min);
+        let d = union_distance(&rest, p);
         if d.abs() <= 0.01 {
             near += 1;
         }
@@ -1486,6 +1507,122 @@ pub fn fit_body(
         within_1cm: near as f32 / positions.len() as f32,
         inside,
     })
+}
+
+/// The least exact signed distance from `p` to any of `es` (negative inside one). An
+/// ellipsoid is measured only if its bounding sphere could beat the best so far: the exact
+/// distance is at least the distance to the centre less the largest radius.
+pub fn union_distance(es: &[Ellipsoid], p: Vec3A) -> f32 {
+    let mut best = f32::INFINITY;
+    for e in es {
+        if p.distance(e.center) - e.radii.max_element() < best {
+            best = best.min(e.exact_distance(p));
+        }
+    }
+    best
+}
+
+/// Distance from `p` to the surface of the union of `es` (its depth, inside one).
+fn union_gap(es: &[FittedEllipsoid], p: Vec3) -> f32 {
+    es.iter()
+        .map(|e| e.ellipsoid.fast_distance(p.into()))
+        .fold(f32::INFINITY, f32::min)
+        .abs()
+}
+
+/// Adds ellipsoids where the skin lies farther than [`NEAR_M`] from the ones there are, as
+/// many as [`EXTRA_ELLIPSOIDS`]: each round takes the far vertex with the most far vertices
+/// around it, fits an ellipsoid inside the skin to those (in the frame of their bone's first
+/// ellipsoid, carried by that bone), and keeps it when it brings enough of them near. The
+/// rounds stop when few vertices are far or no region gains.
+fn cover(skin: &Skin, segment: &[u32], h: f32, ellipsoids: &mut Vec<FittedEllipsoid>) {
+    let positions = skin.positions;
+    let n = positions.len();
+    let scales = [0.06 * h, 0.04 * h, 0.025 * h, 0.015 * h];
+    let mut scale = 0;
+    let min_gain = (n / 400).max(4);
+    let mut far: Vec<bool> = positions
+        .iter()
+        .map(|p| union_gap(ellipsoids, *p) > NEAR_M)
+        .collect();
+    let mut tried = vec![false; n];
+    let mut added = vec![0u32; JOINTS.len()];
+    for _ in 0..EXTRA_ELLIPSOIDS * 4 {
+        if added.iter().sum::<u32>() as usize >= EXTRA_ELLIPSOIDS {
+            break;
+        }
+        let open: Vec<u32> = (0..n as u32)
+            .filter(|&i| far[i as usize] && !tried[i as usize])
+            .collect();
+        if open.len() < min_gain {
+            // Everything far has been tried at this size: smaller regions next.
+            scale += 1;
+            if scale == scales.len() {
+                break;
+            }
+            tried.fill(false);
+            continue;
+        }
+        let reach = scales[scale];
+        // Seeds: an even sample of the far vertices; the one with the most far around it.
+        let far_all: Vec<u32> = (0..n as u32).filter(|&i| far[i as usize]).collect();
+        // Counted on even samples of both, so a fine mesh costs no more than a coarse one.
+        let stride = open.len().div_ceil(64).max(1);
+        let count_stride = far_all.len().div_ceil(2000).max(1);
+        let Some(seed) = open.iter().step_by(stride).copied().max_by_key(|&s| {
+            let p = positions[s as usize];
+            far_all
+                .iter()
+                .step_by(count_stride)
+                .filter(|&&j| positions[j as usize].distance_squared(p) < reach * reach)
+                .count()
+        }) else {
+            break;
+        };
+        let sp = positions[seed as usize];
+        let cluster: Vec<u32> = far_all
+            .iter()
+            .copied()
+            .filter(|&j| positions[j as usize].distance(sp) < reach)
+            .collect();
+        for &j in &cluster {
+            tried[j as usize] = true;
+        }
+        if cluster.len() < min_gain {
+            continue;
+        }
+        let mut votes = [0u32; 17];
+        for &j in &cluster {
+            votes[segment[j as usize] as usize] += 1;
+        }
+        let bone = (0..17).max_by_key(|&b| votes[b]).unwrap_or(0);
+        let frame = Mat3::from_quat(ellipsoids[bone].ellipsoid.rotation);
+        let local: Vec<Vec3> = cluster
+            .iter()
+            .map(|&j| frame.transpose() * positions[j as usize])
+            .collect();
+        let (lo, hi) = local.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), q| (lo.min(*q), hi.max(*q)),
+        );
+        let shape = (0.5 * (hi - lo)).max(Vec3::splat(0.01));
+        let center = frame * (0.5 * (lo + hi));
+        let e = fit_ellipsoid(skin, &cluster, center, frame, shape, 6);
+        let near_now: Vec<u32> = far_all
+            .iter()
+            .copied()
+            .filter(|&j| e.fast_distance(positions[j as usize].into()).abs() <= NEAR_M)
+            .collect();
+        if near_now.len() < min_gain {
+            continue;
+        }
+        for &j in &near_now {
+            far[j as usize] = false;
+        }
+        added[bone] += 1;
+        let name = format!("{}_{}", JOINTS[bone].0, added[bone] + 1);
+        ellipsoids.push(measured(name, bone, e, positions, &cluster));
+    }
 }
 
 /// The principal direction of a limb's section: of the vertices projected across `axis`.
