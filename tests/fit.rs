@@ -1147,3 +1147,117 @@ fn tights_on_the_fitted_body_hold_for_a_minute() {
         );
     }
 }
+
+/// A skirt with its own topology (16 rings of 48) round the body from the waist to above the
+/// knees: each vertex 15 mm outside the body's widest point in its direction at its height
+/// (or, below the crotch, at least as far out as the ring above), in the body file's
+/// coordinates.
+fn skirt_obj() -> String {
+    let text = std::fs::read_to_string(fixture()).unwrap();
+    let m = scene::obj::parse_obj(&fixture(), &text).unwrap();
+    let (floor, top) = m
+        .positions
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), p| {
+            (l.min(p.y), h.max(p.y))
+        });
+    let h = top - floor;
+    let (rings, segs) = (16usize, 48usize);
+    let centre_z = {
+        let band: Vec<f32> = m
+            .positions
+            .iter()
+            .filter(|p| (p.y - (floor + 0.58 * h)).abs() < 0.03 && p.x.abs() < 0.2)
+            .map(|p| p.z)
+            .collect();
+        band.iter().sum::<f32>() / band.len() as f32
+    };
+    let mut out = String::from("# a skirt made round the body\n");
+    let mut last = vec![0.0f32; segs];
+    for r in 0..rings {
+        let y = floor + h * (0.6 - 0.3 * r as f32 / (rings - 1) as f32);
+        for s in 0..segs {
+            let a = s as f32 / segs as f32 * std::f32::consts::TAU;
+            let dir = glam::Vec2::new(a.cos(), a.sin());
+            let body = m
+                .positions
+                .iter()
+                .filter(|p| (p.y - y).abs() < 0.03 && p.x.abs() < 0.25)
+                .map(|p| glam::Vec2::new(p.x, p.z - centre_z))
+                .filter(|q| q.length() > 1e-3 && q.normalize().dot(dir) > 0.97)
+                .map(|q| q.length())
+                .fold(0.0f32, f32::max);
+            let radius = (body + 0.015).max(last[s]);
+            last[s] = radius;
+            out += &format!("v {} {} {}\n", dir.x * radius, y, centre_z + dir.y * radius);
+        }
+    }
+    for r in 0..rings - 1 {
+        for s in 0..segs {
+            let (a, b) = (r * segs + s + 1, r * segs + (s + 1) % segs + 1);
+            let (c, d) = (a + segs, b + segs);
+            out += &format!("f {a} {c} {d}\nf {a} {d} {b}\n");
+        }
+    }
+    out
+}
+
+#[test]
+fn the_fitted_body_in_tights_and_a_skirt_walks_ten_minutes() {
+    let dir = tmp("dressed");
+    let out = Command::new(DRAPE)
+        .arg("fit")
+        .arg(fixture())
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    std::fs::write(dir.join("tights.obj"), tights_obj()).unwrap();
+    std::fs::write(dir.join("skirt.obj"), skirt_obj()).unwrap();
+    let text = std::fs::read_to_string(dir.join("scene.ron")).unwrap();
+    let transform = text[text.find("transform: Some(").unwrap()..]
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
+    let end = text.find("        ],\n    ),\n    motion:").unwrap();
+    let garments = format!(
+        "            MeshDesc(name: \"tights\", kind: Garment, obj: \"tights.obj\", behaviour: Free, preset: Some(Pants),\n\
+         params: MeshParams(particle_mass: 0.05, stiffness: 10.0, damping: 0.25, distance_stiffness: 20.0, distance_damping: 0.45, hold: 2.0, collision_offset: 0.01, layer_gap: 0.004, max_stretch: Some(1.08)),\n\
+         material: MaterialDesc(color: (0.06, 0.09, 0.2), double_sided: true, roughness: 0.85),\n\
+         {transform}\n            ),\n\
+            MeshDesc(name: \"skirt\", kind: Garment, obj: \"skirt.obj\", behaviour: Free, preset: Some(Skirt),\n\
+         params: MeshParams(particle_mass: 0.01, stiffness: 16.0, damping: 0.1, distance_stiffness: 8.0, distance_damping: 0.15, follow: 0.9, attract: 0.3, hold: 3.0, drag: 2.0, collision_offset: 0.006, layer_gap: 0.012, max_stretch: Some(1.06), projection: Some(All)),\n\
+         material: MaterialDesc(color: (0.75, 0.12, 0.18), double_sided: true, roughness: 0.8),\n\
+         {transform}\n            ),\n"
+    );
+    let scene_text = format!("{}{garments}{}", &text[..end], &text[end..]);
+    std::fs::write(dir.join("dressed.ron"), &scene_text).unwrap();
+    let mut s = scene::load_scene(&FsSource, &dir.join("dressed.ron")).unwrap();
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    let report = drape::soak::soak(
+        &mut s.world,
+        "dressed",
+        &drape::soak::SoakOptions {
+            frames: 36_000,
+            window: 600,
+        },
+        |_| {},
+    );
+    for (name, bound) in [("skin", 1.35), ("tights", 1.2), ("skirt", 1.2)] {
+        let m = report.mesh(name).unwrap();
+        assert_eq!(m.nonfinite, 0, "{name}");
+        assert!(m.max_stretch <= bound, "{name}: stretch {}", m.max_stretch);
+        assert!(
+            m.max_layer_penetration_m <= 0.002,
+            "{name}: layer {}",
+            m.max_layer_penetration_m
+        );
+        assert!(
+            m.max_penetration_m <= 0.001,
+            "{name}: {}",
+            m.max_penetration_m
+        );
+    }
+}
