@@ -77,11 +77,13 @@ limits! {
     COLLISION_OFFSET = 0.0, 0.1, "an offset in metres";
     /// Gap kept from the layers beneath.
     LAYER_GAP = 0.0, 0.05, "a gap in metres";
-    /// A cloth's areal density: tulle to heavy leather.
-    AREAL_DENSITY = 0.005, 5.0, "an areal density in kg/m²";
+    /// An areal density: tulle to leather for cloth, up to a layer of flesh for skin.
+    AREAL_DENSITY = 0.005, 100.0, "an areal density in kg/m²";
     /// A cloth's stretch (membrane) stiffness.
     MEMBRANE_STIFFNESS = 0.0, 1e5, "a stretch stiffness in N/m";
-    /// A cloth's stretch damping.
+    /// A spring's damping as a share of critical.
+    DAMPING_RATIO = 0.0, 2.0, "a damping ratio (1 = critical)";
+    /// A cloth's viscous stretch damping.
     MEMBRANE_DAMPING = 0.0, 100.0, "a stretch damping in N·s/m";
     /// A force per area and per metre of displacement (distance force, goal pulls).
     AREAL_STIFFNESS = 0.0, 1e7, "a stiffness per area in N/m³";
@@ -265,6 +267,7 @@ pub mod de {
         mesh_scale: f32 => MESH_SCALE;
         areal_density: f32 => AREAL_DENSITY;
         membrane_stiffness: f32 => MEMBRANE_STIFFNESS;
+        damping_ratio: f32 => DAMPING_RATIO;
         membrane_damping: f32 => MEMBRANE_DAMPING;
         areal_stiffness: f32 => AREAL_STIFFNESS;
         areal_damping: f32 => AREAL_DAMPING;

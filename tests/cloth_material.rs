@@ -102,7 +102,7 @@ fn compare(a: &[(f32, f32)], b: &[(f32, f32)]) -> (f32, f32) {
 
 #[test]
 fn a_cloth_given_per_area_moves_alike_at_any_resolution() {
-    let cloth = "MeshParams(drag: 0.5, collision_offset: 0.0, cloth: Some(ClothMaterial(density: 0.12, stretch: 60.0, stretch_damping: 0.005, wind_drag: 0.0)))";
+    let cloth = "MeshParams(drag: 0.5, collision_offset: 0.0, cloth: Some(ClothMaterial(density: 0.12, stretch: 60.0, damping_ratio: 0.0, stretch_damping: 0.005, wind_drag: 0.0)))";
     let (coarse, sc) = swing(23, cloth);
     let (fine, sf) = swing(71, cloth);
     // The fine mesh's lighter particles on its shorter springs need more substeps, taken
@@ -139,19 +139,19 @@ fn cloth_values_out_of_range_are_refused_at_their_field() {
     assert!(text.contains(line));
     let bad = text.replacen(
         line,
-        "max_stretch: Some(1.06), projection: Some(All), cloth: Some(ClothMaterial(density: 50.0)))",
+        "max_stretch: Some(1.06), projection: Some(All), cloth: Some(ClothMaterial(density: 500.0)))",
         1,
     );
     let mut src = common::shipped(&common::DEFAULT_SCENE_DIRS);
     src.insert("assets/scenes/bad.ron", bad.clone().into_bytes());
     let e = scene::load_scene(&src, Path::new("assets/scenes/bad.ron")).unwrap_err();
-    let at = bad.find("50.0").unwrap();
+    let at = bad.find("500.0").unwrap();
     let line_no = bad[..at].matches('\n').count() + 1;
     let col = at - bad[..at].rfind('\n').unwrap();
     assert_eq!((e.line, e.col), (Some(line_no), Some(col)), "{e}");
     assert!(
         e.message
-            .contains("expected an areal density in kg/m² from 0.005 to 5"),
+            .contains("expected an areal density in kg/m² from 0.005 to 100"),
         "{e}"
     );
 }

@@ -442,11 +442,30 @@ pub fn fitted_scene(
         m.groups.clear();
         m.behaviour_map = Some("skin.map.ron".into());
         m.transform = Some(transform.clone());
+        m.params.cloth = Some(SKIN_TISSUE);
     }
     scene.face = None;
     scene.motion = MotionDesc::new(clip);
     Ok(scene)
 }
+
+/// The skin of a fitted body, given per area so that a body of any resolution moves alike:
+/// the values the shipped mannequin's per-particle skin works out to (its 1,927 particles of
+/// 0.05 kg over 0.00093 m² each, springs of 10 N/m at a mean strip-to-length² of 0.33 damped
+/// by 0.25 N·s/m, a quarter of critical, a distance force of 30 N/m), so a fitted body behaves
+/// as Drape's own.
+pub const SKIN_TISSUE: crate::sim::params::ClothMaterial = crate::sim::params::ClothMaterial {
+    density: 53.5,
+    stretch: 30.6,
+    damping_ratio: 0.25,
+    stretch_damping: 0.0,
+    bend: 6.1,
+    distance: 3.21e4,
+    distance_damping: 642.0,
+    attract: 0.0,
+    hold: 0.0,
+    wind_drag: 2.14,
+};
 
 /// The built-in walk clip's text, for a fitted scene's folder.
 pub fn walk_clip() -> Result<String, LoadError> {

@@ -152,6 +152,10 @@ pub struct ParticleMesh {
     pub near_inv_radii: Vec<Vec3A>,
 }
 
+/// The least share of a mesh's mean particle area a particle's mass is given from a
+/// [`super::params::ClothMaterial`] (see `apply_cloth`).
+const MIN_AREA_SHARE: f32 = 0.3;
+
 /// Unique undirected edges of a triangle list, sorted (in the particle core the face shares).
 pub use crate::particles::unique_edges;
 
@@ -682,21 +686,43 @@ impl ParticleMesh {
                 cloth.bend
             };
             self.spring_k[s] = k * area / l2;
-            self.spring_c[s] = cloth.stretch_damping * area / l2;
         }
-        let mut area_sum = 0.0f32;
-        for &i in &self.dynamic {
-            let i = i as usize;
-            let m = (cloth.density * vertex_area[i]).max(1e-7);
-            self.mass[i] = m;
-            self.inv_mass[i] = 1.0 / m;
-            area_sum += vertex_area[i];
-        }
+        let area_sum: f32 = self.dynamic.iter().map(|&i| vertex_area[i as usize]).sum();
         let mean_area = if self.dynamic.is_empty() {
             0.0
         } else {
             area_sum / self.dynamic.len() as f32
         };
+        // A particle far smaller than the mesh's mean (a dense patch: fingers, a face) is
+        // given at least MIN_AREA_SHARE of the mean's mass, so its springs and damping do not
+        // force the whole mesh onto a tiny time step. An evenly refined mesh never reaches
+        // the floor, so this leaves its resolution independence alone.
+        for &i in &self.dynamic {
+            let i = i as usize;
+            let area = vertex_area[i].max(MIN_AREA_SHARE * mean_area);
+            let m = (cloth.density * area).max(1e-7);
+            self.mass[i] = m;
+            self.inv_mass[i] = 1.0 / m;
+        }
+        for s in 0..self.springs.len() {
+            let [a, b] = self.springs[s];
+            let (ma, mb) = (self.mass[a as usize], self.mass[b as usize]);
+            // The reduced mass of the ends; a pinned end (mass 0 here) leaves the other's.
+            let m = match (ma > 0.0, mb > 0.0) {
+                (true, true) => ma * mb / (ma + mb),
+                (true, false) => ma,
+                (false, true) => mb,
+                (false, false) => 0.0,
+            };
+            let l2 = self.spring_rest[s].max(1e-6).powi(2);
+            let area = if s < self.structural_springs {
+                area_of(a, b)
+            } else {
+                vertex_area[a as usize].min(vertex_area[b as usize])
+            };
+            self.spring_c[s] = 2.0 * cloth.damping_ratio * (self.spring_k[s] * m).sqrt()
+                + cloth.stretch_damping * area / l2;
+        }
         // The derived values stay inside the ranges the fields accept, so the parameters
         // still validate when the viewer edits them (the arrays keep the exact values).
         use crate::range::*;

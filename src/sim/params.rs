@@ -217,7 +217,8 @@ pub struct MeshParams {
 /// A spring between two particles stands for the strip of cloth around its edge: one third
 /// of the area of each triangle beside it, `A`. Its stiffness is `stretch × A / L²` (L its
 /// rest length), which makes a regular mesh's membrane stiffness `stretch` whatever its
-/// resolution; its damping `stretch_damping × A / L²` likewise. A particle's mass is
+/// resolution; its damping is `damping_ratio` of its critical damping plus
+/// `stretch_damping × A / L²`. A particle's mass is
 /// `density ×` its third of the triangles around it. The per-particle forces (the sticky
 /// distance force, goal pulls, air drag) scale with the mesh's mean particle area.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -230,7 +231,15 @@ pub struct ClothMaterial {
     /// to twice its length.
     #[serde(deserialize_with = "crate::range::de::membrane_stiffness")]
     pub stretch: f32,
-    /// Stretch damping in N·s/m: force per metre of width per unit strain rate.
+    /// Spring damping as a share of each spring's critical damping (`2√(k m)`, m the
+    /// reduced mass of its ends): every spring mode is damped alike however fine the mesh
+    /// (a viscous damping per area would weigh ever more on a finer mesh's lighter
+    /// particles and force ever smaller time steps).
+    #[serde(deserialize_with = "crate::range::de::damping_ratio")]
+    pub damping_ratio: f32,
+    /// Viscous stretch damping in N·s/m (force per metre of width per unit strain rate),
+    /// added to the above: the same cloth damps alike at any resolution, but a fine mesh
+    /// needs proportionally more substeps for it.
     #[serde(deserialize_with = "crate::range::de::membrane_damping")]
     pub stretch_damping: f32,
     /// Bend springs' stiffness in N/m, by the same area rule (when `bend` is on).
@@ -255,14 +264,12 @@ pub struct ClothMaterial {
 
 impl Default for ClothMaterial {
     fn default() -> Self {
-        // A light cotton, 120 g/m², that stretches 1% under a metre of its own weight;
-        // soft enough in damping that the stability bound does not ask a 2 cm mesh for more
-        // than about twenty substeps (viscous damping per area weighs more on a fine mesh's
-        // lighter particles).
+        // A light cotton, 120 g/m², that stretches 1% under a metre of its own weight.
         Self {
             density: 0.12,
             stretch: 100.0,
-            stretch_damping: 0.01,
+            damping_ratio: 0.05,
+            stretch_damping: 0.0,
             bend: 2.0,
             distance: 2.0e4,
             distance_damping: 20.0,
@@ -328,9 +335,10 @@ impl MeshParams {
                 .map_err(|e| ("max_stretch", e))?;
         }
         if let Some(c) = &self.cloth {
-            let fields: [(&'static str, f32, &Limit); 9] = [
+            let fields: [(&'static str, f32, &Limit); 10] = [
                 ("density", c.density, &AREAL_DENSITY),
                 ("stretch", c.stretch, &MEMBRANE_STIFFNESS),
+                ("damping_ratio", c.damping_ratio, &DAMPING_RATIO),
                 ("stretch_damping", c.stretch_damping, &MEMBRANE_DAMPING),
                 ("bend", c.bend, &MEMBRANE_STIFFNESS),
                 ("distance", c.distance, &AREAL_STIFFNESS),
