@@ -803,65 +803,11 @@ fn fit(
     for w in &outcome.warnings {
         eprintln!("drape: warning: {w}");
     }
-    std::fs::create_dir_all(out_dir)
-        .with_context(|| format!("cannot create the output folder {}", out_dir.display()))?;
-    let names = ["skeleton.ron", "skin.map.ron", "walk.ron", "scene.ron"];
-    if !force {
-        let taken: Vec<String> = names
-            .iter()
-            .map(|n| out_dir.join(n))
-            .filter(|p| p.exists())
-            .map(|p| p.display().to_string())
-            .collect();
-        if !taken.is_empty() {
-            return Err(bad(format!(
-                "{} already exist: expected an empty output folder (or --force to replace them)",
-                taken.join(", ")
-            )));
-        }
-    }
-    let stem = body
-        .file_stem()
-        .map_or_else(|| "body".into(), |s| s.to_string_lossy().into_owned());
-    // Scenes read OBJ meshes: a glTF body is written beside them as one.
-    let (body_ref, converted) = match &outcome.converted {
-        Some(mesh) => {
-            let header = format!("{stem}: the meshes of {} (metres, Y up)", body.display());
-            let normals: Vec<glam::Vec3> = Vec::new();
-            (
-                "body.obj".to_string(),
-                Some(scene::obj::write_obj(mesh, &normals, &header)),
-            )
-        }
-        None => (relative_to(&absolute(out_dir), &body), None),
+    let written = match scene::fit::write_fitted(&absolute(out_dir), &outcome, &body, force) {
+        Ok(w) => w,
+        Err(e @ scene::fit::WriteError::Exists(_)) => return Err(bad(e.to_string())),
+        Err(e) => return Err(e.into()),
     };
-    if converted.is_some() && !force && out_dir.join("body.obj").exists() {
-        return Err(bad(format!(
-            "{} already exists: expected an empty output folder (or --force to replace it)",
-            out_dir.join("body.obj").display()
-        )));
-    }
-    // A glTF body's own animations play on it; otherwise the built-in walk.
-    let clip = if outcome.animations > 0 {
-        relative_to(&absolute(out_dir), &body)
-    } else {
-        "walk.ron".to_string()
-    };
-    let scene_file = scene::fit::fitted_scene(&body_ref, &outcome.transform, &stem, &clip)?;
-    let files = [
-        scene::to_ron(&scene::fit::skeleton_file(&outcome.fit))?,
-        scene::to_ron(&scene::fit::skin_map(&outcome.fit))?,
-        scene::fit::walk_clip()?,
-        scene::to_ron(&scene_file)?,
-    ];
-    for (name, text) in names.iter().zip(&files) {
-        let path = out_dir.join(name);
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
-    }
-    if let Some(text) = converted {
-        let path = out_dir.join("body.obj");
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
-    }
     if json {
         return out(serde_json::to_string_pretty(&scene::fit::fit_json(
             &outcome,
@@ -907,33 +853,13 @@ fn fit(
     ))?;
     out(format!(
         "wrote {}: view it with `drape {}`",
-        names
-            .map(|n| out_dir.join(n).display().to_string())
+        written
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
             .join(", "),
         out_dir.join("scene.ron").display()
     ))
-}
-
-/// `to` as a path relative to the folder `from` (both absolute), for a file that refers
-/// to another; `to` itself when they share no root.
-fn relative_to(from: &Path, to: &Path) -> String {
-    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-    let (from, to) = (canon(from), canon(to));
-    let a: Vec<_> = from.components().collect();
-    let b: Vec<_> = to.components().collect();
-    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
-    if common == 0 {
-        return to.display().to_string();
-    }
-    let mut rel = PathBuf::new();
-    for _ in common..a.len() {
-        rel.push("..");
-    }
-    for c in &b[common..] {
-        rel.push(c);
-    }
-    // Scene paths are written with forward slashes on every platform.
-    rel.to_string_lossy().replace('\\', "/")
 }
 
 /// `drape export`: simulates frames 1..=B and writes A..=B.

@@ -593,3 +593,41 @@ fn the_viewers_export_writes_the_playback_range() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_viewer_fits_a_body_and_opens_its_scene() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("drape-viewer-fit-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let body = dir.join("me.obj");
+    std::fs::copy(root.join("tests/fixtures/realdata/mh_body_1229.obj"), &body).unwrap();
+    let mut v = drape::ui::state::Viewer::new(drape::view::Document::builtin().unwrap());
+    v.fit_body(&body);
+    assert!(v.open_error.is_none(), "{:?}", v.open_error);
+    let status = v.status.as_ref().unwrap();
+    assert!(
+        status.text.starts_with("fitted 115 ellipsoids to"),
+        "{}",
+        status.text
+    );
+    assert_eq!(v.doc.path(), dir.join("me-fit/scene.ron").as_path());
+    assert_eq!(v.doc.scene.world.meshes.len(), 1);
+    assert_eq!(v.doc.scene.world.meshes[0].len(), 1229);
+    v.goto(30);
+    assert!(v.doc.scene.world.meshes[0]
+        .pos
+        .iter()
+        .all(|p| p.is_finite()));
+    // Again: the fit there is kept, and the error says so.
+    v.fit_body(&body);
+    let e = v.open_error.clone().unwrap();
+    assert!(
+        e.contains("already exist: expected an empty output folder"),
+        "{e}"
+    );
+    // Not a body: the error names the file.
+    v.fit_body(&root.join("assets/characters/default/skeleton.ron"));
+    assert!(v.open_error.clone().unwrap().contains("skeleton.ron"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

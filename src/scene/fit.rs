@@ -1,7 +1,7 @@
 //! `drape fit`'s files: a body mesh and an optional joint file in; the fitted skeleton and
 //! ellipsoids, a skin behaviour map and a scene that plays them out.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glam::{Quat, Vec3};
 
@@ -466,6 +466,117 @@ pub const SKIN_TISSUE: crate::sim::params::ClothMaterial = crate::sim::params::C
     hold: 0.0,
     wind_drag: 2.14,
 };
+
+/// Why the fitted files could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// The output folder already holds them.
+    #[error("{0} already exist: expected an empty output folder (or --force to replace them)")]
+    Exists(String),
+    /// A file could not be written.
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The built-in files the scene is made from did not load.
+    #[error(transparent)]
+    Builtin(#[from] LoadError),
+    /// A file could not be serialised.
+    #[error("cannot write RON: {0}")]
+    Ron(String),
+}
+
+/// The files `drape fit` writes.
+pub const FIT_FILES: [&str; 4] = ["skeleton.ron", "skin.map.ron", "walk.ron", "scene.ron"];
+
+/// Writes a fit into `dir` (created): the skeleton, the skin's map, the walk, the scene, and
+/// for a glTF body its mesh as `body.obj`. Files already there are an error unless `force`.
+/// Returns the files written; the scene is `dir/scene.ron`.
+pub fn write_fitted(
+    dir: &Path,
+    outcome: &FitOutcome,
+    body: &Path,
+    force: bool,
+) -> Result<Vec<PathBuf>, WriteError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| WriteError::Write { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let mut names: Vec<&str> = FIT_FILES.to_vec();
+    if outcome.converted.is_some() {
+        names.push("body.obj");
+    }
+    if !force {
+        let taken: Vec<String> = names
+            .iter()
+            .map(|n| dir.join(n))
+            .filter(|p| p.exists())
+            .map(|p| p.display().to_string())
+            .collect();
+        if !taken.is_empty() {
+            return Err(WriteError::Exists(taken.join(", ")));
+        }
+    }
+    let stem = body
+        .file_stem()
+        .map_or_else(|| "body".into(), |s| s.to_string_lossy().into_owned());
+    // Scenes name their meshes relative to themselves; a glTF body is written beside the
+    // scene as an OBJ.
+    let body_ref = match outcome.converted {
+        Some(_) => "body.obj".to_string(),
+        None => relative_ref(dir, body),
+    };
+    // A glTF body's own animations play on it; otherwise the built-in walk.
+    let clip = if outcome.animations > 0 {
+        relative_ref(dir, body)
+    } else {
+        "walk.ron".to_string()
+    };
+    let ron = |r: Result<String, ron::Error>| r.map_err(|e| WriteError::Ron(e.to_string()));
+    let scene = fitted_scene(&body_ref, &outcome.transform, &stem, &clip)?;
+    let mut texts = vec![
+        ron(super::to_ron(&skeleton_file(&outcome.fit)))?,
+        ron(super::to_ron(&skin_map(&outcome.fit)))?,
+        walk_clip()?,
+        ron(super::to_ron(&scene))?,
+    ];
+    if let Some(mesh) = &outcome.converted {
+        let header = format!("{stem}: the meshes of {} (metres, Y up)", body.display());
+        texts.push(super::obj::write_obj(mesh, &[], &header));
+    }
+    let mut written = Vec::new();
+    for (name, text) in names.iter().zip(&texts) {
+        let path = dir.join(name);
+        std::fs::write(&path, text).map_err(io(&path))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// `to` as a path relative to the folder `from`, for a file that refers to another
+/// (forward slashes on every platform); `to` itself when they share no root.
+pub fn relative_ref(from: &Path, to: &Path) -> String {
+    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let (from, to) = (canon(from), canon(to));
+    let a: Vec<_> = from.components().collect();
+    let b: Vec<_> = to.components().collect();
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    if common == 0 {
+        return to.display().to_string();
+    }
+    let mut rel = PathBuf::new();
+    for _ in common..a.len() {
+        rel.push("..");
+    }
+    for c in &b[common..] {
+        rel.push(c);
+    }
+    rel.to_string_lossy().replace('\\', "/")
+}
 
 /// The built-in walk clip's text, for a fitted scene's folder.
 pub fn walk_clip() -> Result<String, LoadError> {

@@ -163,6 +163,15 @@ fn menu(ui: &mut Ui, v: &mut Viewer) {
             let p = std::path::PathBuf::from(v.open_path.clone());
             v.open(&p);
         }
+        if ui
+            .button("Fit body")
+            .on_hover_text("Fit the skeleton and its ellipsoids to the body mesh named here (OBJ or glTF), as `drape fit` does, into NAME-fit/ beside it, and open the scene it writes")
+            .clicked()
+            && !v.open_path.is_empty()
+        {
+            let p = std::path::PathBuf::from(v.open_path.clone());
+            v.fit_body(&p);
+        }
         ui.separator();
         if v.doc.builtin {
             ui.label("export to:");

@@ -341,6 +341,53 @@ impl Viewer {
         }
     }
 
+    /// Fits the skeleton and its ellipsoids to a body mesh as `drape fit` does (the body as
+    /// its file has it: metres, Y up), writes the files into `NAME-fit/` beside it and opens
+    /// the scene they make. A folder that already holds a fit is not overwritten.
+    pub fn fit_body(&mut self, body: &Path) {
+        use crate::scene::fit::{fit_body_file, write_fitted, FitRequest};
+        let outcome = match fit_body_file(
+            &crate::scene::FsSource,
+            &FitRequest {
+                body,
+                skeleton: None,
+                transform: Default::default(),
+            },
+        ) {
+            Ok(o) => o,
+            Err(e) => {
+                self.open_error = Some(e.to_string());
+                self.say(format!("cannot fit: {e}"), true);
+                return;
+            }
+        };
+        let stem = body
+            .file_stem()
+            .map_or_else(|| "body".into(), |s| s.to_string_lossy().into_owned());
+        let dir = body.with_file_name(format!("{stem}-fit"));
+        match write_fitted(&dir, &outcome, body, false) {
+            Ok(_) => {
+                self.open(&dir.join("scene.ron"));
+                if self.open_error.is_none() {
+                    self.say(
+                        format!(
+                            "fitted {} ellipsoids to {} ({:.0}% of the skin within 1 cm); files in {}",
+                            outcome.fit.ellipsoids.len(),
+                            body.display(),
+                            outcome.fit.within_1cm * 100.0,
+                            dir.display()
+                        ),
+                        false,
+                    );
+                }
+            }
+            Err(e) => {
+                self.open_error = Some(e.to_string());
+                self.say(format!("cannot fit: {e}"), true);
+            }
+        }
+    }
+
     /// Per-redraw work: reload on change, advance playback and bring the world to the
     /// frame shown.
     pub fn tick(&mut self, dt: f64) {
