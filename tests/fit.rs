@@ -1261,3 +1261,31 @@ fn the_fitted_body_in_tights_and_a_skirt_walks_ten_minutes() {
         );
     }
 }
+
+#[test]
+fn a_body_facing_away_is_warned_and_turned_by_its_yaw() {
+    let a = fit_file(&fixture(), None, MeshTransform::default());
+    assert!(a.warnings.is_empty(), "{:?}", a.warnings);
+    let dir = tmp("away");
+    let body = dir.join("away.obj");
+    std::fs::write(&body, obj_with(|_, p| Vec3::new(-p.x, p.y, -p.z))).unwrap();
+    let o = fit_file(&body, None, MeshTransform::default());
+    assert_eq!(o.warnings.len(), 1);
+    let w = &o.warnings[0];
+    assert_eq!(w.path, body);
+    assert!(w.message.contains("the body seems to face -Z"), "{w}");
+    assert!(w.message.contains("--yaw 180"), "{w}");
+    let turned = fit_file(
+        &body,
+        None,
+        MeshTransform {
+            rotation_deg: Vec3::new(0.0, 180.0, 0.0),
+            ..Default::default()
+        },
+    );
+    assert!(turned.warnings.is_empty(), "{:?}", turned.warnings);
+    for k in 0..17 {
+        let (p, q) = (a.fit.joints.positions[k], turned.fit.joints.positions[k]);
+        assert!(p.distance(q) < 2e-3, "{}: {p} vs {q}", JOINTS[k].0);
+    }
+}

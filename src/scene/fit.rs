@@ -155,6 +155,9 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
         };
         LoadError::file(at, e.to_string())
     })?;
+    if let Some(w) = facing_warning(&tri.positions, &fit) {
+        warnings.push(LoadError::file(req.body, w));
+    }
     Ok(FitOutcome {
         fit,
         transform,
@@ -162,6 +165,28 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
         warnings,
         converted,
         animations,
+    })
+}
+
+/// A warning when the feet point towards -Z: the body faces away from the character's
+/// forward, so its left and right would be swapped and every clip would walk backwards.
+fn facing_warning(positions: &[Vec3], fit: &fit::BodyFit) -> Option<String> {
+    let mut ahead = 0.0f32;
+    let mut behind = 0.0f32;
+    for side in ["foot_l", "foot_r"] {
+        let j = fit::joint_index(side)?;
+        let ankle = fit.joints.positions[j];
+        for (p, &b) in positions.iter().zip(&fit.segment) {
+            if b as usize == j {
+                ahead = ahead.max(p.z - ankle.z);
+                behind = behind.max(ankle.z - p.z);
+            }
+        }
+    }
+    (behind > 1.5 * ahead && behind > 0.05).then(|| {
+        format!(
+            "the feet reach {behind:.2} m towards -Z and {ahead:.2} m towards +Z: the body seems to face -Z; Drape's characters face +Z (turn it with --yaw 180)"
+        )
     })
 }
 
