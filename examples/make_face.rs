@@ -192,6 +192,7 @@ fn mask() -> Mask {
     let tri = TriMesh {
         positions: pos,
         uvs: uv,
+        corner_uvs: Vec::new(),
         triangles: tris,
         groups: Vec::new(),
     };

@@ -120,6 +120,7 @@ fn current(scene: &LoadedScene, world: &World) -> Vec<(String, TriMesh)> {
                     .map(|p| Vec3::from(to_world.transform_point3a(*p)) + shift)
                     .collect(),
                 uvs: Vec::new(),
+                corner_uvs: Vec::new(),
                 triangles: f.sim.triangles.clone(),
                 groups: Vec::new(),
             },

@@ -242,3 +242,27 @@ fn the_command_line_exports_and_refuses_what_it_cannot() {
         assert!(err.contains(want), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn uv_seams_survive_a_round_trip_through_obj() {
+    // A strip of two quads wrapped into a seam: vertices 2 and 5 (the seam) take u = 1 in
+    // the second quad's faces and u = 0 where the first quad starts, as a cylinder's UVs do.
+    let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 2 0 0\nv 2 1 0\n\
+vt 0 0\nvt 0.5 0\nvt 0 1\nvt 0.5 1\nvt 1 0\nvt 1 1\n\
+f 1/1 2/2 4/4\nf 1/1 4/4 3/3\nf 2/2 5/5 6/6\nf 2/2 6/6 4/4\n\
+f 5/1 1/5 3/6\n";
+    let p = Path::new("seam.obj");
+    let m = scene::obj::parse_obj(p, text).unwrap();
+    assert_eq!(m.corner_uvs.len(), 5);
+    // Vertex 5 (index 4) has u = 1 in face 3 and u = 0 in face 5: both kept per corner.
+    assert_eq!(m.corner_uvs[2][1], glam::Vec2::new(1.0, 0.0));
+    assert_eq!(m.corner_uvs[4][0], glam::Vec2::new(0.0, 0.0));
+    let written = scene::obj::write_obj(&m, &[], "seam");
+    assert_eq!(
+        written.matches("\nvt ").count() + usize::from(written.starts_with("vt ")),
+        6
+    );
+    let back = scene::obj::parse_obj(p, &written).unwrap();
+    assert_eq!(back.triangles, m.triangles);
+    assert_eq!(back.corner_uvs, m.corner_uvs);
+}

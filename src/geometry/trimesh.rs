@@ -7,8 +7,13 @@ use glam::{Vec2, Vec3, Vec3A};
 pub struct TriMesh {
     /// Vertex positions in metres.
     pub positions: Vec<Vec3>,
-    /// Per-vertex texture coordinates (empty when the file had none).
+    /// Per-vertex texture coordinates (empty when the file had none): one per position,
+    /// the last a face gave it, so a UV seam collapses here.
     pub uvs: Vec<Vec2>,
+    /// Per triangle, the texture coordinates of its three corners as the file gave them
+    /// (empty unless every corner has one): they keep UV seams apart, for writing the mesh
+    /// out again.
+    pub corner_uvs: Vec<[Vec2; 3]>,
     /// Triangles as vertex indices, counter-clockwise seen from outside.
     pub triangles: Vec<[u32; 3]>,
     /// Named groups: a name and the indices of its triangles.
@@ -40,7 +45,13 @@ impl TriMesh {
             .iter()
             .map(|&t| self.triangles[t as usize].map(|i| remap[i as usize]))
             .collect();
+        let corner_uvs = if self.corner_uvs.len() == self.triangles.len() {
+            tris.iter().map(|&t| self.corner_uvs[t as usize]).collect()
+        } else {
+            Vec::new()
+        };
         Some(TriMesh {
+            corner_uvs,
             positions: verts.iter().map(|&i| self.positions[i as usize]).collect(),
             uvs: if self.uvs.is_empty() {
                 Vec::new()

@@ -397,10 +397,13 @@ fn finish(p: Parser<'_>) -> Result<TriMesh, LoadError> {
     let mut uvs = vec![Vec2::ZERO; n];
     let mut has_uv = false;
     let mut triangles = Vec::with_capacity(p.tri_lines.len());
+    let mut corner_uvs: Vec<[Vec2; 3]> = Vec::with_capacity(p.tri_lines.len());
+    let mut every_corner = true;
     for (t, c) in p.corners.chunks_exact(3).enumerate() {
+        let mut corner = [Vec2::ZERO; 3];
         let line = p.tri_lines[t] as usize;
         let tri = [c[0][0], c[1][0], c[2][0]];
-        for &[v, ti] in c {
+        for (k, &[v, ti]) in c.iter().enumerate() {
             if v as usize >= n {
                 return Err(LoadError::at(
                     p.path,
@@ -426,9 +429,13 @@ fn finish(p: Parser<'_>) -> Result<TriMesh, LoadError> {
                     ));
                 };
                 uvs[v as usize] = uv;
+                corner[k] = uv;
                 has_uv = true;
+            } else {
+                every_corner = false;
             }
         }
+        corner_uvs.push(corner);
         if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
             return Err(LoadError::at(
                 p.path,
@@ -448,6 +455,11 @@ fn finish(p: Parser<'_>) -> Result<TriMesh, LoadError> {
     Ok(TriMesh {
         positions: p.positions,
         uvs: if has_uv { uvs } else { Vec::new() },
+        corner_uvs: if has_uv && every_corner {
+            corner_uvs
+        } else {
+            Vec::new()
+        },
         triangles,
         groups,
     })
@@ -463,21 +475,41 @@ pub fn write_obj(mesh: &TriMesh, normals: &[Vec3], header: &str) -> String {
     for p in &mesh.positions {
         let _ = writeln!(s, "v {:.5} {:.5} {:.5}", p.x, p.y, p.z);
     }
-    for uv in &mesh.uvs {
-        let _ = writeln!(s, "vt {:.5} {:.5}", uv.x, uv.y);
+    // With per-corner UVs, each distinct one once, so seams stay apart; else one per vertex.
+    let by_corner = mesh.corner_uvs.len() == mesh.triangles.len() && !mesh.triangles.is_empty();
+    let mut corner_index: Vec<[u32; 3]> = Vec::new();
+    if by_corner {
+        let mut seen: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+        for c in &mesh.corner_uvs {
+            let mut idx = [0u32; 3];
+            for (k, uv) in c.iter().enumerate() {
+                let key = (uv.x.to_bits(), uv.y.to_bits());
+                let next = seen.len() as u32;
+                idx[k] = *seen.entry(key).or_insert_with(|| {
+                    let _ = writeln!(s, "vt {:.5} {:.5}", uv.x, uv.y);
+                    next
+                });
+            }
+            corner_index.push(idx);
+        }
+    } else {
+        for uv in &mesh.uvs {
+            let _ = writeln!(s, "vt {:.5} {:.5}", uv.x, uv.y);
+        }
     }
     for n in normals {
         let _ = writeln!(s, "vn {:.4} {:.4} {:.4}", n.x, n.y, n.z);
     }
-    let has_uv = !mesh.uvs.is_empty();
+    let has_uv = by_corner || !mesh.uvs.is_empty();
     let has_n = !normals.is_empty();
-    let face = |s: &mut String, t: &[u32; 3]| {
+    let face = |s: &mut String, t: usize| {
         let _ = write!(s, "f");
-        for &i in t {
-            let i = i + 1;
+        for (k, &v) in mesh.triangles[t].iter().enumerate() {
+            let i = v + 1;
+            let u = if by_corner { corner_index[t][k] + 1 } else { i };
             let _ = match (has_uv, has_n) {
-                (true, true) => write!(s, " {i}/{i}/{i}"),
-                (true, false) => write!(s, " {i}/{i}"),
+                (true, true) => write!(s, " {i}/{u}/{i}"),
+                (true, false) => write!(s, " {i}/{u}"),
                 (false, true) => write!(s, " {i}//{i}"),
                 (false, false) => write!(s, " {i}"),
             };
@@ -489,14 +521,14 @@ pub fn write_obj(mesh: &TriMesh, normals: &[Vec3], header: &str) -> String {
         let _ = writeln!(s, "g {name}");
         for &t in tris {
             grouped[t as usize] = true;
-            face(&mut s, &mesh.triangles[t as usize]);
+            face(&mut s, t as usize);
         }
     }
     let rest: Vec<usize> = (0..mesh.triangles.len()).filter(|&t| !grouped[t]).collect();
     if !rest.is_empty() {
         let _ = writeln!(s, "g default");
         for t in rest {
-            face(&mut s, &mesh.triangles[t]);
+            face(&mut s, t);
         }
     }
     s
