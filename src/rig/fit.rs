@@ -1232,9 +1232,11 @@ impl Skin<'_> {
 }
 
 /// The ellipsoid of the given frame (its columns are the axes) inscribed in the skin near
-/// `center`. Its radii grow one axis at a time, each by 3% while the skin stays outside,
-/// from a seed a fifth of `shape` until no axis can grow or each reaches 1.3 × `shape`; then
-/// the centre moves a step along an axis while that lets the ellipsoid grow by more than 1%.
+/// `center`. It starts from the deepest point near `center`; its radii grow one axis at a
+/// time (12% steps, then 3%) while it stays inside the skin, from a seed a fifth of `shape`
+/// until no axis can grow or each reaches 1.3 × `shape`. Then, up to `moves` times, the
+/// centre steps along an axis (a tenth of that radius) and the radii regrow, while that
+/// brings the ellipsoid 1% closer to the `fit` vertices on average.
 fn fit_ellipsoid(
     skin: &Skin,
     fit: &[u32],
