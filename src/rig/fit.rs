@@ -535,9 +535,9 @@ pub fn place_joints(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<Joints
     })
 }
 
-/// Centres of the rings of vertices at equal distance along the surface (1% of the height
-/// apart) from vertex `tip`, the tip first, for as long as they stay limb-sized: the arm's
-/// centre line from the fingertip to the shoulder.
+/// Centres (and mean radii) of the rings of the surface at equal geodesic distance from
+/// vertex `tip` (bands 1% of the height wide, measured on area samples), the tip first, for
+/// as long as they stay limb-sized: the arm's centre line from the fingertip to the shoulder.
 fn arm_centreline(
     positions: &[Vec3],
     triangles: &[[u32; 3]],
