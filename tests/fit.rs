@@ -1086,11 +1086,20 @@ fn tights_obj() -> String {
     out
 }
 
-#[test]
-fn tights_on_the_fitted_body_hold_for_a_minute() {
-    // The issue's case: a real body in its own tights. With the fitted ellipsoids the skin
-    // neither tears nor shows through.
-    let dir = tmp("tights");
+const TIGHTS: &str = "MeshDesc(name: \"tights\", kind: Garment, obj: \"tights.obj\", behaviour: Free, preset: Some(Pants), \
+    params: MeshParams(particle_mass: 0.05, stiffness: 10.0, damping: 0.25, distance_stiffness: 20.0, distance_damping: 0.45, hold: 2.0, collision_offset: 0.01, layer_gap: 0.004, max_stretch: Some(1.08)), \
+    material: MaterialDesc(color: (0.06, 0.09, 0.2), double_sided: true, roughness: 0.85), ";
+
+const SKIRT: &str = "MeshDesc(name: \"skirt\", kind: Garment, obj: \"skirt.obj\", behaviour: Free, preset: Some(Skirt), \
+    params: MeshParams(particle_mass: 0.01, stiffness: 16.0, damping: 0.1, distance_stiffness: 8.0, distance_damping: 0.15, follow: 0.9, attract: 0.3, hold: 3.0, drag: 2.0, collision_offset: 0.006, layer_gap: 0.012, max_stretch: Some(1.06), projection: Some(All)), \
+    material: MaterialDesc(color: (0.75, 0.12, 0.18), double_sided: true, roughness: 0.8), ";
+
+/// `drape fit` of the real body into a fresh folder, the garments' OBJs written beside its
+/// scene, and the scene with `garments` (each a `MeshDesc(` opening, its fields, and no
+/// transform: it is given the body's, as the garments are in the body file's coordinates)
+/// added after the skin; loaded, with no warning.
+fn dressed(tag: &str, objs: &[(&str, String)], garments: &[&str]) -> scene::LoadedScene {
+    let dir = tmp(tag);
     let out = Command::new(DRAPE)
         .arg("fit")
         .arg(fixture())
@@ -1099,7 +1108,9 @@ fn tights_on_the_fitted_body_hold_for_a_minute() {
         .output()
         .unwrap();
     assert!(out.status.success());
-    std::fs::write(dir.join("tights.obj"), tights_obj()).unwrap();
+    for (name, text) in objs {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
     let text = std::fs::read_to_string(dir.join("scene.ron")).unwrap();
     let transform = text[text.find("transform: Some(").unwrap()..]
         .lines()
@@ -1107,45 +1118,58 @@ fn tights_on_the_fitted_body_hold_for_a_minute() {
         .unwrap()
         .to_string();
     let end = text.find("        ],\n    ),\n    motion:").unwrap();
-    let tights = format!(
-        "            MeshDesc(name: \"tights\", kind: Garment, obj: \"tights.obj\", behaviour: Free, preset: Some(Pants),\n\
-         params: MeshParams(particle_mass: 0.05, stiffness: 10.0, damping: 0.25, distance_stiffness: 20.0, distance_damping: 0.45, hold: 2.0, collision_offset: 0.01, layer_gap: 0.004, max_stretch: Some(1.08)),\n\
-         {transform}\n            ),\n"
-    );
-    let scene_text = format!("{}{tights}{}", &text[..end], &text[end..]);
-    std::fs::write(dir.join("tights.ron"), &scene_text).unwrap();
-    let mut s = scene::load_scene(&FsSource, &dir.join("tights.ron")).unwrap();
+    let meshes: String = garments
+        .iter()
+        .map(|g| format!("            {g}{transform}\n            ),\n"))
+        .collect();
+    let scene_text = format!("{}{meshes}{}", &text[..end], &text[end..]);
+    std::fs::write(dir.join("dressed.ron"), &scene_text).unwrap();
+    let s = scene::load_scene(&FsSource, &dir.join("dressed.ron")).unwrap();
     assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    s
+}
+
+/// Soaks `frames` and checks every named mesh against its stretch bound, with no
+/// penetration past 1 mm, none behind a layer past 2 mm, and nothing non-finite.
+fn soak_within(s: &mut scene::LoadedScene, frames: u64, bounds: &[(&str, f64)]) {
+    let report = drape::soak::soak(
+        &mut s.world,
+        "dressed",
+        &drape::soak::SoakOptions {
+            frames,
+            window: 600,
+        },
+        |_| {},
+    );
+    for &(name, bound) in bounds {
+        let m = report.mesh(name).unwrap();
+        assert_eq!(m.nonfinite, 0, "{name}");
+        assert!(m.max_stretch <= bound, "{name}: stretch {}", m.max_stretch);
+        assert!(
+            m.max_penetration_m <= 0.001,
+            "{name}: {}",
+            m.max_penetration_m
+        );
+        assert!(
+            m.max_layer_penetration_m <= 0.002,
+            "{name}: layer {}",
+            m.max_layer_penetration_m
+        );
+    }
+}
+
+#[test]
+fn tights_on_the_fitted_body_hold_for_a_minute() {
+    // The issue's case: a real body in its own tights. With the fitted ellipsoids the skin
+    // neither tears nor shows through.
+    let mut s = dressed("tights", &[("tights.obj", tights_obj())], &[TIGHTS]);
     let t = s.world.meshes.iter().find(|m| m.name == "tights").unwrap();
     assert!(t.len() > 200);
     assert!(t
         .requested
         .iter()
         .all(|&b| b == drape::sim::Behaviour::Sticky));
-    let report = drape::soak::soak(
-        &mut s.world,
-        "tights",
-        &drape::soak::SoakOptions {
-            frames: 3600,
-            window: 600,
-        },
-        |_| {},
-    );
-    for name in ["skin", "tights"] {
-        let m = report.mesh(name).unwrap();
-        assert_eq!(m.nonfinite, 0, "{name}");
-        assert!(m.max_stretch < 1.2, "{name}: stretch {}", m.max_stretch);
-        assert!(
-            m.max_penetration_m < 0.001,
-            "{name}: {}",
-            m.max_penetration_m
-        );
-        assert!(
-            m.max_layer_penetration_m < 0.002,
-            "{name}: layer {}",
-            m.max_layer_penetration_m
-        );
-    }
+    soak_within(&mut s, 3600, &[("skin", 1.2), ("tights", 1.2)]);
 }
 
 /// A skirt with its own topology (16 rings of 48) round the body from the waist to above the
@@ -1204,62 +1228,16 @@ fn skirt_obj() -> String {
 
 #[test]
 fn the_fitted_body_in_tights_and_a_skirt_walks_ten_minutes() {
-    let dir = tmp("dressed");
-    let out = Command::new(DRAPE)
-        .arg("fit")
-        .arg(fixture())
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    std::fs::write(dir.join("tights.obj"), tights_obj()).unwrap();
-    std::fs::write(dir.join("skirt.obj"), skirt_obj()).unwrap();
-    let text = std::fs::read_to_string(dir.join("scene.ron")).unwrap();
-    let transform = text[text.find("transform: Some(").unwrap()..]
-        .lines()
-        .next()
-        .unwrap()
-        .to_string();
-    let end = text.find("        ],\n    ),\n    motion:").unwrap();
-    let garments = format!(
-        "            MeshDesc(name: \"tights\", kind: Garment, obj: \"tights.obj\", behaviour: Free, preset: Some(Pants),\n\
-         params: MeshParams(particle_mass: 0.05, stiffness: 10.0, damping: 0.25, distance_stiffness: 20.0, distance_damping: 0.45, hold: 2.0, collision_offset: 0.01, layer_gap: 0.004, max_stretch: Some(1.08)),\n\
-         material: MaterialDesc(color: (0.06, 0.09, 0.2), double_sided: true, roughness: 0.85),\n\
-         {transform}\n            ),\n\
-            MeshDesc(name: \"skirt\", kind: Garment, obj: \"skirt.obj\", behaviour: Free, preset: Some(Skirt),\n\
-         params: MeshParams(particle_mass: 0.01, stiffness: 16.0, damping: 0.1, distance_stiffness: 8.0, distance_damping: 0.15, follow: 0.9, attract: 0.3, hold: 3.0, drag: 2.0, collision_offset: 0.006, layer_gap: 0.012, max_stretch: Some(1.06), projection: Some(All)),\n\
-         material: MaterialDesc(color: (0.75, 0.12, 0.18), double_sided: true, roughness: 0.8),\n\
-         {transform}\n            ),\n"
-    );
-    let scene_text = format!("{}{garments}{}", &text[..end], &text[end..]);
-    std::fs::write(dir.join("dressed.ron"), &scene_text).unwrap();
-    let mut s = scene::load_scene(&FsSource, &dir.join("dressed.ron")).unwrap();
-    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
-    let report = drape::soak::soak(
-        &mut s.world,
+    let mut s = dressed(
         "dressed",
-        &drape::soak::SoakOptions {
-            frames: 36_000,
-            window: 600,
-        },
-        |_| {},
+        &[("tights.obj", tights_obj()), ("skirt.obj", skirt_obj())],
+        &[TIGHTS, SKIRT],
     );
-    for (name, bound) in [("skin", 1.35), ("tights", 1.2), ("skirt", 1.2)] {
-        let m = report.mesh(name).unwrap();
-        assert_eq!(m.nonfinite, 0, "{name}");
-        assert!(m.max_stretch <= bound, "{name}: stretch {}", m.max_stretch);
-        assert!(
-            m.max_layer_penetration_m <= 0.002,
-            "{name}: layer {}",
-            m.max_layer_penetration_m
-        );
-        assert!(
-            m.max_penetration_m <= 0.001,
-            "{name}: {}",
-            m.max_penetration_m
-        );
-    }
+    soak_within(
+        &mut s,
+        36_000,
+        &[("skin", 1.35), ("tights", 1.2), ("skirt", 1.2)],
+    );
 }
 
 #[test]

@@ -92,28 +92,7 @@ pub fn load_gltf_motion(
             format!("sampling rate {fps} fps: expected a rate above 0 and at most {MAX_FPS}"),
         ));
     }
-    let glb = bytes.starts_with(b"glTF");
-    let (json, bin) = if glb {
-        split_glb(path, bytes)?
-    } else {
-        (bytes, None)
-    };
-    let (json, bom) = match json.strip_prefix(b"\xEF\xBB\xBF") {
-        Some(rest) => (rest, true),
-        None => (json, false),
-    };
-    let root = parse_json(path, json, glb, bom)?;
-    let ctx = Ctx {
-        path,
-        // A successful parse means valid UTF-8.
-        text: if glb {
-            None
-        } else {
-            std::str::from_utf8(json).ok()
-        },
-        bom,
-    };
-    check_asset(&ctx, &root)?;
+    let (root, ctx, bin) = open(path, bytes)?;
 
     let animations: Vec<String> = root
         .animations
@@ -345,6 +324,39 @@ enum Seg {
 }
 use Seg::{I, K};
 
+/// Reads the container and the document, shared by bodies and animations: a `.glb` (found
+/// by its magic) split into its chunks, a UTF-8 byte-order mark set aside, the JSON parsed
+/// and its asset version checked. Returns the document, where its errors point, and the
+/// BIN chunk.
+fn open<'a>(
+    path: &'a Path,
+    bytes: &'a [u8],
+) -> Result<(Root, Ctx<'a>, Option<&'a [u8]>), LoadError> {
+    let glb = bytes.starts_with(b"glTF");
+    let (json, bin) = if glb {
+        split_glb(path, bytes)?
+    } else {
+        (bytes, None)
+    };
+    let (json, bom) = match json.strip_prefix(b"\xEF\xBB\xBF") {
+        Some(rest) => (rest, true),
+        None => (json, false),
+    };
+    let root = parse_json(path, json, glb, bom)?;
+    let ctx = Ctx {
+        path,
+        // A successful parse means valid UTF-8.
+        text: if glb {
+            None
+        } else {
+            std::str::from_utf8(json).ok()
+        },
+        bom,
+    };
+    check_asset(&ctx, &root)?;
+    Ok((root, ctx, bin))
+}
+
 /// Where errors point: the file, and for a `.gltf` its text, so an error about
 /// `animations[0].channels[2]` gets that element's line.
 struct Ctx<'a> {
@@ -547,27 +559,7 @@ pub fn load_gltf_body(
     bytes: &[u8],
 ) -> Result<GltfBody, LoadError> {
     use gltf::json::mesh::{Mode, Semantic};
-    let glb = bytes.starts_with(b"glTF");
-    let (json, bin) = if glb {
-        split_glb(path, bytes)?
-    } else {
-        (bytes, None)
-    };
-    let (json, bom) = match json.strip_prefix(b"\xEF\xBB\xBF") {
-        Some(rest) => (rest, true),
-        None => (json, false),
-    };
-    let root = parse_json(path, json, glb, bom)?;
-    let ctx = Ctx {
-        path,
-        text: if glb {
-            None
-        } else {
-            std::str::from_utf8(json).ok()
-        },
-        bom,
-    };
-    check_asset(&ctx, &root)?;
+    let (root, ctx, bin) = open(path, bytes)?;
     let parents = node_parents(&ctx, &root)?;
     let mut memo = HashMap::new();
     let mut world = Vec::with_capacity(root.nodes.len());
