@@ -625,3 +625,78 @@ fn trousers_stay_over_the_skin_through_the_first_squat() {
     );
     assert!(stretch <= 1.2, "trouser stretch {stretch}");
 }
+
+#[test]
+fn the_trouser_legs_meet_at_the_midline_as_one_surface() {
+    // The two leg tubes share a seam on the midline. Alone, each side of it faces the other
+    // leg; welded, the pair faces out of the garment, so by symmetry it has no sideways part.
+    // A blouse hem held off a side alone was pushed sideways 3 cm in the squat.
+    let s = load("squat.ron");
+    let w = &s.world;
+    let pants = w.meshes.iter().find(|m| m.name == "pants").unwrap();
+    let mut own = vec![glam::Vec3A::ZERO; pants.len()];
+    drape::geometry::compute_normals(&pants.rest, &pants.triangles, &mut own);
+    let mut n = own.clone();
+    drape::sim::mesh::weld_normals(&pants.seams, &mut n);
+    let mut welded = 0;
+    for &[a, b] in &pants.seams {
+        let (a, b) = (a as usize, b as usize);
+        assert!(pants.rest[a].distance(pants.rest[b]) <= drape::sim::mesh::SEAM_M);
+        assert!(
+            pants.rest[a].x.abs() < 0.005,
+            "seam {a}-{b} off the midline"
+        );
+        if n[a] == n[b] {
+            // Out of the body on the midline is straight forwards or backwards: the pair
+            // faces that way more than either side alone, and leans less to the side.
+            assert!(
+                n[a].z.abs() > own[a].z.abs().max(own[b].z.abs()) + 0.05
+                    && n[a].x.abs() < own[a].x.abs().min(own[b].x.abs()),
+                "seam {a}-{b} faces {}, its sides {} {}",
+                n[a],
+                own[a],
+                own[b]
+            );
+            welded += 1;
+        } else {
+            // An inner wall, facing apart with nothing outside it.
+            assert!(
+                own[a].dot(own[b]) < -0.85,
+                "seam {a}-{b}: {} {}",
+                own[a],
+                own[b]
+            );
+        }
+    }
+    assert!(
+        welded >= 3 && pants.seams.len() >= 10,
+        "{welded} of {}",
+        pants.seams.len()
+    );
+}
+
+#[test]
+fn the_blouse_bridges_the_armpit_under_the_cmu_capture() {
+    // Arms swinging down against the chest at the start of CMU 01_01: cloth in the crease
+    // between the upper arm and the chest was pushed out of each part alone, in opposite
+    // directions, and one armpit spring stretched to 2.14 at frame 35. Pushed out of the
+    // smooth union of the parts, the cloth bridges the crease.
+    let mut s = load("mocap.ron");
+    let w = &mut s.world;
+    let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
+    let mut worst = (0.0f32, 0u32);
+    for f in 1..=300u32 {
+        w.step();
+        let r = drape::sim::step::max_stretch(&w.meshes[blouse]);
+        if r > worst.0 {
+            worst = (r, f);
+        }
+        assert_eq!(w.mesh_nonfinite[blouse], 0);
+    }
+    assert!(
+        worst.0 <= 1.35,
+        "blouse stretch {} at frame {}",
+        worst.0,
+        worst.1
+    );
+}

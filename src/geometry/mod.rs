@@ -1,6 +1,7 @@
 //! Pure geometry: ellipsoids, the distance field they form, and triangle meshes.
 
 pub mod ellipsoid;
+pub mod field;
 pub mod trimesh;
 
 pub use ellipsoid::{Ellipsoid, EllipsoidFrame};

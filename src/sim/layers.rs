@@ -154,6 +154,16 @@ impl Backstop {
         let boundary = open_edges(inner);
         let mut normals = vec![Vec3A::ZERO; inner.len()];
         crate::geometry::compute_normals(&inner.rest, &inner.triangles, &mut normals);
+        // Where a seam's two sides face apart (the midline walls between trouser legs),
+        // there is nothing of the layer's surface to hold anything off.
+        let mut wall = vec![false; inner.len()];
+        for &[a, b] in &inner.seams {
+            if (normals[a as usize] + normals[b as usize]).length_squared() < 0.25 {
+                wall[a as usize] = true;
+                wall[b as usize] = true;
+            }
+        }
+        crate::sim::mesh::weld_normals(&inner.seams, &mut normals);
         // Buried inner vertices lie inside the body, off the inner surface; one whose normal
         // faces into the body (where two tubes of a garment cross inside it) would push the
         // layer above inwards.
@@ -166,7 +176,7 @@ impl Backstop {
                 // made of parts, under the torso's) continues as another part's surface:
                 // its tangent plane says nothing of what is over it.
                 let rim = boundary[j] && inner.clearance[j] < RIM_M;
-                inner.is_buried[j] || facing < 0.2 || rim
+                inner.is_buried[j] || facing < 0.2 || rim || wall[j]
             })
             .collect();
         let surface: Vec<Vec3A> = inner

@@ -114,6 +114,11 @@ pub struct ParticleMesh {
     /// garment fits its shells as it was made and is not thrown outwards at the first frame
     /// where it was modelled closer to the body than the offset.
     pub shell: Vec<f32>,
+    /// The field's value at each particle's rest position (see [`super::step::rest_field`]).
+    pub rest_field: Vec<f32>,
+    /// `shell`, cut to `rest_field`: the shell against the smooth union that
+    /// `ProjectionMode::All` projects out of.
+    pub field_shell: Vec<f32>,
     /// Structural springs of each particle in compressed rows: those of particle `i` are
     /// `particle_springs[spring_start[i]..spring_start[i + 1]]`.
     pub spring_start: Vec<u32>,
@@ -150,6 +155,86 @@ pub struct ParticleMesh {
     /// Reciprocal inflated radii of each entry of `near_spheres`, for a divide-free inside
     /// test.
     pub near_inv_radii: Vec<Vec3A>,
+    /// Per ellipsoid, its joint's bit in a mask of the joints it meets at a crease: its
+    /// own joint, its parent and its children (see [`crate::geometry::field`]). Entry `k`
+    /// is `(own, neighbours)`; two parts blend where one's `own` meets the other's
+    /// `neighbours`. Joints past 63 share bit 63.
+    pub crease: Vec<(u64, u64)>,
+    /// Pairs of particles that lie together at rest (within [`SEAM_M`]): a seam the mesh
+    /// was cut along, such as the midline walls where a pair of trousers' two leg tubes
+    /// meet. Their normals are welded (see [`weld_normals`]): each wall alone faces the
+    /// other leg, but the garment's surface there faces out.
+    pub seams: Vec<[u32; 2]>,
+}
+
+/// How close (metres) two particles lie at rest to count as one point of a seam.
+pub const SEAM_M: f32 = 5e-4;
+
+/// The pairs of points within `reach` of each other (see [`ParticleMesh::seams`]), found
+/// by a sweep along x.
+pub fn coincident_pairs(points: &[Vec3A], reach: f32) -> Vec<[u32; 2]> {
+    let mut order: Vec<u32> = (0..points.len() as u32).collect();
+    order.sort_by(|&a, &b| points[a as usize].x.total_cmp(&points[b as usize].x));
+    let mut pairs = Vec::new();
+    for (k, &a) in order.iter().enumerate() {
+        let pa = points[a as usize];
+        for &b in &order[k + 1..] {
+            let pb = points[b as usize];
+            if pb.x - pa.x > reach {
+                break;
+            }
+            if pa.distance_squared(pb) <= reach * reach {
+                pairs.push([a.min(b), a.max(b)]);
+            }
+        }
+    }
+    pairs.sort_unstable();
+    pairs
+}
+
+/// Welds the normals of each seam pair: both take the normalised sum of the two, or keep
+/// their own where the two face exactly apart (an inner wall with nothing outside it).
+pub fn weld_normals(seams: &[[u32; 2]], normals: &mut [Vec3A]) {
+    for &[a, b] in seams {
+        let (na, nb) = (normals[a as usize], normals[b as usize]);
+        let sum = na + nb;
+        if sum.length_squared() > WELD_MIN2 {
+            let n = sum.normalize();
+            normals[a as usize] = n;
+            normals[b as usize] = n;
+        }
+    }
+}
+
+/// The least squared length of the sum of two unit normals that is welded: facing more
+/// than about 150 degrees apart, the two sides of a seam are an inner wall.
+const WELD_MIN2: f32 = 0.25;
+
+/// Each ellipsoid's crease masks (see [`ParticleMesh::crease`]).
+fn creases(body: &Body, blend: bool) -> Vec<(u64, u64)> {
+    let bit = |j: u32| 1u64 << j.min(63);
+    let parents = &body.skeleton.parents;
+    body.ellipsoids
+        .iter()
+        .map(|e| {
+            let j = e.joint;
+            if !blend {
+                return (bit(j), 0);
+            }
+            let mut near = bit(j);
+            for (c, &p) in parents.iter().enumerate() {
+                if p == j {
+                    near |= bit(c as u32);
+                }
+            }
+            if let Some(&p) = parents.get(j as usize) {
+                if (p as usize) < parents.len() {
+                    near |= bit(p);
+                }
+            }
+            (bit(j), near)
+        })
+        .collect()
 }
 
 /// The least share of a mesh's mean particle area a particle's mass is given from a
@@ -422,13 +507,24 @@ impl ParticleMesh {
                 );
             }
         }
+        // A skin's seams join separately modelled parts of the body, and the layers above
+        // are held off each part by its own normals: welded, the trousers' knee in the
+        // squat tore to 1.34 in one frame of ten minutes (1.13 unwelded).
+        let seams = if bind.skin {
+            Vec::new()
+        } else {
+            coincident_pairs(&rest, SEAM_M)
+        };
         let mut normals = vec![Vec3A::Y; n];
         compute_normals(&rest, &tri.triangles, &mut normals);
+        weld_normals(&seams, &mut normals);
         let mut mesh = Self {
             name: name.to_string(),
             collision_offset: params.collision_offset,
             clearance,
             shell: Vec::new(),
+            rest_field: Vec::new(),
+            field_shell: Vec::new(),
             params,
             pos: rest.clone(),
             vel: vec![Vec3A::ZERO; n],
@@ -470,6 +566,9 @@ impl ParticleMesh {
             near_spheres: Vec::with_capacity(body.ellipsoids.len()),
             near_ids: Vec::with_capacity(body.ellipsoids.len()),
             near_inv_radii: Vec::with_capacity(body.ellipsoids.len()),
+            // The skin is the body's surface, creases and all; cloth bridges them.
+            crease: creases(body, !bind.skin),
+            seams,
         };
         mesh.rest_inside = mesh
             .rest
@@ -489,8 +588,19 @@ impl ParticleMesh {
                     })
             })
             .collect();
+        mesh.measure_rest_field(body);
         mesh.derive();
         mesh
+    }
+
+    /// Measures [`Self::rest_field`] for the current parents.
+    fn measure_rest_field(&mut self, body: &Body) {
+        let frames: Vec<crate::geometry::EllipsoidFrame> = body
+            .rest_ellipsoids()
+            .iter()
+            .map(crate::geometry::EllipsoidFrame::from)
+            .collect();
+        self.rest_field = super::step::rest_field(self, &frames);
     }
 
     /// Binds the sticky particles that lie on the layer `beneath` (the skin) as that layer
@@ -532,6 +642,7 @@ impl ParticleMesh {
             self.bone_weight[i] = beneath.bone_weight[j];
             taken += 1;
         }
+        self.measure_rest_field(body);
         self.derive();
         taken
     }
@@ -575,6 +686,13 @@ impl ParticleMesh {
             self.clearance
                 .iter()
                 .map(|&c| c.min(self.params.collision_offset)),
+        );
+        self.field_shell.clear();
+        self.field_shell.extend(
+            self.shell
+                .iter()
+                .zip(&self.rest_field)
+                .map(|(&s, &f)| s.min(f.max(-BURIED_DEPTH))),
         );
         let behaviour = &self.behaviour;
         self.has_free = behaviour.contains(&Behaviour::Free);
@@ -853,6 +971,7 @@ impl ParticleMesh {
             self.vel[i] = Vec3A::ZERO;
         }
         compute_normals(&self.pos, &self.triangles, &mut self.normals);
+        weld_normals(&self.seams, &mut self.normals);
     }
 
     /// The skinned (geometric) position of particle `i`.
@@ -933,5 +1052,37 @@ impl ParticleMesh {
         }
         // Safety margin for the bound's approximations.
         h * 0.9
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coincident_points_pair_up_once_each() {
+        let p = [
+            Vec3A::new(0.0, 0.0, 0.0),
+            Vec3A::new(0.1, 0.0, 0.0),
+            Vec3A::new(0.0, 0.0, 0.0002),
+            Vec3A::new(0.1004, 0.0, 0.0),
+            Vec3A::new(0.0, 0.001, 0.0),
+        ];
+        assert_eq!(coincident_pairs(&p, SEAM_M), vec![[0, 2], [1, 3]]);
+    }
+
+    #[test]
+    fn a_seam_takes_the_mean_normal_and_an_inner_wall_keeps_its_own() {
+        let s = std::f32::consts::FRAC_1_SQRT_2;
+        let mut n = vec![
+            Vec3A::new(-s, 0.0, -s),
+            Vec3A::new(s, 0.0, -s),
+            Vec3A::X,
+            Vec3A::NEG_X,
+        ];
+        weld_normals(&[[0, 1], [2, 3]], &mut n);
+        assert!((n[0] - Vec3A::NEG_Z).length() < 1e-6, "{}", n[0]);
+        assert_eq!(n[0], n[1]);
+        assert_eq!((n[2], n[3]), (Vec3A::X, Vec3A::NEG_X));
     }
 }

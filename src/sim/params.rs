@@ -26,8 +26,10 @@ pub enum ProjectionMode {
     /// Only the particle's parent ellipsoid (the paper: one distance evaluation per particle).
     #[default]
     ParentOnly,
-    /// Every ellipsoid of the body, for free particles (sticky ones keep to their parent,
-    /// whose distance force holds them).
+    /// The body's whole field: the union of every ellipsoid, smoothed where two parts meet
+    /// at a joint so cloth bridges the crease (see `geometry::field`). A sticky particle
+    /// ignores the parts other than its parent that it lay in at rest (skin at a joint
+    /// lies inside the next part, and its distance force holds it there).
     All,
 }
 

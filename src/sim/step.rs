@@ -8,7 +8,7 @@ use super::params::{Behaviour, DistanceMode, Forces, ProjectionMode, SolverParam
 use crate::geometry::ellipsoid::{
     local_closest_point, local_fast_distance, local_level_distance, local_normal,
 };
-use crate::geometry::EllipsoidFrame;
+use crate::geometry::{field, EllipsoidFrame};
 use crate::particles;
 
 /// Wind velocity (m/s) at a point and time: the mean wind plus gusts that travel downwind,
@@ -319,8 +319,8 @@ fn project_out(
 }
 
 /// Step (3): projects every non-geometric particle that penetrates an ellipsoid back to its
-/// surface and removes the inward part of its velocity. With [`ProjectionMode::All`], free
-/// particles are tested against every ellipsoid and sticky ones against their parent.
+/// surface and removes the inward part of its velocity. With [`ProjectionMode::All`], out of
+/// the body's whole field (see [`ProjectionMode::All`]).
 pub fn project(
     mesh: &mut ParticleMesh,
     ellipsoids: &[EllipsoidFrame],
@@ -363,11 +363,16 @@ fn project_one(
     (mode, distance): (ProjectionMode, DistanceMode),
     max_shell: f32,
 ) {
-    let offset = mesh.shell[i].min(max_shell);
+    let all = mode == ProjectionMode::All;
+    let offset = if all {
+        mesh.field_shell[i]
+    } else {
+        mesh.shell[i]
+    }
+    .min(max_shell);
     // With `All`, sticky particles too are kept out of every part, except those they lie
     // in at rest (skin at a joint lies inside the next part, and the distance force holds
     // it there): a waistband held off the pelvis must not sink into the belly.
-    let all = mode == ProjectionMode::All;
     let sticky = mesh.behaviour[i] != Behaviour::Free;
     if !all {
         let e = &ellipsoids[mesh.parent[i] as usize];
@@ -380,16 +385,71 @@ fn project_one(
         }
         return;
     }
+    // All: out of the smooth union of the near parts (see `geometry::field`), by Newton
+    // steps along its gradient: the level distance is first-order, so a step lands within
+    // a fraction of a millimetre of the surface and a second one on it.
     let parent = mesh.parent[i];
+    let start = mesh.pos[i];
+    let mut p = start;
+    // The best point reached: a step that goes deeper (cloth in a gap between two parts
+    // that do not meet at a joint, a hand against the hip, has no way out) is taken back,
+    // and the cloth stays pinched there, as real cloth does.
+    let mut best = (f32::NEG_INFINITY, start, Vec3A::ZERO);
+    let mut stuck = true;
+    for _ in 0..FIELD_STEPS {
+        let (f, n) = field_at(mesh, i, p, ellipsoids, distance, sticky, parent);
+        if f <= best.0 {
+            break;
+        }
+        best = (f, p, n);
+        let depth = offset - f;
+        if depth.is_nan() || depth <= FIELD_TOLERANCE_M {
+            stuck = false;
+            break;
+        }
+        p += n * depth;
+    }
+    let (_, mut p, mut n) = best;
+    // Pinched, it is at least kept out of the part it lies on, whatever else is there.
+    if stuck {
+        if let Some((c, cn)) = project_out(&ellipsoids[parent as usize], offset, p, distance) {
+            (p, n) = (c, cn);
+        }
+    }
+    if p != start {
+        mesh.pos[i] = p;
+        let vn = mesh.vel[i].dot(n);
+        if vn < 0.0 {
+            mesh.vel[i] -= n * vn;
+        }
+    }
+}
+
+/// The body's field at `p` as particle `i` meets it, and its outward unit normal: the
+/// smooth union of the near parts (see [`crate::geometry::field`]), blended only where two
+/// parts meet at a joint; parts that merely lie close (a forearm beside the hip) keep the
+/// hard minimum, or the blend would fill the gap between them. A sticky particle ignores
+/// the parts it lay in at rest, other than its parent.
+#[inline]
+fn field_at(
+    mesh: &ParticleMesh,
+    i: usize,
+    p: Vec3A,
+    ellipsoids: &[EllipsoidFrame],
+    distance: DistanceMode,
+    sticky: bool,
+    parent: u32,
+) -> (f32, Vec3A) {
+    let mut acc = (f32::INFINITY, Vec3A::ZERO);
+    let mut near = 0u64;
     for ((s, &k), &inv_r) in mesh
         .near_spheres
         .iter()
         .zip(&mesh.near_ids)
         .zip(&mesh.near_inv_radii)
     {
-        // Cheap rejects: bounding sphere, then the inside test without a divide (both for
-        // the mesh's full offset, which no particle's shell exceeds).
-        let p = mesh.pos[i];
+        // Cheap rejects, both conservative for a part within the blend of the shell: the
+        // bounding sphere, then the scaled inside test without a divide.
         let d = p - Vec3A::from(s.truncate());
         if d.length_squared() >= s.w {
             continue;
@@ -398,31 +458,36 @@ fn project_one(
             continue;
         }
         let e = &ellipsoids[k as usize];
-        if (e.to_local(p) * inv_r).length_squared() >= 1.0 {
+        let q = e.to_local(p);
+        if (q * inv_r).length_squared() >= 1.0 {
             continue;
         }
-        if let Some((c, n)) = project_out(e, offset, p, distance) {
-            // Cloth caught between two parts (under an arm lowered against the chest,
-            // between a thigh and the belly in a squat, beside the head under a raised arm)
-            // has nowhere to go: pushed out of another part it would land in a third, or in
-            // its own, and the pushes would tear it. It stays pinched, as real cloth does.
-            if k != parent
-                && ellipsoids.iter().enumerate().any(|(o, e)| {
-                    o as u32 != k
-                        && (c - e.center).length_squared() < e.max_radius * e.max_radius
-                        && (e.to_local(c) / e.radii).length_squared() < 1.0
-                })
-            {
-                continue;
+        let (dk, nk) = match distance {
+            DistanceMode::Fast => (local_level_distance(q, e.radii), local_normal(q, e.radii)),
+            DistanceMode::Exact => {
+                let (d, c) = local_closest_point(q, e.radii);
+                (d, local_normal(c, e.radii))
             }
-            mesh.pos[i] = c;
-            let vn = mesh.vel[i].dot(n);
-            if vn < 0.0 {
-                mesh.vel[i] -= n * vn;
-            }
+        };
+        let nk = e.rot * nk;
+        let (own, neighbours) = mesh.crease[k as usize];
+        if near & own != 0 {
+            acc = field::smooth_union(acc, dk, nk, FIELD_BLEND_M);
+        } else if dk < acc.0 {
+            acc = (dk, nk);
+        }
+        if dk <= acc.0 + 0.25 * FIELD_BLEND_M {
+            near = neighbours;
         }
     }
+    (acc.0, acc.1.normalize_or_zero())
 }
+
+/// Blend radius (metres) of the smooth union that `ProjectionMode::All` projects out of.
+pub const FIELD_BLEND_M: f32 = 0.02;
+/// Newton steps of a projection onto the smooth union, and the depth (metres) it stops at.
+const FIELD_STEPS: usize = 4;
+const FIELD_TOLERANCE_M: f32 = 1e-5;
 
 /// Broad phase for projection against every ellipsoid: keeps the ellipsoids whose inflated
 /// bounding spheres overlap the box around the mesh's dynamic particles, as compact spheres
@@ -438,18 +503,59 @@ fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) {
     mesh.near_spheres.clear();
     mesh.near_ids.clear();
     mesh.near_inv_radii.clear();
-    let offset = mesh.collision_offset;
     for (k, e) in ellipsoids.iter().enumerate() {
-        let r = e.max_radius + offset;
+        let (sphere, inv_radii) = near_entry(e, mesh.collision_offset);
         // Distance from the sphere's centre to the box, per axis.
         let gap = (lo - e.center).max(e.center - hi).max(Vec3A::ZERO);
-        if gap.length_squared() < r * r {
-            mesh.near_spheres.push(e.center.extend(r * r));
+        if gap.length_squared() < sphere.w {
+            mesh.near_spheres.push(sphere);
             mesh.near_ids.push(k as u32);
-            mesh.near_inv_radii
-                .push(Vec3A::ONE / (e.radii + Vec3A::splat(offset)));
+            mesh.near_inv_radii.push(inv_radii);
         }
     }
+}
+
+/// The broad-phase entry of one ellipsoid for a mesh of collision offset `offset`: its
+/// bounding sphere (centre, squared radius) and reciprocal radii for the inside test.
+/// Every point within the shell and the blend of the part lies inside the part scaled by
+/// `grow` (its shortest semi-axis grown by that much), and so inside that one's sphere.
+fn near_entry(e: &EllipsoidFrame, offset: f32) -> (glam::Vec4, Vec3A) {
+    let reach = offset.max(0.0) + FIELD_BLEND_M;
+    let grow = 1.0 + reach / e.radii.min_element();
+    let r = e.max_radius * grow;
+    (e.center.extend(r * r), Vec3A::ONE / (e.radii * grow))
+}
+
+/// The field at each particle's rest position as [`project`] meets it with
+/// [`ProjectionMode::All`] (a sticky particle by its own rules), given the ellipsoids at
+/// rest. A particle in a crease lies up to a quarter of the blend inside the smooth union,
+/// and its shell is cut to this so the first projection does not throw it out.
+pub fn rest_field(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) -> Vec<f32> {
+    mesh.near_spheres.clear();
+    mesh.near_ids.clear();
+    mesh.near_inv_radii.clear();
+    for (k, e) in ellipsoids.iter().enumerate() {
+        let (sphere, inv_radii) = near_entry(e, mesh.collision_offset);
+        mesh.near_spheres.push(sphere);
+        mesh.near_ids.push(k as u32);
+        mesh.near_inv_radii.push(inv_radii);
+    }
+    (0..mesh.len())
+        .map(|i| {
+            let sticky = mesh.requested[i] == Behaviour::Sticky;
+            let p = mesh.rest[i];
+            field_at(
+                mesh,
+                i,
+                p,
+                ellipsoids,
+                DistanceMode::Fast,
+                sticky,
+                mesh.parent[i],
+            )
+            .0
+        })
+        .collect()
 }
 
 pub use crate::particles::{MAX_DRIFT_M, MAX_SPEED_M_S};

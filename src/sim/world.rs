@@ -578,6 +578,7 @@ pub fn step_mesh(
 
     if normals {
         compute_normals(&mesh.pos, &mesh.triangles, &mut mesh.normals);
+        super::mesh::weld_normals(&mesh.seams, &mut mesh.normals);
     }
     let t3 = Instant::now();
     (
