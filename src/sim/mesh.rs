@@ -152,9 +152,9 @@ pub struct ParticleMesh {
     pub near_spheres: Vec<glam::Vec4>,
     /// Ellipsoid index of each entry of `near_spheres`.
     pub near_ids: Vec<u32>,
-    /// Reciprocal inflated radii of each entry of `near_spheres`, for a divide-free inside
-    /// test.
-    pub near_inv_radii: Vec<Vec3A>,
+    /// Reciprocal radii of each entry of `near_spheres`, scaled to the field's reach, for
+    /// a divide-free inside test; `w` is the touch threshold (see `step::near_entry`).
+    pub near_inv_radii: Vec<glam::Vec4>,
     /// Per ellipsoid, its joint's bit in a mask of the joints it meets at a crease: its
     /// own joint, its parent and its children (see [`crate::geometry::field`]). Entry `k`
     /// is `(own, neighbours)`; two parts blend where one's `own` meets the other's

@@ -390,6 +390,12 @@ fn project_one(
     // a fraction of a millimetre of the surface and a second one on it.
     let parent = mesh.parent[i];
     let start = mesh.pos[i];
+    // The first evaluation looks only at the parts whose spheres hold the particle; after a
+    // step, at every near part.
+    let mut spheres = touches_field(mesh, i, start, ellipsoids, sticky, parent);
+    if spheres == 0 {
+        return;
+    }
     let mut p = start;
     // The best point reached: a step that goes deeper (cloth in a gap between two parts
     // that do not meet at a joint, a hand against the hip, has no way out) is taken back,
@@ -397,7 +403,8 @@ fn project_one(
     let mut best = (f32::NEG_INFINITY, start, Vec3A::ZERO);
     let mut stuck = true;
     for _ in 0..FIELD_STEPS {
-        let (f, n) = field_at(mesh, i, p, ellipsoids, distance, sticky, parent);
+        let (f, n) = field_at(mesh, i, p, ellipsoids, (distance, spheres), sticky, parent);
+        spheres = u64::MAX;
         if f <= best.0 {
             break;
         }
@@ -425,6 +432,48 @@ fn project_one(
     }
 }
 
+/// Whether particle `i` at `p` lies where the field can be below its shell: inside some
+/// near part scaled by its `touch` radius (see `near_entry`). Most particles of a garment
+/// are not, and this costs what a plain inside test does. Returns the near-list entries
+/// whose bounding spheres hold the particle (bit `j` for entry `j`; entries past 63 share
+/// bit 63), or 0 when it does not touch the field.
+#[inline]
+fn touches_field(
+    mesh: &ParticleMesh,
+    i: usize,
+    p: Vec3A,
+    ellipsoids: &[EllipsoidFrame],
+    sticky: bool,
+    parent: u32,
+) -> u64 {
+    let mut spheres = 0u64;
+    let mut touch = false;
+    for (j, ((s, &k), &inv_r)) in mesh
+        .near_spheres
+        .iter()
+        .zip(&mesh.near_ids)
+        .zip(&mesh.near_inv_radii)
+        .enumerate()
+    {
+        if (p - Vec3A::from(s.truncate())).length_squared() >= s.w {
+            continue;
+        }
+        if sticky && k != parent && k < 64 && mesh.rest_inside[i] & (1 << k) != 0 {
+            continue;
+        }
+        spheres |= 1u64 << j.min(63);
+        if !touch {
+            let q = ellipsoids[k as usize].to_local(p);
+            touch = (q * Vec3A::from(inv_r.truncate())).length_squared() < inv_r.w;
+        }
+    }
+    if touch {
+        spheres
+    } else {
+        0
+    }
+}
+
 /// The body's field at `p` as particle `i` meets it, and its outward unit normal: the
 /// smooth union of the near parts (see [`crate::geometry::field`]), blended only where two
 /// parts meet at a joint; parts that merely lie close (a forearm beside the hip) keep the
@@ -436,20 +485,25 @@ fn field_at(
     i: usize,
     p: Vec3A,
     ellipsoids: &[EllipsoidFrame],
-    distance: DistanceMode,
+    (distance, spheres): (DistanceMode, u64),
     sticky: bool,
     parent: u32,
 ) -> (f32, Vec3A) {
     let mut acc = (f32::INFINITY, Vec3A::ZERO);
     let mut near = 0u64;
-    for ((s, &k), &inv_r) in mesh
+    let mut nearest = f32::INFINITY;
+    for (j, ((s, &k), &inv_r)) in mesh
         .near_spheres
         .iter()
         .zip(&mesh.near_ids)
         .zip(&mesh.near_inv_radii)
+        .enumerate()
     {
-        // Cheap rejects, both conservative for a part within the blend of the shell: the
-        // bounding sphere, then the scaled inside test without a divide.
+        if spheres & (1u64 << j.min(63)) == 0 {
+            continue;
+        }
+        // Cheap rejects: the sphere of the part's reach, then the scaled inside test without
+        // a divide.
         let d = p - Vec3A::from(s.truncate());
         if d.length_squared() >= s.w {
             continue;
@@ -459,7 +513,7 @@ fn field_at(
         }
         let e = &ellipsoids[k as usize];
         let q = e.to_local(p);
-        if (q * inv_r).length_squared() >= 1.0 {
+        if (q * Vec3A::from(inv_r.truncate())).length_squared() >= 1.0 {
             continue;
         }
         let (dk, nk) = match distance {
@@ -470,6 +524,7 @@ fn field_at(
             }
         };
         let nk = e.rot * nk;
+        nearest = nearest.min(dk);
         let (own, neighbours) = mesh.crease[k as usize];
         if near & own != 0 {
             acc = field::smooth_union(acc, dk, nk, FIELD_BLEND_M);
@@ -480,8 +535,17 @@ fn field_at(
             near = neighbours;
         }
     }
-    (acc.0, acc.1.normalize_or_zero())
+    // Where three parts meet (chest, shoulder and upper arm) the blends add up; the fillet
+    // is kept within `FIELD_DEPTH` of the nearest part.
+    (
+        acc.0.max(nearest - FIELD_DEPTH * FIELD_BLEND_M),
+        acc.1.normalize_or_zero(),
+    )
 }
+
+/// How far below the nearest part the field may lie, as a share of the blend: two parts
+/// meeting at a joint bring it a quarter of the blend below, three up to a half.
+const FIELD_DEPTH: f32 = 0.5;
 
 /// Blend radius (metres) of the smooth union that `ProjectionMode::All` projects out of.
 pub const FIELD_BLEND_M: f32 = 0.02;
@@ -519,11 +583,22 @@ fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) {
 /// bounding sphere (centre, squared radius) and reciprocal radii for the inside test.
 /// Every point within the shell and the blend of the part lies inside the part scaled by
 /// `grow` (its shortest semi-axis grown by that much), and so inside that one's sphere.
-fn near_entry(e: &EllipsoidFrame, offset: f32) -> (glam::Vec4, Vec3A) {
-    let reach = offset.max(0.0) + FIELD_BLEND_M;
-    let grow = 1.0 + reach / e.radii.min_element();
-    let r = e.max_radius * grow;
-    (e.center.extend(r * r), Vec3A::ONE / (e.radii * grow))
+/// The reciprocal radii's `w` is the square of the scaled radius, on the same scale, within
+/// which the part can bring the field below the shell at all (the field lies at most
+/// `FIELD_DEPTH` of the blend below the nearest part): outside it for every part, a particle
+/// is not pushed, and the field need not be evaluated.
+fn near_entry(e: &EllipsoidFrame, offset: f32) -> (glam::Vec4, glam::Vec4) {
+    let offset = offset.max(0.0);
+    let grow = 1.0 + (offset + FIELD_BLEND_M) / e.radii.min_element();
+    let touch = (1.0 + (offset + FIELD_DEPTH * FIELD_BLEND_M) / e.radii.min_element()) / grow;
+    // Every point truly within the reach of the part lies in this sphere. (The level
+    // distance can be below the true one far from the surface, so a point outside it can
+    // have a level distance within the reach; the part is rightly left out there.)
+    let r = e.max_radius + offset + FIELD_BLEND_M;
+    (
+        e.center.extend(r * r),
+        (Vec3A::ONE / (e.radii * grow)).extend(touch * touch),
+    )
 }
 
 /// The field at each particle's rest position as [`project`] meets it with
@@ -544,14 +619,15 @@ pub fn rest_field(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) -> Vec
         .map(|i| {
             let sticky = mesh.requested[i] == Behaviour::Sticky;
             let p = mesh.rest[i];
+            let parent = mesh.parent[i];
             field_at(
                 mesh,
                 i,
                 p,
                 ellipsoids,
-                DistanceMode::Fast,
+                (DistanceMode::Fast, u64::MAX),
                 sticky,
-                mesh.parent[i],
+                parent,
             )
             .0
         })
