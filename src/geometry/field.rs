@@ -9,9 +9,6 @@
 
 use glam::Vec3A;
 
-use super::ellipsoid::{local_level_distance, local_normal};
-use super::EllipsoidFrame;
-
 /// Folds one surface at signed distance `d` with outward unit normal `n` into a running
 /// smooth minimum `acc` (start from `(f32::INFINITY, Vec3A::ZERO)`). The blend is the
 /// quadratic one: surfaces more than `blend` metres apart in distance keep the plain
@@ -32,49 +29,29 @@ pub fn smooth_union(acc: (f32, Vec3A), d: f32, n: Vec3A, blend: f32) -> (f32, Ve
     )
 }
 
-/// Signed first-order distance of world point `p` to ellipsoid `e` and its outward normal
-/// (see [`local_level_distance`]).
-#[inline]
-pub fn level(e: &EllipsoidFrame, p: Vec3A) -> (f32, Vec3A) {
-    let q = e.to_local(p);
-    (
-        local_level_distance(q, e.radii),
-        e.rot * local_normal(q, e.radii),
-    )
-}
-
-/// The smooth union's signed distance at `p` and its outward unit normal, over every
-/// ellipsoid (`(f32::INFINITY, Vec3A::ZERO)` for none).
-pub fn union_distance(ellipsoids: &[EllipsoidFrame], p: Vec3A, blend: f32) -> (f32, Vec3A) {
-    let mut acc = (f32::INFINITY, Vec3A::ZERO);
-    for e in ellipsoids {
-        // Parts farther than the blend from the surface cannot change the minimum near it.
-        let reach = e.max_radius + blend;
-        if acc.0.is_finite() && (p - e.center).length_squared() > (reach + acc.0.max(0.0)).powi(2) {
-            continue;
-        }
-        let (d, n) = level(e, p);
-        acc = smooth_union(acc, d, n, blend);
-    }
-    (acc.0, acc.1.normalize_or_zero())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::Ellipsoid;
-    use glam::{Quat, Vec3};
 
-    fn sphere(c: Vec3, r: f32) -> EllipsoidFrame {
-        EllipsoidFrame::from(&Ellipsoid::new(c, Quat::IDENTITY, Vec3::splat(r)))
+    /// Spheres (centre, radius): signed distance and outward normal.
+    type Sphere = (Vec3A, f32);
+
+    /// The smooth union of `parts` at `p`, folded in order, with a unit normal.
+    fn union_distance(parts: &[Sphere], p: Vec3A, blend: f32) -> (f32, Vec3A) {
+        let mut acc = (f32::INFINITY, Vec3A::ZERO);
+        for &(c, r) in parts {
+            acc = smooth_union(acc, (p - c).length() - r, (p - c).normalize(), blend);
+        }
+        (acc.0, acc.1.normalize_or_zero())
+    }
+
+    fn sphere(c: [f32; 3], r: f32) -> Sphere {
+        (Vec3A::from(c), r)
     }
 
     #[test]
     fn far_apart_parts_keep_the_plain_minimum() {
-        let parts = [
-            sphere(Vec3::ZERO, 0.1),
-            sphere(Vec3::new(1.0, 0.0, 0.0), 0.1),
-        ];
+        let parts = [sphere([0.0; 3], 0.1), sphere([1.0, 0.0, 0.0], 0.1)];
         let (d, n) = union_distance(&parts, Vec3A::new(0.15, 0.0, 0.0), 0.02);
         assert!((d - 0.05).abs() < 1e-6, "{d}");
         assert!((n - Vec3A::X).length() < 1e-6);
@@ -84,8 +61,8 @@ mod tests {
     fn a_crease_is_filled_and_its_normal_turns_smoothly() {
         // Two spheres of 0.1 m overlapping along x; the crease ring lies at x = 0.
         let parts = [
-            sphere(Vec3::new(-0.08, 0.0, 0.0), 0.1),
-            sphere(Vec3::new(0.08, 0.0, 0.0), 0.1),
+            sphere([-0.08, 0.0, 0.0], 0.1),
+            sphere([0.08, 0.0, 0.0], 0.1),
         ];
         let blend = 0.02;
         // On the crease both distances are equal: the union lies blend/4 outside them.

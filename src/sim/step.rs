@@ -455,10 +455,7 @@ fn touches_field(
         .zip(&mesh.near_inv_radii)
         .enumerate()
     {
-        if (p - Vec3A::from(s.truncate())).length_squared() >= s.w {
-            continue;
-        }
-        if sticky && k != parent && k < 64 && mesh.rest_inside[i] & (1 << k) != 0 {
+        if !reaches(mesh, i, p, (s, k), sticky, parent) {
             continue;
         }
         spheres |= 1u64 << j.min(63);
@@ -472,6 +469,22 @@ fn touches_field(
     } else {
         0
     }
+}
+
+/// Whether near part `k`, of bounding sphere `s` (centre, squared radius of its reach),
+/// can reach particle `i` at `p`: the sphere holds it, and it is not, for a sticky
+/// particle, a part other than its parent that it lay in at rest.
+#[inline(always)]
+fn reaches(
+    mesh: &ParticleMesh,
+    i: usize,
+    p: Vec3A,
+    (s, k): (&glam::Vec4, u32),
+    sticky: bool,
+    parent: u32,
+) -> bool {
+    (p - Vec3A::from(s.truncate())).length_squared() < s.w
+        && !(sticky && k != parent && k < 64 && mesh.rest_inside[i] & (1 << k) != 0)
 }
 
 /// The body's field at `p` as particle `i` meets it, and its outward unit normal: the
@@ -504,11 +517,7 @@ fn field_at(
         }
         // Cheap rejects: the sphere of the part's reach, then the scaled inside test without
         // a divide.
-        let d = p - Vec3A::from(s.truncate());
-        if d.length_squared() >= s.w {
-            continue;
-        }
-        if sticky && k != parent && k < 64 && mesh.rest_inside[i] & (1 << k) != 0 {
+        if !reaches(mesh, i, p, (s, k), sticky, parent) {
             continue;
         }
         let e = &ellipsoids[k as usize];
