@@ -673,6 +673,32 @@ fn the_trouser_legs_meet_at_the_midline_as_one_surface() {
         "{welded} of {}",
         pants.seams.len()
     );
+    // The step welds them too (the trousers lie under the blouse, so their normals are
+    // kept), and the blouse's backstop rests on no inner wall.
+    let mut s = load("squat.ron");
+    let w = &mut s.world;
+    w.step();
+    let k = w.meshes.iter().position(|m| m.name == "pants").unwrap();
+    let pants = &w.meshes[k];
+    let backstop = w
+        .backstops
+        .iter()
+        .find(|b| b.inner as usize == k)
+        .expect("the blouse is held off the trousers");
+    let mut walls = 0;
+    for &[a, b] in &pants.seams {
+        let (a, b) = (a as usize, b as usize);
+        if drape::sim::mesh::faces_apart(own[a], own[b]) {
+            assert!(backstop.skip[a] && backstop.skip[b], "wall {a}-{b}");
+            walls += 1;
+        } else {
+            assert_eq!(
+                pants.normals[a], pants.normals[b],
+                "seam {a}-{b} after a step"
+            );
+        }
+    }
+    assert!(walls >= 3, "{walls} walls");
 }
 
 #[test]

@@ -158,7 +158,7 @@ impl Backstop {
         // there is nothing of the layer's surface to hold anything off.
         let mut wall = vec![false; inner.len()];
         for &[a, b] in &inner.seams {
-            if (normals[a as usize] + normals[b as usize]).length_squared() < 0.25 {
+            if crate::sim::mesh::faces_apart(normals[a as usize], normals[b as usize]) {
                 wall[a as usize] = true;
                 wall[b as usize] = true;
             }

@@ -197,18 +197,20 @@ pub fn coincident_pairs(points: &[Vec3A], reach: f32) -> Vec<[u32; 2]> {
 pub fn weld_normals(seams: &[[u32; 2]], normals: &mut [Vec3A]) {
     for &[a, b] in seams {
         let (na, nb) = (normals[a as usize], normals[b as usize]);
-        let sum = na + nb;
-        if sum.length_squared() > WELD_MIN2 {
-            let n = sum.normalize();
+        if !faces_apart(na, nb) {
+            let n = (na + nb).normalize();
             normals[a as usize] = n;
             normals[b as usize] = n;
         }
     }
 }
 
-/// The least squared length of the sum of two unit normals that is welded: facing more
-/// than about 150 degrees apart, the two sides of a seam are an inner wall.
-const WELD_MIN2: f32 = 0.25;
+/// Whether the two sides of a seam, of unit normals `na` and `nb`, face more than about
+/// 150 degrees apart: an inner wall, with nothing of the surface outside it.
+#[inline]
+pub fn faces_apart(na: Vec3A, nb: Vec3A) -> bool {
+    (na + nb).length_squared() <= 0.25
+}
 
 /// Each ellipsoid's crease masks (see [`ParticleMesh::crease`]).
 fn creases(body: &Body, blend: bool) -> Vec<(u64, u64)> {

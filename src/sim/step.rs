@@ -589,9 +589,9 @@ fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) {
 }
 
 /// The broad-phase entry of one ellipsoid for a mesh of collision offset `offset`: its
-/// bounding sphere (centre, squared radius) and reciprocal radii for the inside test.
-/// Every point within the shell and the blend of the part lies inside the part scaled by
-/// `grow` (its shortest semi-axis grown by that much), and so inside that one's sphere.
+/// bounding sphere (centre, squared radius: the part's reach, its shell and the blend) and
+/// reciprocal radii for the inside test. Every point within the shell and the blend of the
+/// part lies inside the part scaled by `grow` (its shortest semi-axis grown by that much).
 /// The reciprocal radii's `w` is the square of the scaled radius, on the same scale, within
 /// which the part can bring the field below the shell at all (the field lies at most
 /// `FIELD_DEPTH` of the blend below the nearest part): outside it for every part, a particle
@@ -612,8 +612,9 @@ fn near_entry(e: &EllipsoidFrame, offset: f32) -> (glam::Vec4, glam::Vec4) {
 
 /// The field at each particle's rest position as [`project`] meets it with
 /// [`ProjectionMode::All`] (a sticky particle by its own rules), given the ellipsoids at
-/// rest. A particle in a crease lies up to a quarter of the blend inside the smooth union,
-/// and its shell is cut to this so the first projection does not throw it out.
+/// rest, with the fast distance whatever the solver's. A particle in a crease lies up to
+/// `FIELD_DEPTH` of the blend inside the smooth union, and its shell is cut to this so the
+/// first projection does not throw it out.
 pub fn rest_field(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) -> Vec<f32> {
     mesh.near_spheres.clear();
     mesh.near_ids.clear();
