@@ -579,7 +579,11 @@ fn blouse(body: &Body, js: &[Joint]) -> (TriMesh, Vec<Behaviour>) {
         offset: 0.028,
         side: 0.0,
     };
-    let ys = lin_spacing(15, 1.50, 0.90);
+    // A ring between the neckline and the shoulders' ring, where the cloth turns over the
+    // shoulder: without it a triangle spans the whole slope and the shoulder shows through
+    // its chord when the arms hang down.
+    let mut ys = vec![1.50, 1.478];
+    ys.extend(lin_spacing(14, 1.50 - 0.6 / 14.0, 0.90));
     build_tube(
         &vertical_tube(0.0, 0.0, &ys, 24, false, false),
         caster(&field, 0.45),
@@ -587,20 +591,57 @@ fn blouse(body: &Body, js: &[Joint]) -> (TriMesh, Vec<Behaviour>) {
         "body",
     );
     let mut map = vec![Behaviour::Free; m.positions.len()];
-    for b in map.iter_mut().take(2 * 24) {
+    for b in map.iter_mut().take(3 * 24) {
         *b = Behaviour::Sticky;
+    }
+    // Armholes: the body tube is open where each arm leaves it, two columns (30 degrees)
+    // wide about the arm's side and from the shoulder's ring down to the armpit's, and the
+    // sleeve is sewn to the hole's rim. A tube closed over the shoulders would wrap the arms
+    // as soon as they hang down.
+    const SEGMENTS: usize = 24;
+    const HOLE_TOP: usize = 2;
+    const HOLE_BOTTOM: usize = 6;
+    let at = |r: usize, k: usize| (r * SEGMENTS + k % SEGMENTS) as u32;
+    let mut drop_tri = vec![false; m.triangles.len()];
+    let mut drop_vertex = vec![false; m.positions.len()];
+    let mut rims = Vec::new();
+    for side in [1.0f32, -1.0] {
+        // Column 0 faces +x (the left arm), column 12 faces -x.
+        let k0 = if side > 0.0 { SEGMENTS } else { SEGMENTS / 2 };
+        let (kl, kr) = (k0 - 1, k0 + 1);
+        for (t, tri) in m.triangles.iter().enumerate() {
+            let inside = |v: u32| {
+                let (r, k) = (v as usize / SEGMENTS, v as usize % SEGMENTS);
+                let dk = (k + SEGMENTS - kl % SEGMENTS) % SEGMENTS;
+                (HOLE_TOP..=HOLE_BOTTOM).contains(&r) && dk <= 2
+            };
+            // A quad of the hole has all its corners on the hole's rim or inside it.
+            if tri
+                .iter()
+                .all(|&v| (v as usize) < ys.len() * SEGMENTS && inside(v))
+            {
+                drop_tri[t] = true;
+            }
+        }
+        for r in HOLE_TOP + 1..HOLE_BOTTOM {
+            drop_vertex[at(r, k0) as usize] = true;
+        }
+        // The rim, once round: along the top ring, down one side, back along the bottom
+        // ring and up the other.
+        let mut rim = vec![at(HOLE_TOP, kl), at(HOLE_TOP, k0), at(HOLE_TOP, kr)];
+        rim.extend((HOLE_TOP + 1..=HOLE_BOTTOM).map(|r| at(r, kr)));
+        rim.extend([at(HOLE_BOTTOM, k0), at(HOLE_BOTTOM, kl)]);
+        rim.extend((HOLE_TOP + 1..HOLE_BOTTOM).rev().map(|r| at(r, kl)));
+        rims.push(rim);
     }
     for (side, s) in [(1.0f32, "l"), (-1.0, "r")] {
         let n = |b: &str| format!("{b}_{s}");
         let d = arm_dir(side);
         let shoulder = joint_pos(js, &n("upperarm"));
-        let arm = Field {
-            ell: body.pick(&[&n("upperarm"), &n("shoulder")]),
-            offset: 0.022,
-            side: 0.0,
-        };
-        let ss = lin_spacing(4, -0.01, 0.17);
+        // The sleeve's rings start where its whole circle is off the body's side.
+        let ss = [0.10, 0.135, 0.17];
         let start = m.positions.len();
+        let sleeve_first = m.triangles.len();
         let tube = Tube {
             centres: ss.iter().map(|&t| shoulder + d * t).collect(),
             axis: vec![d; ss.len()],
@@ -608,26 +649,127 @@ fn blouse(body: &Body, js: &[Joint]) -> (TriMesh, Vec<Behaviour>) {
             cap_start: false,
             cap_end: false,
         };
-        // Sleeves ignore the shoulder for all but their first ring, so they hang round the arm.
+        // Sleeves hang round the arm alone.
         let arm_only = Field {
             ell: body.pick(&[&n("upperarm")]),
             offset: 0.024,
             side: 0.0,
         };
-        let place = |r: usize, c: Vec3, dir: Vec3| {
-            let f = if r == 0 { &arm } else { &arm_only };
-            c + dir * f.cast(c.into(), dir.into(), 0.2)
-        };
+        let place =
+            |_r: usize, c: Vec3, dir: Vec3| c + dir * arm_only.cast(c.into(), dir.into(), 0.2);
         build_tube(&tube, place, &mut m, &n("sleeve"));
+        let sleeve_tris = sleeve_first..m.triangles.len();
         map.extend(std::iter::repeat_n(
             Behaviour::Free,
             m.positions.len() - start,
         ));
-        for b in &mut map[start..start + 12] {
-            *b = Behaviour::Sticky;
+        // Sew the rim to the sleeve's first ring: rim vertices in the order of their angle
+        // round the arm, matched to the ring's vertices by angle.
+        let rim = &rims[if side > 0.0 { 0 } else { 1 }];
+        let (u, v) = frame(d);
+        let angle = |p: Vec3| {
+            let q = p - shoulder;
+            q.dot(v).atan2(q.dot(u)).rem_euclid(TAU)
+        };
+        let mut order: Vec<(f32, u32)> = rim
+            .iter()
+            .map(|&i| (angle(m.positions[i as usize]), i))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let ring: Vec<u32> = (0..12).map(|k| (start + k) as u32).collect();
+        // The rotation of the rim against the ring that matches angles best.
+        let shift = (0..12)
+            .min_by(|&a, &b| {
+                let cost = |o: usize| -> f32 {
+                    (0..12)
+                        .map(|k| {
+                            let da = order[(k + o) % 12].0 - TAU * k as f32 / 12.0;
+                            1.0 - da.cos()
+                        })
+                        .sum()
+                };
+                cost(a).total_cmp(&cost(b))
+            })
+            .unwrap_or(0);
+        let first = m.triangles.len() as u32;
+        for k in 0..12 {
+            let a = order[(k + shift) % 12].1;
+            let b = order[(k + 1 + shift) % 12].1;
+            let (c, e) = (ring[k], ring[(k + 1) % 12]);
+            let mut t1 = [a, c, b];
+            let mut t2 = [b, c, e];
+            // Wound as the sleeve is: its triangles run along the ring's edge the other way.
+            let sleeve_has = |x: u32, y: u32| {
+                m.triangles[sleeve_tris.clone()]
+                    .iter()
+                    .any(|t| (0..3).any(|q| t[q] == x && t[(q + 1) % 3] == y))
+            };
+            if sleeve_has(c, e) {
+                t1.swap(1, 2);
+                t2.swap(1, 2);
+            }
+            m.triangles.push(t1);
+            m.triangles.push(t2);
+        }
+        m.groups
+            .push((n("armhole"), (first..m.triangles.len() as u32).collect()));
+        // The rim's upper half (over the shoulder) is held like the shoulders.
+        for &i in rim {
+            if (i as usize) < (HOLE_TOP + 2) * SEGMENTS {
+                map[i as usize] = Behaviour::Sticky;
+            }
         }
     }
+    remove_triangles(&mut m, &drop_tri);
+    let kept = remove_vertices(&mut m, &drop_vertex);
+    let map = kept.iter().map(|&i| map[i as usize]).collect();
     (m, map)
+}
+
+/// Removes the marked triangles, renumbering the groups' triangle lists.
+fn remove_triangles(m: &mut TriMesh, drop: &[bool]) {
+    let mut new_index = vec![u32::MAX; m.triangles.len()];
+    let mut tris = Vec::with_capacity(m.triangles.len());
+    for (t, tri) in m.triangles.iter().enumerate() {
+        if !drop.get(t).copied().unwrap_or(false) {
+            new_index[t] = tris.len() as u32;
+            tris.push(*tri);
+        }
+    }
+    m.triangles = tris;
+    for (_, g) in &mut m.groups {
+        *g = g
+            .iter()
+            .map(|&t| new_index[t as usize])
+            .filter(|&t| t != u32::MAX)
+            .collect();
+    }
+}
+
+/// Removes the marked vertices, which no triangle may use; returns the old index of each
+/// vertex kept.
+fn remove_vertices(m: &mut TriMesh, drop: &[bool]) -> Vec<u32> {
+    let kept: Vec<u32> = (0..m.positions.len() as u32)
+        .filter(|&i| !drop.get(i as usize).copied().unwrap_or(false))
+        .collect();
+    let mut new_index = vec![u32::MAX; m.positions.len()];
+    for (n, &i) in kept.iter().enumerate() {
+        new_index[i as usize] = n as u32;
+    }
+    m.positions = kept.iter().map(|&i| m.positions[i as usize]).collect();
+    if !m.uvs.is_empty() {
+        m.uvs = kept.iter().map(|&i| m.uvs[i as usize]).collect();
+    }
+    for t in &mut m.triangles {
+        for v in t.iter_mut() {
+            assert!(
+                new_index[*v as usize] != u32::MAX,
+                "a removed vertex is used"
+            );
+            *v = new_index[*v as usize];
+        }
+    }
+    kept
 }
 
 fn skirt(body: &Body) -> (TriMesh, Vec<Behaviour>) {

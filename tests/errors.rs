@@ -202,7 +202,7 @@ fn behaviour_map_of_the_wrong_size() {
     expect_error(
         "map",
         "assets/characters/default/blouse.map.ron",
-        |t| t.replacen("vertices: 456", "vertices: 400", 1),
+        |t| t.replacen("vertices: 450", "vertices: 400", 1),
         "2:5",
         "400",
     );

@@ -8,7 +8,7 @@
 //! | `scene_*.ron` | a scene beside the shipped ones (`assets/scenes/`), through `load_scene` with every shipped file available |
 //! | `skeleton_*.ron` | `build_body` |
 //! | `clip_*.ron` | `build_clip` against the shipped skeleton |
-//! | `map_*.ron` | `load_behaviour_map` for the blouse (456 vertices) |
+//! | `map_*.ron` | `load_behaviour_map` for the blouse (450 vertices) |
 //! | `obj_*.obj` | `parse_obj` |
 //! | `bvh_*.bvh` | `parse_bvh` |
 //! | `joints_*.json` | `parse_joint_centres` (`drape fit --skeleton`) |

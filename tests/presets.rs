@@ -79,12 +79,13 @@ fn the_shirt_preset_holds_the_blouse_at_collar_and_shoulders() {
         assert_eq!(*b == Behaviour::Sticky, above, "vertex at {p}");
         sticky += usize::from(*b == Behaviour::Sticky);
     }
-    // The blouse is 15 rings of 24 round the body, then two sleeves of 4 rings of 12: the
-    // neckline's two rings are held, the third and the hem are free, and so are the cuffs.
+    // The blouse is 16 rings of 24 round the body less the two armholes' six inner vertices,
+    // then two sleeves of 3 rings of 12: the three rings of the neckline and shoulders are
+    // held, the fourth and the hem are free, and so are the cuffs.
     let is = |i: usize| m.requested[i] == Behaviour::Sticky;
-    assert!((0..48).all(is));
-    assert!(!(48..72).any(is) && !(336..360).any(is));
-    assert!(!(396..408).any(is) && !(444..456).any(is));
+    assert!((0..72).all(is));
+    assert!(!(72..94).any(is) && !(354..378).any(is));
+    assert!(!(402..414).any(is) && !(438..450).any(is));
     assert!((60..=90).contains(&sticky), "{sticky}");
     // Pants are sticky everywhere; a preset on a skin is refused at its field.
     let text = scene_with(

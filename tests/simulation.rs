@@ -726,3 +726,72 @@ fn the_blouse_bridges_the_armpit_under_the_cmu_capture() {
         worst.1
     );
 }
+
+/// Height (metres, positive in front) of the skin of the shoulders in front of the blouse at
+/// its deepest: each skin vertex within 8 cm of a shoulder joint at rest, against the point
+/// of the blouse nearest it (within 3 cm, with the blouse's normal blended there), where
+/// the offset from that point is more along the normal than across it (squarely in front
+/// or behind, not past the sleeve's edge).
+fn shoulders_in_front_of_the_blouse(w: &World) -> f32 {
+    use drape::geometry::{closest_on_triangle, compute_normals};
+    let skin = mesh(w, "skin");
+    let blouse = mesh(w, "blouse");
+    let sk = &w.body.skeleton;
+    let joints: Vec<glam::Vec3A> = ["upperarm_l", "upperarm_r"]
+        .iter()
+        .map(|j| sk.rest_world[sk.find(j).unwrap() as usize].translation)
+        .collect();
+    let mut normals = vec![glam::Vec3A::Y; blouse.len()];
+    compute_normals(&blouse.pos, &blouse.triangles, &mut normals);
+    let mut worst = f32::NEG_INFINITY;
+    for (q, rest) in skin.pos.iter().zip(&skin.rest) {
+        if joints.iter().all(|j| rest.distance(*j) >= 0.08) {
+            continue;
+        }
+        let mut best = (f32::INFINITY, 0.0f32);
+        for t in &blouse.triangles {
+            let [a, b, c] = t.map(|v| v as usize);
+            let (pa, pb, pc) = (blouse.pos[a], blouse.pos[b], blouse.pos[c]);
+            let wt = closest_on_triangle(*q, pa, pb, pc);
+            let cp = pa * wt[0] + pb * wt[1] + pc * wt[2];
+            let d2 = q.distance_squared(cp);
+            if d2 < best.0 {
+                let n = (normals[a] * wt[0] + normals[b] * wt[1] + normals[c] * wt[2]).normalize();
+                best = (d2, (*q - cp).dot(n));
+            }
+        }
+        let (d2, h) = best;
+        if d2 < 0.03 * 0.03 && h * h > 0.6 * d2 {
+            worst = worst.max(h);
+        }
+    }
+    worst
+}
+
+#[test]
+fn the_shoulders_stay_under_the_blouse_when_the_arms_hang_down() {
+    // CMU 01_01 starts with the arms hanging; the blouse was made in the A-pose. A body tube
+    // closed over the shoulders wrapped the arms and was pulled taut across the shoulder,
+    // which came 20 mm through it at frame 1 and 29 mm in the first 600 frames. With
+    // armholes and the sleeves sewn into them, the shoulders stay under the cloth.
+    let mut s = load("mocap.ron");
+    s.world.step();
+    let first = shoulders_in_front_of_the_blouse(&s.world);
+    assert!(first <= 0.001, "frame 1: {first} m in front");
+    let mut worst = (first, 1);
+    for f in 2..=600 {
+        s.world.step();
+        if f % 3 == 0 {
+            let h = shoulders_in_front_of_the_blouse(&s.world);
+            if h > worst.0 {
+                worst = (h, f);
+            }
+        }
+    }
+    assert!(
+        worst.0 <= 0.008,
+        "{} m in front at frame {}",
+        worst.0,
+        worst.1
+    );
+}

@@ -346,8 +346,26 @@ fn painting_a_garment_changes_its_simulation() {
     w.meshes[k].reconfigure(params, &map);
     let m = &w.meshes[k];
     assert!(m.behaviour_counts()[0] > sticky_before);
-    // Buried particles never collide, buried free ones are held at their depth as sticky
-    // ones, and masses follow behaviour.
+    for i in 0..m.len() {
+        assert_eq!(m.inv_mass[i] == 0.0, m.behaviour[i] == Behaviour::Geometric);
+    }
+    // The trousers' crotch is modelled inside the body. Painted free there, buried particles
+    // still never collide and are held at their depth as sticky ones; masses follow
+    // behaviour.
+    let k = w.meshes.iter().position(|m| m.name == "pants").unwrap();
+    let m = &w.meshes[k];
+    let buried = (0..m.len()).find(|&i| m.is_buried[i]).unwrap();
+    let mut map = m.requested.clone();
+    let free = Brush {
+        behaviour: Behaviour::Free,
+        ..brush
+    };
+    let changed = Stroke::new(m.len()).dab(&free, Vec3::from(m.pos[buried]), &m.pos, &mut map);
+    assert!(changed > 0);
+    let params = m.params.clone();
+    w.meshes[k].reconfigure(params, &map);
+    let m = &w.meshes[k];
+    assert!(m.behaviour_counts()[1] > 0);
     for i in 0..m.len() {
         assert_eq!(m.inv_mass[i] == 0.0, m.behaviour[i] == Behaviour::Geometric);
         if m.is_buried[i] {
@@ -358,8 +376,8 @@ fn painting_a_garment_changes_its_simulation() {
         }
     }
     assert!(
-        (0..m.len()).any(|i| m.is_buried[i] && m.requested[i] == Behaviour::Sticky),
-        "the stroke should have made a buried particle sticky"
+        (0..m.len()).any(|i| m.is_buried[i] && m.requested[i] == Behaviour::Free),
+        "the stroke should have painted a buried particle free"
     );
     w.refresh_substeps();
     for _ in 0..30 {
