@@ -417,8 +417,12 @@ fn project_one(
         p += n * depth;
     }
     let (_, mut p, mut n) = best;
-    // Pinched, it is at least kept out of the part it lies on, whatever else is there.
+    // Pinched, it is at least kept out of the part it lies on, whatever else is there:
+    // from where it was, as the steps through the pinch lead nowhere (taken from where
+    // they left it, a hem particle pinched between thigh and belly in the squat ended 5 mm
+    // inside the thigh and tore its spring to 1.57).
     if stuck {
+        (p, n) = (start, Vec3A::ZERO);
         if let Some((c, cn)) = project_out(&ellipsoids[parent as usize], offset, p, distance) {
             (p, n) = (c, cn);
         }
