@@ -249,8 +249,20 @@ impl Backstop {
         inner: &ParticleMesh,
         body: &[EllipsoidFrame],
     ) {
+        self.apply_with_gap(outer, inner, body, f32::INFINITY);
+    }
+
+    /// [`Backstop::apply`] with the gap kept cut to `max_gap` metres (0 keeps the particles
+    /// on the surface alone).
+    pub fn apply_with_gap(
+        &mut self,
+        outer: &mut ParticleMesh,
+        inner: &ParticleMesh,
+        body: &[EllipsoidFrame],
+        max_gap: f32,
+    ) {
         for b in 0..self.particle.len() {
-            self.hold(b, (outer, inner, body), f32::INFINITY);
+            self.hold(b, (outer, inner, body), max_gap);
         }
     }
 

@@ -401,29 +401,34 @@ fn project_one(
     // that do not meet at a joint, a hand against the hip, has no way out) is taken back,
     // and the cloth stays pinched there, as real cloth does.
     let mut best = (f32::NEG_INFINITY, start, Vec3A::ZERO);
-    let mut stuck = true;
+    let (mut converged, mut deeper) = (false, false);
     for _ in 0..FIELD_STEPS {
         let (f, n) = field_at(mesh, i, p, ellipsoids, (distance, spheres), sticky, parent);
         spheres = u64::MAX;
         if f <= best.0 {
+            deeper = true;
             break;
         }
         best = (f, p, n);
         let depth = offset - f;
         if depth.is_nan() || depth <= FIELD_TOLERANCE_M {
-            stuck = false;
+            converged = true;
             break;
         }
         p += n * depth;
     }
     let (_, mut p, mut n) = best;
-    // Pinched, it is at least kept out of the part it lies on, whatever else is there:
-    // from where it was, as the steps through the pinch lead nowhere (taken from where
-    // they left it, a hem particle pinched between thigh and belly in the squat ended 5 mm
-    // inside the thigh and tore its spring to 1.57).
-    if stuck {
-        (p, n) = (start, Vec3A::ZERO);
-        if let Some((c, cn)) = project_out(&ellipsoids[parent as usize], offset, p, distance) {
+    // Not out, it is at least kept out of the part it lies on, whatever else is there, with
+    // its own shell (not the one cut to the field). Pinched (a step went deeper), from
+    // where it was, as the steps through the pinch lead nowhere: taken from where they
+    // left it, a hem particle pinched between thigh and belly in the squat ended 5 mm
+    // inside the thigh and tore its spring to 1.57. Out of steps, from the best point.
+    if !converged {
+        if deeper {
+            (p, n) = (start, Vec3A::ZERO);
+        }
+        let own = mesh.shell[i].min(max_shell);
+        if let Some((c, cn)) = project_out(&ellipsoids[parent as usize], own, p, distance) {
             (p, n) = (c, cn);
         }
     }

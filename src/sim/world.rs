@@ -511,6 +511,16 @@ impl World {
                 self.push_out_touched(k, mode, 0.0);
             }
         }
+        // The passes hold off the inner layers only the particles they moved, each against
+        // its layers in turn; a last look at every binding, against the surfaces alone,
+        // catches what they leave behind one (without it, blouse hem particles ended up to
+        // 4 mm behind the trousers' seat in the squat, and 0.7 mm with it).
+        if project {
+            for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
+                let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
+                b.apply_with_gap(outer, inner, &self.frames, 0.0);
+            }
+        }
     }
 
     /// Projection and the backstops of the particles of mesh `k` the last strain pass moved,
