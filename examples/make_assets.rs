@@ -713,6 +713,12 @@ fn blouse(body: &Body, js: &[Joint]) -> (TriMesh, Vec<Behaviour>) {
         }
         m.groups
             .push((n("armhole"), (first..m.triangles.len() as u32).collect()));
+        // The rim's upper half (over the shoulder) is held like the shoulders.
+        for &i in rim {
+            if (i as usize) < (HOLE_TOP + 2) * SEGMENTS {
+                map[i as usize] = Behaviour::Sticky;
+            }
+        }
     }
     remove_triangles(&mut m, &drop_tri);
     let kept = remove_vertices(&mut m, &drop_vertex);

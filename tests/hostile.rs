@@ -72,8 +72,8 @@ fn hostile_inputs_exit_2_at_the_right_line_in_bounded_time_and_memory() {
             default,
             map,
             replace(
-                "(Free, 378),\n    ]",
-                "(Free, 378),\n        (Free, 9223372036854775807),\n    ]",
+                "(Free, 356),\n    ]",
+                "(Free, 356),\n        (Free, 9223372036854775807),\n    ]",
             ),
             "blouse.map.ron:3:",
         ),
@@ -81,14 +81,14 @@ fn hostile_inputs_exit_2_at_the_right_line_in_bounded_time_and_memory() {
             "map_u32",
             default,
             map,
-            replace("(Sticky, 72)", "(Sticky, 4294967295)"),
+            replace("(Sticky, 73)", "(Sticky, 4294967295)"),
             "blouse.map.ron:3:",
         ),
         (
             "map_3e9",
             default,
             map,
-            replace("(Sticky, 72)", "(Sticky, 3000000000)"),
+            replace("(Sticky, 73)", "(Sticky, 3000000000)"),
             "blouse.map.ron:3:",
         ),
         (

@@ -155,7 +155,7 @@ fn skeleton_clip_and_map_values_are_reported_where_they_are_written() {
         case!(CLIP, "root_translation:", "Vec3(0.0" => "Vec3(1e30", "24:9", "Vec3(1e30", "root translation"),
         case!(CLIP, "rotations: [", "Quat(0.0" => "Quat(NaN", "60:13", "Quat(NaN", "quaternion"),
         case!(MAP, "vertices:", "vertices: 450" => "vertices: 9223372036854775807", "2:15", "9223372036854775807", "at most"),
-        case!(MAP, "runs:", "(Free, 378),\n    ]" => "(Free, 378),\n        (Free, 18446744073709551615),\n    ]", "3:5", "runs", "past the map's 450 vertices"),
+        case!(MAP, "runs:", "(Free, 356),\n    ]" => "(Free, 356),\n        (Free, 18446744073709551615),\n    ]", "3:5", "runs", "past the map's 450 vertices"),
     ]);
 }
 
