@@ -420,9 +420,9 @@ fn project_one(
     let (_, mut p, mut n) = best;
     // Not out, it is at least kept out of the part it lies on, whatever else is there, with
     // its own shell (not the one cut to the field). Pinched (a step went deeper), from
-    // where it was, as the steps through the pinch lead nowhere: taken from where they
-    // left it, a hem particle pinched between thigh and belly in the forward-Euler squat ended 5 mm
-    // inside the thigh and tore its spring to 1.57. Out of steps, from the best point.
+    // where it was, as the steps through the pinch lead nowhere: taken from where they left
+    // it, a hem particle pinched between thigh and belly in the forward-Euler squat ended
+    // 5 mm inside the thigh and tore its spring to 1.57. Out of steps, from the best point.
     if !converged {
         if deeper {
             (p, n) = (start, Vec3A::ZERO);
