@@ -525,42 +525,99 @@ fn pants(body: &Body) -> TriMesh {
             offset: 0.0,
             side,
         };
-        let ys = lin_spacing(13, 1.03, 0.175);
+        // The ring under the crotch's (0.887 m) is kept well below the gusset's lowest
+        // point (0.823 m): at the even spacing, 0.816 m, its innermost vertex lay 7 mm from
+        // it, and that short spring tore first in the walk.
+        let mut ys = lin_spacing(3, 1.03, 1.03 - 2.0 * 0.07125);
+        ys.extend(lin_spacing(10, 0.78, 0.175));
         let tube = vertical_tube(0.095 * side, 0.0, &ys, 18, false, false);
+        let looseness = |y: f32| 0.012 + 0.018 * ((0.95 - y) / 0.8).clamp(0.0, 1.0);
         let place = |_r: usize, c: Vec3, dir: Vec3| {
             // Trousers loosen towards the ankle.
-            let looseness = 0.012 + 0.018 * ((0.95 - c.y) / 0.8).clamp(0.0, 1.0);
             let f = Field {
                 ell: field.ell.clone(),
-                offset: looseness,
+                offset: looseness(c.y),
                 side,
             };
-            let r = f.cast(c.into(), dir.into(), 0.35);
-            let p = c + dir * r;
-            // At the hips, above the crotch, where the two legs are one body, a ray that
-            // meets the midline before the body (the inner side of a leg) would stop there,
-            // well inside the surface, leaving its neighbour on the surface standing out as
-            // a fin at the front and back seams: it goes on to the surface instead and is
-            // brought back onto the midline.
+            c + dir * f.cast(c.into(), dir.into(), 0.35)
+        };
+        let base = m.positions.len();
+        build_tube(&tube, place, &mut m, &n("leg"));
+        // Where the two legs are one body (the hips, and the crotch, which the pelvis
+        // reaches below the legs' parting), a ring's rays towards the other leg stop on the
+        // midline inside the body. Its outermost vertices there are the front and back
+        // seams; left inside, the chords to their neighbours would leave the skin showing
+        // through the seams. They are cast in the midline's plane from the body's axis
+        // instead: straight to the front and back above the crotch, where the vertices
+        // between them are the legs' shared inner wall, hidden in the body; and fanned
+        // from front through down to back at the crotch, where the two legs' vertices meet
+        // as a gusset.
+        for (r, &y) in ys.iter().enumerate() {
+            let ring = base + r * 18..base + (r + 1) * 18;
+            let mut mid: Vec<usize> = ring.filter(|&v| m.positions[v].x.abs() < 1e-4).collect();
+            if mid.len() < 2 {
+                continue;
+            }
+            mid.sort_by(|&a, &b| m.positions[b].z.total_cmp(&m.positions[a].z));
             let whole = Field {
                 ell: field.ell.clone(),
-                offset: looseness,
+                offset: looseness(y),
                 side: 0.0,
             };
-            let out = c + dir * whole.cast(c.into(), dir.into(), 0.35);
-            if c.y > CROTCH_Y
-                && (p.x * side).abs() < 1e-4
-                && out.x * side < 0.0
-                && out.z.abs() > p.z.abs()
-            {
-                Vec3::new(0.0, out.y, out.z)
-            } else {
-                p
+            let o = Vec3::new(0.0, y, 0.0);
+            let last = mid.len() - 1;
+            for (t, &v) in mid.iter().enumerate() {
+                let d = if y > CROTCH_Y {
+                    if t != 0 && t != last {
+                        continue;
+                    }
+                    Vec3::new(0.0, 0.0, if t == 0 { 1.0 } else { -1.0 })
+                } else {
+                    let a = std::f32::consts::PI * t as f32 / last as f32;
+                    Vec3::new(0.0, -a.sin(), a.cos())
+                };
+                m.positions[v] = o + d * whole.cast(o.into(), d.into(), 0.35);
             }
-        };
-        build_tube(&tube, place, &mut m, &n("leg"));
+        }
     }
+    join_legs(&mut m);
     m
+}
+
+/// Makes the two leg tubes one garment: the triangles of their shared inner wall (every
+/// corner on the midline, inside the body) are removed, and each vertex of the right leg on
+/// the midline is welded to the left leg's there. Without it each leg followed its own
+/// thigh and the front and back seams opened in the walk, the skin showing between them.
+fn join_legs(m: &mut TriMesh) {
+    let on_midline = |p: Vec3| p.x.abs() < 1e-4;
+    let drop: Vec<bool> = m
+        .triangles
+        .iter()
+        .map(|t| t.iter().all(|&v| on_midline(m.positions[v as usize])))
+        .collect();
+    remove_triangles(m, &drop);
+    let mut to = (0..m.positions.len() as u32).collect::<Vec<u32>>();
+    for b in 0..m.positions.len() {
+        let p = m.positions[b];
+        if on_midline(p) {
+            if let Some(a) = (0..b).find(|&a| m.positions[a].distance(p) < 1e-5) {
+                to[b] = to[a];
+            }
+        }
+    }
+    for t in &mut m.triangles {
+        for v in t.iter_mut() {
+            *v = to[*v as usize];
+        }
+    }
+    let mut used = vec![false; m.positions.len()];
+    for t in &m.triangles {
+        for &v in t {
+            used[v as usize] = true;
+        }
+    }
+    let unused: Vec<bool> = used.iter().map(|u| !u).collect();
+    remove_vertices(m, &unused);
 }
 
 fn blouse(body: &Body, js: &[Joint]) -> (TriMesh, Vec<Behaviour>) {

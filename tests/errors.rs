@@ -137,7 +137,7 @@ fn face_index_past_the_mesh() {
         "index",
         "assets/characters/default/pants.obj",
         |t| format!("{t}f 1 2 99999\n"),
-        "2275",
+        "2180",
         "vertices",
     );
 }

@@ -99,7 +99,7 @@ fn render_command_writes_frames_sheet_and_stats() {
         let cols: Vec<&str> = r.split(',').collect();
         assert_eq!(cols.len(), 13, "{r}");
         assert_eq!(cols[0], (k + 1).to_string());
-        assert_eq!(cols[8], "2845");
+        assert_eq!(cols[8], "2824");
         assert_eq!(cols[11], "0");
         // The blouse and trousers stay outside the layers beneath them.
         let layer: f64 = cols[12].parse().unwrap();

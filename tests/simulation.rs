@@ -627,78 +627,40 @@ fn trousers_stay_over_the_skin_through_the_first_squat() {
 }
 
 #[test]
-fn the_trouser_legs_meet_at_the_midline_as_one_surface() {
-    // The two leg tubes share a seam on the midline. Alone, each side of it faces the other
-    // leg; welded, the pair faces out of the garment, so by symmetry it has no sideways part.
-    // A blouse hem held off a side alone was pushed sideways 3 cm in the squat.
-    let s = load("squat.ron");
-    let w = &s.world;
-    let pants = w.meshes.iter().find(|m| m.name == "pants").unwrap();
-    let mut own = vec![glam::Vec3A::ZERO; pants.len()];
-    drape::geometry::compute_normals(&pants.rest, &pants.triangles, &mut own);
-    let mut n = own.clone();
-    drape::sim::mesh::weld_normals(&pants.seams, &mut n);
-    let mut welded = 0;
-    for &[a, b] in &pants.seams {
-        let (a, b) = (a as usize, b as usize);
-        assert!(pants.rest[a].distance(pants.rest[b]) <= drape::sim::mesh::SEAM_M);
-        assert!(
-            pants.rest[a].x.abs() < 0.005,
-            "seam {a}-{b} off the midline"
-        );
-        if n[a] == n[b] {
-            // Out of the body on the midline is straight forwards or backwards: the pair
-            // faces that way more than either side alone, and leans less to the side.
-            assert!(
-                n[a].z.abs() > own[a].z.abs().max(own[b].z.abs()) + 0.05
-                    && n[a].x.abs() < own[a].x.abs().min(own[b].x.abs()),
-                "seam {a}-{b} faces {}, its sides {} {}",
-                n[a],
-                own[a],
-                own[b]
-            );
-            welded += 1;
-        } else {
-            // An inner wall, facing apart with nothing outside it.
-            assert!(
-                own[a].dot(own[b]) < -0.85,
-                "seam {a}-{b}: {} {}",
-                own[a],
-                own[b]
-            );
+fn the_trousers_are_one_garment_open_at_the_waist_and_ankles() {
+    // The legs were two tubes meeting on the midline, each simulated on its own; now their
+    // midline vertices are shared, with no inner wall between them. Every edge has one
+    // triangle on each side, wound the same way, except round the three openings.
+    let s = load("default.ron");
+    let pants = mesh(&s.world, "pants");
+    assert!(pants.seams.is_empty(), "{} seams", pants.seams.len());
+    let mut edges = std::collections::HashMap::<(u32, u32), (u32, u32)>::new();
+    for t in &pants.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let e = edges.entry((a.min(b), a.max(b))).or_default();
+            if a < b {
+                e.0 += 1;
+            } else {
+                e.1 += 1;
+            }
         }
     }
-    assert!(
-        welded >= 3 && pants.seams.len() >= 10,
-        "{welded} of {}",
-        pants.seams.len()
-    );
-    // The step welds them too (the trousers lie under the blouse, so their normals are
-    // kept), and the blouse's backstop rests on no inner wall.
-    let mut s = load("squat.ron");
-    let w = &mut s.world;
-    w.step();
-    let k = w.meshes.iter().position(|m| m.name == "pants").unwrap();
-    let pants = &w.meshes[k];
-    let backstop = w
-        .backstops
+    let mut open = Vec::new();
+    for (&(a, b), &(fwd, back)) in &edges {
+        assert!(fwd <= 1 && back <= 1, "edge {a}-{b}: {fwd} + {back}");
+        if fwd + back == 1 {
+            open.push(pants.rest[a as usize].y);
+            open.push(pants.rest[b as usize].y);
+        }
+    }
+    // The waist ring and the two ankles' rings.
+    assert!(open
         .iter()
-        .find(|b| b.inner as usize == k)
-        .expect("the blouse is held off the trousers");
-    let mut walls = 0;
-    for &[a, b] in &pants.seams {
-        let (a, b) = (a as usize, b as usize);
-        if drape::sim::mesh::faces_apart(own[a], own[b]) {
-            assert!(backstop.skip[a] && backstop.skip[b], "wall {a}-{b}");
-            walls += 1;
-        } else {
-            assert_eq!(
-                pants.normals[a], pants.normals[b],
-                "seam {a}-{b} after a step"
-            );
-        }
-    }
-    assert!(walls >= 3, "{walls} walls");
+        .all(|&y| (y - 1.03).abs() < 1e-3 || (y - 0.175).abs() < 1e-3));
+    assert_eq!(open.len() / 2, 28 + 2 * 18);
+    // No particle is buried any more: the crotch lies on the body.
+    assert_eq!((0..pants.len()).filter(|&i| pants.is_buried[i]).count(), 0);
 }
 
 #[test]
@@ -819,4 +781,80 @@ fn the_blouse_stays_over_the_trousers_through_the_squat() {
         worst.0,
         worst.1
     );
+}
+
+/// Distance along a ray to its nearest hit on a mesh's triangles (Möller–Trumbore), if any.
+fn ray_hit(o: glam::Vec3A, d: glam::Vec3A, pos: &[glam::Vec3A], tris: &[[u32; 3]]) -> Option<f32> {
+    let mut best: Option<f32> = None;
+    for t in tris {
+        let [a, b, c] = t.map(|v| pos[v as usize]);
+        let (e1, e2) = (b - a, c - a);
+        let p = d.cross(e2);
+        let det = e1.dot(p);
+        if det.abs() < 1e-12 {
+            continue;
+        }
+        let s = o - a;
+        let u = s.dot(p) / det;
+        let q = s.cross(e1);
+        let v = d.dot(q) / det;
+        if u < 0.0 || v < 0.0 || u + v > 1.0 {
+            continue;
+        }
+        let t = e2.dot(q) / det;
+        if t > 0.0 && best.is_none_or(|b| t < b) {
+            best = Some(t);
+        }
+    }
+    best
+}
+
+/// Of a grid of rays from the front and from the back through the hips and crotch (within
+/// 12 cm of the root to either side, from 20 cm below it to its height, 4 mm apart), how
+/// many meet the skin more than 2 mm (the layers' bound) before the trousers: where the
+/// trousers cover the body, the skin showing through them.
+fn skin_through_the_trousers(w: &World) -> usize {
+    let skin = mesh(w, "skin");
+    let pants = mesh(w, "pants");
+    let root = w.root_position();
+    let mut through = 0;
+    for dir in [-1.0f32, 1.0] {
+        let d = glam::Vec3A::new(0.0, 0.0, dir);
+        for i in 0..=60 {
+            for j in 0..=50 {
+                let o = glam::Vec3A::new(
+                    root.x - 0.12 + 0.004 * i as f32,
+                    root.y - 0.20 + 0.004 * j as f32,
+                    root.z - 2.0 * dir,
+                );
+                let Some(s) = ray_hit(o, d, &skin.pos, &skin.triangles) else {
+                    continue;
+                };
+                let p = ray_hit(o, d, &pants.pos, &pants.triangles);
+                if p.is_none_or(|p| p > s + 0.002) {
+                    through += 1;
+                }
+            }
+        }
+    }
+    through
+}
+
+#[test]
+fn the_skin_does_not_show_through_the_trousers_at_the_hips_in_the_walk() {
+    // The two legs were separate tubes that met on the midline. Their rays towards the other
+    // leg stopped inside the body under the crotch, so the skin showed through there, and
+    // each leg followed its own thigh, so the front and back seams opened in the walk: 121
+    // to 230 of these rays met the skin first. Welded into one garment with a gusset at
+    // the crotch, none do.
+    let mut s = load("default.ron");
+    let w = &mut s.world;
+    let mut counts = Vec::new();
+    for f in 1..=600u32 {
+        w.step();
+        if f % 40 == 1 {
+            counts.push((f, skin_through_the_trousers(w)));
+        }
+    }
+    assert!(counts.iter().all(|c| c.1 == 0), "{counts:?}");
 }

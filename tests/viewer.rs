@@ -349,10 +349,10 @@ fn painting_a_garment_changes_its_simulation() {
     for i in 0..m.len() {
         assert_eq!(m.inv_mass[i] == 0.0, m.behaviour[i] == Behaviour::Geometric);
     }
-    // The trousers' crotch is modelled inside the body. Painted free there, buried particles
-    // still never collide and are held at their depth as sticky ones; masses follow
-    // behaviour.
-    let k = w.meshes.iter().position(|m| m.name == "pants").unwrap();
+    // The skin's parts overlap at the joints, their hidden sides inside the body. Painted
+    // free there, buried particles still never collide and are held at their depth as
+    // sticky ones; masses follow behaviour.
+    let k = w.meshes.iter().position(|m| m.name == "skin").unwrap();
     let m = &w.meshes[k];
     let buried = (0..m.len()).find(|&i| m.is_buried[i]).unwrap();
     let mut map = m.requested.clone();
