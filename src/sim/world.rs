@@ -501,14 +501,19 @@ impl World {
         }
         // The margins (a collision offset, a layer gap) are there for looks and give way to
         // the strain limit; the surfaces themselves do not. Projection and the backstops
-        // stretch what they push, so the last passes mend that and keep only the surfaces.
+        // stretch what they push, so the last passes mend that and keep only the surfaces,
+        // and of the body only each particle's own part: where the body leaves the cloth no
+        // room (a forearm pressed into the hip under the CMU capture, a thigh against the
+        // belly in the squat), cloth pushed out of the other part goes round it and tears
+        // (the CMU hem to 1.68 over 36,000 frames, 1.13 kept in), while kept in, it lies
+        // pinched under that part's skin.
         for _ in 0..FINAL_PASSES {
             step::limit_strain(&mut self.meshes[k], false);
             if self.meshes[k].touched.is_empty() {
                 break;
             }
             if project {
-                self.push_out_touched(k, mode, 0.0);
+                self.push_out_touched(k, ProjectionMode::ParentOnly, 0.0);
             }
         }
         // The passes hold off the inner layers only the particles they moved, each against
