@@ -689,6 +689,31 @@ fn the_blouse_bridges_the_armpit_under_the_cmu_capture() {
     );
 }
 
+#[test]
+fn the_blouse_does_not_tear_where_the_forearm_presses_it_to_the_hip() {
+    // At frame 468 of CMU 01_01 the right forearm presses into the hip with the hem between
+    // them. The last passes kept the hem out of the whole body, so it went round the forearm
+    // and a spring across it reached 1.61; kept out of its own part only, the hem stays
+    // pinched under the forearm.
+    let mut s = load("mocap.ron");
+    let w = &mut s.world;
+    let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
+    let mut worst = (0.0f32, 0u32);
+    for f in 1..=600u32 {
+        w.step();
+        let r = drape::sim::step::max_stretch(&w.meshes[blouse]);
+        if r > worst.0 {
+            worst = (r, f);
+        }
+    }
+    assert!(
+        worst.0 <= 1.20,
+        "blouse stretch {} at frame {}",
+        worst.0,
+        worst.1
+    );
+}
+
 /// Height (metres, positive in front) of the skin of the shoulders in front of the blouse at
 /// its deepest: each skin vertex within 8 cm of a shoulder joint at rest, against the point
 /// of the blouse nearest it (within 3 cm, with the blouse's normal blended there), where
