@@ -531,9 +531,9 @@ fn pants(body: &Body) -> TriMesh {
         let mut ys = lin_spacing(3, 1.03, 1.03 - 2.0 * 0.07125);
         ys.extend(lin_spacing(10, 0.78, 0.175));
         let tube = vertical_tube(0.095 * side, 0.0, &ys, 18, false, false);
+        // Trousers loosen towards the ankle.
         let looseness = |y: f32| 0.012 + 0.018 * ((0.95 - y) / 0.8).clamp(0.0, 1.0);
         let place = |_r: usize, c: Vec3, dir: Vec3| {
-            // Trousers loosen towards the ankle.
             let f = Field {
                 ell: field.ell.clone(),
                 offset: looseness(c.y),
