@@ -663,17 +663,14 @@ fn the_trousers_are_one_garment_open_at_the_waist_and_ankles() {
     assert_eq!((0..pants.len()).filter(|&i| pants.is_buried[i]).count(), 0);
 }
 
-#[test]
-fn the_blouse_bridges_the_armpit_under_the_cmu_capture() {
-    // Arms swinging down against the chest at the start of CMU 01_01: cloth in the crease
-    // between the upper arm and the chest was pushed out of each part alone, in opposite
-    // directions, and one armpit spring stretched to 2.14 at frame 35. Pushed out of the
-    // smooth union of the parts, the cloth bridges the crease.
+/// The blouse's largest stretch over the first `frames` frames of CMU 01_01, and the frame
+/// it came at; no value may go non-finite on the way.
+fn worst_blouse_stretch_under_the_cmu_capture(frames: u32) -> (f32, u32) {
     let mut s = load("mocap.ron");
     let w = &mut s.world;
     let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
     let mut worst = (0.0f32, 0u32);
-    for f in 1..=300u32 {
+    for f in 1..=frames {
         w.step();
         let r = drape::sim::step::max_stretch(&w.meshes[blouse]);
         if r > worst.0 {
@@ -681,12 +678,17 @@ fn the_blouse_bridges_the_armpit_under_the_cmu_capture() {
         }
         assert_eq!(w.mesh_nonfinite[blouse], 0);
     }
-    assert!(
-        worst.0 <= 1.35,
-        "blouse stretch {} at frame {}",
-        worst.0,
-        worst.1
-    );
+    worst
+}
+
+#[test]
+fn the_blouse_bridges_the_armpit_under_the_cmu_capture() {
+    // Arms swinging down against the chest at the start of CMU 01_01: cloth in the crease
+    // between the upper arm and the chest was pushed out of each part alone, in opposite
+    // directions, and one armpit spring stretched to 2.14 at frame 35. Pushed out of the
+    // smooth union of the parts, the cloth bridges the crease.
+    let (r, f) = worst_blouse_stretch_under_the_cmu_capture(300);
+    assert!(r <= 1.35, "blouse stretch {r} at frame {f}");
 }
 
 #[test]
@@ -695,23 +697,8 @@ fn the_blouse_does_not_tear_where_the_forearm_presses_it_to_the_hip() {
     // them. The last passes kept the hem out of the whole body, so it went round the forearm
     // and a spring across it reached 1.61; kept out of its own part only, the hem stays
     // pinched under the forearm.
-    let mut s = load("mocap.ron");
-    let w = &mut s.world;
-    let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
-    let mut worst = (0.0f32, 0u32);
-    for f in 1..=600u32 {
-        w.step();
-        let r = drape::sim::step::max_stretch(&w.meshes[blouse]);
-        if r > worst.0 {
-            worst = (r, f);
-        }
-    }
-    assert!(
-        worst.0 <= 1.20,
-        "blouse stretch {} at frame {}",
-        worst.0,
-        worst.1
-    );
+    let (r, f) = worst_blouse_stretch_under_the_cmu_capture(600);
+    assert!(r <= 1.20, "blouse stretch {r} at frame {f}");
 }
 
 /// Height (metres, positive in front) of the skin of the shoulders in front of the blouse at
