@@ -795,6 +795,42 @@ fn the_blouse_stays_over_the_trousers_through_the_squat() {
     );
 }
 
+#[test]
+fn the_blouse_does_not_tear_between_thigh_and_belly_in_the_squat() {
+    // At the bottom of the squat the thigh leaves the blouse no room over the trousers at the
+    // hip crease: held hard by the last backstop, the blouse stretched to 1.225 at frame 5693
+    // (and 1.229 at 7325); the layers now yield to the strain limit past 5%.
+    let mut s = load("squat.ron");
+    let w = &mut s.world;
+    w.diagnostics = true;
+    let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
+    let (mut stretch, mut layer) = ((0.0f32, 0u32), (0.0f32, 0u32));
+    for f in 1..=6000u32 {
+        w.step();
+        let m = &w.meshes[blouse];
+        let st = drape::sim::step::max_stretch(m);
+        if st > stretch.0 {
+            stretch = (st, f);
+        }
+        let d = w.mesh_layer_penetration[blouse];
+        if d > layer.0 {
+            layer = (d, f);
+        }
+    }
+    assert!(
+        stretch.0 <= 1.20,
+        "blouse stretched {} at frame {}",
+        stretch.0,
+        stretch.1
+    );
+    assert!(
+        layer.0 <= 0.002,
+        "blouse {} m behind a layer at frame {}",
+        layer.0,
+        layer.1
+    );
+}
+
 /// Distance along a ray to its nearest hit on a mesh's triangles (Möller–Trumbore), if any.
 fn ray_hit(o: glam::Vec3A, d: glam::Vec3A, pos: &[glam::Vec3A], tris: &[[u32; 3]]) -> Option<f32> {
     let mut best: Option<f32> = None;

@@ -40,6 +40,32 @@ const SQUARELY2: f32 = 0.5;
 /// spread over several frames spent behind the layer.
 pub const MAX_PUSH_M: f32 = 0.04;
 
+/// Longest move (metres) of particle `i` along the unit direction `n` that leaves every
+/// structural spring of it no longer than `cap` times its rest length (0 if one is already
+/// past that and the move would not shorten it).
+#[inline]
+fn room_to_stretch(mesh: &ParticleMesh, i: usize, n: Vec3A, cap: f32) -> f32 {
+    let p = mesh.pos[i];
+    let mut room = f32::INFINITY;
+    let (from, to) = (
+        mesh.spring_start[i] as usize,
+        mesh.spring_start[i + 1] as usize,
+    );
+    for &k in &mesh.particle_springs[from..to] {
+        let k = k as usize;
+        let [a, b] = mesh.springs[k];
+        let q = mesh.pos[if a as usize == i { b } else { a } as usize];
+        let limit = mesh.spring_rest[k] * cap;
+        // |p + n·t − q| ≤ limit: t up to the larger root of t² + 2(d·n)t + |d|² − limit².
+        let d = p - q;
+        let dn = d.dot(n);
+        let disc = dn * dn - d.length_squared() + limit * limit;
+        let t = if disc >= 0.0 { -dn + disc.sqrt() } else { 0.0 };
+        room = room.min(t.max(0.0));
+    }
+    room
+}
+
 /// Vertex adjacency of a mesh in compressed rows: the neighbours of `v` are
 /// `list[start[v]..start[v + 1]]`.
 #[derive(Clone, Debug, Default)]
@@ -262,7 +288,24 @@ impl Backstop {
         max_gap: f32,
     ) {
         for b in 0..self.particle.len() {
-            self.hold(b, (outer, inner, body), max_gap);
+            self.hold(b, (outer, inner, body), (max_gap, None));
+        }
+    }
+
+    /// [`Backstop::apply_with_gap`] with no gap, where no push may stretch a structural
+    /// spring of the particle past `cap` times its rest length: the last look after the
+    /// strain limit, which nothing mends after it. Where the inner layer leaves the outer
+    /// one no room (cloth pinched between a thigh and the belly in a squat), the particle
+    /// stays as far out as its springs allow rather than tearing them.
+    pub fn apply_yielding(
+        &mut self,
+        outer: &mut ParticleMesh,
+        inner: &ParticleMesh,
+        body: &[EllipsoidFrame],
+        cap: f32,
+    ) {
+        for b in 0..self.particle.len() {
+            self.hold(b, (outer, inner, body), (0.0, Some(cap)));
         }
     }
 
@@ -275,12 +318,12 @@ impl Backstop {
         outer: &mut ParticleMesh,
         inner: &ParticleMesh,
         body: &[EllipsoidFrame],
-        max_gap: f32,
+        (max_gap, yield_at): (f32, Option<f32>),
     ) {
         for k in 0..outer.touched.len() {
             let b = self.binding_of[outer.touched[k] as usize];
             if b != u32::MAX {
-                self.hold(b as usize, (outer, inner, body), max_gap);
+                self.hold(b as usize, (outer, inner, body), (max_gap, yield_at));
             }
         }
     }
@@ -291,7 +334,7 @@ impl Backstop {
         &mut self,
         b: usize,
         (outer, inner, body): (&mut ParticleMesh, &ParticleMesh, &[EllipsoidFrame]),
-        max_gap: f32,
+        (max_gap, yield_at): (f32, Option<f32>),
     ) {
         let i = self.particle[b] as usize;
         // Geometric particles follow the skeleton, whatever the layers.
@@ -344,7 +387,14 @@ impl Backstop {
         // A binding gone wrong (a vertex of the far side of a thin part, a fold) could ask
         // for a long push; no real layer goes through by more than a few millimetres in a
         // frame, so the push is capped and a genuine one completes over the next frames.
-        outer.pos[i] = p + n * (keep - d).min(MAX_PUSH_M);
+        let mut push = (keep - d).min(MAX_PUSH_M);
+        if let Some(cap) = yield_at {
+            push = push.min(room_to_stretch(outer, i, n, cap));
+            if push <= 0.0 {
+                return;
+            }
+        }
+        outer.pos[i] = p + n * push;
         let vn = (outer.vel[i] - inner.vel[j]).dot(n);
         if vn < 0.0 {
             outer.vel[i] -= n * vn;

@@ -490,7 +490,7 @@ impl World {
         for round in 0..rounds {
             let worst = step::limit_strain(&mut self.meshes[k], round == 0);
             if project && !self.meshes[k].touched.is_empty() {
-                self.push_out_touched(k, mode, f32::INFINITY);
+                self.push_out_touched(k, mode, (f32::INFINITY, None));
             }
             if worst <= crate::particles::STRAIN_BUSY2 {
                 break;
@@ -507,30 +507,51 @@ impl World {
         // belly in the squat), cloth pushed out of the other part goes round it and tears
         // (the CMU hem to 1.68 over 36,000 frames, 1.13 kept in), while kept in, it lies
         // pinched under that part's skin.
-        for _ in 0..FINAL_PASSES {
-            step::limit_strain(&mut self.meshes[k], false);
-            if self.meshes[k].touched.is_empty() {
-                break;
-            }
-            if project {
-                self.push_out_touched(k, ProjectionMode::ParentOnly, 0.0);
-            }
-        }
-        // The passes hold off the inner layers only the particles they moved, each against
-        // its layers in turn; a last look at every binding, against the surfaces alone,
-        // catches what they leave behind one (without it, blouse hem particles ended up to
-        // 4 mm behind the trousers' seat in the squat, and 0.7 mm with it).
+        // The passes before held off the layers only the particles they moved, each against
+        // its layers in turn; first a look at every binding, against the surfaces alone,
+        // catches what they left behind one (blouse hem particles 4 mm behind the
+        // trousers' seat in the squat without it), and the passes after mend what it pushed.
         if project {
             for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                 let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
                 b.apply_with_gap(outer, inner, &self.frames, 0.0);
             }
         }
+        // In these passes the layers give way to the strain limit too, past a little slack:
+        // where the inner layer leaves the cloth no room (the blouse between thigh and belly
+        // in the squat), a layer held hard against the strain limit leaves the last word to
+        // whichever goes last, and a push of the last backstop tore the blouse to 1.23 over
+        // 12,000 frames of the squat (1.11 yielding). Such spots take more than eight passes
+        // to settle: the strain limit pulls a particle in, the backstop pushes it as far out
+        // as its springs allow, and its neighbours follow over the next passes.
+        let cap = self.meshes[k].params.max_stretch.map(|m| m * YIELD_STRETCH);
+        for _ in 0..FINAL_PASSES {
+            step::limit_strain(&mut self.meshes[k], false);
+            if self.meshes[k].touched.is_empty() {
+                break;
+            }
+            if project {
+                self.push_out_touched(k, ProjectionMode::ParentOnly, (0.0, cap));
+            }
+        }
+        // What the passes could not settle: every binding once more, yielding.
+        if let (true, Some(cap)) = (project, cap) {
+            for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
+                let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
+                b.apply_yielding(outer, inner, &self.frames, cap);
+            }
+        }
     }
 
     /// Projection and the backstops of the particles of mesh `k` the last strain pass moved,
-    /// with shells and layer gaps cut to `margin` metres.
-    fn push_out_touched(&mut self, k: usize, mode: ProjectionMode, margin: f32) {
+    /// with shells and layer gaps cut to `margin` metres; with `yield_at`, no backstop push
+    /// stretches a spring past that ratio (see [`Backstop::apply_yielding`]).
+    fn push_out_touched(
+        &mut self,
+        k: usize,
+        mode: ProjectionMode,
+        (margin, yield_at): (f32, Option<f32>),
+    ) {
         step::project_touched(
             &mut self.meshes[k],
             &self.frames,
@@ -540,7 +561,7 @@ impl World {
         );
         for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
             let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-            b.apply_touched(outer, inner, &self.frames, margin);
+            b.apply_touched(outer, inner, &self.frames, (margin, yield_at));
         }
     }
 }
@@ -562,7 +583,11 @@ fn pair(
 
 /// Strain-limiting passes after the last projection with the margins, each followed by a
 /// projection onto the surfaces alone.
-const FINAL_PASSES: u32 = 8;
+const FINAL_PASSES: u32 = 24;
+
+/// How far past its strain limit (a factor on `max_stretch`) the backstops of the final
+/// passes may stretch a spring to hold a particle out of an inner layer.
+const YIELD_STRETCH: f32 = 1.05;
 
 fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
