@@ -831,6 +831,64 @@ fn the_blouse_does_not_tear_between_thigh_and_belly_in_the_squat() {
     );
 }
 
+/// A scene with the spring damping of every mesh taken to 0, settled again.
+fn undamped(name: &str) -> LoadedScene {
+    let mut s = load(name);
+    for m in &mut s.world.meshes {
+        m.spring_c.fill(0.0);
+    }
+    s.world.refresh_substeps();
+    s.world.reset();
+    s
+}
+
+#[test]
+fn undamped_cloth_takes_no_longer_substeps_than_damped() {
+    // Without damping's bound the step used to lengthen (the squat's blouse from 3 substeps
+    // to 2), right where nothing takes out the ringing of a step near the stability limit.
+    let damped = load("squat.ron");
+    let undamped = undamped("squat.ron");
+    for (k, m) in damped.world.meshes.iter().enumerate() {
+        assert!(
+            undamped.world.mesh_substeps[k] >= damped.world.mesh_substeps[k],
+            "{}: {} substeps undamped, {} damped",
+            m.name,
+            undamped.world.mesh_substeps[k],
+            damped.world.mesh_substeps[k]
+        );
+    }
+}
+
+#[test]
+fn undamped_garments_hold_their_layers_under_the_cmu_capture() {
+    // Spring damping 0: the trousers stretched to 1.41 at frame 277 at the back of the knee,
+    // then, with the layers yielding, went 2.4 mm into the thigh at frame 9212 and the
+    // blouse 7 mm behind the trousers at 9886, shaken by the undamped ringing of the step.
+    let mut s = undamped("mocap.ron");
+    let w = &mut s.world;
+    w.diagnostics = true;
+    let n = w.meshes.len();
+    let mut worst = vec![(0.0f32, 0.0f32, 0.0f32); n];
+    for _ in 0..10_000 {
+        w.step();
+        for (k, m) in w.meshes.iter().enumerate() {
+            let e = &mut worst[k];
+            e.0 = e.0.max(drape::sim::step::max_stretch(m));
+            e.1 = e.1.max(drape::sim::step::max_penetration(m, &w.frames));
+            e.2 = e.2.max(w.mesh_layer_penetration[k]);
+        }
+    }
+    for (k, m) in w.meshes.iter().enumerate() {
+        if m.name == "skin" {
+            continue;
+        }
+        let (stretch, pen, layer) = worst[k];
+        assert!(stretch <= 1.20, "{} stretched {stretch}", m.name);
+        assert!(pen <= 0.001, "{} {pen} m inside its parent", m.name);
+        assert!(layer <= 0.002, "{} {layer} m behind a layer", m.name);
+    }
+}
+
 /// Distance along a ray to its nearest hit on a mesh's triangles (Möller–Trumbore), if any.
 fn ray_hit(o: glam::Vec3A, d: glam::Vec3A, pos: &[glam::Vec3A], tris: &[[u32; 3]]) -> Option<f32> {
     let mut best: Option<f32> = None;

@@ -377,6 +377,12 @@ fn smooth_weights(
     cur
 }
 
+/// Damping ratio of a particle's springs (their damping over twice the square root of their
+/// stiffness times its mass) under which [`ParticleMesh::stable_substep`] shortens the
+/// semi-implicit step, down to half at no damping. The shipped garments and skin are at 0.2
+/// or more.
+pub const LIGHT_DAMPING: f32 = 0.2;
+
 impl ParticleMesh {
     /// Builds a particle mesh from a triangle mesh in the body's rest pose, with one behaviour
     /// per vertex, binding each particle to its nearest ellipsoid.
@@ -1041,8 +1047,20 @@ impl ParticleMesh {
                 }
                 super::params::Integrator::SemiImplicitEuler => {
                     let omega2 = 2.0 * k / m;
+                    // Stable is not yet good: on an undamped mode at h·ω near 2 the positions
+                    // overshoot the true motion 1/√(1 − h²ω²/4) times (2.3 at the margin below),
+                    // and with no spring damping to take that ringing out, the springs shake
+                    // the cloth through the layers (damping 0 in the squat: layers 16 mm
+                    // apart, stretch 1.48). Lightly damped particles take up to half the step,
+                    // where the overshoot is 12%.
+                    let zeta = if k_sum[i] > 0.0 {
+                        c_sum[i] / (2.0 * (k_sum[i] * m).sqrt())
+                    } else {
+                        1.0
+                    };
+                    let shrink = 0.5 + 0.5 * (zeta / LIGHT_DAMPING).min(1.0);
                     let a = if omega2 > 0.0 {
-                        2.0 / omega2.sqrt()
+                        2.0 * shrink / omega2.sqrt()
                     } else {
                         f32::INFINITY
                     };
