@@ -771,35 +771,13 @@ fn the_shoulders_stay_under_the_blouse_when_the_arms_hang_down() {
 }
 
 #[test]
-fn the_blouse_stays_over_the_trousers_through_the_squat() {
-    // The strain passes hold off the layers only the particles they moved; without a last
-    // pass over every binding, a blouse hem particle ended 3.85 mm behind the trousers' seat
-    // at frame 1128 of the squat.
-    let mut s = load("squat.ron");
-    let w = &mut s.world;
-    w.diagnostics = true;
-    let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
-    let mut worst = (0.0f32, 0u32);
-    for f in 1..=1200u32 {
-        w.step();
-        let d = w.mesh_layer_penetration[blouse];
-        if d > worst.0 {
-            worst = (d, f);
-        }
-    }
-    assert!(
-        worst.0 <= 0.002,
-        "blouse {} m behind a layer at frame {}",
-        worst.0,
-        worst.1
-    );
-}
-
-#[test]
-fn the_blouse_does_not_tear_between_thigh_and_belly_in_the_squat() {
-    // At the bottom of the squat the thigh leaves the blouse no room over the trousers at the
-    // hip crease: held hard by the last backstop, the blouse stretched to 1.225 at frame 5693
-    // (and 1.229 at 7325); the layers now yield to the strain limit past 5%.
+fn the_blouse_stays_over_the_trousers_and_whole_through_the_squat() {
+    // The strain passes hold off the layers only the particles they moved; without a pass
+    // over every binding, a blouse hem particle ended 3.85 mm behind the trousers' seat at
+    // frame 1128. At the bottom of the squat the thigh leaves the blouse no room over the
+    // trousers at the hip crease: held hard by the last backstop, the blouse stretched to
+    // 1.225 at frame 5693 (and 1.229 at 7325); the layers now yield to the strain limit
+    // past 5%.
     let mut s = load("squat.ron");
     let w = &mut s.world;
     w.diagnostics = true;
