@@ -839,10 +839,16 @@ fn skirt(body: &Body) -> (TriMesh, Vec<Behaviour>) {
     };
     let ys = lin_spacing(13, 1.04, 0.56);
     let hip_y = 0.93;
+    // The waistband hugs the waist and the skirt follows the body down to the hips, then
+    // flares. Held out at the hips' width above them, the waistband stood 37 mm off the
+    // waist, outside the blouse hanging over it, and showed through its back.
     let place = |_r: usize, c: Vec3, dir: Vec3| {
         let body_r = field.cast(c.into(), dir.into(), 0.5);
+        if c.y >= hip_y {
+            return c + dir * body_r;
+        }
         let hip = field.cast(Vec3A::new(0.0, hip_y, 0.0), dir.into(), 0.5);
-        let flare = hip + 0.42 * (hip_y - c.y).max(0.0);
+        let flare = hip + 0.42 * (hip_y - c.y);
         c + dir * body_r.max(flare)
     };
     build_tube(

@@ -957,3 +957,49 @@ fn the_skin_does_not_show_through_the_trousers_at_the_hips() {
         assert!(counts.iter().all(|c| c.1 == 0), "{scene}: {counts:?}");
     }
 }
+
+/// Of a grid of rays from the front and from the back through the waist (within 20 cm of
+/// the root to either side, from 8 cm below it to 12 cm above, 4 mm apart), how many meet
+/// `inner` more than 2 mm (the layers' bound) before `outer`, where they meet `outer` at all:
+/// the inner garment showing through the outer one.
+fn through_at_the_waist(w: &World, inner: &str, outer: &str) -> usize {
+    let (inner, outer) = (mesh(w, inner), mesh(w, outer));
+    let root = w.root_position();
+    let mut through = 0;
+    for dir in [-1.0f32, 1.0] {
+        let d = glam::Vec3A::new(0.0, 0.0, dir);
+        for i in 0..=100 {
+            for j in 0..=50 {
+                let o = glam::Vec3A::new(
+                    root.x - 0.2 + 0.004 * i as f32,
+                    root.y - 0.08 + 0.004 * j as f32,
+                    root.z - 2.0 * dir,
+                );
+                let Some(b) = ray_hit(o, d, &outer.pos, &outer.triangles) else {
+                    continue;
+                };
+                if ray_hit(o, d, &inner.pos, &inner.triangles).is_some_and(|s| s < b - 0.002) {
+                    through += 1;
+                }
+            }
+        }
+    }
+    through
+}
+
+#[test]
+fn the_skirts_waistband_does_not_show_through_the_blouse_in_the_twirl() {
+    // The skirt was held out at the hips' width above them: its waistband stood 37 mm off
+    // the waist, outside the blouse hanging over it (28 mm), and showed through the blouse's
+    // back from the first frame (153 of these rays then, up to 215 by frame 61). It now hugs the waist.
+    let mut s = load("skirt.ron");
+    let w = &mut s.world;
+    let mut counts = Vec::new();
+    for f in 1..=240u32 {
+        w.step();
+        if f % 20 == 1 {
+            counts.push((f, through_at_the_waist(w, "skirt", "blouse")));
+        }
+    }
+    assert!(counts.iter().all(|c| c.1 == 0), "{counts:?}");
+}
