@@ -190,7 +190,11 @@ pub struct FaceParams {
     pub collision_offset: f32,
     /// Strain limit of the mask's edges (length / rest length), as a body mesh's
     /// `max_stretch`: a vertex beside a tracked point that jumps is pulled along instead of
-    /// leaving the edge between them stretched. `None` turns it off.
+    /// leaving the edge between them stretched. `None` turns it off. At 1.25 the sample
+    /// track's wide vowels left 1% of the edges 13% to 25% stretched (the lower face
+    /// elongating as the jaw opens, taken up by the edges nearest the tracked points); at
+    /// 1.08 the limit spreads it over the face around them, and only edges between tracked
+    /// points the track itself pulls apart stay longer.
     #[serde(deserialize_with = "crate::range::de::max_stretch")]
     pub max_stretch: Option<f32>,
 }
@@ -210,7 +214,7 @@ impl Default for FaceParams {
             fit_tolerance: 2e-4,
             fit_max_iterations: 3000,
             collision_offset: 0.001,
-            max_stretch: Some(1.25),
+            max_stretch: Some(1.08),
         }
     }
 }
