@@ -125,6 +125,184 @@ pub fn mend_spring(
     len2 / limit2
 }
 
+/// Springs and, per particle, the springs it is an end of in compressed rows:
+/// `list[start[i]..start[i + 1]]` for particle `i`.
+pub struct SpringRows<'a> {
+    /// Ends of each spring.
+    pub springs: &'a [[u32; 2]],
+    /// Rest length of each spring, metres.
+    pub rest: &'a [f32],
+    /// Row starts, one per particle plus one.
+    pub start: &'a [u32],
+    /// Spring indices, row by row.
+    pub list: &'a [u32],
+}
+
+impl SpringRows<'_> {
+    /// The rows of `springs` over `n` particles (`start`, `list`), built once at set-up.
+    pub fn index(n: usize, springs: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
+        let mut start = vec![0u32; n + 1];
+        for &[a, b] in springs {
+            start[a as usize + 1] += 1;
+            start[b as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; 2 * springs.len()];
+        for (k, &[a, b]) in springs.iter().enumerate() {
+            for v in [a, b] {
+                list[fill[v as usize] as usize] = k as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        (start, list)
+    }
+}
+
+/// The strain limit's scratch, sized at set-up so its passes allocate nothing: the
+/// particles the last pass moved, the springs this pass looks at, and pass stamps per
+/// particle and per spring with the current one, so a pass marks what it has seen without
+/// clearing an array.
+pub struct StrainScratch<'a> {
+    /// Particles the last pass moved (capacity: every particle).
+    pub touched: &'a mut Vec<u32>,
+    /// Springs of this pass (capacity: every spring).
+    pub todo: &'a mut Vec<u32>,
+    /// Per particle.
+    pub particle_stamp: &'a mut [u32],
+    /// Per spring.
+    pub spring_stamp: &'a mut [u32],
+    /// Current stamp.
+    pub stamp: &'a mut u32,
+}
+
+/// Owned spring rows and strain scratch for a solver that keeps them together (the face;
+/// body meshes keep theirs among the mesh's arrays).
+#[derive(Clone, Debug, Default)]
+pub struct StrainIndex {
+    start: Vec<u32>,
+    list: Vec<u32>,
+    touched: Vec<u32>,
+    todo: Vec<u32>,
+    particle_stamp: Vec<u32>,
+    spring_stamp: Vec<u32>,
+    stamp: u32,
+}
+
+impl StrainIndex {
+    /// Rows and scratch for `springs` over `n` particles.
+    pub fn new(n: usize, springs: &[[u32; 2]]) -> Self {
+        let (start, list) = SpringRows::index(n, springs);
+        Self {
+            start,
+            list,
+            touched: Vec::with_capacity(n),
+            todo: Vec::with_capacity(springs.len()),
+            particle_stamp: vec![0; n],
+            spring_stamp: vec![0; springs.len()],
+            stamp: 0,
+        }
+    }
+
+    /// [`strain_pass`] over `springs` (those this index was built for).
+    pub fn pass(
+        &mut self,
+        particles: (&mut [Vec3A], &mut [Vec3A], &[f32]),
+        (springs, rest): (&[[u32; 2]], &[f32]),
+        max: f32,
+        full: bool,
+    ) -> f32 {
+        strain_pass(
+            particles,
+            SpringRows {
+                springs,
+                rest,
+                start: &self.start,
+                list: &self.list,
+            },
+            StrainScratch {
+                touched: &mut self.touched,
+                todo: &mut self.todo,
+                particle_stamp: &mut self.particle_stamp,
+                spring_stamp: &mut self.spring_stamp,
+                stamp: &mut self.stamp,
+            },
+            max,
+            full,
+        )
+    }
+}
+
+/// One Gauss-Seidel pass of Provot's strain limit ([`mend_spring`] on each spring longer
+/// than `max` times its rest length). With `full`, every spring is checked; otherwise only
+/// the springs of the particles the previous pass moved (`touched`), since no other spring
+/// can have changed, so the passes after the first cost as much as there is to mend, not the
+/// size of the mesh. Leaves the particles this pass moves in `touched`; returns the square of
+/// the worst ratio of length to limit it found (0 when it mended nothing).
+pub fn strain_pass(
+    (pos, vel, inv_mass): (&mut [Vec3A], &mut [Vec3A], &[f32]),
+    rows: SpringRows<'_>,
+    scratch: StrainScratch<'_>,
+    max: f32,
+    full: bool,
+) -> f32 {
+    let StrainScratch {
+        touched,
+        todo,
+        particle_stamp,
+        spring_stamp,
+        stamp,
+    } = scratch;
+    *stamp = stamp.wrapping_add(2);
+    if *stamp < 2 {
+        particle_stamp.fill(0);
+        spring_stamp.fill(0);
+        *stamp = 2;
+    }
+    let (seen, moved) = (*stamp, *stamp + 1);
+    if !full {
+        todo.clear();
+        for &i in touched.iter() {
+            let i = i as usize;
+            let (from, to) = (rows.start[i] as usize, rows.start[i + 1] as usize);
+            for &k in &rows.list[from..to] {
+                if spring_stamp[k as usize] != seen {
+                    spring_stamp[k as usize] = seen;
+                    todo.push(k);
+                }
+            }
+        }
+    }
+    touched.clear();
+    let mut mend = |k: usize| -> f32 {
+        let [a, b] = rows.springs[k];
+        let (a, b) = (a as usize, b as usize);
+        let over2 = mend_spring(pos, vel, inv_mass, (a, b), rows.rest[k] * max);
+        if over2 > 0.0 {
+            for p in [a, b] {
+                if particle_stamp[p] != moved {
+                    particle_stamp[p] = moved;
+                    touched.push(p as u32);
+                }
+            }
+        }
+        over2
+    };
+    let mut worst = 0.0f32;
+    if full {
+        for k in 0..rows.springs.len() {
+            worst = worst.max(mend(k));
+        }
+    } else {
+        for &k in todo.iter() {
+            worst = worst.max(mend(k as usize));
+        }
+    }
+    worst
+}
+
 /// Squared ratio to its limit from which a spring counts as at the limit in [`share_strain`].
 const AT_LIMIT2: f32 = 0.999 * 0.999;
 

@@ -445,3 +445,30 @@ fn the_face_speaks_calmly_with_either_integrator() {
         );
     }
 }
+
+#[test]
+fn the_mask_stretches_little_through_the_sample_track() {
+    // At a strain limit of 1.25 the sample track's wide vowels left 1% of the mask's edges
+    // 15% or more stretched over the track (the lower face elongating as the jaw opens,
+    // taken up by the edges beside the tracked points); the limit at 1.08 shares it out.
+    let f = face();
+    let mut sim = FaceSim::new(&f.model, f.params.clone(), sample_track());
+    // As `drape soak` counts them: an edge between two tracked points (a lid closing in a
+    // blink) stretches as the track does.
+    let pinned = |v: u32| sim.inv_mass[v as usize] == 0.0;
+    let edges: Vec<usize> = (0..sim.edge_springs)
+        .filter(|&k| !(pinned(sim.springs[k][0]) && pinned(sim.springs[k][1])))
+        .collect();
+    let mut ratios = Vec::new();
+    for _ in 1..sim.track.len() {
+        sim.step();
+        for &k in &edges {
+            let [a, b] = sim.springs[k];
+            ratios.push(sim.pos[a as usize].distance(sim.pos[b as usize]) / sim.spring_rest[k]);
+        }
+    }
+    ratios.sort_by(|a, b| b.total_cmp(a));
+    let (max, p99) = (ratios[0], ratios[ratios.len() / 100]);
+    assert!(max <= 1.35, "max stretch {max}");
+    assert!(p99 <= 1.10, "99th percentile {p99}");
+}

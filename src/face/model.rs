@@ -191,7 +191,7 @@ pub struct FaceParams {
     /// Strain limit of the mask's edges (length / rest length), as a body mesh's
     /// `max_stretch`: a vertex beside a tracked point that jumps is pulled along instead of
     /// leaving the edge between them stretched. `None` turns it off. At 1.25 the sample
-    /// track's wide vowels left 1% of the edges 13% to 25% stretched (the lower face
+    /// track's wide vowels left 1% of the edges 15% or more stretched (the lower face
     /// elongating as the jaw opens, taken up by the edges nearest the tracked points); at
     /// 1.08 the limit spreads it over the face around them, and only edges between tracked
     /// points the track itself pulls apart stay longer.
