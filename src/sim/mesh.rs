@@ -872,8 +872,23 @@ impl ParticleMesh {
     fn index_springs(&mut self) {
         let n = self.len();
         let structural_springs = self.structural_springs;
-        let (start, list) =
-            crate::particles::SpringRows::index(n, &self.springs[..structural_springs]);
+        let springs = &self.springs;
+        let mut start = vec![0u32; n + 1];
+        for &[a, b] in &springs[..structural_springs] {
+            start[a as usize + 1] += 1;
+            start[b as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; 2 * structural_springs];
+        for (k, &[a, b]) in springs[..structural_springs].iter().enumerate() {
+            for v in [a, b] {
+                list[fill[v as usize] as usize] = k as u32;
+                fill[v as usize] += 1;
+            }
+        }
         self.spring_start = start;
         self.particle_springs = list;
         self.touched = Vec::with_capacity(n);

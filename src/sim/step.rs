@@ -218,25 +218,92 @@ pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> f32 {
         mesh.touched.clear();
         return 0.0;
     };
+    // Stamps mark what this pass has seen without clearing a per-particle array.
+    mesh.stamp = mesh.stamp.wrapping_add(2);
+    if mesh.stamp < 2 {
+        mesh.particle_stamp.fill(0);
+        mesh.spring_stamp.fill(0);
+        mesh.stamp = 2;
+    }
+    let (seen, moved) = (mesh.stamp, mesh.stamp + 1);
     let m = &mut *mesh;
-    particles::strain_pass(
-        (&mut m.pos, &mut m.vel, &m.inv_mass),
-        particles::SpringRows {
-            springs: &m.springs[..m.structural_springs],
-            rest: &m.spring_rest[..m.structural_springs],
-            start: &m.spring_start,
-            list: &m.particle_springs,
-        },
-        particles::StrainScratch {
-            touched: &mut m.touched,
-            todo: &mut m.todo,
-            particle_stamp: &mut m.particle_stamp,
-            spring_stamp: &mut m.spring_stamp,
-            stamp: &mut m.stamp,
-        },
+    if !full {
+        // The springs of last pass's particles.
+        m.todo.clear();
+        for &i in &m.touched {
+            let i = i as usize;
+            let (from, to) = (m.spring_start[i] as usize, m.spring_start[i + 1] as usize);
+            for &k in &m.particle_springs[from..to] {
+                if m.spring_stamp[k as usize] != seen {
+                    m.spring_stamp[k as usize] = seen;
+                    m.todo.push(k);
+                }
+            }
+        }
+    }
+    m.touched.clear();
+    let mut mender = Mender {
+        pos: &mut m.pos,
+        vel: &mut m.vel,
+        inv_mass: &m.inv_mass,
+        springs: &m.springs,
+        rest: &m.spring_rest,
+        stamp: &mut m.particle_stamp,
+        touched: &mut m.touched,
+        moved,
         max,
-        full,
-    )
+    };
+    let mut worst = 0.0f32;
+    if full {
+        for k in 0..m.structural_springs {
+            worst = worst.max(mender.mend(k));
+        }
+    } else {
+        for &k in &m.todo {
+            worst = worst.max(mender.mend(k as usize));
+        }
+    }
+    worst
+}
+
+/// The arrays one strain-limiting pass reads and writes, borrowed apart so the loop keeps
+/// them in registers.
+struct Mender<'a> {
+    pos: &'a mut [Vec3A],
+    vel: &'a mut [Vec3A],
+    inv_mass: &'a [f32],
+    springs: &'a [[u32; 2]],
+    rest: &'a [f32],
+    stamp: &'a mut [u32],
+    touched: &'a mut Vec<u32>,
+    moved: u32,
+    max: f32,
+}
+
+impl Mender<'_> {
+    /// Mends spring `k` if it is stretched past the limit; returns the square of its ratio
+    /// to the limit if it was, 0 if not (see [`particles::mend_spring`]).
+    #[inline(always)]
+    fn mend(&mut self, k: usize) -> f32 {
+        let [a, b] = self.springs[k];
+        let (a, b) = (a as usize, b as usize);
+        let over2 = particles::mend_spring(
+            self.pos,
+            self.vel,
+            self.inv_mass,
+            (a, b),
+            self.rest[k] * self.max,
+        );
+        if over2 > 0.0 {
+            for p in [a, b] {
+                if self.stamp[p] != self.moved {
+                    self.stamp[p] = self.moved;
+                    self.touched.push(p as u32);
+                }
+            }
+        }
+        over2
+    }
 }
 
 /// Projects a point out of one ellipsoid inflated by `offset`; returns the corrected point and
