@@ -910,31 +910,38 @@ fn skin_through_the_trousers(w: &World) -> usize {
             r.y < 0.97 && r.x.abs() < 0.2
         })
     });
-    let root = w.root_position();
-    let mut through = 0;
-    for dir in [-1.0f32, 1.0] {
-        let d = glam::Vec3A::new(0.0, 0.0, dir);
-        for i in 0..=60 {
-            for j in 0..=50 {
+    grid_rays(w.root_position(), (-0.12, 60), (-0.20, 50))
+        .filter(|&(o, d)| {
+            let Some(s) = ray_hit(o, d, &skin.pos, &covered) else {
+                return false;
+            };
+            if ray_hit(o, d, &skin.pos, &other).is_some_and(|h| h < s) {
+                return false;
+            }
+            ray_hit(o, d, &pants.pos, &pants.triangles).is_none_or(|p| p > s + 0.002)
+        })
+        .count()
+}
+
+/// Rays along ±z from 2 m in front of and behind `root`, on a grid 4 mm apart: `x.1 + 1`
+/// columns from `x.0` metres to the side of it, `y.1 + 1` rows from `y.0` metres above it.
+fn grid_rays(
+    root: glam::Vec3A,
+    x: (f32, u32),
+    y: (f32, u32),
+) -> impl Iterator<Item = (glam::Vec3A, glam::Vec3A)> {
+    [-1.0f32, 1.0].into_iter().flat_map(move |dir| {
+        (0..=x.1).flat_map(move |i| {
+            (0..=y.1).map(move |j| {
                 let o = glam::Vec3A::new(
-                    root.x - 0.12 + 0.004 * i as f32,
-                    root.y - 0.20 + 0.004 * j as f32,
+                    root.x + x.0 + 0.004 * i as f32,
+                    root.y + y.0 + 0.004 * j as f32,
                     root.z - 2.0 * dir,
                 );
-                let Some(s) = ray_hit(o, d, &skin.pos, &covered) else {
-                    continue;
-                };
-                if ray_hit(o, d, &skin.pos, &other).is_some_and(|h| h < s) {
-                    continue;
-                }
-                let p = ray_hit(o, d, &pants.pos, &pants.triangles);
-                if p.is_none_or(|p| p > s + 0.002) {
-                    through += 1;
-                }
-            }
-        }
-    }
-    through
+                (o, glam::Vec3A::new(0.0, 0.0, dir))
+            })
+        })
+    })
 }
 
 #[test]
@@ -964,27 +971,13 @@ fn the_skin_does_not_show_through_the_trousers_at_the_hips() {
 /// the inner garment showing through the outer one.
 fn through_at_the_waist(w: &World, inner: &str, outer: &str) -> usize {
     let (inner, outer) = (mesh(w, inner), mesh(w, outer));
-    let root = w.root_position();
-    let mut through = 0;
-    for dir in [-1.0f32, 1.0] {
-        let d = glam::Vec3A::new(0.0, 0.0, dir);
-        for i in 0..=100 {
-            for j in 0..=50 {
-                let o = glam::Vec3A::new(
-                    root.x - 0.2 + 0.004 * i as f32,
-                    root.y - 0.08 + 0.004 * j as f32,
-                    root.z - 2.0 * dir,
-                );
-                let Some(b) = ray_hit(o, d, &outer.pos, &outer.triangles) else {
-                    continue;
-                };
-                if ray_hit(o, d, &inner.pos, &inner.triangles).is_some_and(|s| s < b - 0.002) {
-                    through += 1;
-                }
-            }
-        }
-    }
-    through
+    grid_rays(w.root_position(), (-0.2, 100), (-0.08, 50))
+        .filter(|&(o, d)| {
+            ray_hit(o, d, &outer.pos, &outer.triangles).is_some_and(|b| {
+                ray_hit(o, d, &inner.pos, &inner.triangles).is_some_and(|s| s < b - 0.002)
+            })
+        })
+        .count()
 }
 
 #[test]
