@@ -258,22 +258,31 @@ pub fn load_scene_with(
             }
         }
     }
-    let mut world = World::new(body, clip, meshes, file.forces.clone(), file.solver.clone());
-    world.clip_speed = file.motion.speed;
-    world.set_layers(&layers(&file.character.meshes));
+    // Every file is read and checked before the world settles, the costly part of loading,
+    // so a bad track or face file is reported at once.
     let mut loaded_face = None;
+    let mut attached = None;
     if let (Some(d), Some(joint)) = (&file.face, face_joint) {
         let (lf, track) = load_face_and_track(src, &path, &text, d, &mut files)?;
         let sim = crate::face::FaceSim::new(&lf.model, lf.params.clone(), track);
-        world.face = Some(crate::sim::AttachedFace {
+        attached = Some(crate::sim::AttachedFace {
             sim,
             joint,
             offset: d.offset,
             ms: 0.0,
         });
-        world.reset();
         loaded_face = Some(lf);
     }
+    let mut world = World::layered(
+        body,
+        clip,
+        meshes,
+        file.forces.clone(),
+        file.solver.clone(),
+        &layers(&file.character.meshes),
+        attached,
+    );
+    world.clip_speed = file.motion.speed;
     log::info!(
         "loaded {}: {} meshes, {} particles, {} files{}",
         path.display(),

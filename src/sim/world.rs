@@ -149,13 +149,29 @@ impl AttachedFace {
 }
 
 impl World {
-    /// Assembles a world and puts every mesh at its pose for time zero.
+    /// Assembles a world without layers or a face and puts every mesh at its pose for time
+    /// zero, settled (see [`World::reset`]).
     pub fn new(
         body: Body,
         clip: Clip,
         meshes: Vec<ParticleMesh>,
         forces: Forces,
         solver: SolverParams,
+    ) -> Self {
+        Self::layered(body, clip, meshes, forces, solver, &[], None)
+    }
+
+    /// Assembles a world with its meshes in `layers` (see [`World::set_layers`]) and a face,
+    /// settled once in the pose for time zero. Settling is most of the cost of building a
+    /// world, so this settles only after everything is in place.
+    pub fn layered(
+        body: Body,
+        clip: Clip,
+        meshes: Vec<ParticleMesh>,
+        forces: Forces,
+        solver: SolverParams,
+        layers: &[u32],
+        face: Option<AttachedFace>,
     ) -> Self {
         let joints = body.skeleton.len();
         let n_ell = body.ellipsoids.len();
@@ -187,10 +203,11 @@ impl World {
             bone_turns: vec![glam::Mat3A::IDENTITY; joints],
             rotations: vec![Quat::IDENTITY; joints],
             joint_world: vec![Affine3A::IDENTITY; joints],
-            face: None,
+            face,
         };
         debug_assert_eq!(w.ellipsoids.len(), n_ell);
         w.refresh_substeps();
+        w.place_layers(layers);
         w.reset();
         w
     }
@@ -210,8 +227,14 @@ impl World {
 
     /// Puts the meshes in layers (one number per mesh, inside out; equal numbers do not
     /// hold each other apart) and binds every mesh to the meshes of lower layers. A world
-    /// starts with every mesh in layer 0: no layering.
+    /// starts with every mesh in layer 0: no layering. Resets the world (the layers change
+    /// how it settles).
     pub fn set_layers(&mut self, layers: &[u32]) {
+        self.place_layers(layers);
+        self.reset();
+    }
+
+    fn place_layers(&mut self, layers: &[u32]) {
         self.mesh_layer = (0..self.meshes.len())
             .map(|k| layers.get(k).copied().unwrap_or(0))
             .collect();
@@ -233,7 +256,6 @@ impl World {
                 }
             }
         }
-        self.reset();
     }
 
     /// Whether a mesh's stability bound asks for more substeps than `max_substeps` allows.
