@@ -14,12 +14,13 @@ use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
 use crate::particles::{self, unique_edges, DistanceMode};
 
 /// Most strain-limiting passes over the mask a frame. While the face speaks, edges between
-/// tracked points the track pulls apart keep every pass busy; past three, passes cost 7 µs
-/// each and the sample track's 99th-percentile stretch changes by 0.003.
-const STRAIN_PASSES: u32 = 3;
+/// tracked points the track pulls apart keep every pass busy; the first pass looks at every
+/// edge, the later ones only around what moved. Over the sample track's speech, three give
+/// a 99th-percentile stretch of 1.094, four 1.0925, six 1.091.
+const STRAIN_PASSES: u32 = 4;
 
 /// Passes of [`particles::share_strain`] after the strain passes, where they left a limit
-/// unmet.
+/// unmet, over the edges the strain passes mended.
 const SHARE_PASSES: u32 = 2;
 
 /// 3D feature-point positions over time (face space, metres).
@@ -66,6 +67,48 @@ pub struct FitReport {
     pub converged: bool,
 }
 
+/// The edges at each of `n` vertices, in compressed rows: (row starts, edge indices).
+fn edges_at_vertices(n: usize, edges: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; n + 1];
+    for &[a, b] in edges {
+        start[a as usize + 1] += 1;
+        start[b as usize + 1] += 1;
+    }
+    for v in 0..n {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut list = vec![0u32; 2 * edges.len()];
+    for (k, &[a, b]) in edges.iter().enumerate() {
+        for v in [a, b] {
+            list[fill[v as usize] as usize] = k as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    (start, list)
+}
+
+/// Projects one vertex out of the ellipsoids `frames` inflated by `offset` metres.
+#[inline]
+fn project_vertex(frames: &[EllipsoidFrame], offset: f32, p: &mut Vec3A, v: &mut Vec3A) {
+    // Where ellipsoids overlap (a lid between eyeball and cranium), leaving one can enter
+    // another: passes repeat, but only for a vertex the last pass moved.
+    for _ in 0..3 {
+        let mut moved = false;
+        for e in frames {
+            // Cheap reject against the inflated bounding sphere.
+            let r = e.max_radius + offset;
+            if (*p - e.center).length_squared() >= r * r {
+                continue;
+            }
+            moved |= particles::project_particle(e, offset, DistanceMode::Fast, p, v);
+        }
+        if !moved {
+            break;
+        }
+    }
+}
+
 /// Least-squares axis-aligned scaling and translation `p ↦ m p + t` taking `from` onto `to`.
 /// Depth is scaled by the mean of the width and height scales: the tracked points lie
 /// nearly in one plane, so a depth scale fitted to them would be ill-conditioned.
@@ -110,6 +153,27 @@ pub struct FaceSim {
     force: Vec<Vec3A>,
     /// Scratch for [`particles::share_strain`].
     strain_weight: Vec<f32>,
+    /// The mesh edges at each vertex (CSR: `edge_start[v]..edge_start[v + 1]` of
+    /// `vertex_edges`), for strain-limiting passes over only what the last pass moved.
+    edge_start: Vec<u32>,
+    vertex_edges: Vec<u32>,
+    /// Scratch of the strain limit: vertices the current pass moved and those the last one
+    /// did, each once; the edges a pass has mended and the vertices any pass moved this
+    /// frame (`touched`, which the projection after the limit looks at alone).
+    moved_now: Vec<u32>,
+    moved_last: Vec<u32>,
+    /// Per vertex / edge, the pass that last listed it (`strain_stamp` counts passes).
+    vertex_stamp: Vec<u32>,
+    edge_stamp: Vec<u32>,
+    strain_stamp: u32,
+    touched: Vec<u32>,
+    is_touched: Vec<bool>,
+    /// Scratch: the edges handed to [`particles::share_strain`] (indices, ends, rest
+    /// lengths), each once a frame (`edge_shared`).
+    share_index: Vec<u32>,
+    edge_shared: Vec<bool>,
+    share_edges: Vec<[u32; 2]>,
+    share_rest: Vec<f32>,
     /// 1 / mass; zero for pinned particles (border and feature points).
     pub inv_mass: Vec<f32>,
     /// Springs: the mesh's edges first, then the muscles'.
@@ -232,6 +296,19 @@ impl FaceSim {
             vel: vec![Vec3A::ZERO; n],
             force: vec![Vec3A::ZERO; n],
             strain_weight: vec![0.0; n],
+            edge_start: Vec::new(),
+            vertex_edges: Vec::new(),
+            moved_now: Vec::with_capacity(n),
+            moved_last: Vec::with_capacity(n),
+            vertex_stamp: vec![0; n],
+            edge_stamp: vec![0; edges.len()],
+            strain_stamp: 0,
+            touched: Vec::with_capacity(n),
+            is_touched: vec![false; n],
+            share_index: Vec::with_capacity(edges.len()),
+            edge_shared: vec![false; edges.len()],
+            share_edges: Vec::with_capacity(edges.len()),
+            share_rest: Vec::with_capacity(edges.len()),
             inv_mass,
             springs: edges.clone(),
             spring_rest: vec![0.0; edges.len()],
@@ -262,6 +339,7 @@ impl FaceSim {
             params,
             track,
         };
+        (sim.edge_start, sim.vertex_edges) = edges_at_vertices(n, &edges);
         sim.fit_to(&generic, &model.points, &targets, m, t);
         // Fitting held every feature point; animation pins only the points the track
         // drives (and the border). The others move with the mesh like any vertex, so a lip
@@ -700,54 +778,117 @@ impl FaceSim {
         // projection again if it moved anything.
         self.project();
         if self.limit_strain() {
-            self.project();
+            self.project_touched();
         }
     }
 
     /// Gauss-Seidel passes of the core's strain limit over the mask's edges, until none is
-    /// more than 3% over `max_stretch` or [`STRAIN_PASSES`] have run. Returns whether any
-    /// vertex moved.
+    /// more than 3% over `max_stretch` or [`STRAIN_PASSES`] have run. The first pass looks
+    /// at every edge; each later one only at the edges of the vertices the pass before
+    /// moved, the only edges whose length it changed. Lists the vertices it moved in
+    /// `touched` and returns whether there are any.
     fn limit_strain(&mut self) -> bool {
+        for &v in &self.touched {
+            self.is_touched[v as usize] = false;
+        }
+        self.touched.clear();
         let Some(max) = self.params.max_stretch else {
             return false;
         };
-        let mut moved = false;
+        self.moved_now.clear();
+        for &k in &self.share_index {
+            self.edge_shared[k as usize] = false;
+        }
+        self.share_index.clear();
+        self.share_edges.clear();
+        self.share_rest.clear();
+        let stamp = self.next_strain_stamp();
         let mut busy = false;
-        for _ in 0..STRAIN_PASSES {
-            busy = false;
-            for (&[a, b], &rest) in self.springs[..self.edge_springs]
-                .iter()
-                .zip(&self.spring_rest)
-            {
-                let over2 = particles::mend_spring(
-                    &mut self.pos,
-                    &mut self.vel,
-                    &self.inv_mass,
-                    (a as usize, b as usize),
-                    rest * max,
-                );
-                moved |= over2 > 0.0;
-                busy |= over2 > particles::STRAIN_BUSY2;
-            }
+        for k in 0..self.edge_springs {
+            busy |= self.mend_edge(k, max, stamp);
+        }
+        for _ in 1..STRAIN_PASSES {
             if !busy {
                 break;
+            }
+            busy = false;
+            std::mem::swap(&mut self.moved_now, &mut self.moved_last);
+            self.moved_now.clear();
+            let stamp = self.next_strain_stamp();
+            for m in 0..self.moved_last.len() {
+                let v = self.moved_last[m] as usize;
+                let (from, to) = (self.edge_start[v] as usize, self.edge_start[v + 1] as usize);
+                for e in from..to {
+                    let k = self.vertex_edges[e] as usize;
+                    if self.edge_stamp[k] != stamp {
+                        self.edge_stamp[k] = stamp;
+                        busy |= self.mend_edge(k, max, stamp);
+                    }
+                }
             }
         }
         if busy {
             // What the passes could not meet is a vertex between tracked points pulled
-            // apart by more than the limit allows: share it (the forces are spent by now).
+            // apart by more than the limit allows: share it (the forces are spent by now)
+            // among the edges the passes mended, the ones at their limit.
             particles::share_strain(
                 (&mut self.pos, &self.inv_mass),
-                (
-                    &self.springs[..self.edge_springs],
-                    &self.spring_rest[..self.edge_springs],
-                ),
+                (&self.share_edges, &self.share_rest),
                 max,
                 (&mut self.force, &mut self.strain_weight),
                 SHARE_PASSES,
             );
         }
-        moved
+        !self.touched.is_empty()
+    }
+
+    /// A fresh pass number for the strain limit's stamps (clearing them when it wraps).
+    fn next_strain_stamp(&mut self) -> u32 {
+        self.strain_stamp = self.strain_stamp.wrapping_add(1);
+        if self.strain_stamp == 0 {
+            self.vertex_stamp.fill(0);
+            self.edge_stamp.fill(0);
+            self.strain_stamp = 1;
+        }
+        self.strain_stamp
+    }
+
+    /// Mends edge `k` if it is over `max` times its rest length, listing its ends as moved
+    /// in pass `stamp`; returns whether it was far enough over to call for another pass.
+    #[inline]
+    fn mend_edge(&mut self, k: usize, max: f32, stamp: u32) -> bool {
+        let [a, b] = self.springs[k];
+        let rest = self.spring_rest[k];
+        let over2 = particles::mend_spring(
+            &mut self.pos,
+            &mut self.vel,
+            &self.inv_mass,
+            (a as usize, b as usize),
+            rest * max,
+        );
+        if over2 <= 0.0 {
+            return false;
+        }
+        if !self.edge_shared[k] {
+            // First time mended this frame: it takes part in the sharing.
+            self.edge_shared[k] = true;
+            self.share_index.push(k as u32);
+            self.share_edges.push([a, b]);
+            self.share_rest.push(rest);
+        }
+        self.edge_stamp[k] = stamp;
+        for v in [a, b] {
+            let i = v as usize;
+            if self.vertex_stamp[i] != stamp {
+                self.vertex_stamp[i] = stamp;
+                self.moved_now.push(v);
+            }
+            if !self.is_touched[i] {
+                self.is_touched[i] = true;
+                self.touched.push(v);
+            }
+        }
+        over2 > particles::STRAIN_BUSY2
     }
 
     /// Recomputes `normals` from the current positions. Drawing needs them; the simulation
@@ -761,22 +902,17 @@ impl FaceSim {
     fn project(&mut self) {
         let offset = self.params.collision_offset;
         for (p, v) in self.pos.iter_mut().zip(&mut self.vel) {
-            // Where ellipsoids overlap (a lid between eyeball and cranium), leaving one can
-            // enter another: passes repeat, but only for a vertex the last pass moved.
-            for _ in 0..3 {
-                let mut moved = false;
-                for e in &self.frames {
-                    // Cheap reject against the inflated bounding sphere.
-                    let r = e.max_radius + offset;
-                    if (*p - e.center).length_squared() >= r * r {
-                        continue;
-                    }
-                    moved |= particles::project_particle(e, offset, DistanceMode::Fast, p, v);
-                }
-                if !moved {
-                    break;
-                }
-            }
+            project_vertex(&self.frames, offset, p, v);
+        }
+    }
+
+    /// [`FaceSim::project`] for the vertices the strain limit moved, the only ones it can
+    /// have put back inside.
+    fn project_touched(&mut self) {
+        let offset = self.params.collision_offset;
+        for &i in &self.touched {
+            let i = i as usize;
+            project_vertex(&self.frames, offset, &mut self.pos[i], &mut self.vel[i]);
         }
     }
 
