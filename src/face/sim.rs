@@ -804,8 +804,29 @@ impl FaceSim {
         self.share_rest.clear();
         let stamp = self.next_strain_stamp();
         let mut busy = false;
-        for k in 0..self.edge_springs {
-            busy |= self.mend_edge(k, max, stamp);
+        // The first pass is over every edge and mends few while the face is still: a tight
+        // loop, its bookkeeping after it for the edges it mended.
+        for (k, (&[a, b], &rest)) in self.springs[..self.edge_springs]
+            .iter()
+            .zip(&self.spring_rest)
+            .enumerate()
+        {
+            let over2 = particles::mend_spring(
+                &mut self.pos,
+                &mut self.vel,
+                &self.inv_mass,
+                (a as usize, b as usize),
+                rest * max,
+            );
+            if over2 > 0.0 {
+                self.share_index.push(k as u32);
+                busy |= over2 > particles::STRAIN_BUSY2;
+            }
+        }
+        for m in 0..self.share_index.len() {
+            let k = self.share_index[m] as usize;
+            self.edge_shared[k] = true;
+            self.note_mended(k, stamp);
         }
         for _ in 1..STRAIN_PASSES {
             if !busy {
@@ -831,6 +852,10 @@ impl FaceSim {
             // What the passes could not meet is a vertex between tracked points pulled
             // apart by more than the limit allows: share it (the forces are spent by now)
             // among the edges the passes mended, the ones at their limit.
+            for &k in &self.share_index {
+                self.share_edges.push(self.springs[k as usize]);
+                self.share_rest.push(self.spring_rest[k as usize]);
+            }
             particles::share_strain(
                 (&mut self.pos, &self.inv_mass),
                 (&self.share_edges, &self.share_rest),
@@ -873,9 +898,15 @@ impl FaceSim {
             // First time mended this frame: it takes part in the sharing.
             self.edge_shared[k] = true;
             self.share_index.push(k as u32);
-            self.share_edges.push([a, b]);
-            self.share_rest.push(rest);
         }
+        self.note_mended(k, stamp);
+        over2 > particles::STRAIN_BUSY2
+    }
+
+    /// Lists the ends of mended edge `k` as moved in pass `stamp` and this frame.
+    #[inline]
+    fn note_mended(&mut self, k: usize, stamp: u32) {
+        let [a, b] = self.springs[k];
         self.edge_stamp[k] = stamp;
         for v in [a, b] {
             let i = v as usize;
@@ -888,7 +919,6 @@ impl FaceSim {
                 self.touched.push(v);
             }
         }
-        over2 > particles::STRAIN_BUSY2
     }
 
     /// Recomputes `normals` from the current positions. Drawing needs them; the simulation

@@ -665,11 +665,12 @@ fn slide(
     for _ in 0..4 {
         let mut moved = false;
         for &k in adj.of_vertex(j as usize) {
-            if skip[k as usize] || rest[k as usize].distance_squared(home) > range2 {
+            if skip[k as usize] {
                 continue;
             }
             let d = pos[k as usize].distance_squared(p);
-            if d < best {
+            // Nearer is rare once a binding has settled: the range is checked only then.
+            if d < best && rest[k as usize].distance_squared(home) <= range2 {
                 best = d;
                 j = k;
                 moved = true;
