@@ -21,8 +21,9 @@ use crate::geometry::{closest_on_triangle, EllipsoidFrame};
 pub const REACH_M: f32 = 0.12;
 
 /// Farthest (metres) from a sticky particle's rest position, at rest, that its binding may
-/// slide: a sticky layer moves with the body beneath it and slides over it by millimetres,
-/// so a binding farther off has crossed a fold of the layer below.
+/// slide: a sticky layer moves with the body beneath it, so a binding farther off has
+/// crossed a fold of the layer below (with spring damping 0, a trouser binding at the back
+/// of the knee went 7.8 cm round the leg in the squat). Free particles slide freely.
 pub const STICKY_SLIDE_M: f32 = 0.04;
 
 /// How far past an open edge, in edge lengths, the edge still holds a layer above off.
@@ -377,10 +378,11 @@ impl Backstop {
             return;
         }
         let p = outer.pos[i];
+        // A free particle may hang and swing far from where it was made over the body.
         let range = if outer.behaviour[i] == Behaviour::Sticky {
             STICKY_SLIDE_M
         } else {
-            REACH_M
+            f32::INFINITY
         };
         let j = slide(
             (&self.adjacency, &self.skip),
@@ -549,43 +551,36 @@ impl Backstop {
     }
 }
 
-/// Whether inner vertex `j` is inside a part of the body other than its own, grown by the
-/// layer's own gap from the body there (so inside that part's layer too), that it was not
+/// Whether inner vertex `j` is inside a part of the body other than its own that it was not
 /// inside at rest (`at_rest`: where parts overlap at a joint, the layer lies inside the
-/// next part all along): the back of the calf's skin pressed into the thigh's in a deep
-/// knee bend. The layer is folded onto itself there and hidden, its normals face each
-/// other, and holding the layer above off them would only tear it or push it into the
-/// other part.
+/// next part all along): the back of the calf's skin inside the thigh in a deep knee bend.
+/// The layer is folded onto itself there and hidden, its normals face each other, and
+/// holding the layer above off them would only tear it.
 #[inline]
 fn hidden(inner: &ParticleMesh, j: usize, at_rest: u64, body: &[EllipsoidFrame]) -> bool {
     let q = inner.pos[j];
     let own = inner.parent[j] as usize;
-    let grow = inner.clearance[j].max(0.0);
     body.iter().enumerate().any(|(k, e)| {
-        let reach = e.max_radius + grow;
         k != own
             && (k >= 64 || at_rest & (1 << k) == 0)
-            && (q - e.center).length_squared() < reach * reach
-            && (e.to_local(q) / (e.radii + Vec3A::splat(grow))).length_squared() < 1.0
+            && (q - e.center).length_squared() < e.max_radius * e.max_radius
+            && (e.to_local(q) / e.radii).length_squared() < 1.0
     })
 }
 
-/// Per vertex, the ellipsoids (the first 64) its rest position is inside, each grown by the
-/// vertex's gap from the body (see `hidden`).
+/// Per vertex, the ellipsoids (the first 64) its rest position is inside.
 fn inside_at_rest(inner: &ParticleMesh, body: &[crate::geometry::Ellipsoid]) -> Vec<u64> {
     let frames: Vec<EllipsoidFrame> = body.iter().map(EllipsoidFrame::from).collect();
     inner
         .rest
         .iter()
-        .zip(&inner.clearance)
-        .map(|(&q, &c)| {
-            let grow = Vec3A::splat(c.max(0.0));
+        .map(|&q| {
             frames
                 .iter()
                 .take(64)
                 .enumerate()
                 .fold(0u64, |mask, (k, e)| {
-                    if (e.to_local(q) / (e.radii + grow)).length_squared() < 1.0 {
+                    if (e.to_local(q) / e.radii).length_squared() < 1.0 {
                         mask | (1 << k)
                     } else {
                         mask
