@@ -154,12 +154,8 @@ pub fn spring_pass(
                     let e = &ellipsoids[mesh.parent[i] as usize];
                     let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
                     let err = d - (mesh.rest_distance[i] + p.rest_offset);
-                    // The distance damping takes the whole motion relative to the body and
-                    // the hold is critically damped on top: with the springs undamped,
-                    // nothing else stops a sticky particle swinging round the limb.
-                    f -= n * (p.distance_stiffness * err) + v * p.distance_damping;
-                    let along = v - n * v.dot(n);
-                    f += to_target * p.hold - along * (2.0 * (p.hold * m).sqrt());
+                    f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
+                    f += to_target * p.hold;
                 }
                 Behaviour::Geometric => {}
             }
