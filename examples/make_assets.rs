@@ -1133,7 +1133,13 @@ fn skin_desc() -> MeshDesc {
         MeshKind::Skin,
         "../characters/default/skin.obj",
         Behaviour::Sticky,
-        sticky_params(),
+        drape::sim::MeshParams {
+            // With the springs undamped the skin drifts round a limb, since the distance
+            // force acts only along the normal; a light pull along the surface brings it
+            // back to its place, so an hour's walk is simulated like its first minute.
+            hold: 8.0,
+            ..sticky_params()
+        },
         (0.62, 0.40, 0.30),
         false,
     );

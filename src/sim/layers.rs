@@ -13,11 +13,18 @@ use glam::Vec3A;
 
 use super::mesh::unique_edges;
 use super::mesh::ParticleMesh;
+use super::params::Behaviour;
 use crate::geometry::{closest_on_triangle, EllipsoidFrame};
 
 /// Farthest (metres) an outer particle may be from an inner vertex at rest to be bound to
 /// it; beyond that the layers do not touch there (a hem far below the trousers).
 pub const REACH_M: f32 = 0.12;
+
+/// Farthest (metres) from a sticky particle's rest position, at rest, that its binding may
+/// slide: a sticky layer moves with the body beneath it, so a binding farther off has
+/// crossed a fold of the layer below (with spring damping 0, a trouser binding at the back
+/// of the knee went 7.8 cm round the leg in the squat). Free particles slide freely.
+pub const STICKY_SLIDE_M: f32 = 0.04;
 
 /// How far past an open edge, in edge lengths, the edge still holds a layer above off.
 const EDGE_MARGIN: f32 = 0.25;
@@ -64,6 +71,29 @@ fn room_to_stretch(mesh: &ParticleMesh, i: usize, n: Vec3A, cap: f32) -> f32 {
         room = room.min(t.max(0.0));
     }
     room
+}
+
+/// How far (metres) `p` may move along the unit direction `n` before it enters the ellipsoid
+/// `e` (its radii grown by `shell`, a shell of 0 or less): infinite if the line misses it or
+/// leads away, 0 if `p` is inside already and `n` leads deeper.
+#[inline]
+fn room_before(e: &EllipsoidFrame, shell: f32, p: Vec3A, n: Vec3A) -> f32 {
+    let inv = (e.radii + Vec3A::splat(shell))
+        .max(Vec3A::splat(1e-6))
+        .recip();
+    let q = e.to_local(p) * inv;
+    let m = (e.inv_rot * n) * inv;
+    // |q + m·t|² = 1: a t² + 2 b t + c = 0.
+    let (a, b, c) = (m.length_squared(), q.dot(m), q.length_squared() - 1.0);
+    if c <= 0.0 {
+        // Inside: moving towards the centre goes deeper.
+        return if b < 0.0 { 0.0 } else { f32::INFINITY };
+    }
+    let disc = b * b - a * c;
+    if b >= 0.0 || disc < 0.0 || a <= 0.0 {
+        return f32::INFINITY;
+    }
+    (-b - disc.sqrt()) / a
 }
 
 /// Vertex adjacency of a mesh in compressed rows: the neighbours of `v` are
@@ -139,6 +169,9 @@ pub struct Backstop {
     pub particle: Vec<u32>,
     /// Nearest inner vertex of each bound particle, updated as the particle slides.
     pub nearest: Vec<u32>,
+    /// Squared rest distance (m²) from each bound particle to the vertex it was bound to
+    /// at build: its binding may always slide that far (see [`STICKY_SLIDE_M`]).
+    pub bound2: Vec<f32>,
     /// How far in front of the inner surface each bound particle was modelled, metres
     /// (negative behind it): a particle modelled in front is kept the mesh's `layer_gap`
     /// in front; one modelled behind (a part tucked inside) no deeper than it was made.
@@ -214,6 +247,7 @@ impl Backstop {
         let grid = Grid::new(&surface, REACH_M);
         let mut particle = Vec::new();
         let mut nearest = Vec::new();
+        let mut bound2 = Vec::new();
         let mut fit = Vec::new();
         let adjacency = Adjacency::of(inner.len(), &inner.triangles);
         for (i, &p) in outer.rest.iter().enumerate() {
@@ -226,6 +260,7 @@ impl Backstop {
             if let Some(j) = grid.nearest(&surface, p, REACH_M) {
                 particle.push(i as u32);
                 nearest.push(j);
+                bound2.push(p.distance_squared(inner.rest[j as usize]));
                 let r = p - inner.rest[j as usize];
                 fit.push(r.dot(normals[j as usize]));
             }
@@ -250,6 +285,7 @@ impl Backstop {
             inner: inner_index,
             particle,
             nearest,
+            bound2,
             fit,
             patch2,
             skip,
@@ -342,7 +378,18 @@ impl Backstop {
             return;
         }
         let p = outer.pos[i];
-        let j = slide(&self.adjacency, &self.skip, &inner.pos, p, self.nearest[b]);
+        // A free particle may hang and swing far from where it was made over the body.
+        let range = if outer.behaviour[i] == Behaviour::Sticky {
+            STICKY_SLIDE_M
+        } else {
+            f32::INFINITY
+        };
+        let j = slide(
+            (&self.adjacency, &self.skip),
+            (&inner.pos, &inner.rest),
+            (p, outer.rest[i], (range * range).max(self.bound2[b])),
+            self.nearest[b],
+        );
         self.nearest[b] = j;
         let j = j as usize;
         let r = p - inner.pos[j];
@@ -388,6 +435,17 @@ impl Backstop {
         // for a long push; no real layer goes through by more than a few millimetres in a
         // frame, so the push is capped and a genuine one completes over the next frames.
         let mut push = (keep - d).min(MAX_PUSH_M);
+        // Where the inner layer folds against the particle's own part of the body (the back
+        // of a knee bent as far as it goes, the calf's skin pressed on the thigh), its
+        // normal points into that part: the body's surface wins, as the projection before
+        // put it, and the push stops at it.
+        if let Some(e) = body.get(outer.parent[i] as usize) {
+            let shell = outer.shell[i].min(0.0);
+            push = push.min(room_before(e, shell, p, n));
+            if push <= 0.0 {
+                return;
+            }
+        }
         if let Some(cap) = yield_at {
             push = push.min(room_to_stretch(outer, i, n, cap));
             if push <= 0.0 {
@@ -587,8 +645,17 @@ fn open_edges(inner: &ParticleMesh) -> Vec<bool> {
 
 /// Moves a binding to whichever neighbour of its vertex is nearer to `p`, repeatedly for
 /// a few rings: a particle slides a centimetre or two along the body in a frame at most.
+/// The binding stays on inner vertices whose rest position is within `range2` (squared
+/// metres) of the particle's own rest position `home`: where the inner layer folds (the
+/// back of a bent knee) its far side comes nearer than the side the particle lies on, and
+/// a binding that crossed the fold would hold the particle against the wrong surface.
 #[inline]
-fn slide(adj: &Adjacency, skip: &[bool], pos: &[Vec3A], p: Vec3A, mut j: u32) -> u32 {
+fn slide(
+    (adj, skip): (&Adjacency, &[bool]),
+    (pos, rest): (&[Vec3A], &[Vec3A]),
+    (p, home, range2): (Vec3A, Vec3A, f32),
+    mut j: u32,
+) -> u32 {
     let mut best = pos[j as usize].distance_squared(p);
     for _ in 0..4 {
         let mut moved = false;
@@ -597,7 +664,8 @@ fn slide(adj: &Adjacency, skip: &[bool], pos: &[Vec3A], p: Vec3A, mut j: u32) ->
                 continue;
             }
             let d = pos[k as usize].distance_squared(p);
-            if d < best {
+            // Nearer is rare once a binding has settled: the range is checked only then.
+            if d < best && rest[k as usize].distance_squared(home) <= range2 {
                 best = d;
                 j = k;
                 moved = true;
@@ -685,6 +753,70 @@ fn key(c: [i64; 3]) -> u64 {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn a_binding_does_not_slide_across_a_fold_past_its_range() {
+        // A strip of two rows, 2 cm apart, along x at rest; bent back on itself at x = 5 cm
+        // (a knee pit) so that the far side's vertices at 8-10 cm lie right under a
+        // particle at home near x = 0.
+        let cols = 6;
+        let rest: Vec<Vec3A> = (0..2 * cols)
+            .map(|v| Vec3A::new((v % cols) as f32 * 0.02, 0.0, (v / cols) as f32 * 0.02))
+            .collect();
+        let mut tris = Vec::new();
+        for c in 0..cols as u32 - 1 {
+            let (a, b) = (c, c + cols as u32);
+            tris.push([a, a + 1, b]);
+            tris.push([a + 1, b + 1, b]);
+        }
+        let adj = Adjacency::of(rest.len(), &tris);
+        let skip = vec![false; rest.len()];
+        let folded: Vec<Vec3A> = rest
+            .iter()
+            .map(|&r| {
+                if r.x <= 0.05 {
+                    r
+                } else {
+                    Vec3A::new(0.1 - r.x, -0.004, r.z)
+                }
+            })
+            .collect();
+        // The particle, made at x = 1 cm, has sunk just under the near side, onto the far
+        // side's vertices from x = 8-10 cm, now nearer to it than any near-side vertex.
+        let home = Vec3A::new(0.01, 0.005, 0.0);
+        let p = Vec3A::new(0.01, -0.0045, 0.0);
+        let free = slide((&adj, &skip), (&folded, &rest), (p, home, f32::INFINITY), 2);
+        assert_eq!(free, 4, "round the fold to the far side");
+        let held = slide((&adj, &skip), (&folded, &rest), (p, home, 0.04 * 0.04), 2);
+        assert_eq!(held, 1, "the nearest vertex on its own side");
+    }
+
+    #[test]
+    fn a_push_stops_where_it_would_enter_the_particles_own_part() {
+        let e = EllipsoidFrame::from(&crate::geometry::Ellipsoid {
+            center: Vec3A::new(1.0, 0.0, 0.0),
+            rotation: glam::Quat::from_rotation_z(std::f32::consts::FRAC_PI_2),
+            radii: Vec3A::new(0.3, 0.1, 0.2),
+        });
+        // The rotation turns local x (0.3) onto world y: from 0.5 above, 0.2 of room.
+        let p = Vec3A::new(1.0, 0.5, 0.0);
+        assert!((room_before(&e, 0.0, p, -Vec3A::Y) - 0.2).abs() < 1e-5);
+        // A shell of -1 cm leaves a centimetre more.
+        assert!((room_before(&e, -0.01, p, -Vec3A::Y) - 0.21).abs() < 1e-5);
+        assert_eq!(room_before(&e, 0.0, p, Vec3A::Y), f32::INFINITY);
+        // Missing it: 0.15 to the side, past its half-width of 0.1 along world x.
+        let beside = Vec3A::new(1.15, 0.5, 0.0);
+        assert_eq!(room_before(&e, 0.0, beside, -Vec3A::Y), f32::INFINITY);
+        // Inside: deeper is refused, out is free.
+        let inside = Vec3A::new(1.0, 0.1, 0.0);
+        assert_eq!(room_before(&e, 0.0, inside, -Vec3A::Y), 0.0);
+        assert_eq!(room_before(&e, 0.0, inside, Vec3A::Y), f32::INFINITY);
+        // Obliquely, onto the world-z axis of 0.2: from (1, 0, 0.5) at 45°.
+        let d = Vec3A::new(0.0, -1.0, -1.0).normalize();
+        let t = room_before(&e, 0.0, Vec3A::new(1.0, 0.5, 0.5), d);
+        let q = e.to_local(Vec3A::new(1.0, 0.5, 0.5) + d * t) / e.radii;
+        assert!((q.length() - 1.0).abs() < 1e-4, "{t} {q}");
+    }
 
     #[test]
     fn grid_finds_the_nearest_point_like_a_search_of_all() {

@@ -1026,7 +1026,7 @@ impl ParticleMesh {
             match self.behaviour[i] {
                 Behaviour::Sticky => {
                     k_own += self.params.distance_stiffness + self.params.hold;
-                    c_own += self.params.distance_damping;
+                    c_own += self.params.distance_damping + 2.0 * (self.params.hold * m).sqrt();
                 }
                 Behaviour::Free => {
                     k_own += self.params.attract;

@@ -177,9 +177,10 @@ pub struct MeshParams {
     /// while it still sags and flaps.
     #[serde(deserialize_with = "crate::range::de::stiffness")]
     pub attract: f32,
-    /// Pull of sticky particles towards their geometric target, in N/m. The distance force
-    /// only acts along the ellipsoid's normal, so a waistband carrying a hanging skirt would
-    /// otherwise slide down the body.
+    /// Pull of sticky particles towards their geometric target along the body's surface, in
+    /// N/m, critically damped. The distance force only acts along the ellipsoid's normal, so
+    /// a waistband carrying a hanging skirt would otherwise slide down the body, and with
+    /// the springs undamped skin would drift round a limb.
     #[serde(deserialize_with = "crate::range::de::stiffness")]
     pub hold: f32,
     /// Air drag on free particles in N·s/m (force = drag × relative wind velocity along the

@@ -155,7 +155,16 @@ pub fn spring_pass(
                     let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
                     let err = d - (mesh.rest_distance[i] + p.rest_offset);
                     f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
-                    f += to_target * p.hold;
+                    // The distance force keeps the particle off the body; the hold keeps it
+                    // in its place along the body, critically damped, since with the springs
+                    // undamped nothing else stops a sticky particle swinging round a limb.
+                    // Only along the surface: the skinned target of a crease (a hip in a
+                    // deep squat) lies inside the body, and a pull towards it there drew the
+                    // skin and the trousers into the crease, pinching the blouse's hem
+                    // 5.4 mm behind the trousers.
+                    let along = v - n * v.dot(n);
+                    let slip = to_target - n * to_target.dot(n);
+                    f += slip * p.hold - along * (2.0 * (p.hold * m).sqrt());
                 }
                 Behaviour::Geometric => {}
             }
