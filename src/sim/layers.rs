@@ -781,14 +781,18 @@ mod tests {
                 }
             })
             .collect();
-        // The particle, made at x = 1 cm, has sunk just under the near side, onto the far
-        // side's vertices from x = 8-10 cm, now nearer to it than any near-side vertex.
-        let home = Vec3A::new(0.01, 0.005, 0.0);
-        let p = Vec3A::new(0.01, -0.0045, 0.0);
+        // The particle, made at x = 1.5 cm and bound to the near side's vertex at 4 cm, has
+        // sunk just under the near side at 3.5 cm, where the far side's vertex made at 6 cm
+        // (4.3 cm from its home at rest) now lies nearer to it than its own.
+        let home = Vec3A::new(0.015, 0.005, 0.0);
+        let p = Vec3A::new(0.035, -0.0045, 0.0);
         let free = slide((&adj, &skip), (&folded, &rest), (p, home, f32::INFINITY), 2);
-        assert_eq!(free, 4, "round the fold to the far side");
+        assert_eq!(free, 3, "round the fold to the far side");
         let held = slide((&adj, &skip), (&folded, &rest), (p, home, 0.04 * 0.04), 2);
-        assert_eq!(held, 1, "the nearest vertex on its own side");
+        assert_eq!(held, 2, "the nearest vertex on its own side");
+        // A particle whose first binding was farther than the range keeps that much.
+        let far = slide((&adj, &skip), (&folded, &rest), (p, home, 0.05 * 0.05), 2);
+        assert_eq!(far, 3);
     }
 
     #[test]
