@@ -158,12 +158,13 @@ pub fn spring_pass(
                     // The distance force keeps the particle off the body; the hold keeps it
                     // in its place along the body, critically damped, since with the springs
                     // undamped nothing else stops a sticky particle swinging round a limb.
-                    // Only along the surface: the skinned target of a crease (a hip in a
-                    // deep squat) lies inside the body, and a pull towards it there drew the
+                    // It never pulls into the body: the skinned target of a crease (a hip
+                    // in a deep squat) lies inside it, and a pull towards it there drew the
                     // skin and the trousers into the crease, pinching the blouse's hem
-                    // 5.4 mm behind the trousers.
+                    // 5.4 mm behind the trousers. It still lifts a particle towards its
+                    // place (a blouse's shoulders, whose distance force is weak).
                     let along = v - n * v.dot(n);
-                    let slip = to_target - n * to_target.dot(n);
+                    let slip = to_target - n * to_target.dot(n).min(0.0);
                     f += slip * p.hold - along * (2.0 * (p.hold * m).sqrt());
                 }
                 Behaviour::Geometric => {}

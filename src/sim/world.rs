@@ -610,7 +610,7 @@ const FINAL_PASSES: u32 = 24;
 /// How far past its strain limit (a factor on `max_stretch`) the backstops of the final
 /// passes may stretch a spring to hold a particle out of an inner layer: the blouse's 1.06
 /// yields at 1.18. At 1.05 (1.11) its hem, pinched between thigh and belly in the squat,
-/// stayed 2.4 mm behind the trousers once in 36,000 frames; at 1.11, 1.9 mm.
+/// stayed up to 2.4 mm behind the trousers in 36,000 frames; at 1.11, under 2 mm.
 const YIELD_STRETCH: f32 = 1.11;
 
 fn ms(since: Instant) -> f64 {
