@@ -1137,7 +1137,7 @@ fn skin_desc() -> MeshDesc {
             // With the springs undamped the skin drifts round a limb, since the distance
             // force acts only along the normal; a light pull along the surface brings it
             // back to its place, so an hour's walk is simulated like its first minute.
-            hold: 8.0,
+            hold: 2.0,
             ..sticky_params()
         },
         (0.62, 0.40, 0.30),
