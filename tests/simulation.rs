@@ -821,6 +821,32 @@ fn undamped(name: &str) -> LoadedScene {
 }
 
 #[test]
+fn undamped_blouse_stays_over_the_trousers_at_the_hip_crease() {
+    // With spring damping 0 the trousers fold into a sharp crease between thigh and belly
+    // at the bottom of the squat. One push off the thigh side took a blouse hem particle
+    // from 2.3 mm in front of the trousers to 6.1 mm behind them (frame 1127), where the
+    // strain limit then held it 2.2 mm behind; the push is now repeated from where it ends.
+    let mut s = undamped("squat.ron");
+    let w = &mut s.world;
+    w.diagnostics = true;
+    let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
+    let (mut stretch, mut layer) = ((0.0f32, 0u32), (0.0f32, 0u32));
+    for f in 1..=1200u32 {
+        w.step();
+        let st = drape::sim::step::max_stretch(&w.meshes[blouse]);
+        if st > stretch.0 {
+            stretch = (st, f);
+        }
+        let d = w.mesh_layer_penetration[blouse];
+        if d > layer.0 {
+            layer = (d, f);
+        }
+    }
+    assert!(stretch.0 <= 1.20, "blouse stretched {stretch:?}");
+    assert!(layer.0 <= 0.001, "blouse behind a layer: {layer:?}");
+}
+
+#[test]
 fn undamped_cloth_takes_no_longer_substeps_than_damped() {
     // Without damping's bound the step used to lengthen (the squat's blouse from 3 substeps
     // to 2), right where nothing takes out the ringing of a step near the stability limit.

@@ -26,6 +26,10 @@ pub const REACH_M: f32 = 0.12;
 /// of the knee went 7.8 cm round the leg in the squat). Free particles slide freely.
 pub const STICKY_SLIDE_M: f32 = 0.04;
 
+/// Most pushes one application of a backstop gives a particle, each off the surface nearest
+/// it where the last one ended (see [`Backstop::hold`]).
+const PUSHES: u32 = 3;
+
 /// How far past an open edge, in edge lengths, the edge still holds a layer above off.
 const EDGE_MARGIN: f32 = 0.25;
 
@@ -425,37 +429,48 @@ impl Backstop {
             return;
         }
         // Behind the vertex's tangent plane is not yet behind the surface: where the layer
-        // curves inwards (a hip crease in a squat) the plane cuts through the surface beside
-        // the vertex. The surface nearest the particle among the vertex's triangles says.
-        let (d, n) = self.surface(inner, j, p);
-        if d >= keep || d < -self.room[j] {
-            return;
-        }
+        // curves away from the particle the plane cuts through the surface beside the
+        // vertex. The surface nearest the particle among the vertex's triangles says.
+        // Where those triangles fold into a crease (the trousers between thigh and belly in
+        // a deep squat), a push off one side can take the particle behind the other, so the
+        // push is repeated from where it ends: the room in front of both sides is convex, and
+        // pushes off each side in turn close in on it (one push left a blouse particle 6 mm
+        // behind the thigh side that had been 2 mm in front).
+        let mut p = p;
         // A binding gone wrong (a vertex of the far side of a thin part, a fold) could ask
         // for a long push; no real layer goes through by more than a few millimetres in a
-        // frame, so the push is capped and a genuine one completes over the next frames.
-        let mut push = (keep - d).min(MAX_PUSH_M);
-        // Where the inner layer folds against the particle's own part of the body (the back
-        // of a knee bent as far as it goes, the calf's skin pressed on the thigh), its
-        // normal points into that part: the body's surface wins, as the projection before
-        // put it, and the push stops at it.
-        if let Some(e) = body.get(outer.parent[i] as usize) {
-            let shell = outer.shell[i].min(0.0);
-            push = push.min(room_before(e, shell, p, n));
+        // frame, so the pushes are capped and a genuine one completes over the next frames.
+        let mut left = MAX_PUSH_M;
+        for _ in 0..PUSHES {
+            let (d, n) = self.surface(inner, j, p);
+            if d >= keep || d < -self.room[j] {
+                return;
+            }
+            let mut push = (keep - d).min(left);
+            // Where the inner layer folds against the particle's own part of the body (the
+            // back of a knee bent as far as it goes, the calf's skin pressed on the thigh),
+            // its normal points into that part: the body's surface wins, as the projection
+            // before put it, and the push stops at it.
+            if let Some(e) = body.get(outer.parent[i] as usize) {
+                let shell = outer.shell[i].min(0.0);
+                push = push.min(room_before(e, shell, p, n));
+            }
+            if let Some(cap) = yield_at {
+                push = push.min(room_to_stretch(outer, i, n, cap));
+            }
             if push <= 0.0 {
                 return;
             }
-        }
-        if let Some(cap) = yield_at {
-            push = push.min(room_to_stretch(outer, i, n, cap));
-            if push <= 0.0 {
+            p += n * push;
+            left -= push;
+            outer.pos[i] = p;
+            let vn = (outer.vel[i] - inner.vel[j]).dot(n);
+            if vn < 0.0 {
+                outer.vel[i] -= n * vn;
+            }
+            if left <= 0.0 {
                 return;
             }
-        }
-        outer.pos[i] = p + n * push;
-        let vn = (outer.vel[i] - inner.vel[j]).dot(n);
-        if vn < 0.0 {
-            outer.vel[i] -= n * vn;
         }
     }
 
