@@ -155,17 +155,7 @@ pub fn spring_pass(
                     let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
                     let err = d - (mesh.rest_distance[i] + p.rest_offset);
                     f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
-                    // The distance force keeps the particle off the body; the hold keeps it
-                    // in its place along the body, critically damped, since with the springs
-                    // undamped nothing else stops a sticky particle swinging round a limb.
-                    // It never pulls into the body: the skinned target of a crease (a hip
-                    // in a deep squat) lies inside it, and a pull towards it there drew the
-                    // skin and the trousers into the crease, pinching the blouse's hem
-                    // 5.4 mm behind the trousers. It still lifts a particle towards its
-                    // place (a blouse's shoulders, whose distance force is weak).
-                    let along = v - n * v.dot(n);
-                    let slip = to_target - n * to_target.dot(n).min(0.0);
-                    f += slip * p.hold - along * (2.0 * (p.hold * m).sqrt());
+                    f += hold_force(to_target, v, n, p.hold, m);
                 }
                 Behaviour::Geometric => {}
             }
@@ -178,6 +168,22 @@ pub fn spring_pass(
             );
         }
     }
+}
+
+/// The hold of a sticky particle (newtons): a pull of `hold` N/m towards its skinned
+/// target, `to_target` away, and a critically damped brake on its velocity `v` along the
+/// body, whose outward normal there is `n`; `m` is its mass (kg). The distance force keeps
+/// the particle off the body; the hold keeps it in its place along the body, since with the
+/// springs undamped nothing else stops a sticky particle swinging round a limb. It never
+/// pulls into the body: the skinned target of a crease (a hip in a deep squat) lies inside
+/// it, and a pull towards it there drew the skin and the trousers into the crease, pinching
+/// the blouse's hem 5.4 mm behind the trousers. It still lifts a particle towards its place
+/// (a blouse's shoulders, whose distance force is weak, sank onto the skin without).
+#[inline]
+pub fn hold_force(to_target: Vec3A, v: Vec3A, n: Vec3A, hold: f32, m: f32) -> Vec3A {
+    let along = v - n * v.dot(n);
+    let slip = to_target - n * to_target.dot(n).min(0.0);
+    slip * hold - along * (2.0 * (hold * m).sqrt())
 }
 
 /// Applies the long-range attachments (see `ParticleMesh::tether_particle`): a tethered
@@ -708,4 +714,41 @@ pub fn max_stretch(mesh: &ParticleMesh) -> f32 {
         }
     }
     worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: Vec3A, b: Vec3A) -> bool {
+        a.distance(b) < 1e-6
+    }
+
+    #[test]
+    fn the_hold_lifts_a_particle_but_never_pulls_it_into_the_body() {
+        let n = Vec3A::Y;
+        let (hold, m) = (2.0, 0.05);
+        // At rest, target 1 cm inside the body and 2 cm along it: the slip alone, no inward pull.
+        let f = hold_force(Vec3A::new(0.02, -0.01, 0.0), Vec3A::ZERO, n, hold, m);
+        assert!(close(f, Vec3A::new(0.04, 0.0, 0.0)), "{f}");
+        // Target 1 cm out and 2 cm along: pulled both ways, 2 N/m.
+        let f = hold_force(Vec3A::new(0.02, 0.01, 0.0), Vec3A::ZERO, n, hold, m);
+        assert!(close(f, Vec3A::new(0.04, 0.02, 0.0)), "{f}");
+        // Moving along the body at 0.1 m/s on its target: braked by 2√(2·0.05) = 0.632 N·s/m;
+        // moving outwards: not braked (the distance force has its own damping).
+        let f = hold_force(Vec3A::ZERO, Vec3A::new(0.0, 0.0, 0.1), n, hold, m);
+        assert!(
+            close(f, Vec3A::new(0.0, 0.0, -0.1 * 2.0 * 0.1f32.sqrt())),
+            "{f}"
+        );
+        let f = hold_force(Vec3A::ZERO, Vec3A::new(0.0, 0.1, 0.0), n, hold, m);
+        assert!(close(f, Vec3A::ZERO), "{f}");
+        // On a slanted body the same holds along its own normal.
+        let n = Vec3A::new(1.0, 1.0, 0.0).normalize();
+        let f = hold_force(-n * 0.01, Vec3A::ZERO, n, hold, m);
+        assert!(close(f, Vec3A::ZERO), "{f}");
+        // No hold, no force.
+        let f = hold_force(Vec3A::new(0.3, -0.2, 0.1), Vec3A::ONE, n, 0.0, m);
+        assert!(close(f, Vec3A::ZERO), "{f}");
+    }
 }
