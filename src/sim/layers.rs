@@ -30,19 +30,6 @@ pub const STICKY_SLIDE_M: f32 = 0.04;
 /// it where the last one ended (see [`Backstop::hold`]).
 const PUSHES: u32 = 3;
 
-/// How far (metres) behind an outer triangle an inner vertex is kept (see
-/// [`Backstop::apply_faces`]): enough that the two do not flicker through each other when
-/// drawn.
-pub const FACE_MARGIN_M: f32 = 0.002;
-
-/// Deepest (metres) an inner vertex in front of an outer triangle is pushed back behind it;
-/// farther, the triangle has slid over a fold of the layer, not into it.
-const MAX_FACE_DEPTH_M: f32 = 0.01;
-
-/// Least cosine between an outer triangle's normal and the normal of the inner vertex it
-/// is held off: a vertex facing away lies on the far side of a fold.
-const FACING: f32 = 0.5;
-
 /// How far past an open edge, in edge lengths, the edge still holds a layer above off.
 const EDGE_MARGIN: f32 = 0.25;
 
@@ -218,13 +205,6 @@ pub struct Backstop {
     pub room: Vec<f32>,
     /// Per inner vertex, the ellipsoids its rest position is inside (see `hidden`).
     pub at_rest: Vec<u64>,
-    /// Outer triangles held in front of the inner layer (see [`Backstop::apply_faces`]):
-    /// those over it at rest, each with the inner vertex nearest its centre.
-    pub face: Vec<u32>,
-    /// The inner vertex nearest each of `face`, updated as the triangle slides.
-    pub face_nearest: Vec<u32>,
-    /// Rest centre of each of `face`.
-    pub face_home: Vec<Vec3A>,
 }
 
 impl Backstop {
@@ -299,21 +279,6 @@ impl Backstop {
             })
             .collect();
         let fans = Adjacency::fans(inner.len(), &inner.triangles);
-        let (mut face, mut face_nearest, mut face_home) = (Vec::new(), Vec::new(), Vec::new());
-        for (t, tri) in outer.triangles.iter().enumerate() {
-            let [a, b, c] = tri.map(|v| outer.rest[v as usize]);
-            let home = (a + b + c) / 3.0;
-            let Some(j) = grid.nearest(&surface, home, REACH_M) else {
-                continue;
-            };
-            let n = (b - a).cross(c - a).normalize_or_zero();
-            // Over the inner layer and facing the same way: not a part tucked inside it.
-            if (inner.rest[j as usize] - a).dot(n) < 0.0 && n.dot(normals[j as usize]) > FACING {
-                face.push(t as u32);
-                face_nearest.push(j);
-                face_home.push(home);
-            }
-        }
         let mut binding_of = vec![u32::MAX; outer.len()];
         for (b, &i) in particle.iter().enumerate() {
             binding_of[i as usize] = b as u32;
@@ -337,9 +302,6 @@ impl Backstop {
                 .map(|&c| c.max(0.0) + ROOM_M)
                 .collect(),
             at_rest: inside_at_rest(inner, body),
-            face,
-            face_nearest,
-            face_home,
         }
     }
 
@@ -402,99 +364,6 @@ impl Backstop {
             let b = self.binding_of[outer.touched[k] as usize];
             if b != u32::MAX {
                 self.hold(b as usize, (outer, inner, body), (max_gap, yield_at));
-            }
-        }
-    }
-
-    /// Holds every bound outer triangle at least [`FACE_MARGIN_M`] in front of the inner
-    /// vertex nearest it, moving the triangle's dynamic corners out along its normal in
-    /// proportion to their weights at the point nearest the vertex, none so far that it
-    /// stretches a structural spring past `cap` times its rest length. The backstops of
-    /// the particles hold the corners off the layer, but not what lies between them: where
-    /// the layer bulges under a triangle drawn taut (the back of a shoulder in the walk,
-    /// the blouse's corners there held at the gap by the strain limit and no more), the
-    /// layer came up to 2 mm through it.
-    pub fn apply_faces(
-        &mut self,
-        outer: &mut ParticleMesh,
-        inner: &ParticleMesh,
-        body: &[EllipsoidFrame],
-        cap: Option<f32>,
-    ) {
-        for f in 0..self.face.len() {
-            let [a, b, c] = outer.triangles[self.face[f] as usize].map(|v| v as usize);
-            let (pa, pb, pc) = (outer.pos[a], outer.pos[b], outer.pos[c]);
-            let centre = (pa + pb + pc) / 3.0;
-            let j = slide(
-                (&self.adjacency, &self.skip),
-                (&inner.pos, &inner.rest),
-                (centre, self.face_home[f], f32::INFINITY),
-                self.face_nearest[f],
-            );
-            self.face_nearest[f] = j;
-            // The vertex nearest the centre and its ring: under a triangle drawn taut over a
-            // bulge, the vertex that comes through is not always the nearest the centre.
-            let ring = self.adjacency.of_vertex(j as usize);
-            for v in std::iter::once(j).chain(ring.iter().copied()) {
-                let v = v as usize;
-                if !self.skip[v] {
-                    self.hold_face(v, [a, b, c], (outer, inner, body), cap);
-                }
-            }
-        }
-    }
-
-    /// Outer triangle `corners` held in front of inner vertex `j` (see
-    /// [`Backstop::apply_faces`]).
-    #[inline]
-    fn hold_face(
-        &self,
-        j: usize,
-        corners: [usize; 3],
-        (outer, inner, body): (&mut ParticleMesh, &ParticleMesh, &[EllipsoidFrame]),
-        cap: Option<f32>,
-    ) {
-        let [pa, pb, pc] = corners.map(|i| outer.pos[i]);
-        let q = inner.pos[j];
-        let n = (pb - pa).cross(pc - pa).normalize_or_zero();
-        // Behind the triangle's plane by the margin: the usual case, one dot product.
-        let h = (q - pa).dot(n);
-        if h <= -FACE_MARGIN_M || h > MAX_FACE_DEPTH_M || n.dot(inner.normals[j]) < FACING {
-            return;
-        }
-        let w = closest_on_triangle(q, pa, pb, pc);
-        let near = pa * w[0] + pb * w[1] + pc * w[2];
-        // Off past the triangle's edge, the vertex is another triangle's to hold off.
-        if (q - near).length_squared() > h * h * 2.0 + FACE_MARGIN_M * FACE_MARGIN_M {
-            return;
-        }
-        if hidden(inner, j, self.at_rest[j], body) {
-            return;
-        }
-        let weight2: f32 = (0..3)
-            .filter(|&k| outer.inv_mass[corners[k]] > 0.0)
-            .map(|k| w[k] * w[k])
-            .sum();
-        if weight2 < 1e-3 {
-            return;
-        }
-        let depth = h + FACE_MARGIN_M;
-        for k in 0..3 {
-            let i = corners[k];
-            if outer.inv_mass[i] == 0.0 || w[k] <= 0.0 {
-                continue;
-            }
-            let mut push = depth * w[k] / weight2;
-            if let Some(cap) = cap {
-                push = push.min(room_to_stretch(outer, i, n, cap));
-            }
-            if push <= 0.0 {
-                continue;
-            }
-            outer.pos[i] += n * push;
-            let vn = (outer.vel[i] - inner.vel[j]).dot(n);
-            if vn < 0.0 {
-                outer.vel[i] -= n * vn;
             }
         }
     }

@@ -556,12 +556,10 @@ impl World {
                 self.push_out_touched(k, ProjectionMode::ParentOnly, (0.0, cap));
             }
         }
-        // What the passes could not settle: every triangle and every binding once more,
-        // yielding. The triangles go first: they only ever move cloth outwards.
+        // What the passes could not settle: every binding once more, yielding.
         if let (true, Some(cap)) = (project, cap) {
             for b in self.backstops.iter_mut().filter(|b| b.outer as usize == k) {
                 let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
-                b.apply_faces(outer, inner, &self.frames, Some(cap));
                 b.apply_yielding(outer, inner, &self.frames, cap);
             }
         }
