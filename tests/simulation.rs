@@ -770,23 +770,16 @@ fn the_shoulders_stay_under_the_blouse_when_the_arms_hang_down() {
     );
 }
 
-#[test]
-fn the_blouse_stays_over_the_trousers_and_whole_through_the_squat() {
-    // The strain passes hold off the layers only the particles they moved; without a pass
-    // over every binding, a blouse hem particle ended 3.85 mm behind the trousers' seat at
-    // frame 1128. At the bottom of the squat the thigh leaves the blouse no room over the
-    // trousers at the hip crease: held hard by the last backstop, the blouse stretched to
-    // 1.225 at frame 5693 (and 1.229 at 7325); the layers now yield to the strain limit
-    // past 5%.
-    let mut s = load("squat.ron");
+/// The blouse's largest structural stretch and its deepest point behind a layer over the
+/// first `frames` frames of a scene, each with the frame it came at.
+fn worst_blouse(mut s: LoadedScene, frames: u32) -> ((f32, u32), (f32, u32)) {
     let w = &mut s.world;
     w.diagnostics = true;
     let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
     let (mut stretch, mut layer) = ((0.0f32, 0u32), (0.0f32, 0u32));
-    for f in 1..=6000u32 {
+    for f in 1..=frames {
         w.step();
-        let m = &w.meshes[blouse];
-        let st = drape::sim::step::max_stretch(m);
+        let st = drape::sim::step::max_stretch(&w.meshes[blouse]);
         if st > stretch.0 {
             stretch = (st, f);
         }
@@ -795,6 +788,18 @@ fn the_blouse_stays_over_the_trousers_and_whole_through_the_squat() {
             layer = (d, f);
         }
     }
+    (stretch, layer)
+}
+
+#[test]
+fn the_blouse_stays_over_the_trousers_and_whole_through_the_squat() {
+    // The strain passes hold off the layers only the particles they moved; without a pass
+    // over every binding, a blouse hem particle ended 3.85 mm behind the trousers' seat at
+    // frame 1128. At the bottom of the squat the thigh leaves the blouse no room over the
+    // trousers at the hip crease: held hard by the last backstop, the blouse stretched to
+    // 1.225 at frame 5693 (and 1.229 at 7325); the layers now yield to the strain limit
+    // past 5%.
+    let (stretch, layer) = worst_blouse(load("squat.ron"), 6000);
     assert!(
         stretch.0 <= 1.20,
         "blouse stretched {} at frame {}",
@@ -826,22 +831,7 @@ fn undamped_blouse_stays_over_the_trousers_at_the_hip_crease() {
     // at the bottom of the squat. One push off the thigh side took a blouse hem particle
     // from 2.3 mm in front of the trousers to 6.1 mm behind them (frame 1127), where the
     // strain limit then held it 2.2 mm behind; the push is now repeated from where it ends.
-    let mut s = undamped("squat.ron");
-    let w = &mut s.world;
-    w.diagnostics = true;
-    let blouse = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
-    let (mut stretch, mut layer) = ((0.0f32, 0u32), (0.0f32, 0u32));
-    for f in 1..=1200u32 {
-        w.step();
-        let st = drape::sim::step::max_stretch(&w.meshes[blouse]);
-        if st > stretch.0 {
-            stretch = (st, f);
-        }
-        let d = w.mesh_layer_penetration[blouse];
-        if d > layer.0 {
-            layer = (d, f);
-        }
-    }
+    let (stretch, layer) = worst_blouse(undamped("squat.ron"), 1200);
     assert!(stretch.0 <= 1.20, "blouse stretched {stretch:?}");
     assert!(layer.0 <= 0.001, "blouse behind a layer: {layer:?}");
 }
