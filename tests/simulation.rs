@@ -1012,3 +1012,136 @@ fn the_skirts_waistband_does_not_show_through_the_blouse_in_the_twirl() {
     }
     assert!(counts.iter().all(|c| c.1 == 0), "{counts:?}");
 }
+
+/// How far (metres) the drawn `inner` mesh comes through the drawn `outer` one at its
+/// worst, and on which triangle of `inner`: over the triangles of `inner` that `outer`
+/// covers (every corner squarely in front of or behind a triangle of `outer`, within 3 cm of
+/// it), the largest height of a point of them (corners, edge middles, centre) in front of
+/// `outer` (its normals blended at the nearest point). A triangle reaching out from under a
+/// hem is not covered; hands and feet, which nothing covers, are left out.
+fn shown_through(w: &World, inner: &str, outer: &str) -> (f32, usize) {
+    use drape::geometry::{closest_on_triangle, compute_normals};
+    use glam::Vec3A;
+    let (inner, outer) = (mesh(w, inner), mesh(w, outer));
+    let mut normals = vec![Vec3A::Y; outer.len()];
+    compute_normals(&outer.pos, &outer.triangles, &mut normals);
+    let tris: Vec<([usize; 3], Vec3A)> = outer
+        .triangles
+        .iter()
+        .map(|t| {
+            let t = t.map(|v| v as usize);
+            (
+                t,
+                (outer.pos[t[0]] + outer.pos[t[1]] + outer.pos[t[2]]) / 3.0,
+            )
+        })
+        .collect();
+    let mut worst = (0.0f32, usize::MAX);
+    for (k, t) in inner.triangles.iter().enumerate() {
+        if t.iter().any(|&v| inner.inv_mass[v as usize] == 0.0) {
+            continue;
+        }
+        let [a, b, c] = t.map(|v| inner.pos[v as usize]);
+        let samples = [
+            a,
+            b,
+            c,
+            (a + b) * 0.5,
+            (b + c) * 0.5,
+            (c + a) * 0.5,
+            (a + b + c) / 3.0,
+        ];
+        let mut heights = [0.0f32; 7];
+        for (s, q) in samples.into_iter().enumerate() {
+            let mut best = (f32::INFINITY, 0.0f32);
+            for &([x, y, z], centre) in &tris {
+                if centre.distance_squared(q) > 0.08 * 0.08 {
+                    continue;
+                }
+                let wt = closest_on_triangle(q, outer.pos[x], outer.pos[y], outer.pos[z]);
+                let on = outer.pos[x] * wt[0] + outer.pos[y] * wt[1] + outer.pos[z] * wt[2];
+                let d2 = q.distance_squared(on);
+                if d2 < best.0 {
+                    let n = normals[x] * wt[0] + normals[y] * wt[1] + normals[z] * wt[2];
+                    best = (d2, (q - on).dot(n.normalize()));
+                }
+            }
+            let (d2, h) = best;
+            let covered = d2 < 0.03 * 0.03 && h * h > 0.6 * d2;
+            if s < 3 && !covered {
+                break;
+            }
+            heights[s] = if covered { h } else { 0.0 };
+            if s == 6 {
+                let h = heights.iter().copied().fold(0.0f32, f32::max);
+                if h > worst.0 {
+                    worst = (h, k);
+                }
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn no_skin_shows_through_the_blouse_in_the_walk() {
+    // The blouse lies taut over the shoulders, and its triangles, larger than the skin's,
+    // cut chords under the curve the skin follows: skin at the back of the left shoulder
+    // came 2.1 mm through the blouse between its particles, and showed (frames 30, 90 and
+    // 178). The skin is pressed behind the garments over it in every drawn frame.
+    let mut s = load("default.ron");
+    let mut worst = (0.0f32, 0u32, usize::MAX);
+    for f in 1..=250 {
+        s.world.step();
+        for (inner, outer) in [("skin", "blouse"), ("pants", "blouse")] {
+            let (h, k) = shown_through(&s.world, inner, outer);
+            if h > worst.0 {
+                worst = (h, f, k);
+            }
+        }
+    }
+    assert_eq!(
+        worst.0,
+        0.0,
+        "{} mm at frame {}, triangle {}",
+        worst.0 * 1e3,
+        worst.1,
+        worst.2
+    );
+}
+
+#[test]
+fn the_press_is_drawn_but_not_fed_back_into_the_simulation() {
+    // Pressed and never pressed, the same walk: once the press is undone the particles are
+    // the same bit for bit, and pressing moved only skin and trouser vertices, inwards.
+    let mut pressed = load("default.ron").world;
+    let mut plain = load("default.ron").world;
+    plain.presses.clear();
+    plain.reset();
+    assert!(pressed.presses.len() >= 3, "{}", pressed.presses.len());
+    for _ in 0..120 {
+        pressed.step();
+        plain.step();
+    }
+    let mut moved = 0;
+    for (k, (a, b)) in pressed.meshes.iter().zip(&plain.meshes).enumerate() {
+        let mut drawn: Vec<glam::Vec3> = a.pos.iter().map(|&p| p.into()).collect();
+        pressed.unpress_into(k, &mut drawn);
+        for (i, (d, p)) in drawn.iter().zip(&b.pos).enumerate() {
+            assert_eq!(*d, glam::Vec3::from(*p), "{} particle {i}", a.name);
+            if glam::Vec3::from(a.pos[i]) != *d {
+                assert!(a.name == "skin" || a.name == "pants", "{} moved", a.name);
+                // No deeper than the deepest press.
+                let by = a.pos[i].distance(*p);
+                assert!(
+                    by <= drape::sim::press::MAX_PRESS_M * 1.5,
+                    "{} {i} by {by}",
+                    a.name
+                );
+                moved += 1;
+            }
+        }
+        assert_eq!(a.vel, b.vel, "{}", a.name);
+    }
+    assert!(moved > 0, "the shoulder is pressed in this frame");
+}

@@ -14,7 +14,8 @@ use glam::Vec3A;
 use super::mesh::unique_edges;
 use super::mesh::ParticleMesh;
 use super::params::Behaviour;
-use crate::geometry::{closest_on_triangle, EllipsoidFrame};
+use super::press::fan_surface;
+use crate::geometry::EllipsoidFrame;
 
 /// Farthest (metres) an outer particle may be from an inner vertex at rest to be bound to
 /// it; beyond that the layers do not touch there (a hem far below the trousers).
@@ -43,7 +44,7 @@ pub const ROOM_M: f32 = 0.02;
 
 /// Squared cosine of the largest angle between a particle's offset from the nearest point
 /// of an inner surface and the surface's normal there for it to count as behind the surface.
-const SQUARELY2: f32 = 0.5;
+pub(crate) const SQUARELY2: f32 = 0.5;
 
 /// Longest push (metres) one application of a backstop gives a particle. Only a binding
 /// gone wrong asks for more; a sticky layer the body carries through the one beneath (a
@@ -480,19 +481,12 @@ impl Backstop {
     /// the side a particle is on does not flip from one triangle to the next).
     #[inline]
     fn surface(&self, inner: &ParticleMesh, j: usize, p: Vec3A) -> (f32, Vec3A) {
-        let mut best = (f32::INFINITY, Vec3A::ZERO, inner.normals[j]);
-        for &t in self.fans.of_vertex(j) {
-            let [a, b, c] = inner.triangles[t as usize].map(|v| v as usize);
-            let w = closest_on_triangle(p, inner.pos[a], inner.pos[b], inner.pos[c]);
-            let q = inner.pos[a] * w[0] + inner.pos[b] * w[1] + inner.pos[c] * w[2];
-            let d2 = p.distance_squared(q);
-            if d2 < best.0 {
-                let n = inner.normals[a] * w[0] + inner.normals[b] * w[1] + inner.normals[c] * w[2];
-                best = (d2, q, n.normalize_or(inner.normals[j]));
-            }
-        }
-        let (dist2, q, n) = best;
-        let d = (p - q).dot(n);
+        let (d, n, dist2) = fan_surface(
+            &self.fans,
+            (&inner.pos, &inner.normals, &inner.triangles),
+            j,
+            p,
+        );
         // Off to the side of the nearest point rather than behind it, the particle is past
         // the edge of these triangles (a waistband's, or the ring's when the binding lags):
         // they say nothing about what is behind.

@@ -5,6 +5,7 @@ pub mod layers;
 pub mod mesh;
 pub mod params;
 pub mod preset;
+pub mod press;
 pub mod step;
 pub mod world;
 

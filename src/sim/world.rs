@@ -11,6 +11,7 @@ use glam::{Affine3A, Quat, Vec3A};
 use super::layers::Backstop;
 use super::mesh::ParticleMesh;
 use super::params::{Forces, ProjectionMode, SolverParams};
+use super::press::Press;
 use super::step;
 use crate::geometry::{compute_normals, Ellipsoid, EllipsoidFrame};
 use crate::rig::{Body, Clip};
@@ -112,6 +113,9 @@ pub struct World {
     order: Vec<u32>,
     /// Every (outer, inner) pair of meshes whose layers are held apart.
     pub backstops: Vec<Backstop>,
+    /// Every (garment, inner mesh) pair whose drawn frame presses the inner mesh behind the
+    /// garment (see [`super::press`]), in the order they press: outside in.
+    pub presses: Vec<Press>,
     /// Whether each mesh lies beneath another (its normals are needed every frame).
     mesh_is_inner: Vec<bool>,
     /// Each mesh's deepest particle behind the surface of an inner layer in the last frame,
@@ -189,6 +193,7 @@ impl World {
             mesh_layer: vec![0; meshes.len()],
             order: (0..meshes.len() as u32).collect(),
             backstops: Vec::new(),
+            presses: Vec::new(),
             mesh_is_inner: vec![false; meshes.len()],
             mesh_layer_penetration: vec![0.0; meshes.len()],
             meshes,
@@ -256,6 +261,73 @@ impl World {
                 }
             }
         }
+        // Each layer is pressed under the layers over it, outside in: a garment presses
+        // what is under it as it is drawn, itself pressed by the garments over it already.
+        self.presses.clear();
+        for &o in self.order.iter().rev() {
+            let o = o as usize;
+            for (i, inner) in self.meshes.iter().enumerate() {
+                if self.mesh_layer[i] < self.mesh_layer[o] {
+                    let press = Press::build((o as u32, &self.meshes[o]), (i as u32, inner), &rest);
+                    if !press.is_empty() {
+                        self.presses.push(press);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Presses every inner layer behind the garments over it for the frame as drawn (see
+    /// [`super::press`]). Returns the worst the press could not hide (metres), also kept per
+    /// garment in `mesh_layer_penetration`.
+    fn press(&mut self) -> f32 {
+        let mut worst = 0.0f32;
+        let mut normals_of = u32::MAX;
+        for p in &mut self.presses {
+            // The garment's normals of its final positions (those of its step were taken
+            // before its constraints): the frame as drawn is then a function of the state
+            // alone, and a frame restored from the cache is drawn as it was.
+            if p.outer != normals_of {
+                normals_of = p.outer;
+                let m = &mut self.meshes[p.outer as usize];
+                compute_normals(&m.pos, &m.triangles, &mut m.normals);
+                super::mesh::weld_normals(&m.seams, &mut m.normals);
+            }
+            let (inner, outer) = pair(&mut self.meshes, p.inner as usize, p.outer as usize);
+            let w = p.press(inner, outer);
+            let k = p.outer as usize;
+            self.mesh_layer_penetration[k] = self.mesh_layer_penetration[k].max(w);
+            worst = worst.max(w);
+        }
+        worst
+    }
+
+    /// Undoes the last press: the meshes as the simulation left them.
+    fn release(&mut self) {
+        for p in self.presses.iter_mut().rev() {
+            p.release(&mut self.meshes[p.inner as usize]);
+        }
+    }
+
+    /// Writes the simulated (unpressed) positions of mesh `k` over `pos`, a copy of its
+    /// drawn positions (see [`super::press`]).
+    pub fn unpress_into(&self, k: usize, pos: &mut [glam::Vec3]) {
+        for p in self.presses.iter().rev().filter(|p| p.inner as usize == k) {
+            for (v, q) in p.held().rev() {
+                if let Some(d) = pos.get_mut(v as usize) {
+                    *d = glam::Vec3::from(q);
+                }
+            }
+        }
+    }
+
+    /// Presses the meshes anew after their positions were set from outside (a restore):
+    /// those positions are the simulation's own, so the last press is forgotten, not undone.
+    pub(crate) fn repress(&mut self) {
+        for p in &mut self.presses {
+            p.forget();
+        }
+        self.press();
     }
 
     /// Whether a mesh's stability bound asks for more substeps than `max_substeps` allows.
@@ -283,6 +355,9 @@ impl World {
         self.frame = 0;
         self.origin = glam::DVec3::ZERO;
         self.pose(0.0);
+        for p in &mut self.presses {
+            p.forget();
+        }
         for m in &mut self.meshes {
             m.reset(&self.skinning);
         }
@@ -298,20 +373,21 @@ impl World {
     /// (the pre-roll of cloth tools). Velocities are zeroed at the end.
     pub fn settle(&mut self) {
         let n = self.solver.settle_frames;
-        if n == 0 {
-            return;
+        self.release();
+        if n > 0 {
+            // The pose stands still: no bone turns.
+            self.bone_turns.fill(glam::Mat3A::IDENTITY);
+            let diagnostics = self.diagnostics;
+            self.diagnostics = false;
+            for _ in 0..n {
+                self.step_meshes(0.0);
+            }
+            self.diagnostics = diagnostics;
+            for m in &mut self.meshes {
+                m.vel.fill(glam::Vec3A::ZERO);
+            }
         }
-        // The pose stands still: no bone turns.
-        self.bone_turns.fill(glam::Mat3A::IDENTITY);
-        let diagnostics = self.diagnostics;
-        self.diagnostics = false;
-        for _ in 0..n {
-            self.step_meshes(0.0);
-        }
-        self.diagnostics = diagnostics;
-        for m in &mut self.meshes {
-            m.vel.fill(glam::Vec3A::ZERO);
-        }
+        self.press();
     }
 
     /// Poses the skeleton and ellipsoids for clip time `t` (seconds of scene time).
@@ -375,6 +451,8 @@ impl World {
     pub fn step(&mut self) -> FrameStats {
         let t0 = Instant::now();
         let t_start = self.time;
+        // The last frame's press is for drawing; the step goes on from the simulation.
+        self.release();
         self.time += f64::from(self.solver.frame_dt);
         self.frame += 1;
         self.recentre();
@@ -398,7 +476,13 @@ impl World {
         stats.nonfinite = mesh_stats.nonfinite;
         stats.max_penetration_m = mesh_stats.max_penetration_m;
         stats.max_stretch_ratio = mesh_stats.max_stretch_ratio;
+        let t_press = Instant::now();
+        let shown = self.press();
+        times.projection_ms += ms(t_press);
         stats.max_layer_penetration_m = mesh_stats.max_layer_penetration_m;
+        if self.diagnostics {
+            stats.max_layer_penetration_m = stats.max_layer_penetration_m.max(shown);
+        }
         if let Some(f) = &mut self.face {
             let t = Instant::now();
             f.sim.step();

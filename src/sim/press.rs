@@ -1,0 +1,552 @@
+//! The skin pressed under the garments over it, in each drawn frame.
+//!
+//! The layer backstops ([`super::layers`]) hold every garment *particle* in front of the
+//! skin. Between its particles a garment is flat triangles, and where it lies taut over a
+//! convex part (a blouse drawn over the shoulder by its strain limit) each triangle is a
+//! chord that cuts under the curve the skin's finer mesh follows: skin vertices between the
+//! blouse's particles came 2.1 mm through it in the walk, and showed. Soft tissue gives under
+//! a taut cloth, so once a frame is simulated each skin vertex under a garment is pressed
+//! [`GAP_M`] behind the garment's surface, as far as its part of the body leaves room.
+//!
+//! The press is part of the frame as drawn, exported and measured, but not fed back into
+//! the next one: the next step starts from the positions the simulation left
+//! ([`Press::release`]). Fed back, it would ratchet the layers into the body, since a
+//! garment lying taut on the pressed skin sinks with it and the skin under it is pressed
+//! again from there.
+
+use glam::Vec3A;
+
+use super::layers::{Adjacency, Grid, SQUARELY2};
+use super::mesh::ParticleMesh;
+use crate::geometry::{closest_on_triangle, Ellipsoid};
+
+/// How far (metres) behind a garment's surface the skin under it is pressed: enough that
+/// the depth buffer keeps them apart at a close-up.
+pub const GAP_M: f32 = 0.002;
+
+/// Deepest press (metres). A skin vertex farther through a garment than this is not under a
+/// chord but through the cloth (a binding gone wrong), and pressing it would dent the body.
+pub const MAX_PRESS_M: f32 = 0.012;
+
+/// Farthest (metres) a skin vertex may be from a garment's surface at rest, behind it, to be
+/// pressed by it: past that the garment hangs clear of the body there (a skirt's hem).
+pub const REACH_M: f32 = 0.08;
+
+/// How far (metres) behind a garment's triangle, measured off its first vertex's tangent
+/// plane, a skin vertex may lie and still be looked at more closely: far more than the
+/// triangle's sag under that plane.
+const NEAR_M: f32 = 0.03;
+
+/// Most triangles a binding walks over in a frame, each to the neighbour across the edge
+/// the nearest point lies on: the garment slides a centimetre or two over the skin in a
+/// frame at most.
+const WALK: u32 = 4;
+
+/// One mesh (the skin) pressed under one garment over it.
+#[derive(Clone, Debug)]
+pub struct Press {
+    /// Index of the garment in the world.
+    pub outer: u32,
+    /// Index of the pressed mesh.
+    pub inner: u32,
+    /// The inner vertices bound (those under the garment at rest).
+    vertex: Vec<u32>,
+    /// The garment triangle nearest each bound vertex, updated as the garment slides. A
+    /// triangle, not a vertex: a garment's triangles are larger than the skin's, and the
+    /// nearest vertex's triangles often miss the one a skin vertex lies under.
+    triangle: Vec<u32>,
+    /// Longest edge (metres) at rest of each bound vertex: how far across a crease of the
+    /// garment the skin's triangles around it reach.
+    span: Vec<f32>,
+    /// Per garment triangle, its neighbours across the edges opposite each of its corners
+    /// (`u32::MAX` across an open edge or into a triangle never walked onto).
+    across: Vec<[u32; 3]>,
+    /// Bindings pressed in the current frame, in the order pressed.
+    pressed: Vec<u32>,
+    /// Where each pressed vertex was before the press (its simulated position), by binding.
+    held: Vec<Vec3A>,
+}
+
+impl Press {
+    /// Binds the vertices of `inner` that lie behind `outer` at rest, within [`REACH_M`].
+    pub fn build(
+        (outer_index, outer): (u32, &ParticleMesh),
+        (inner_index, inner): (u32, &ParticleMesh),
+        body: &[Ellipsoid],
+    ) -> Self {
+        let mut normals = vec![Vec3A::ZERO; outer.len()];
+        crate::geometry::compute_normals(&outer.rest, &outer.triangles, &mut normals);
+        crate::sim::mesh::weld_normals(&outer.seams, &mut normals);
+        // Triangles whose normal faces into the body (the inside of a garment folded or
+        // wound the other way, where two of its tubes meet) say nothing about what they
+        // cover; a binding neither starts nor walks on them.
+        let facing_out: Vec<bool> = outer
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|v| v as usize);
+                let centre = (outer.rest[a] + outer.rest[b] + outer.rest[c]) / 3.0;
+                let n = normals[a] + normals[b] + normals[c];
+                body.get(outer.parent[a] as usize)
+                    .is_none_or(|e| n.normalize_or_zero().dot(e.normal(centre)) >= 0.2)
+            })
+            .collect();
+        let across = neighbours_across(&outer.triangles, &facing_out);
+        let fans = Adjacency::fans(outer.len(), &outer.triangles);
+        let adjacency = Adjacency::of(outer.len(), &outer.triangles);
+        let surface: Vec<Vec3A> = outer
+            .rest
+            .iter()
+            .enumerate()
+            .map(|(j, &p)| {
+                if outer.is_buried[j] {
+                    Vec3A::splat(f32::INFINITY)
+                } else {
+                    p
+                }
+            })
+            .collect();
+        let grid = Grid::new(&surface, REACH_M);
+        let inner_adjacency = Adjacency::of(inner.len(), &inner.triangles);
+        let (mut vertex, mut triangle, mut span) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, &p) in inner.rest.iter().enumerate() {
+            if inner.is_buried[i] {
+                continue;
+            }
+            let Some(j) = grid.nearest(&surface, p, REACH_M) else {
+                continue;
+            };
+            // The nearest triangle among those around the nearest vertex and its ring.
+            let mut best = (f32::INFINITY, 0.0f32, u32::MAX);
+            let ring = std::iter::once(j).chain(adjacency.of_vertex(j as usize).iter().copied());
+            for v in ring {
+                for &t in fans.of_vertex(v as usize) {
+                    if !facing_out[t as usize] {
+                        continue;
+                    }
+                    let (d, _, dist2) =
+                        on_triangle((&outer.rest, &normals), outer.triangles[t as usize], p);
+                    if dist2 < best.0 {
+                        best = (dist2, d, t);
+                    }
+                }
+            }
+            let (dist2, d, t) = best;
+            // Behind the garment, squarely (not past its edge), and not made through it.
+            if t != u32::MAX && d < 0.0 && d * d >= SQUARELY2 * dist2 && -d <= REACH_M {
+                vertex.push(i as u32);
+                triangle.push(t);
+                span.push(
+                    inner_adjacency
+                        .of_vertex(i)
+                        .iter()
+                        .map(|&k| p.distance(inner.rest[k as usize]))
+                        .fold(0.0f32, f32::max),
+                );
+            }
+        }
+        let n = vertex.len();
+        Self {
+            outer: outer_index,
+            inner: inner_index,
+            vertex,
+            triangle,
+            span,
+            across,
+            pressed: Vec::with_capacity(n),
+            held: vec![Vec3A::ZERO; n],
+        }
+    }
+
+    /// Number of bound inner vertices.
+    pub fn len(&self) -> usize {
+        self.vertex.len()
+    }
+
+    /// Whether no vertex is bound.
+    pub fn is_empty(&self) -> bool {
+        self.vertex.is_empty()
+    }
+
+    /// Presses every bound inner vertex that is less than [`GAP_M`] behind the garment
+    /// (or in front of it) back behind it, along the garment's normal, no deeper than
+    /// [`MAX_PRESS_M`] and never into the vertex's own part of the body beyond its shell.
+    /// Returns how far in front of `GAP_M` behind the garment the worst vertex stays after
+    /// it (metres, 0 when all are pressed fully): where the body leaves no room, what the
+    /// garment does not hide. Remembers what it moved for [`Press::release`]; a press
+    /// not released first presses from the pressed state.
+    pub fn press(&mut self, inner: &mut ParticleMesh, outer: &ParticleMesh) -> f32 {
+        let mut worst = 0.0f32;
+        let surface = (&outer.pos[..], &outer.normals[..]);
+        for b in 0..self.vertex.len() {
+            let i = self.vertex[b] as usize;
+            // Hands and feet move with the skeleton alone, and nothing covers them.
+            if inner.inv_mass[i] == 0.0 {
+                continue;
+            }
+            let p = inner.pos[i];
+            let mut t = self.triangle[b] as usize;
+            let a = outer.triangles[t][0] as usize;
+            // Far behind the garment (a loose blouse off the belly): nothing to press, and
+            // the binding catches up, several triangles a frame, when the garment comes near.
+            if (p - outer.pos[a]).dot(outer.normals[a]) < -NEAR_M {
+                continue;
+            }
+            let mut near = on_triangle_weights(surface, outer.triangles[t], p);
+            for _ in 0..WALK {
+                // On an edge of the triangle (a weight of 0 on the corner opposite it), the
+                // triangle across that edge may be nearer.
+                let mut moved = false;
+                for k in 0..3 {
+                    let u = self.across[t][k];
+                    if near.1[k] > 0.0 || u == u32::MAX {
+                        continue;
+                    }
+                    let there = on_triangle_weights(surface, outer.triangles[u as usize], p);
+                    if there.0 .2 < near.0 .2 {
+                        near = there;
+                        t = u as usize;
+                        moved = true;
+                        break;
+                    }
+                }
+                if !moved {
+                    break;
+                }
+            }
+            self.triangle[b] = t as u32;
+            let (d, n, dist2) = near.0;
+            // Off to the side of the nearest point, past the garment's edge: not covered.
+            if d * d < SQUARELY2 * dist2 {
+                continue;
+            }
+            let mut want = d + GAP_M;
+            // Where the garment creases into a valley next to the triangle (a fold at the
+            // back of the shoulder), a skin triangle reaching across the crease has its other
+            // corners under the next triangle, and its middle can come through the crease
+            // with every corner behind the cloth (1.2 mm in the walk). Corners kept behind
+            // the planes of both triangles keep the skin between them behind both, and so
+            // behind the cloth; on a ridge the next plane lies above and asks nothing.
+            let tri = outer.triangles[t];
+            for k in 0..3 {
+                let u = self.across[t][k];
+                if u == u32::MAX {
+                    continue;
+                }
+                let (e0, e1) = (
+                    outer.pos[tri[(k + 1) % 3] as usize],
+                    outer.pos[tri[(k + 2) % 3] as usize],
+                );
+                if distance_to_segment(p, e0, e1) > self.span[b] {
+                    continue;
+                }
+                let [x, y, z] = outer.triangles[u as usize].map(|v| v as usize);
+                let (px, py, pz) = (outer.pos[x], outer.pos[y], outer.pos[z]);
+                let plane = (py - px).cross(pz - px).normalize_or_zero();
+                // A fold sharper than 45°: its plane is no guide to the surface here.
+                let c = plane.dot(n);
+                if c < 0.7 {
+                    continue;
+                }
+                want = want.max(((p - px).dot(plane) + GAP_M) / c);
+            }
+            if want <= 0.0 {
+                continue;
+            }
+            let push = want.min(MAX_PRESS_M);
+            self.pressed.push(b as u32);
+            self.held[b] = p;
+            inner.pos[i] = p - n * push;
+            worst = worst.max(want - push);
+        }
+        worst
+    }
+
+    /// Puts every vertex the last [`Press::press`] moved back where the simulation left
+    /// it, exactly. Presses of one mesh by several garments are released in the reverse
+    /// order of pressing.
+    pub fn release(&mut self, inner: &mut ParticleMesh) {
+        for &b in self.pressed.iter().rev() {
+            inner.pos[self.vertex[b as usize] as usize] = self.held[b as usize];
+        }
+        self.pressed.clear();
+    }
+
+    /// Forgets the last press without undoing it (the mesh was reset or restored).
+    pub fn forget(&mut self) {
+        self.pressed.clear();
+    }
+
+    /// The simulated positions of the vertices the last press moved: (vertex, position).
+    pub fn held(&self) -> impl DoubleEndedIterator<Item = (u32, Vec3A)> + '_ {
+        self.pressed
+            .iter()
+            .map(|&b| (self.vertex[b as usize], self.held[b as usize]))
+    }
+}
+
+/// Distance (metres) from `p` to the segment `a b`.
+#[inline]
+fn distance_to_segment(p: Vec3A, a: Vec3A, b: Vec3A) -> f32 {
+    let ab = b - a;
+    let t = ((p - a).dot(ab) / ab.length_squared().max(1e-12)).clamp(0.0, 1.0);
+    p.distance(a + ab * t)
+}
+
+/// For each triangle, the triangle across the edge opposite each corner, where exactly one
+/// other triangle shares that edge and both are `usable`.
+fn neighbours_across(triangles: &[[u32; 3]], usable: &[bool]) -> Vec<[u32; 3]> {
+    // (edge's low vertex, high vertex, triangle, corner opposite), sorted by edge.
+    let mut edges: Vec<(u32, u32, u32, u8)> = Vec::with_capacity(triangles.len() * 3);
+    for (t, tri) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+            edges.push((a.min(b), a.max(b), t as u32, k as u8));
+        }
+    }
+    edges.sort_unstable();
+    let mut across = vec![[u32::MAX; 3]; triangles.len()];
+    let mut k = 0;
+    while k < edges.len() {
+        let mut e = k + 1;
+        while e < edges.len() && edges[e].0 == edges[k].0 && edges[e].1 == edges[k].1 {
+            e += 1;
+        }
+        if e - k == 2 {
+            let (x, y) = (edges[k], edges[k + 1]);
+            if usable[x.2 as usize] && usable[y.2 as usize] {
+                across[x.2 as usize][x.3 as usize] = y.2;
+                across[y.2 as usize][y.3 as usize] = x.2;
+            }
+        }
+        k = e;
+    }
+    across
+}
+
+/// [`on_triangle`] with the barycentric weights of the nearest point.
+#[inline]
+fn on_triangle_weights(
+    (pos, normals): (&[Vec3A], &[Vec3A]),
+    tri: [u32; 3],
+    p: Vec3A,
+) -> ((f32, Vec3A, f32), [f32; 3]) {
+    let [a, b, c] = tri.map(|v| v as usize);
+    let w = closest_on_triangle(p, pos[a], pos[b], pos[c]);
+    let q = pos[a] * w[0] + pos[b] * w[1] + pos[c] * w[2];
+    let n = (normals[a] * w[0] + normals[b] * w[1] + normals[c] * w[2]).normalize_or(normals[a]);
+    (((p - q).dot(n), n, p.distance_squared(q)), w)
+}
+
+/// Signed distance (metres, negative behind) of `p` from triangle `tri`, the normal at the
+/// nearest point (the vertex normals blended there) and the squared distance to it.
+#[inline]
+fn on_triangle(surface: (&[Vec3A], &[Vec3A]), tri: [u32; 3], p: Vec3A) -> (f32, Vec3A, f32) {
+    on_triangle_weights(surface, tri, p).0
+}
+
+/// Signed distance (metres, negative behind) of `p` from the surface of a mesh's triangles
+/// around vertex `j`, the normal there (the vertex normals blended at the nearest point) and
+/// the squared distance to that point.
+#[inline]
+pub(crate) fn fan_surface(
+    fans: &Adjacency,
+    (pos, normals, triangles): (&[Vec3A], &[Vec3A], &[[u32; 3]]),
+    j: usize,
+    p: Vec3A,
+) -> (f32, Vec3A, f32) {
+    let mut best = (f32::INFINITY, Vec3A::ZERO, normals[j]);
+    for &t in fans.of_vertex(j) {
+        let [a, b, c] = triangles[t as usize].map(|v| v as usize);
+        let w = closest_on_triangle(p, pos[a], pos[b], pos[c]);
+        let q = pos[a] * w[0] + pos[b] * w[1] + pos[c] * w[2];
+        let d2 = p.distance_squared(q);
+        if d2 < best.0 {
+            let n = normals[a] * w[0] + normals[b] * w[1] + normals[c] * w[2];
+            best = (d2, q, n.normalize_or(normals[j]));
+        }
+    }
+    let (dist2, q, n) = best;
+    ((p - q).dot(n), n, dist2)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::geometry::TriMesh;
+    use crate::rig::{Body, BoneEllipsoid, Skeleton};
+    use crate::sim::{Behaviour, BindOptions, MeshParams};
+    use glam::{Quat, Vec3};
+
+    /// A flat grid of `nx` × `nz` vertices `step` apart in the plane at height `y`, from
+    /// (`x0`, `z0`), its triangles facing up.
+    fn sheet(nx: u32, nz: u32, step: f32, (x0, z0, y): (f32, f32, f32)) -> TriMesh {
+        let positions = (0..nx * nz)
+            .map(|v| Vec3::new(x0 + (v % nx) as f32 * step, y, z0 + (v / nx) as f32 * step))
+            .collect();
+        let mut triangles = Vec::new();
+        for r in 0..nz - 1 {
+            for c in 0..nx - 1 {
+                let a = r * nx + c;
+                triangles.push([a, a + nx, a + 1]);
+                triangles.push([a + 1, a + nx, a + nx + 1]);
+            }
+        }
+        TriMesh {
+            positions,
+            uvs: Vec::new(),
+            corner_uvs: Vec::new(),
+            groups: vec![("all".into(), (0..triangles.len() as u32).collect())],
+            triangles,
+        }
+    }
+
+    /// One joint and one ball far below the sheets, so nothing is inside the body.
+    fn body() -> Body {
+        Body {
+            skeleton: Skeleton::new(
+                vec!["root".into()],
+                vec![u32::MAX],
+                vec![Vec3::ZERO],
+                vec![Quat::IDENTITY],
+            ),
+            ellipsoids: vec![BoneEllipsoid {
+                name: "ball".into(),
+                joint: 0,
+                rest: Ellipsoid {
+                    center: Vec3A::new(0.0, -1.0, 0.0),
+                    rotation: Quat::IDENTITY,
+                    radii: Vec3A::splat(0.1),
+                },
+            }],
+        }
+    }
+
+    fn mesh(name: &str, tri: &TriMesh, body: &Body) -> ParticleMesh {
+        let behaviour = vec![Behaviour::Free; tri.positions.len()];
+        ParticleMesh::build(
+            name,
+            tri,
+            behaviour,
+            MeshParams::default(),
+            body,
+            &BindOptions::default(),
+        )
+    }
+
+    /// Skin: 5 × 5 vertices 1 cm apart, centred on the origin; garment: 2 × 2 cells of 3 cm
+    /// over it, 5 mm up.
+    fn pair() -> (ParticleMesh, ParticleMesh, Press) {
+        let b = body();
+        let skin = mesh("skin", &sheet(5, 5, 0.01, (-0.02, -0.02, 0.0)), &b);
+        let cloth = mesh("cloth", &sheet(3, 3, 0.03, (-0.03, -0.03, 0.005)), &b);
+        let mut cloth = cloth;
+        crate::geometry::compute_normals(&cloth.pos, &cloth.triangles, &mut cloth.normals);
+        let press = Press::build((1, &cloth), (0, &skin), &b.rest_ellipsoids());
+        (skin, cloth, press)
+    }
+
+    #[test]
+    fn skin_through_a_garment_is_pressed_behind_it_and_released_exactly() {
+        let (mut skin, cloth, mut press) = pair();
+        assert_eq!(press.len(), 25, "every skin vertex lies under the garment");
+        // The centre vertex bulges 2 mm through the garment.
+        let through = Vec3A::new(0.0, 0.007, 0.0);
+        skin.pos[12] = through;
+        let before = skin.pos.clone();
+        assert_eq!(press.press(&mut skin, &cloth), 0.0);
+        assert!(
+            (skin.pos[12] - Vec3A::new(0.0, 0.005 - GAP_M, 0.0)).length() < 1e-6,
+            "{}",
+            skin.pos[12]
+        );
+        // The rest lie 5 mm behind and stay.
+        for v in (0..25).filter(|&v| v != 12) {
+            assert_eq!(skin.pos[v], before[v]);
+        }
+        assert_eq!(press.held().collect::<Vec<_>>(), vec![(12, through)]);
+        press.release(&mut skin);
+        assert_eq!(skin.pos, before, "bit for bit");
+        // Through by more than the deepest press: pressed that far, the rest reported.
+        skin.pos[12] = Vec3A::new(0.0, 0.025, 0.0);
+        let left = press.press(&mut skin, &cloth);
+        assert!((left - (0.02 + GAP_M - MAX_PRESS_M)).abs() < 1e-6, "{left}");
+        assert!((skin.pos[12].y - (0.025 - MAX_PRESS_M)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn skin_past_the_garments_edge_is_not_pressed() {
+        let (mut skin, cloth, mut press) = pair();
+        // A bound vertex carried 1.5 cm past the garment's edge at x = 3 cm, level with it:
+        // beside the garment, not under it.
+        skin.pos[14] = Vec3A::new(0.045, 0.006, 0.0);
+        assert_eq!(press.press(&mut skin, &cloth), 0.0);
+        assert_eq!(skin.pos[14], Vec3A::new(0.045, 0.006, 0.0));
+        assert_eq!(press.held().count(), 0);
+    }
+
+    #[test]
+    fn a_binding_walks_to_the_triangle_the_skin_has_slid_under() {
+        let b = body();
+        let skin = mesh("skin", &sheet(2, 2, 0.01, (-0.11, -0.005, 0.0)), &b);
+        // A strip of six 3 cm cells along x, 5 mm up; the skin starts under its first cell.
+        let mut cloth = mesh("cloth", &sheet(7, 2, 0.03, (-0.12, -0.015, 0.005)), &b);
+        crate::geometry::compute_normals(&cloth.pos, &cloth.triangles, &mut cloth.normals);
+        let mut press = Press::build((1, &cloth), (0, &skin), &b.rest_ellipsoids());
+        assert_eq!(press.len(), 4);
+        let mut skin = skin;
+        // The garment rises to the right by 1 mm a cell; the skin vertex slides 4.5 cm
+        // (a cell and a half, three triangles) and comes 1 mm through it there.
+        for (j, p) in cloth.pos.iter_mut().enumerate() {
+            p.y = 0.005 + (j % 7) as f32 * 0.001;
+        }
+        crate::geometry::compute_normals(&cloth.pos, &cloth.triangles, &mut cloth.normals);
+        let x = -0.11 + 0.045;
+        let height = 0.005 + (x + 0.12) / 0.03 * 0.001;
+        skin.pos[0] = Vec3A::new(x, height + 0.001, 0.0);
+        press.press(&mut skin, &cloth);
+        // To the foot of the perpendicular on that triangle's plane, and the gap behind it.
+        let normal = Vec3A::new(-0.001, 0.03, 0.0).normalize();
+        let through = Vec3A::new(x, height + 0.001, 0.0);
+        let foot = through - normal * (through - Vec3A::new(x, height, 0.0)).dot(normal);
+        let expected = foot - normal * GAP_M;
+        assert!(
+            (skin.pos[0] - expected).length() < 2e-5,
+            "{} vs {expected}",
+            skin.pos[0]
+        );
+    }
+
+    #[test]
+    fn skin_across_a_crease_of_the_garment_stays_behind_it() {
+        let b = body();
+        // Skin: two triangles 2 cm across, each reaching over the line x = 0.
+        let mut skin = mesh("skin", &sheet(2, 2, 0.02, (-0.01, -0.01, -0.01)), &b);
+        // Garment: two 3 cm cells along x with the line x = 0 between them, creased into a
+        // valley 8 mm deep there (each side at 15°).
+        let mut cloth = mesh("cloth", &sheet(3, 2, 0.03, (-0.03, -0.015, 0.0)), &b);
+        let mut press = Press::build((1, &cloth), (0, &skin), &b.rest_ellipsoids());
+        assert_eq!(press.len(), 4);
+        let valley = |x: f32| -0.008 * (1.0 - x.abs() / 0.03);
+        for p in &mut cloth.pos {
+            p.y = valley(p.x);
+        }
+        crate::geometry::compute_normals(&cloth.pos, &cloth.triangles, &mut cloth.normals);
+        // Every skin corner 1 mm through the cloth above it.
+        for p in &mut skin.pos {
+            p.y = valley(p.x) + 0.001;
+        }
+        press.press(&mut skin, &cloth);
+        // Each corner alone pressed the gap behind its own side would leave the middle of
+        // the edges over the crease at -7.4 mm, 0.6 mm through the bottom of the valley.
+        for [a, c] in [[0, 1], [2, 3], [1, 2]] {
+            let mid = (skin.pos[a] + skin.pos[c]) * 0.5;
+            assert!(
+                mid.y < valley(mid.x) - 0.001,
+                "edge {a}-{c}: {mid} over {}",
+                valley(mid.x)
+            );
+        }
+    }
+}
