@@ -103,9 +103,14 @@ fn file_name(name: &str) -> String {
 fn current(scene: &LoadedScene, world: &World) -> Vec<(String, TriMesh)> {
     let shift = world.origin.as_vec3();
     let mut out = Vec::new();
-    for (m, tri) in world.meshes.iter().zip(&scene.trimeshes) {
+    for (k, (m, tri)) in world.meshes.iter().zip(&scene.trimeshes).enumerate() {
         let mut t = tri.clone();
-        t.positions = m.pos.iter().map(|p| Vec3::from(*p) + shift).collect();
+        // As drawn: the skin pressed under the garments (see `sim::press`).
+        t.positions = world
+            .shown(k)
+            .iter()
+            .map(|p| Vec3::from(*p) + shift)
+            .collect();
         out.push((m.name.clone(), t));
     }
     if let Some(f) = &world.face {

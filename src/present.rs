@@ -377,9 +377,9 @@ impl Presenter {
             }
         }
         self.normals.resize_with(world.meshes.len(), Vec::new);
-        for (m, n) in world.meshes.iter().zip(&mut self.normals) {
+        for (k, (m, n)) in world.meshes.iter().zip(&mut self.normals).enumerate() {
             n.resize(m.len(), glam::Vec3A::Y);
-            crate::geometry::compute_normals(&m.pos, &m.triangles, n);
+            crate::geometry::compute_normals(world.shown(k), &m.triangles, n);
         }
         let mut frames: Vec<MeshFrame<'_>> = world
             .meshes
@@ -387,7 +387,7 @@ impl Presenter {
             .zip(self.colors.iter().zip(&self.normals))
             .enumerate()
             .map(|(k, (m, (c, n)))| MeshFrame {
-                positions: &m.pos,
+                positions: world.shown(k),
                 normals: n,
                 visible: self.visible.get(k).copied().unwrap_or(true),
                 vertex_colors: (c.len() == m.len()).then_some(c.as_slice()),

@@ -1022,9 +1022,12 @@ fn the_skirts_waistband_does_not_show_through_the_blouse_in_the_twirl() {
 fn shown_through(w: &World, inner: &str, outer: &str) -> (f32, usize) {
     use drape::geometry::{closest_on_triangle, compute_normals};
     use glam::Vec3A;
-    let (inner, outer) = (mesh(w, inner), mesh(w, outer));
+    let index = |name: &str| w.meshes.iter().position(|m| m.name == name).unwrap();
+    let (ki, ko) = (index(inner), index(outer));
+    let (inner, outer) = (&w.meshes[ki], &w.meshes[ko]);
+    let (inner_pos, outer_pos) = (w.shown(ki), w.shown(ko));
     let mut normals = vec![Vec3A::Y; outer.len()];
-    compute_normals(&outer.pos, &outer.triangles, &mut normals);
+    compute_normals(outer_pos, &outer.triangles, &mut normals);
     let tris: Vec<([usize; 3], Vec3A)> = outer
         .triangles
         .iter()
@@ -1032,7 +1035,7 @@ fn shown_through(w: &World, inner: &str, outer: &str) -> (f32, usize) {
             let t = t.map(|v| v as usize);
             (
                 t,
-                (outer.pos[t[0]] + outer.pos[t[1]] + outer.pos[t[2]]) / 3.0,
+                (outer_pos[t[0]] + outer_pos[t[1]] + outer_pos[t[2]]) / 3.0,
             )
         })
         .collect();
@@ -1041,7 +1044,7 @@ fn shown_through(w: &World, inner: &str, outer: &str) -> (f32, usize) {
         if t.iter().any(|&v| inner.inv_mass[v as usize] == 0.0) {
             continue;
         }
-        let [a, b, c] = t.map(|v| inner.pos[v as usize]);
+        let [a, b, c] = t.map(|v| inner_pos[v as usize]);
         let samples = [
             a,
             b,
@@ -1058,8 +1061,8 @@ fn shown_through(w: &World, inner: &str, outer: &str) -> (f32, usize) {
                 if centre.distance_squared(q) > 0.08 * 0.08 {
                     continue;
                 }
-                let wt = closest_on_triangle(q, outer.pos[x], outer.pos[y], outer.pos[z]);
-                let on = outer.pos[x] * wt[0] + outer.pos[y] * wt[1] + outer.pos[z] * wt[2];
+                let wt = closest_on_triangle(q, outer_pos[x], outer_pos[y], outer_pos[z]);
+                let on = outer_pos[x] * wt[0] + outer_pos[y] * wt[1] + outer_pos[z] * wt[2];
                 let d2 = q.distance_squared(on);
                 if d2 < best.0 {
                     let n = normals[x] * wt[0] + normals[y] * wt[1] + normals[z] * wt[2];
@@ -1112,36 +1115,38 @@ fn no_skin_shows_through_the_blouse_in_the_walk() {
 
 #[test]
 fn the_press_is_drawn_but_not_fed_back_into_the_simulation() {
-    // Pressed and never pressed, the same walk: once the press is undone the particles are
-    // the same bit for bit, and pressing moved only skin and trouser vertices, inwards.
-    let mut pressed = load("default.ron").world;
-    let mut plain = load("default.ron").world;
+    // Pressed and never pressed, the same walk, and the blouse in the wind (whose force
+    // reads the blouse's normals): the simulated particles are the same bit for bit, and the
+    // press moved only skin and trouser vertices as drawn, by at most its reach.
+    for scene in ["default.ron", "wind.ron"] {
+        pressed_and_plain_agree(scene);
+    }
+}
+
+fn pressed_and_plain_agree(scene: &str) {
+    let mut pressed = load(scene).world;
+    let mut plain = load(scene).world;
     plain.presses.clear();
     plain.reset();
     assert!(pressed.presses.len() >= 3, "{}", pressed.presses.len());
+    let mut moved = 0;
     for _ in 0..120 {
         pressed.step();
         plain.step();
-    }
-    let mut moved = 0;
-    for (k, (a, b)) in pressed.meshes.iter().zip(&plain.meshes).enumerate() {
-        let mut drawn: Vec<glam::Vec3> = a.pos.iter().map(|&p| p.into()).collect();
-        pressed.unpress_into(k, &mut drawn);
-        for (i, (d, p)) in drawn.iter().zip(&b.pos).enumerate() {
-            assert_eq!(*d, glam::Vec3::from(*p), "{} particle {i}", a.name);
-            if glam::Vec3::from(a.pos[i]) != *d {
-                assert!(a.name == "skin" || a.name == "pants", "{} moved", a.name);
-                // No deeper than the deepest press.
-                let by = a.pos[i].distance(*p);
-                assert!(
-                    by <= drape::sim::press::MAX_PRESS_M * 1.5,
-                    "{} {i} by {by}",
-                    a.name
-                );
-                moved += 1;
+        for (k, (a, b)) in pressed.meshes.iter().zip(&plain.meshes).enumerate() {
+            assert_eq!(a.pos, b.pos, "{}", a.name);
+            assert_eq!(a.vel, b.vel, "{}", a.name);
+            assert_eq!(plain.shown(k), &b.pos[..]);
+            for (i, (s, p)) in pressed.shown(k).iter().zip(&a.pos).enumerate() {
+                if s != p {
+                    assert!(a.name == "skin" || a.name == "pants", "{} moved", a.name);
+                    let by = s.distance(*p);
+                    let reach = drape::sim::press::MAX_PRESS_M * 1.5;
+                    assert!(by <= reach, "{} {i} by {by}", a.name);
+                    moved += 1;
+                }
             }
         }
-        assert_eq!(a.vel, b.vel, "{}", a.name);
     }
-    assert!(moved > 0, "the shoulder is pressed in this frame");
+    assert!(moved > 0, "the shoulders are pressed");
 }

@@ -75,12 +75,8 @@ impl FrameCache {
         {
             return false;
         }
-        // The simulation's state, not the frame as drawn: the skin pressed under the
-        // garments is put back before the next step, so resuming from the cache matches.
-        for (k, m) in world.meshes.iter().enumerate() {
-            let from = self.data.len();
+        for m in &world.meshes {
             self.data.extend(m.pos.iter().map(|&p| Vec3::from(p)));
-            world.unpress_into(k, &mut self.data[from..]);
         }
         if let Some(f) = &world.face {
             self.data.extend(f.sim.pos.iter().map(|&p| Vec3::from(p)));
@@ -133,7 +129,8 @@ impl FrameCache {
                 &vel[offset..offset + len],
             );
         }
-        world.repress();
+        // The frame as drawn follows from the state.
+        world.press();
         true
     }
 

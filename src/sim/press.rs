@@ -8,9 +8,9 @@
 //! a taut cloth, so once a frame is simulated each skin vertex under a garment is pressed
 //! [`GAP_M`] behind the garment's surface, as far as its part of the body leaves room.
 //!
-//! The press is part of the frame as drawn, exported and measured, but not fed back into
-//! the next one: the next step starts from the positions the simulation left
-//! ([`Press::release`]). Fed back, it would ratchet the layers into the body, since a
+//! The press is the frame as drawn and exported, not the simulation: it moves a copy of
+//! the positions ([`super::World::shown`]), and the next step goes on from the positions
+//! the simulation left. Fed back, it would ratchet the layers into the body, since a
 //! garment lying taut on the pressed skin sinks with it and the skin under it is pressed
 //! again from there.
 
@@ -61,10 +61,6 @@ pub struct Press {
     /// Per garment triangle, its neighbours across the edges opposite each of its corners
     /// (`u32::MAX` across an open edge or into a triangle never walked onto).
     across: Vec<[u32; 3]>,
-    /// Bindings pressed in the current frame, in the order pressed.
-    pressed: Vec<u32>,
-    /// Where each pressed vertex was before the press (its simulated position), by binding.
-    held: Vec<Vec3A>,
 }
 
 impl Press {
@@ -145,7 +141,6 @@ impl Press {
                 );
             }
         }
-        let n = vertex.len();
         Self {
             outer: outer_index,
             inner: inner_index,
@@ -153,8 +148,6 @@ impl Press {
             triangle,
             span,
             across,
-            pressed: Vec::with_capacity(n),
-            held: vec![Vec3A::ZERO; n],
         }
     }
 
@@ -168,28 +161,31 @@ impl Press {
         self.vertex.is_empty()
     }
 
-    /// Presses every bound inner vertex that is less than [`GAP_M`] behind the garment
-    /// (or in front of it) back behind it, along the garment's normal, no deeper than
-    /// [`MAX_PRESS_M`] and never into the vertex's own part of the body beyond its shell.
-    /// Returns how far in front of `GAP_M` behind the garment the worst vertex stays after
-    /// it (metres, 0 when all are pressed fully): where the body leaves no room, what the
-    /// garment does not hide. Remembers what it moved for [`Press::release`]; a press
-    /// not released first presses from the pressed state.
-    pub fn press(&mut self, inner: &mut ParticleMesh, outer: &ParticleMesh) -> f32 {
+    /// Presses every bound vertex of `inner` that is less than [`GAP_M`] behind the garment
+    /// `outer` (or in front of it) back behind it, along the garment's normal, no deeper than
+    /// [`MAX_PRESS_M`]. `shown` is the inner mesh's positions as drawn, pressed in place;
+    /// `over` the garment's as drawn, and `normals` their vertex normals. Returns how far the worst
+    /// vertex stays in front of `GAP_M` behind the garment (metres, 0 when all are pressed
+    /// fully): the part of a garment gone through that the press does not hide.
+    pub fn press(
+        &mut self,
+        (shown, inner): (&mut [Vec3A], &ParticleMesh),
+        (over, normals, outer): (&[Vec3A], &[Vec3A], &ParticleMesh),
+    ) -> f32 {
         let mut worst = 0.0f32;
-        let surface = (&outer.pos[..], &outer.normals[..]);
+        let surface = (over, normals);
         for b in 0..self.vertex.len() {
             let i = self.vertex[b] as usize;
             // Hands and feet move with the skeleton alone, and nothing covers them.
             if inner.inv_mass[i] == 0.0 {
                 continue;
             }
-            let p = inner.pos[i];
+            let p = shown[i];
             let mut t = self.triangle[b] as usize;
             let a = outer.triangles[t][0] as usize;
             // Far behind the garment (a loose blouse off the belly): nothing to press, and
             // the binding catches up, several triangles a frame, when the garment comes near.
-            if (p - outer.pos[a]).dot(outer.normals[a]) < -NEAR_M {
+            if (p - over[a]).dot(normals[a]) < -NEAR_M {
                 continue;
             }
             let mut near = on_triangle_weights(surface, outer.triangles[t], p);
@@ -234,14 +230,14 @@ impl Press {
                     continue;
                 }
                 let (e0, e1) = (
-                    outer.pos[tri[(k + 1) % 3] as usize],
-                    outer.pos[tri[(k + 2) % 3] as usize],
+                    over[tri[(k + 1) % 3] as usize],
+                    over[tri[(k + 2) % 3] as usize],
                 );
                 if distance_to_segment(p, e0, e1) > self.span[b] {
                     continue;
                 }
                 let [x, y, z] = outer.triangles[u as usize].map(|v| v as usize);
-                let (px, py, pz) = (outer.pos[x], outer.pos[y], outer.pos[z]);
+                let (px, py, pz) = (over[x], over[y], over[z]);
                 let plane = (py - px).cross(pz - px).normalize_or_zero();
                 // A fold sharper than 45°: its plane is no guide to the surface here.
                 let c = plane.dot(n);
@@ -254,34 +250,10 @@ impl Press {
                 continue;
             }
             let push = want.min(MAX_PRESS_M);
-            self.pressed.push(b as u32);
-            self.held[b] = p;
-            inner.pos[i] = p - n * push;
+            shown[i] = p - n * push;
             worst = worst.max(want - push);
         }
         worst
-    }
-
-    /// Puts every vertex the last [`Press::press`] moved back where the simulation left
-    /// it, exactly. Presses of one mesh by several garments are released in the reverse
-    /// order of pressing.
-    pub fn release(&mut self, inner: &mut ParticleMesh) {
-        for &b in self.pressed.iter().rev() {
-            inner.pos[self.vertex[b as usize] as usize] = self.held[b as usize];
-        }
-        self.pressed.clear();
-    }
-
-    /// Forgets the last press without undoing it (the mesh was reset or restored).
-    pub fn forget(&mut self) {
-        self.pressed.clear();
-    }
-
-    /// The simulated positions of the vertices the last press moved: (vertex, position).
-    pub fn held(&self) -> impl DoubleEndedIterator<Item = (u32, Vec3A)> + '_ {
-        self.pressed
-            .iter()
-            .map(|&b| (self.vertex[b as usize], self.held[b as usize]))
     }
 }
 
@@ -447,32 +419,32 @@ mod tests {
         (skin, cloth, press)
     }
 
+    /// The skin's positions as `press` draws them under `cloth`, and what it left shown.
+    fn drawn(press: &mut Press, skin: &ParticleMesh, cloth: &ParticleMesh) -> (Vec<Vec3A>, f32) {
+        let mut shown = skin.pos.clone();
+        let left = press.press((&mut shown, skin), (&cloth.pos, &cloth.normals, cloth));
+        (shown, left)
+    }
+
     #[test]
-    fn skin_through_a_garment_is_pressed_behind_it_and_released_exactly() {
+    fn skin_through_a_garment_is_drawn_pressed_behind_it() {
         let (mut skin, cloth, mut press) = pair();
         assert_eq!(press.len(), 25, "every skin vertex lies under the garment");
         // The centre vertex bulges 2 mm through the garment.
-        let through = Vec3A::new(0.0, 0.007, 0.0);
-        skin.pos[12] = through;
-        let before = skin.pos.clone();
-        assert_eq!(press.press(&mut skin, &cloth), 0.0);
-        assert!(
-            (skin.pos[12] - Vec3A::new(0.0, 0.005 - GAP_M, 0.0)).length() < 1e-6,
-            "{}",
-            skin.pos[12]
-        );
+        skin.pos[12] = Vec3A::new(0.0, 0.007, 0.0);
+        let (shown, left) = drawn(&mut press, &skin, &cloth);
+        assert_eq!(left, 0.0);
+        let behind = Vec3A::new(0.0, 0.005 - GAP_M, 0.0);
+        assert!((shown[12] - behind).length() < 1e-6, "{}", shown[12]);
         // The rest lie 5 mm behind and stay.
         for v in (0..25).filter(|&v| v != 12) {
-            assert_eq!(skin.pos[v], before[v]);
+            assert_eq!(shown[v], skin.pos[v]);
         }
-        assert_eq!(press.held().collect::<Vec<_>>(), vec![(12, through)]);
-        press.release(&mut skin);
-        assert_eq!(skin.pos, before, "bit for bit");
         // Through by more than the deepest press: pressed that far, the rest reported.
         skin.pos[12] = Vec3A::new(0.0, 0.025, 0.0);
-        let left = press.press(&mut skin, &cloth);
+        let (shown, left) = drawn(&mut press, &skin, &cloth);
         assert!((left - (0.02 + GAP_M - MAX_PRESS_M)).abs() < 1e-6, "{left}");
-        assert!((skin.pos[12].y - (0.025 - MAX_PRESS_M)).abs() < 1e-6);
+        assert!((shown[12].y - (0.025 - MAX_PRESS_M)).abs() < 1e-6);
     }
 
     #[test]
@@ -481,9 +453,9 @@ mod tests {
         // A bound vertex carried 1.5 cm past the garment's edge at x = 3 cm, level with it:
         // beside the garment, not under it.
         skin.pos[14] = Vec3A::new(0.045, 0.006, 0.0);
-        assert_eq!(press.press(&mut skin, &cloth), 0.0);
-        assert_eq!(skin.pos[14], Vec3A::new(0.045, 0.006, 0.0));
-        assert_eq!(press.held().count(), 0);
+        let (shown, left) = drawn(&mut press, &skin, &cloth);
+        assert_eq!(left, 0.0);
+        assert_eq!(shown, skin.pos);
     }
 
     #[test]
@@ -505,16 +477,16 @@ mod tests {
         let x = -0.11 + 0.045;
         let height = 0.005 + (x + 0.12) / 0.03 * 0.001;
         skin.pos[0] = Vec3A::new(x, height + 0.001, 0.0);
-        press.press(&mut skin, &cloth);
+        let (shown, _) = drawn(&mut press, &skin, &cloth);
         // To the foot of the perpendicular on that triangle's plane, and the gap behind it.
         let normal = Vec3A::new(-0.001, 0.03, 0.0).normalize();
         let through = Vec3A::new(x, height + 0.001, 0.0);
         let foot = through - normal * (through - Vec3A::new(x, height, 0.0)).dot(normal);
         let expected = foot - normal * GAP_M;
         assert!(
-            (skin.pos[0] - expected).length() < 2e-5,
+            (shown[0] - expected).length() < 2e-5,
             "{} vs {expected}",
-            skin.pos[0]
+            shown[0]
         );
     }
 
@@ -537,11 +509,11 @@ mod tests {
         for p in &mut skin.pos {
             p.y = valley(p.x) + 0.001;
         }
-        press.press(&mut skin, &cloth);
+        let (shown, _) = drawn(&mut press, &skin, &cloth);
         // Each corner alone pressed the gap behind its own side would leave the middle of
         // the edges over the crease at -7.4 mm, 0.6 mm through the bottom of the valley.
         for [a, c] in [[0, 1], [2, 3], [1, 2]] {
-            let mid = (skin.pos[a] + skin.pos[c]) * 0.5;
+            let mid = (shown[a] + shown[c]) * 0.5;
             assert!(
                 mid.y < valley(mid.x) - 0.001,
                 "edge {a}-{c}: {mid} over {}",

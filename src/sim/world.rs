@@ -116,6 +116,13 @@ pub struct World {
     /// Every (garment, inner mesh) pair whose drawn frame presses the inner mesh behind the
     /// garment (see [`super::press`]), in the order they press: outside in.
     pub presses: Vec<Press>,
+    /// Per mesh, its positions as drawn when a garment presses it (see [`World::shown`]);
+    /// empty for a mesh nothing presses.
+    pressed: Vec<Vec<Vec3A>>,
+    /// Per mesh, the normals of its drawn positions when it presses another; empty for a
+    /// mesh that presses none. Its own `normals` are the simulation's (wind reads them in the
+    /// next step), which the press must not touch.
+    pressing_normals: Vec<Vec<Vec3A>>,
     /// Whether each mesh lies beneath another (its normals are needed every frame).
     mesh_is_inner: Vec<bool>,
     /// Each mesh's deepest particle behind the surface of an inner layer in the last frame,
@@ -194,6 +201,8 @@ impl World {
             order: (0..meshes.len() as u32).collect(),
             backstops: Vec::new(),
             presses: Vec::new(),
+            pressed: Vec::new(),
+            pressing_normals: Vec::new(),
             mesh_is_inner: vec![false; meshes.len()],
             mesh_layer_penetration: vec![0.0; meshes.len()],
             meshes,
@@ -275,59 +284,72 @@ impl World {
                 }
             }
         }
+        self.pressed = (0..self.meshes.len())
+            .map(|k| {
+                if self.presses.iter().any(|p| p.inner as usize == k) {
+                    self.meshes[k].pos.clone()
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect();
+        self.pressing_normals = (0..self.meshes.len())
+            .map(|k| {
+                if self.presses.iter().any(|p| p.outer as usize == k) {
+                    vec![Vec3A::Y; self.meshes[k].len()]
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect();
     }
 
-    /// Presses every inner layer behind the garments over it for the frame as drawn (see
-    /// [`super::press`]). Returns the worst the press could not hide (metres), also kept per
-    /// garment in `mesh_layer_penetration`.
-    fn press(&mut self) -> f32 {
+    /// Mesh `k`'s positions as drawn: the simulation's, except where the mesh lies under a
+    /// garment and is pressed behind it (see [`super::press`]).
+    pub fn shown(&self, k: usize) -> &[Vec3A] {
+        match self.pressed.get(k) {
+            Some(p) if !p.is_empty() => p,
+            _ => self.meshes.get(k).map_or(&[], |m| &m.pos),
+        }
+    }
+
+    /// Draws the frame: every inner layer pressed behind the garments over it (see
+    /// [`super::press`]), outside in, on copies of the positions. Call after anything sets
+    /// the positions (a step does). Returns the worst the press could not hide (metres), also
+    /// kept per garment in `mesh_layer_penetration`.
+    pub fn press(&mut self) -> f32 {
+        for (shown, m) in self.pressed.iter_mut().zip(&self.meshes) {
+            if !shown.is_empty() {
+                shown.copy_from_slice(&m.pos);
+            }
+        }
         let mut worst = 0.0f32;
         let mut normals_of = u32::MAX;
         for p in &mut self.presses {
-            // The garment's normals of its final positions (those of its step were taken
-            // before its constraints): the frame as drawn is then a function of the state
-            // alone, and a frame restored from the cache is drawn as it was.
+            let (i, o) = (p.inner as usize, p.outer as usize);
+            // The garment's normals as drawn: its step's were taken before its constraints,
+            // and the garment may be pressed itself.
+            let m = &self.meshes[o];
             if p.outer != normals_of {
                 normals_of = p.outer;
-                let m = &mut self.meshes[p.outer as usize];
-                compute_normals(&m.pos, &m.triangles, &mut m.normals);
-                super::mesh::weld_normals(&m.seams, &mut m.normals);
+                let at: &[Vec3A] = match self.pressed.get(o) {
+                    Some(v) if !v.is_empty() => v,
+                    _ => &m.pos,
+                };
+                let normals = &mut self.pressing_normals[o];
+                compute_normals(at, &m.triangles, normals);
+                super::mesh::weld_normals(&m.seams, normals);
             }
-            let (inner, outer) = pair(&mut self.meshes, p.inner as usize, p.outer as usize);
-            let w = p.press(inner, outer);
-            let k = p.outer as usize;
-            self.mesh_layer_penetration[k] = self.mesh_layer_penetration[k].max(w);
+            let (shown, over) = pair(&mut self.pressed, i, o);
+            let over: &[Vec3A] = if over.is_empty() { &m.pos } else { over };
+            let w = p.press(
+                (shown, &self.meshes[i]),
+                (over, &self.pressing_normals[o], m),
+            );
+            self.mesh_layer_penetration[o] = self.mesh_layer_penetration[o].max(w);
             worst = worst.max(w);
         }
         worst
-    }
-
-    /// Undoes the last press: the meshes as the simulation left them.
-    fn release(&mut self) {
-        for p in self.presses.iter_mut().rev() {
-            p.release(&mut self.meshes[p.inner as usize]);
-        }
-    }
-
-    /// Writes the simulated (unpressed) positions of mesh `k` over `pos`, a copy of its
-    /// drawn positions (see [`super::press`]).
-    pub fn unpress_into(&self, k: usize, pos: &mut [glam::Vec3]) {
-        for p in self.presses.iter().rev().filter(|p| p.inner as usize == k) {
-            for (v, q) in p.held().rev() {
-                if let Some(d) = pos.get_mut(v as usize) {
-                    *d = glam::Vec3::from(q);
-                }
-            }
-        }
-    }
-
-    /// Presses the meshes anew after their positions were set from outside (a restore):
-    /// those positions are the simulation's own, so the last press is forgotten, not undone.
-    pub(crate) fn repress(&mut self) {
-        for p in &mut self.presses {
-            p.forget();
-        }
-        self.press();
     }
 
     /// Whether a mesh's stability bound asks for more substeps than `max_substeps` allows.
@@ -355,9 +377,6 @@ impl World {
         self.frame = 0;
         self.origin = glam::DVec3::ZERO;
         self.pose(0.0);
-        for p in &mut self.presses {
-            p.forget();
-        }
         for m in &mut self.meshes {
             m.reset(&self.skinning);
         }
@@ -373,7 +392,6 @@ impl World {
     /// (the pre-roll of cloth tools). Velocities are zeroed at the end.
     pub fn settle(&mut self) {
         let n = self.solver.settle_frames;
-        self.release();
         if n > 0 {
             // The pose stands still: no bone turns.
             self.bone_turns.fill(glam::Mat3A::IDENTITY);
@@ -451,8 +469,6 @@ impl World {
     pub fn step(&mut self) -> FrameStats {
         let t0 = Instant::now();
         let t_start = self.time;
-        // The last frame's press is for drawing; the step goes on from the simulation.
-        self.release();
         self.time += f64::from(self.solver.frame_dt);
         self.frame += 1;
         self.recentre();
@@ -673,11 +689,7 @@ impl World {
 }
 
 /// Mutable access to mesh `outer` beside shared access to a different mesh `inner`.
-fn pair(
-    meshes: &mut [ParticleMesh],
-    outer: usize,
-    inner: usize,
-) -> (&mut ParticleMesh, &ParticleMesh) {
+fn pair<T>(meshes: &mut [T], outer: usize, inner: usize) -> (&mut T, &T) {
     if inner < outer {
         let (lo, hi) = meshes.split_at_mut(outer);
         (&mut hi[0], &lo[inner])
