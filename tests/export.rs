@@ -25,7 +25,8 @@ fn default_scene() -> LoadedScene {
     scene::load_builtin().unwrap()
 }
 
-/// Every mesh's world positions after each of frames 1..=n.
+/// Every mesh's world positions as drawn (the skin pressed under the garments) after each
+/// of frames 1..=n.
 fn simulated(n: u32) -> Vec<Vec<Vec<Vec3>>> {
     let mut s = default_scene();
     let mut out = Vec::new();
@@ -33,10 +34,11 @@ fn simulated(n: u32) -> Vec<Vec<Vec<Vec3>>> {
         s.world.step();
         let shift = s.world.origin.as_vec3();
         out.push(
-            s.world
-                .meshes
-                .iter()
-                .map(|m| m.pos.iter().map(|p| Vec3::from(*p) + shift).collect())
+            (0..s.world.meshes.len())
+                .map(|k| {
+                    let shown = s.world.shown(k).iter();
+                    shown.map(|p| Vec3::from(*p) + shift).collect()
+                })
                 .collect(),
         );
     }

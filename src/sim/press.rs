@@ -24,9 +24,15 @@ use crate::geometry::{closest_on_triangle, Ellipsoid};
 /// the depth buffer keeps them apart at a close-up.
 pub const GAP_M: f32 = 0.002;
 
-/// Deepest press (metres). A skin vertex farther through a garment than this is not under a
-/// chord but through the cloth (a binding gone wrong), and pressing it would dent the body.
+/// Deepest press (metres), gap and crease included.
 pub const MAX_PRESS_M: f32 = 0.012;
+
+/// Farthest (metres) in front of a garment's triangle a vertex is pressed from. A chord of
+/// the garment cuts a few millimetres under the skin's curve (2.7 mm in the walk); a vertex
+/// farther in front is not under the garment but in front of it, as a thigh raised in a
+/// squat in front of the triangle of the blouse's hem its binding last found (15 cm), and
+/// pressing it would dent what is seen.
+pub const FRONT_M: f32 = 0.008;
 
 /// Farthest (metres) a skin vertex may be from a garment's surface at rest, behind it, to be
 /// pressed by it: past that the garment hangs clear of the body there (a skirt's hem).
@@ -36,6 +42,18 @@ pub const REACH_M: f32 = 0.08;
 /// plane, a skin vertex may lie and still be looked at more closely: far more than the
 /// triangle's sag under that plane.
 const NEAR_M: f32 = 0.03;
+
+/// Most a crease of the garment beside a vertex's triangle adds to its press (metres),
+/// beyond what its own triangle asks: the plane of the next triangle, extended under the
+/// vertex, lies lower the farther the vertex is from the crease, and a skin vertex a few
+/// centimetres from a fold would be pressed centimetres deep for a crease its triangles
+/// hardly reach across (a skin triangle came 1.2 mm through a crease in the walk).
+pub const CREASE_M: f32 = 0.004;
+
+/// Cosine of the sharpest fold between two garment triangles whose crease a skin vertex
+/// next to it is kept behind (about 32°): past that the next plane is no guide to the
+/// surface over the vertex.
+const CREASE_COS: f32 = 0.85;
 
 /// Most triangles a binding walks over in a frame, each to the neighbour across the edge
 /// the nearest point lies on: the garment slides a centimetre or two over the skin in a
@@ -164,15 +182,14 @@ impl Press {
     /// Presses every bound vertex of `inner` that is less than [`GAP_M`] behind the garment
     /// `outer` (or in front of it) back behind it, along the garment's normal, no deeper than
     /// [`MAX_PRESS_M`]. `shown` is the inner mesh's positions as drawn, pressed in place;
-    /// `over` the garment's as drawn, and `normals` their vertex normals. Returns how far the worst
-    /// vertex stays in front of `GAP_M` behind the garment (metres, 0 when all are pressed
-    /// fully): the part of a garment gone through that the press does not hide.
+    /// `over` the garment's as drawn, `normals` their vertex normals and `faces` the unit
+    /// normals of its triangles (see [`drawn_normals`]). A vertex more than [`FRONT_M`] in
+    /// front of the garment is left as it is.
     pub fn press(
         &mut self,
         (shown, inner): (&mut [Vec3A], &ParticleMesh),
-        (over, normals, outer): (&[Vec3A], &[Vec3A], &ParticleMesh),
-    ) -> f32 {
-        let mut worst = 0.0f32;
+        (over, (normals, faces), outer): (&[Vec3A], (&[Vec3A], &[Vec3A]), &ParticleMesh),
+    ) {
         let surface = (over, normals);
         for b in 0..self.vertex.len() {
             let i = self.vertex[b] as usize;
@@ -212,11 +229,17 @@ impl Press {
             }
             self.triangle[b] = t as u32;
             let (d, n, dist2) = near.0;
-            // Off to the side of the nearest point, past the garment's edge: not covered.
-            if d * d < SQUARELY2 * dist2 {
+            // Off to the side of the nearest point, past the garment's edge: not covered;
+            // well in front of it, not under it.
+            if d * d < SQUARELY2 * dist2 || d > FRONT_M {
                 continue;
             }
-            let mut want = d + GAP_M;
+            // Far enough behind that no crease can ask for a press.
+            if d < -(GAP_M + CREASE_M) {
+                continue;
+            }
+            let own = d + GAP_M;
+            let mut want = own;
             // Where the garment creases into a valley next to the triangle (a fold at the
             // back of the shoulder), a skin triangle reaching across the crease has its other
             // corners under the next triangle, and its middle can come through the crease
@@ -236,25 +259,43 @@ impl Press {
                 if distance_to_segment(p, e0, e1) > self.span[b] {
                     continue;
                 }
-                let [x, y, z] = outer.triangles[u as usize].map(|v| v as usize);
-                let (px, py, pz) = (over[x], over[y], over[z]);
-                let plane = (py - px).cross(pz - px).normalize_or_zero();
-                // A fold sharper than 45°: its plane is no guide to the surface here.
+                let plane = faces[u as usize];
+                let px = over[outer.triangles[u as usize][0] as usize];
                 let c = plane.dot(n);
-                if c < 0.7 {
+                if c < CREASE_COS {
                     continue;
                 }
                 want = want.max(((p - px).dot(plane) + GAP_M) / c);
             }
+            want = want.min(own.max(0.0) + CREASE_M);
             if want <= 0.0 {
                 continue;
             }
-            let push = want.min(MAX_PRESS_M);
-            shown[i] = p - n * push;
-            worst = worst.max(want - push);
+            shown[i] = p - n * want.min(MAX_PRESS_M);
         }
-        worst
     }
+}
+
+/// The normals of a garment's drawn positions `pos` for [`Press::press`]: area-weighted
+/// vertex normals, welded across its seams, and the unit normal of each triangle.
+pub fn drawn_normals(
+    (pos, triangles, seams): (&[Vec3A], &[[u32; 3]], &[[u32; 2]]),
+    normals: &mut [Vec3A],
+    faces: &mut [Vec3A],
+) {
+    normals.fill(Vec3A::ZERO);
+    for (t, f) in triangles.iter().zip(faces.iter_mut()) {
+        let [a, b, c] = t.map(|v| v as usize);
+        let n = (pos[b] - pos[a]).cross(pos[c] - pos[a]);
+        normals[a] += n;
+        normals[b] += n;
+        normals[c] += n;
+        *f = n.normalize_or_zero();
+    }
+    for n in normals.iter_mut() {
+        *n = n.normalize_or(Vec3A::Y);
+    }
+    crate::sim::mesh::weld_normals(seams, normals);
 }
 
 /// Distance (metres) from `p` to the segment `a b`.
@@ -419,11 +460,18 @@ mod tests {
         (skin, cloth, press)
     }
 
-    /// The skin's positions as `press` draws them under `cloth`, and what it left shown.
-    fn drawn(press: &mut Press, skin: &ParticleMesh, cloth: &ParticleMesh) -> (Vec<Vec3A>, f32) {
+    /// The skin's positions as `press` draws them under `cloth`.
+    fn drawn(press: &mut Press, skin: &ParticleMesh, cloth: &ParticleMesh) -> Vec<Vec3A> {
         let mut shown = skin.pos.clone();
-        let left = press.press((&mut shown, skin), (&cloth.pos, &cloth.normals, cloth));
-        (shown, left)
+        let mut normals = vec![Vec3A::ZERO; cloth.len()];
+        let mut faces = vec![Vec3A::ZERO; cloth.triangles.len()];
+        drawn_normals(
+            (&cloth.pos, &cloth.triangles, &cloth.seams),
+            &mut normals,
+            &mut faces,
+        );
+        press.press((&mut shown, skin), (&cloth.pos, (&normals, &faces), cloth));
+        shown
     }
 
     #[test]
@@ -432,19 +480,20 @@ mod tests {
         assert_eq!(press.len(), 25, "every skin vertex lies under the garment");
         // The centre vertex bulges 2 mm through the garment.
         skin.pos[12] = Vec3A::new(0.0, 0.007, 0.0);
-        let (shown, left) = drawn(&mut press, &skin, &cloth);
-        assert_eq!(left, 0.0);
+        let shown = drawn(&mut press, &skin, &cloth);
         let behind = Vec3A::new(0.0, 0.005 - GAP_M, 0.0);
         assert!((shown[12] - behind).length() < 1e-6, "{}", shown[12]);
         // The rest lie 5 mm behind and stay.
         for v in (0..25).filter(|&v| v != 12) {
             assert_eq!(shown[v], skin.pos[v]);
         }
-        // Through by more than the deepest press: pressed that far, the rest reported.
+        // 7 mm through: pressed 9 mm.
+        skin.pos[12] = Vec3A::new(0.0, 0.012, 0.0);
+        let shown = drawn(&mut press, &skin, &cloth);
+        assert!((shown[12] - behind).length() < 1e-6, "{}", shown[12]);
+        // 2 cm in front: in front of the garment, not under it, and left alone.
         skin.pos[12] = Vec3A::new(0.0, 0.025, 0.0);
-        let (shown, left) = drawn(&mut press, &skin, &cloth);
-        assert!((left - (0.02 + GAP_M - MAX_PRESS_M)).abs() < 1e-6, "{left}");
-        assert!((shown[12].y - (0.025 - MAX_PRESS_M)).abs() < 1e-6);
+        assert_eq!(drawn(&mut press, &skin, &cloth), skin.pos);
     }
 
     #[test]
@@ -453,9 +502,7 @@ mod tests {
         // A bound vertex carried 1.5 cm past the garment's edge at x = 3 cm, level with it:
         // beside the garment, not under it.
         skin.pos[14] = Vec3A::new(0.045, 0.006, 0.0);
-        let (shown, left) = drawn(&mut press, &skin, &cloth);
-        assert_eq!(left, 0.0);
-        assert_eq!(shown, skin.pos);
+        assert_eq!(drawn(&mut press, &skin, &cloth), skin.pos);
     }
 
     #[test]
@@ -477,7 +524,7 @@ mod tests {
         let x = -0.11 + 0.045;
         let height = 0.005 + (x + 0.12) / 0.03 * 0.001;
         skin.pos[0] = Vec3A::new(x, height + 0.001, 0.0);
-        let (shown, _) = drawn(&mut press, &skin, &cloth);
+        let shown = drawn(&mut press, &skin, &cloth);
         // To the foot of the perpendicular on that triangle's plane, and the gap behind it.
         let normal = Vec3A::new(-0.001, 0.03, 0.0).normalize();
         let through = Vec3A::new(x, height + 0.001, 0.0);
@@ -509,7 +556,7 @@ mod tests {
         for p in &mut skin.pos {
             p.y = valley(p.x) + 0.001;
         }
-        let (shown, _) = drawn(&mut press, &skin, &cloth);
+        let shown = drawn(&mut press, &skin, &cloth);
         // Each corner alone pressed the gap behind its own side would leave the middle of
         // the edges over the crease at -7.4 mm, 0.6 mm through the bottom of the valley.
         for [a, c] in [[0, 1], [2, 3], [1, 2]] {

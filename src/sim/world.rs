@@ -123,6 +123,8 @@ pub struct World {
     /// mesh that presses none. Its own `normals` are the simulation's (wind reads them in the
     /// next step), which the press must not touch.
     pressing_normals: Vec<Vec<Vec3A>>,
+    /// The same mesh's triangle normals.
+    pressing_faces: Vec<Vec<Vec3A>>,
     /// Whether each mesh lies beneath another (its normals are needed every frame).
     mesh_is_inner: Vec<bool>,
     /// Each mesh's deepest particle behind the surface of an inner layer in the last frame,
@@ -203,6 +205,7 @@ impl World {
             presses: Vec::new(),
             pressed: Vec::new(),
             pressing_normals: Vec::new(),
+            pressing_faces: Vec::new(),
             mesh_is_inner: vec![false; meshes.len()],
             mesh_layer_penetration: vec![0.0; meshes.len()],
             meshes,
@@ -302,6 +305,15 @@ impl World {
                 }
             })
             .collect();
+        self.pressing_faces = (0..self.meshes.len())
+            .map(|k| {
+                if self.pressing_normals[k].is_empty() {
+                    Vec::new()
+                } else {
+                    vec![Vec3A::Y; self.meshes[k].triangles.len()]
+                }
+            })
+            .collect();
     }
 
     /// Mesh `k`'s positions as drawn: the simulation's, except where the mesh lies under a
@@ -315,15 +327,13 @@ impl World {
 
     /// Draws the frame: every inner layer pressed behind the garments over it (see
     /// [`super::press`]), outside in, on copies of the positions. Call after anything sets
-    /// the positions (a step does). Returns the worst the press could not hide (metres), also
-    /// kept per garment in `mesh_layer_penetration`.
-    pub fn press(&mut self) -> f32 {
+    /// the positions (a step does).
+    pub fn press(&mut self) {
         for (shown, m) in self.pressed.iter_mut().zip(&self.meshes) {
             if !shown.is_empty() {
                 shown.copy_from_slice(&m.pos);
             }
         }
-        let mut worst = 0.0f32;
         let mut normals_of = u32::MAX;
         for p in &mut self.presses {
             let (i, o) = (p.inner as usize, p.outer as usize);
@@ -336,20 +346,23 @@ impl World {
                     Some(v) if !v.is_empty() => v,
                     _ => &m.pos,
                 };
-                let normals = &mut self.pressing_normals[o];
-                compute_normals(at, &m.triangles, normals);
-                super::mesh::weld_normals(&m.seams, normals);
+                super::press::drawn_normals(
+                    (at, &m.triangles, &m.seams),
+                    &mut self.pressing_normals[o],
+                    &mut self.pressing_faces[o],
+                );
             }
             let (shown, over) = pair(&mut self.pressed, i, o);
             let over: &[Vec3A] = if over.is_empty() { &m.pos } else { over };
-            let w = p.press(
+            p.press(
                 (shown, &self.meshes[i]),
-                (over, &self.pressing_normals[o], m),
+                (
+                    over,
+                    (&self.pressing_normals[o], &self.pressing_faces[o]),
+                    m,
+                ),
             );
-            self.mesh_layer_penetration[o] = self.mesh_layer_penetration[o].max(w);
-            worst = worst.max(w);
         }
-        worst
     }
 
     /// Whether a mesh's stability bound asks for more substeps than `max_substeps` allows.
@@ -493,12 +506,9 @@ impl World {
         stats.max_penetration_m = mesh_stats.max_penetration_m;
         stats.max_stretch_ratio = mesh_stats.max_stretch_ratio;
         let t_press = Instant::now();
-        let shown = self.press();
+        self.press();
         times.projection_ms += ms(t_press);
         stats.max_layer_penetration_m = mesh_stats.max_layer_penetration_m;
-        if self.diagnostics {
-            stats.max_layer_penetration_m = stats.max_layer_penetration_m.max(shown);
-        }
         if let Some(f) = &mut self.face {
             let t = Instant::now();
             f.sim.step();
