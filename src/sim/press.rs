@@ -34,8 +34,9 @@ pub const MAX_PRESS_M: f32 = 0.012;
 /// pressing it would dent what is seen.
 pub const FRONT_M: f32 = 0.008;
 
-/// Farthest (metres) a skin vertex may be from a garment's surface at rest, behind it, to be
-/// pressed by it: past that the garment hangs clear of the body there (a skirt's hem).
+/// Farthest (metres) a skin vertex may be from a garment's surface at rest, behind it or
+/// beside its edge, to be pressed by it: past that the garment hangs clear of the body
+/// there (a skirt's hem).
 pub const REACH_M: f32 = 0.08;
 
 /// How far (metres) behind a garment's triangle, measured off its first vertex's tangent
@@ -82,7 +83,8 @@ pub struct Press {
 }
 
 impl Press {
-    /// Binds the vertices of `inner` that lie behind `outer` at rest, within [`REACH_M`].
+    /// Binds the vertices of `inner` that lie behind `outer` at rest, or beside its edges,
+    /// within [`REACH_M`].
     pub fn build(
         (outer_index, outer): (u32, &ParticleMesh),
         (inner_index, inner): (u32, &ParticleMesh),
@@ -146,8 +148,11 @@ impl Press {
                 }
             }
             let (dist2, d, t) = best;
-            // Behind the garment, squarely (not past its edge), and not made through it.
-            if t != u32::MAX && d < 0.0 && d * d >= SQUARELY2 * dist2 && -d <= REACH_M {
+            // Behind the garment, or beside its edge, where the garment may come to cover it
+            // as it slides (trousers below the blouse's hem at rest were covered in the squat,
+            // and showed through it unpressed); not in front of it, outside it.
+            let in_front = d > 0.0 && d * d >= SQUARELY2 * dist2;
+            if t != u32::MAX && !in_front && dist2 <= REACH_M * REACH_M {
                 vertex.push(i as u32);
                 triangle.push(t);
                 span.push(
@@ -503,6 +508,29 @@ mod tests {
         // beside the garment, not under it.
         skin.pos[14] = Vec3A::new(0.045, 0.006, 0.0);
         assert_eq!(drawn(&mut press, &skin, &cloth), skin.pos);
+    }
+
+    #[test]
+    fn skin_beside_the_garment_is_pressed_once_the_garment_slides_over_it() {
+        let b = body();
+        // Skin 1.5 cm past the garment's edge at x = 3 cm, 5 mm under its level.
+        let skin = mesh("skin", &sheet(2, 2, 0.01, (0.04, -0.005, 0.0)), &b);
+        let mut cloth = mesh("cloth", &sheet(3, 3, 0.03, (-0.03, -0.03, 0.005)), &b);
+        let mut press = Press::build((1, &cloth), (0, &skin), &b.rest_ellipsoids());
+        assert_eq!(press.len(), 4, "bound beside the edge");
+        let mut skin = skin;
+        skin.pos[0].y = 0.006;
+        assert_eq!(
+            drawn(&mut press, &skin, &cloth),
+            skin.pos,
+            "beside it: not covered"
+        );
+        // The garment slides 3 cm over the skin, which comes 1 mm through it.
+        for p in &mut cloth.pos {
+            p.x += 0.03;
+        }
+        let shown = drawn(&mut press, &skin, &cloth);
+        assert!((shown[0].y - (0.005 - GAP_M)).abs() < 1e-6, "{}", shown[0]);
     }
 
     #[test]
