@@ -14,7 +14,7 @@ use glam::Vec3A;
 use super::mesh::unique_edges;
 use super::mesh::ParticleMesh;
 use super::params::Behaviour;
-use super::press::fan_surface;
+use super::press::{blended, nearest_on};
 use crate::geometry::EllipsoidFrame;
 
 /// Farthest (metres) an outer particle may be from an inner vertex at rest to be bound to
@@ -558,6 +558,29 @@ impl Backstop {
         }
         deepest
     }
+}
+
+/// Signed distance (metres, negative behind) of `p` from the surface of a mesh's triangles
+/// around vertex `j`, the normal there (the vertex normals blended at the nearest point) and
+/// the squared distance to that point.
+#[inline]
+fn fan_surface(
+    fans: &Adjacency,
+    (pos, normals, triangles): (&[Vec3A], &[Vec3A], &[[u32; 3]]),
+    j: usize,
+    p: Vec3A,
+) -> (f32, Vec3A, f32) {
+    let mut best = (f32::INFINITY, Vec3A::ZERO, normals[j]);
+    for &t in fans.of_vertex(j) {
+        let tri = triangles[t as usize];
+        let (q, w) = nearest_on(pos, tri, p);
+        let d2 = p.distance_squared(q);
+        if d2 < best.0 {
+            best = (d2, q, blended(normals, tri, w, normals[j]));
+        }
+    }
+    let (dist2, q, n) = best;
+    ((p - q).dot(n), n, dist2)
 }
 
 /// Whether inner vertex `j` is inside a part of the body other than its own that it was not

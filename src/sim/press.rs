@@ -342,6 +342,22 @@ fn neighbours_across(triangles: &[[u32; 3]], usable: &[bool]) -> Vec<[u32; 3]> {
     across
 }
 
+/// The point of triangle `tri` over `pos` nearest `p`, with its barycentric weights.
+#[inline]
+pub(crate) fn nearest_on(pos: &[Vec3A], tri: [u32; 3], p: Vec3A) -> (Vec3A, [f32; 3]) {
+    let [a, b, c] = tri.map(|v| v as usize);
+    let w = closest_on_triangle(p, pos[a], pos[b], pos[c]);
+    (pos[a] * w[0] + pos[b] * w[1] + pos[c] * w[2], w)
+}
+
+/// The vertex normals of triangle `tri` blended at barycentric weights `w`, normalised (or
+/// `fallback` where they cancel).
+#[inline]
+pub(crate) fn blended(normals: &[Vec3A], tri: [u32; 3], w: [f32; 3], fallback: Vec3A) -> Vec3A {
+    let [a, b, c] = tri.map(|v| v as usize);
+    (normals[a] * w[0] + normals[b] * w[1] + normals[c] * w[2]).normalize_or(fallback)
+}
+
 /// [`on_triangle`] with the barycentric weights of the nearest point.
 #[inline]
 fn on_triangle_weights(
@@ -349,10 +365,8 @@ fn on_triangle_weights(
     tri: [u32; 3],
     p: Vec3A,
 ) -> ((f32, Vec3A, f32), [f32; 3]) {
-    let [a, b, c] = tri.map(|v| v as usize);
-    let w = closest_on_triangle(p, pos[a], pos[b], pos[c]);
-    let q = pos[a] * w[0] + pos[b] * w[1] + pos[c] * w[2];
-    let n = (normals[a] * w[0] + normals[b] * w[1] + normals[c] * w[2]).normalize_or(normals[a]);
+    let (q, w) = nearest_on(pos, tri, p);
+    let n = blended(normals, tri, w, normals[tri[0] as usize]);
     (((p - q).dot(n), n, p.distance_squared(q)), w)
 }
 
@@ -361,31 +375,6 @@ fn on_triangle_weights(
 #[inline]
 fn on_triangle(surface: (&[Vec3A], &[Vec3A]), tri: [u32; 3], p: Vec3A) -> (f32, Vec3A, f32) {
     on_triangle_weights(surface, tri, p).0
-}
-
-/// Signed distance (metres, negative behind) of `p` from the surface of a mesh's triangles
-/// around vertex `j`, the normal there (the vertex normals blended at the nearest point) and
-/// the squared distance to that point.
-#[inline]
-pub(crate) fn fan_surface(
-    fans: &Adjacency,
-    (pos, normals, triangles): (&[Vec3A], &[Vec3A], &[[u32; 3]]),
-    j: usize,
-    p: Vec3A,
-) -> (f32, Vec3A, f32) {
-    let mut best = (f32::INFINITY, Vec3A::ZERO, normals[j]);
-    for &t in fans.of_vertex(j) {
-        let [a, b, c] = triangles[t as usize].map(|v| v as usize);
-        let w = closest_on_triangle(p, pos[a], pos[b], pos[c]);
-        let q = pos[a] * w[0] + pos[b] * w[1] + pos[c] * w[2];
-        let d2 = p.distance_squared(q);
-        if d2 < best.0 {
-            let n = normals[a] * w[0] + normals[b] * w[1] + normals[c] * w[2];
-            best = (d2, q, n.normalize_or(normals[j]));
-        }
-    }
-    let (dist2, q, n) = best;
-    ((p - q).dot(n), n, dist2)
 }
 
 #[cfg(test)]
