@@ -1021,57 +1021,82 @@ impl ParticleMesh {
             let m = 1.0 / self.inv_mass[i];
             // Forces on the particle alone (not relative to its neighbours): they act on the
             // modes where the whole mesh moves together, which spring damping cannot reach.
-            let mut k_own = 0.0;
-            let mut c_own = self.params.drag * m;
-            match self.behaviour[i] {
+            // A sticky particle's distance force and damping act along the body's normal and
+            // the hold's brake across it, so the two directions are bounded apart: summed, the
+            // brake's damping was counted against the normal mode it cannot reach (too loose a
+            // bound for forward Euler there) and added to the normal damping in the
+            // overshoot bound (a second substep for the skin that nothing needed).
+            let drag = self.params.drag * m;
+            let own: [(f32, f32); 2] = match self.behaviour[i] {
                 Behaviour::Sticky => {
-                    k_own += self.params.distance_stiffness + self.params.hold;
-                    c_own += self.params.distance_damping + 2.0 * (self.params.hold * m).sqrt();
+                    let hold = self.params.hold;
+                    [
+                        // The hold lifts along the normal too, but brakes only across it.
+                        (
+                            self.params.distance_stiffness + hold,
+                            drag + self.params.distance_damping,
+                        ),
+                        (hold, drag + 2.0 * (hold * m).sqrt()),
+                    ]
                 }
-                Behaviour::Free => {
-                    k_own += self.params.attract;
-                    c_own += self.params.wind_drag;
-                }
-                Behaviour::Geometric => {}
-            }
-            let k = k_sum[i] + k_own;
-            let c = c_sum[i] + c_own;
-            let hi = match integrator {
-                // Forward Euler on a mode with stiffness ω² and damping γ is stable when
-                // h < γ/ω² and h < 2/γ. Check the highest spring mode (Gershgorin: twice the
-                // particle's total) and the rigid mode (own forces only).
-                super::params::Integrator::ExplicitEuler => {
-                    let ratio = |c: f32, k: f32| if k > 0.0 { c / k } else { f32::INFINITY };
-                    let over = if c > 0.0 { m / c } else { f32::INFINITY };
-                    ratio(c, k).min(ratio(c_own, k_own)).min(over)
-                }
-                super::params::Integrator::SemiImplicitEuler => {
-                    let omega2 = 2.0 * k / m;
-                    // Stable is not yet good: on an undamped mode at h·ω near 2 the positions
-                    // overshoot the true motion 1/√(1 − h²ω²/4) times (2.3 at the margin below),
-                    // and with no spring damping to take that ringing out, the springs shake
-                    // the cloth through the layers (damping 0 in the squat: layers 16 mm
-                    // apart, stretch 1.48). Lightly damped particles take up to half the step,
-                    // where the overshoot is 12%.
-                    let zeta = if k_sum[i] > 0.0 {
-                        c_sum[i] / (2.0 * (k_sum[i] * m).sqrt())
-                    } else {
-                        1.0
-                    };
-                    let shrink = 0.5 + 0.5 * (zeta / LIGHT_DAMPING).min(1.0);
-                    let a = if omega2 > 0.0 {
-                        2.0 * shrink / omega2.sqrt()
-                    } else {
-                        f32::INFINITY
-                    };
-                    let b = if c > 0.0 { m / c } else { f32::INFINITY };
-                    a.min(b)
-                }
+                Behaviour::Free => [(self.params.attract, drag + self.params.wind_drag); 2],
+                Behaviour::Geometric => [(0.0, drag); 2],
             };
-            h = h.min(hi);
+            for (k_own, c_own) in own {
+                h = h.min(mode_substep(
+                    integrator,
+                    m,
+                    (k_sum[i], c_sum[i]),
+                    (k_own, c_own),
+                ));
+            }
         }
         // Safety margin for the bound's approximations.
         h * 0.9
+    }
+}
+
+/// The substep bound (seconds) of one direction of a particle of mass `m` (kg): its springs'
+/// total stiffness (N/m) and damping (N·s/m), and its own along that direction.
+fn mode_substep(
+    integrator: super::params::Integrator,
+    m: f32,
+    (k_springs, c_springs): (f32, f32),
+    (k_own, c_own): (f32, f32),
+) -> f32 {
+    let k = k_springs + k_own;
+    let c = c_springs + c_own;
+    match integrator {
+        // Forward Euler on a mode with stiffness ω² and damping γ is stable when
+        // h < γ/ω² and h < 2/γ. Check the highest spring mode (Gershgorin: twice the
+        // particle's total) and the rigid mode (own forces only).
+        super::params::Integrator::ExplicitEuler => {
+            let ratio = |c: f32, k: f32| if k > 0.0 { c / k } else { f32::INFINITY };
+            let over = if c > 0.0 { m / c } else { f32::INFINITY };
+            ratio(c, k).min(ratio(c_own, k_own)).min(over)
+        }
+        super::params::Integrator::SemiImplicitEuler => {
+            let omega2 = 2.0 * k / m;
+            // Stable is not yet good: on an undamped mode at h·ω near 2 the positions
+            // overshoot the true motion 1/√(1 − h²ω²/4) times (2.3 at the margin below),
+            // and with no spring damping to take that ringing out, the springs shake
+            // the cloth through the layers (damping 0 in the squat: layers 16 mm
+            // apart, stretch 1.48). Lightly damped particles take up to half the step,
+            // where the overshoot is 12%.
+            let zeta = if k_springs > 0.0 {
+                c_springs / (2.0 * (k_springs * m).sqrt())
+            } else {
+                1.0
+            };
+            let shrink = 0.5 + 0.5 * (zeta / LIGHT_DAMPING).min(1.0);
+            let a = if omega2 > 0.0 {
+                2.0 * shrink / omega2.sqrt()
+            } else {
+                f32::INFINITY
+            };
+            let b = if c > 0.0 { m / c } else { f32::INFINITY };
+            a.min(b)
+        }
     }
 }
 
