@@ -1020,6 +1020,13 @@ fn the_skirts_waistband_does_not_show_through_the_blouse_in_the_twirl() {
 /// `outer` (its normals blended at the nearest point). A triangle reaching out from under a
 /// hem is not covered; hands and feet, which nothing covers, are left out.
 fn shown_through(w: &World, inner: &str, outer: &str) -> (f32, usize) {
+    shown_within(w, (inner, outer), 0.0)
+}
+
+/// [`shown_through`], counting a point less than `margin` metres behind `outer` as through
+/// by what it lacks of the margin: within a millimetre, the depth buffer of a frame seen
+/// from a few metres away may show the inner layer.
+fn shown_within(w: &World, (inner, outer): (&str, &str), margin: f32) -> (f32, usize) {
     use drape::geometry::{closest_on_triangle, compute_normals};
     use glam::Vec3A;
     let index = |name: &str| w.meshes.iter().position(|m| m.name == name).unwrap();
@@ -1074,7 +1081,7 @@ fn shown_through(w: &World, inner: &str, outer: &str) -> (f32, usize) {
             if s < 3 && !covered {
                 break;
             }
-            heights[s] = if covered { h } else { 0.0 };
+            heights[s] = if covered { h + margin } else { 0.0 };
             if s == 6 {
                 let h = heights.iter().copied().fold(0.0f32, f32::max);
                 if h > worst.0 {
@@ -1107,6 +1114,35 @@ fn no_skin_shows_through_the_blouse_in_the_walk() {
         worst.0,
         0.0,
         "{} mm at frame {}, triangle {}",
+        worst.0 * 1e3,
+        worst.1,
+        worst.2
+    );
+}
+
+#[test]
+fn the_trousers_stay_behind_the_blouse_at_the_hip_crease_in_the_squat() {
+    // In the squat the trousers' triangles reach 11 cm across the hip crease, and with all
+    // three corners 2 cm behind the blouse, triangle 478 came within 0.3 mm of the blouse's
+    // fold into the crease at frame 61 (and showed in speckles, from frame 60). Pressed by
+    // the blouse's vertices over it, every covered point of the trousers is at least 1 mm
+    // behind the blouse.
+    let mut s = load("squat.ron");
+    let mut worst = (0.0f32, 0u32, usize::MAX);
+    for f in 1..=75 {
+        s.world.step();
+        if f < 40 {
+            continue;
+        }
+        let (h, k) = shown_within(&s.world, ("pants", "blouse"), 0.001);
+        if h > worst.0 {
+            worst = (h, f, k);
+        }
+    }
+    assert_eq!(
+        worst.0,
+        0.0,
+        "{} mm short of 1 mm behind at frame {}, triangle {}",
         worst.0 * 1e3,
         worst.1,
         worst.2

@@ -7,6 +7,10 @@
 //! blouse's particles came 2.1 mm through it in the walk, and showed. Soft tissue gives under
 //! a taut cloth, so once a frame is simulated each skin vertex under a garment is pressed
 //! [`GAP_M`] behind the garment's surface, as far as its part of the body leaves room.
+//! Where the inner layer's triangles are the coarser (trousers across the hip crease under
+//! the blouse), vertices alone do not keep them behind: the fringe press keeps the edges
+//! that leave from under a hem behind the garment, and the triangle press the inner
+//! triangle under each garment vertex.
 //!
 //! The press is the frame as drawn and exported, not the simulation: it moves a copy of
 //! the positions ([`super::World::shown`]), and the next step goes on from the positions
@@ -56,6 +60,17 @@ pub const CREASE_M: f32 = 0.004;
 /// surface over the vertex.
 const CREASE_COS: f32 = 0.85;
 
+/// States of an inner vertex in [`Press::covered`].
+const BESIDE: u8 = 0;
+const UNDER: u8 = 1;
+const IN_FRONT: u8 = 2;
+
+/// Shortfall of the gap (metres) the triangle press lets be: less is rounding.
+const SLACK_M: f32 = 1e-5;
+
+/// Least barycentric weight of a point still inside a triangle: less is rounding.
+const EDGE_W: f32 = -1e-4;
+
 /// Most triangles a binding walks over in a frame, each to the neighbour across the edge
 /// the nearest point lies on: the garment slides a centimetre or two over the skin in a
 /// frame at most.
@@ -80,6 +95,23 @@ pub struct Press {
     /// Per garment triangle, its neighbours across the edges opposite each of its corners
     /// (`u32::MAX` across an open edge or into a triangle never walked onto).
     across: Vec<[u32; 3]>,
+    /// The garment vertices bound to the inner mesh (those over it at rest), for the press
+    /// of the inner mesh's triangles (see [`Press::press_triangles`]).
+    over_vertex: Vec<u32>,
+    /// The inner triangle nearest each of `over_vertex`, updated as the layers slide.
+    under: Vec<u32>,
+    /// [`Press::across`] for the inner mesh's triangles.
+    inner_across: Vec<[u32; 3]>,
+    /// Per inner vertex, where the last [`Press::press`] found it: [`UNDER`] the garment
+    /// (only those are moved by the fringe and triangle presses, so what is seen beside or
+    /// in front of the garment is never dented), [`IN_FRONT`] of it, or beside it (also
+    /// when not bound, too far from the garment at rest).
+    covered: Vec<u8>,
+    /// Per bound vertex, where its neighbours along the inner mesh's edges start in
+    /// `ring` (one more than there are bound vertices), for [`Press::press_fringe`].
+    ring_start: Vec<u32>,
+    /// The neighbours of the bound vertices, in order.
+    ring: Vec<u32>,
 }
 
 impl Press {
@@ -164,6 +196,14 @@ impl Press {
                 );
             }
         }
+        let (over_vertex, under, inner_across) = bind_over(outer, inner, body);
+        let mut ring_start = Vec::with_capacity(vertex.len() + 1);
+        let mut ring = Vec::new();
+        for &i in &vertex {
+            ring_start.push(ring.len() as u32);
+            ring.extend_from_slice(inner_adjacency.of_vertex(i as usize));
+        }
+        ring_start.push(ring.len() as u32);
         Self {
             outer: outer_index,
             inner: inner_index,
@@ -171,6 +211,12 @@ impl Press {
             triangle,
             span,
             across,
+            over_vertex,
+            under,
+            inner_across,
+            covered: vec![BESIDE; inner.len()],
+            ring_start,
+            ring,
         }
     }
 
@@ -181,7 +227,7 @@ impl Press {
 
     /// Whether no vertex is bound.
     pub fn is_empty(&self) -> bool {
-        self.vertex.is_empty()
+        self.vertex.is_empty() && self.over_vertex.is_empty()
     }
 
     /// Presses every bound vertex of `inner` that is less than [`GAP_M`] behind the garment
@@ -196,6 +242,7 @@ impl Press {
         (over, (normals, faces), outer): (&[Vec3A], (&[Vec3A], &[Vec3A]), &ParticleMesh),
     ) {
         let surface = (over, normals);
+        self.covered.fill(BESIDE);
         for b in 0..self.vertex.len() {
             let i = self.vertex[b] as usize;
             // Hands and feet move with the skeleton alone, and nothing covers them.
@@ -208,37 +255,24 @@ impl Press {
             // Far behind the garment (a loose blouse off the belly): nothing to press, and
             // the binding catches up, several triangles a frame, when the garment comes near.
             if (p - over[a]).dot(normals[a]) < -NEAR_M {
+                // Hidden, and deep enough that pressing it deeper shows nothing.
+                self.covered[i] = UNDER;
                 continue;
             }
-            let mut near = on_triangle_weights(surface, outer.triangles[t], p);
-            for _ in 0..WALK {
-                // On an edge of the triangle (a weight of 0 on the corner opposite it), the
-                // triangle across that edge may be nearer.
-                let mut moved = false;
-                for k in 0..3 {
-                    let u = self.across[t][k];
-                    if near.1[k] > 0.0 || u == u32::MAX {
-                        continue;
-                    }
-                    let there = on_triangle_weights(surface, outer.triangles[u as usize], p);
-                    if there.0 .2 < near.0 .2 {
-                        near = there;
-                        t = u as usize;
-                        moved = true;
-                        break;
-                    }
-                }
-                if !moved {
-                    break;
-                }
-            }
+            let near;
+            (t, near) = self.walk(surface, outer, t, p);
             self.triangle[b] = t as u32;
             let (d, n, dist2) = near.0;
             // Off to the side of the nearest point, past the garment's edge: not covered;
             // well in front of it, not under it.
-            if d * d < SQUARELY2 * dist2 || d > FRONT_M {
+            if d * d < SQUARELY2 * dist2 {
                 continue;
             }
+            if d > FRONT_M {
+                self.covered[i] = IN_FRONT;
+                continue;
+            }
+            self.covered[i] = UNDER;
             // Far enough behind that no crease can ask for a press.
             if d < -(GAP_M + CREASE_M) {
                 continue;
@@ -279,6 +313,285 @@ impl Press {
             shown[i] = p - n * want.min(MAX_PRESS_M);
         }
     }
+}
+
+impl Press {
+    /// From garment triangle `t`, the nearest to `p` a few steps across edges away: that
+    /// triangle and what [`on_triangle_weights`] says of it.
+    #[inline]
+    fn walk(
+        &self,
+        surface: (&[Vec3A], &[Vec3A]),
+        outer: &ParticleMesh,
+        mut t: usize,
+        p: Vec3A,
+    ) -> (usize, Nearest) {
+        let mut near = on_triangle_weights(surface, outer.triangles[t], p);
+        for _ in 0..WALK {
+            // On an edge of the triangle (a weight of 0 on the corner opposite it), the
+            // triangle across that edge may be nearer.
+            let mut moved = false;
+            for k in 0..3 {
+                let u = self.across[t][k];
+                if near.1[k] > 0.0 || u == u32::MAX {
+                    continue;
+                }
+                let there = on_triangle_weights(surface, outer.triangles[u as usize], p);
+                if there.0 .2 < near.0 .2 {
+                    near = there;
+                    t = u as usize;
+                    moved = true;
+                    break;
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+        (t, near)
+    }
+
+    /// The fringe of the press, after [`Press::press`]: an inner edge from a covered vertex
+    /// to one beside the garment (past its hem) can come through the garment on
+    /// its way out, with each end on its own side (a trouser edge from the hip under the
+    /// blouse to the thigh raised in front of its hem, 2.4 mm through the blouse a quarter
+    /// of the way along, in the squat). Points a quarter, half and three quarters along
+    /// such an edge that lie under the garment are pressed [`GAP_M`] behind it by moving
+    /// the covered end, which is hidden, no deeper than [`MAX_PRESS_M`] in all.
+    pub fn press_fringe(
+        &mut self,
+        (shown, inner): (&mut [Vec3A], &ParticleMesh),
+        (over, normals, outer): (&[Vec3A], &[Vec3A], &ParticleMesh),
+    ) {
+        let surface = (over, normals);
+        for b in 0..self.vertex.len() {
+            let i = self.vertex[b] as usize;
+            if self.covered[i] != UNDER {
+                continue;
+            }
+            let (from, to) = (self.ring_start[b] as usize, self.ring_start[b + 1] as usize);
+            let tri = outer.triangles[self.triangle[b] as usize];
+            let (q, _) = nearest_on(over, tri, shown[i]);
+            let n_i = normals[tri[0] as usize];
+            for r in from..to {
+                let k = self.ring[r] as usize;
+                // An edge that stays behind the garment's plane at its covered end goes out
+                // under the hem, not through it.
+                if self.covered[k] != BESIDE || (shown[k] - q).dot(n_i) < -GAP_M {
+                    continue;
+                }
+                let mut t = self.triangle[b] as usize;
+                for s in [0.25f32, 0.5, 0.75] {
+                    let x = shown[i] + (shown[k] - shown[i]) * s;
+                    let (d, n, dist2);
+                    (t, ((d, n, dist2), _)) = self.walk(surface, outer, t, x);
+                    // Out from under the garment, or well behind it already.
+                    if d * d < SQUARELY2 * dist2 || d > FRONT_M || d <= SLACK_M - GAP_M {
+                        continue;
+                    }
+                    let at = shown[i] - n * ((d + GAP_M) / (1.0 - s));
+                    shown[i] = inner.pos[i] + (at - inner.pos[i]).clamp_length_max(MAX_PRESS_M);
+                }
+            }
+        }
+    }
+
+    /// The second half of the press, for what [`Press::press`] cannot see: an inner triangle
+    /// larger than the garment's folds, across a valley of the garment, with all three
+    /// corners behind the cloth and its middle in front of it (the trousers' 11 cm triangle
+    /// across the hip crease in the squat, its corners 21–25 mm behind the blouse, came
+    /// through the blouse's fold into the crease). Each garment vertex less than [`GAP_M`] in
+    /// front of the inner triangle nearest it (or behind it) presses that triangle back to
+    /// the gap, its corners moving along the triangle's normal by the least that does it
+    /// (each in proportion to its barycentric weight under the vertex), no more than
+    /// [`MAX_PRESS_M`]. Run after [`Press::press`], on the same drawn positions.
+    pub fn press_triangles(
+        &mut self,
+        (shown, inner): (&mut [Vec3A], &ParticleMesh),
+        (over, normals): (&[Vec3A], &[Vec3A]),
+    ) {
+        for b in 0..self.over_vertex.len() {
+            let j = self.over_vertex[b] as usize;
+            let (g, m) = (over[j], normals[j]);
+            // The gap is measured, and made, along the garment's normal, as the vertex press
+            // measures it: the two then agree where both see a vertex (the tip of a skin
+            // vertex pressed 2 mm behind the cloth is 2 mm behind, not the 1.9 mm across
+            // the slope of its triangles). The binding walks to the triangle that normal
+            // meets, across the edge it passes outside of.
+            let mut t = self.under[b] as usize;
+            // The triangle the garment's normal met last frame, most often; otherwise the
+            // nearest, walking across edges (the distance only falls, so the walk cannot go
+            // back and forth), then the one of it and its neighbours that normal meets.
+            let mut hit = ray_hit(shown, inner.triangles[t], (g, m));
+            if hit.is_none() {
+                let mut near = nearest_on(shown, inner.triangles[t], g);
+                let mut dist2 = g.distance_squared(near.0);
+                for _ in 0..WALK {
+                    let mut moved = false;
+                    for k in 0..3 {
+                        let u = self.inner_across[t][k];
+                        if near.1[k] > 0.0 || u == u32::MAX {
+                            continue;
+                        }
+                        let there = nearest_on(shown, inner.triangles[u as usize], g);
+                        let d2 = g.distance_squared(there.0);
+                        if d2 < dist2 {
+                            (near, dist2, t, moved) = (there, d2, u as usize, true);
+                            break;
+                        }
+                    }
+                    if !moved {
+                        break;
+                    }
+                }
+                let around = self.inner_across[t];
+                if let Some((u, h)) = std::iter::once(t as u32)
+                    .chain(around)
+                    .filter(|&u| u != u32::MAX)
+                    .find_map(|u| Some((u, ray_hit(shown, inner.triangles[u as usize], (g, m))?)))
+                {
+                    t = u as usize;
+                    hit = Some(h);
+                }
+            }
+            self.under[b] = t as u32;
+            let Some((tri, h, w)) = hit else {
+                continue;
+            };
+            // Deep behind: the vertex is not over this triangle but past some other part
+            // of the inner mesh (the far side of a thin limb).
+            if !(-NEAR_M..=GAP_M - SLACK_M).contains(&h) {
+                continue;
+            }
+            let movable = tri.map(|v| self.covered[v as usize] == UNDER);
+            // Mostly over corners out from under the garment (a skin vertex raised in front
+            // of it, or past its edge), the triangle is in front of the garment there, or
+            // beside it: what is seen, not what the garment hides.
+            let share: f32 = (0..3).filter(|&k| movable[k]).map(|k| w[k]).sum();
+            if share < 0.5 {
+                continue;
+            }
+            let norm: f32 = (0..3).filter(|&k| movable[k]).map(|k| w[k] * w[k]).sum();
+            let want = (GAP_M - h).min(MAX_PRESS_M);
+            for k in (0..3).filter(|&k| movable[k]) {
+                let v = tri[k] as usize;
+                // However many garment vertices press a corner, it goes no deeper in all.
+                let at = shown[v] - m * (want * w[k] / norm);
+                shown[v] = inner.pos[v] + (at - inner.pos[v]).clamp_length_max(MAX_PRESS_M);
+            }
+        }
+    }
+}
+
+/// Binds each garment vertex of `outer` to the triangle of `inner` nearest it at rest,
+/// within [`REACH_M`]: (the vertices, their triangles, the inner triangles' neighbours).
+/// Triangles facing into the body are left out, as for the garment's own.
+fn bind_over(
+    outer: &ParticleMesh,
+    inner: &ParticleMesh,
+    body: &[Ellipsoid],
+) -> (Vec<u32>, Vec<u32>, Vec<[u32; 3]>) {
+    let facing_out: Vec<bool> = inner
+        .triangles
+        .iter()
+        .map(|&t| {
+            let [a, b, c] = t.map(|v| v as usize);
+            let centre = (inner.rest[a] + inner.rest[b] + inner.rest[c]) / 3.0;
+            body.get(inner.parent[a] as usize)
+                .is_none_or(|e| face_normal(&inner.rest, t).dot(e.normal(centre)) >= 0.2)
+        })
+        .collect();
+    let across = neighbours_across(&inner.triangles, &facing_out);
+    let fans = Adjacency::fans(inner.len(), &inner.triangles);
+    let adjacency = Adjacency::of(inner.len(), &inner.triangles);
+    let surface: Vec<Vec3A> = inner
+        .rest
+        .iter()
+        .enumerate()
+        .map(|(j, &p)| {
+            if inner.is_buried[j] {
+                Vec3A::splat(f32::INFINITY)
+            } else {
+                p
+            }
+        })
+        .collect();
+    let grid = Grid::new(&surface, REACH_M);
+    let (mut vertex, mut under) = (Vec::new(), Vec::new());
+    for (i, &p) in outer.rest.iter().enumerate() {
+        if outer.is_buried[i] {
+            continue;
+        }
+        let Some(j) = grid.nearest(&surface, p, REACH_M) else {
+            continue;
+        };
+        let mut best = (f32::INFINITY, u32::MAX);
+        let ring = std::iter::once(j).chain(adjacency.of_vertex(j as usize).iter().copied());
+        for v in ring {
+            for &t in fans.of_vertex(v as usize) {
+                if !facing_out[t as usize] {
+                    continue;
+                }
+                let (q, _) = nearest_on(&inner.rest, inner.triangles[t as usize], p);
+                let d2 = p.distance_squared(q);
+                if d2 < best.0 {
+                    best = (d2, t);
+                }
+            }
+        }
+        if best.1 != u32::MAX && best.0 <= REACH_M * REACH_M {
+            vertex.push(i as u32);
+            under.push(best.1);
+        }
+    }
+    (vertex, under, across)
+}
+
+/// Where the garment's normal `m` at its vertex `g` meets triangle `tri` over `pos`: the
+/// triangle, the distance along `m` (negative behind) and the barycentric weights there;
+/// `None` when it passes outside the triangle, or the triangle is turned more than 60° from
+/// the garment (the layers are not one over the other there: a fold of the garment turned
+/// across the body).
+#[inline]
+fn ray_hit(
+    pos: &[Vec3A],
+    tri: [u32; 3],
+    (g, m): (Vec3A, Vec3A),
+) -> Option<([u32; 3], f32, [f32; 3])> {
+    let [pa, pb, pc] = tri.map(|v| pos[v as usize]);
+    let n = (pb - pa).cross(pc - pa).normalize_or_zero();
+    let facing = m.dot(n);
+    if facing < 0.5 {
+        return None;
+    }
+    let h = (g - pa).dot(n) / facing;
+    let w = barycentric(g - m * h, (pa, pb, pc));
+    w.iter()
+        .all(|&x| x >= EDGE_W)
+        .then(|| (tri, h, w.map(|x| x.max(0.0))))
+}
+
+/// Barycentric weights of `p`, on the plane of the triangle `a b c`, negative outside it
+/// (all 0 where the triangle is degenerate).
+#[inline]
+fn barycentric(p: Vec3A, (a, b, c): (Vec3A, Vec3A, Vec3A)) -> [f32; 3] {
+    let (e0, e1, e2) = (b - a, c - a, p - a);
+    let (d00, d01, d11) = (e0.dot(e0), e0.dot(e1), e1.dot(e1));
+    let (d20, d21) = (e2.dot(e0), e2.dot(e1));
+    let det = d00 * d11 - d01 * d01;
+    if det <= 1e-18 {
+        return [0.0; 3];
+    }
+    let v = (d11 * d20 - d01 * d21) / det;
+    let w = (d00 * d21 - d01 * d20) / det;
+    [1.0 - v - w, v, w]
+}
+
+/// Unit normal of triangle `tri` over `pos` (zero where it is degenerate).
+#[inline]
+fn face_normal(pos: &[Vec3A], tri: [u32; 3]) -> Vec3A {
+    let [a, b, c] = tri.map(|v| v as usize);
+    (pos[b] - pos[a]).cross(pos[c] - pos[a]).normalize_or_zero()
 }
 
 /// The normals of a garment's drawn positions `pos` for [`Press::press`]: area-weighted
@@ -358,13 +671,13 @@ pub(crate) fn blended(normals: &[Vec3A], tri: [u32; 3], w: [f32; 3], fallback: V
     (normals[a] * w[0] + normals[b] * w[1] + normals[c] * w[2]).normalize_or(fallback)
 }
 
+/// What [`on_triangle_weights`] finds: (signed distance, normal, squared distance) and the
+/// barycentric weights of the nearest point.
+type Nearest = ((f32, Vec3A, f32), [f32; 3]);
+
 /// [`on_triangle`] with the barycentric weights of the nearest point.
 #[inline]
-fn on_triangle_weights(
-    (pos, normals): (&[Vec3A], &[Vec3A]),
-    tri: [u32; 3],
-    p: Vec3A,
-) -> ((f32, Vec3A, f32), [f32; 3]) {
+fn on_triangle_weights((pos, normals): (&[Vec3A], &[Vec3A]), tri: [u32; 3], p: Vec3A) -> Nearest {
     let (q, w) = nearest_on(pos, tri, p);
     let n = blended(normals, tri, w, normals[tri[0] as usize]);
     (((p - q).dot(n), n, p.distance_squared(q)), w)
@@ -465,6 +778,8 @@ mod tests {
             &mut faces,
         );
         press.press((&mut shown, skin), (&cloth.pos, (&normals, &faces), cloth));
+        press.press_fringe((&mut shown, skin), (&cloth.pos, &normals, cloth));
+        press.press_triangles((&mut shown, skin), (&cloth.pos, &normals));
         shown
     }
 
@@ -494,7 +809,8 @@ mod tests {
     fn skin_past_the_garments_edge_is_not_pressed() {
         let (mut skin, cloth, mut press) = pair();
         // A bound vertex carried 1.5 cm past the garment's edge at x = 3 cm, level with it:
-        // beside the garment, not under it.
+        // beside the garment, not under it. The skin rising to it passes 1.6 mm under the
+        // garment's edge, mostly over that vertex: what is seen beside the garment.
         skin.pos[14] = Vec3A::new(0.045, 0.006, 0.0);
         assert_eq!(drawn(&mut press, &skin, &cloth), skin.pos);
     }
@@ -583,6 +899,95 @@ mod tests {
                 "edge {a}-{c}: {mid} over {}",
                 valley(mid.x)
             );
+        }
+    }
+
+    #[test]
+    fn a_large_skin_triangle_across_a_valley_of_the_garment_is_pressed_behind_it() {
+        let b = body();
+        // Skin: two triangles 10 cm across, at y = 0.
+        let skin = mesh("skin", &sheet(2, 2, 0.1, (-0.05, -0.05, 0.0)), &b);
+        // Garment: 1 cm cells 5 mm over it, creased into a valley along x = 2 cm whose floor
+        // is 3 mm behind the skin; every skin corner is 5 mm behind the cloth.
+        let mut cloth = mesh("cloth", &sheet(11, 11, 0.01, (-0.05, -0.05, 0.005)), &b);
+        let mut press = Press::build((1, &cloth), (0, &skin), &b.rest_ellipsoids());
+        assert_eq!(press.over_vertex.len(), 121);
+        for p in &mut cloth.pos {
+            p.y = 0.005 - 0.008 * (1.0 - (p.x - 0.02).abs() / 0.02).max(0.0);
+        }
+        // What the skin's drawn surface leaves in front of each garment vertex over it.
+        let clearance = |shown: &[Vec3A]| {
+            cloth
+                .pos
+                .iter()
+                .map(|&g| {
+                    let t = if g.x + g.z <= 0.0 {
+                        [0, 2, 1]
+                    } else {
+                        [1, 2, 3]
+                    };
+                    let (q, _) = nearest_on(shown, t, g);
+                    (g - q).dot(face_normal(shown, t))
+                })
+                .fold(f32::INFINITY, f32::min)
+        };
+        assert!((clearance(&skin.pos) + 0.003).abs() < 1e-6);
+        // The vertex press alone leaves every corner where it is: each is 5 mm behind.
+        let mut shown = skin.pos.clone();
+        let mut normals = vec![Vec3A::ZERO; cloth.len()];
+        let mut faces = vec![Vec3A::ZERO; cloth.triangles.len()];
+        drawn_normals(
+            (&cloth.pos, &cloth.triangles, &cloth.seams),
+            &mut normals,
+            &mut faces,
+        );
+        press.press(
+            (&mut shown, &skin),
+            (&cloth.pos, (&normals, &faces), &cloth),
+        );
+        assert_eq!(shown, skin.pos);
+        // With the triangles pressed, the valley's floor is the gap in front of the skin.
+        press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
+        let c = clearance(&shown);
+        assert!((GAP_M - 2e-4..=GAP_M + 1e-6).contains(&c), "{c}");
+        // Each corner went back, along the cloth's normals over it (which lean by up to
+        // 22° on the valley's sides), and no deeper than the press's limit.
+        for (p, q) in shown.iter().zip(&skin.pos) {
+            let by = *q - *p;
+            assert!(by.length() <= MAX_PRESS_M + 1e-6, "{p} from {q}");
+            assert!(by.y >= 0.92 * by.length(), "{p} from {q}");
+        }
+        // Lifted 2 cm clear of the skin, the garment presses nothing.
+        for p in &mut cloth.pos {
+            p.y += 0.02;
+        }
+        let mut shown = skin.pos.clone();
+        press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
+        assert_eq!(shown, skin.pos);
+    }
+
+    #[test]
+    fn skin_rising_past_the_garments_edge_is_pressed_behind_it_on_its_way_out() {
+        let b = body();
+        // Skin: two triangles 6 cm across, from under the garment (x = 0) to 3 cm past its
+        // edge at x = 3 cm, where it rises 12 mm (7 mm in front of the garment's plane).
+        let mut skin = mesh("skin", &sheet(2, 2, 0.06, (0.0, -0.03, 0.0)), &b);
+        let cloth = mesh("cloth", &sheet(3, 3, 0.03, (-0.03, -0.03, 0.005)), &b);
+        let mut press = Press::build((1, &cloth), (0, &skin), &b.rest_ellipsoids());
+        for v in [1, 3] {
+            skin.pos[v].y = 0.012;
+        }
+        // Under the garment's edge, half way out, the skin is 1 mm in front of it.
+        assert!(((skin.pos[0].y + skin.pos[1].y) / 2.0 - 0.006).abs() < 1e-7);
+        let shown = drawn(&mut press, &skin, &cloth);
+        // The vertices under the garment go back until the skin under its edge is the gap
+        // behind it: -6 mm, since the edge is half way out; those past it stay.
+        for v in [0, 2] {
+            let expected = Vec3A::new(skin.pos[v].x, -0.006, skin.pos[v].z);
+            assert!((shown[v] - expected).length() < 1e-6, "{v}: {}", shown[v]);
+        }
+        for v in [1, 3] {
+            assert_eq!(shown[v], skin.pos[v]);
         }
     }
 }

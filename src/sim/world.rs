@@ -362,6 +362,11 @@ impl World {
                     m,
                 ),
             );
+            p.press_fringe(
+                (shown, &self.meshes[i]),
+                (over, &self.pressing_normals[o], m),
+            );
+            p.press_triangles((shown, &self.meshes[i]), (over, &self.pressing_normals[o]));
         }
     }
 
