@@ -370,6 +370,13 @@ impl Press {
                 continue;
             }
             let (from, to) = (self.ring_start[b] as usize, self.ring_start[b + 1] as usize);
+            // Most vertices under the garment have none of their neighbours beside it.
+            if self.ring[from..to]
+                .iter()
+                .all(|&k| self.covered[k as usize] != BESIDE)
+            {
+                continue;
+            }
             let tri = outer.triangles[self.triangle[b] as usize];
             let (q, _) = nearest_on(over, tri, shown[i]);
             let n_i = normals[tri[0] as usize];
