@@ -125,36 +125,16 @@ impl Press {
         let mut normals = vec![Vec3A::ZERO; outer.len()];
         crate::geometry::compute_normals(&outer.rest, &outer.triangles, &mut normals);
         crate::sim::mesh::weld_normals(&outer.seams, &mut normals);
-        // Triangles whose normal faces into the body (the inside of a garment folded or
-        // wound the other way, where two of its tubes meet) say nothing about what they
-        // cover; a binding neither starts nor walks on them.
-        let facing_out: Vec<bool> = outer
-            .triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|v| v as usize);
-                let centre = (outer.rest[a] + outer.rest[b] + outer.rest[c]) / 3.0;
-                let n = normals[a] + normals[b] + normals[c];
-                body.get(outer.parent[a] as usize)
-                    .is_none_or(|e| n.normalize_or_zero().dot(e.normal(centre)) >= 0.2)
-            })
-            .collect();
-        let across = neighbours_across(&outer.triangles, &facing_out);
-        let fans = Adjacency::fans(outer.len(), &outer.triangles);
-        let adjacency = Adjacency::of(outer.len(), &outer.triangles);
-        let surface: Vec<Vec3A> = outer
-            .rest
-            .iter()
-            .enumerate()
-            .map(|(j, &p)| {
-                if outer.is_buried[j] {
-                    Vec3A::splat(f32::INFINITY)
-                } else {
-                    p
-                }
-            })
-            .collect();
-        let grid = Grid::new(&surface, REACH_M);
+        let Lookup {
+            facing_out,
+            across,
+            fans,
+            adjacency,
+            surface,
+            grid,
+        } = Lookup::of(outer, body, |[a, b, c]| {
+            (normals[a as usize] + normals[b as usize] + normals[c as usize]).normalize_or_zero()
+        });
         let inner_adjacency = Adjacency::of(inner.len(), &inner.triangles);
         let (mut vertex, mut triangle, mut span) = (Vec::new(), Vec::new(), Vec::new());
         for (i, &p) in inner.rest.iter().enumerate() {
@@ -490,6 +470,59 @@ impl Press {
     }
 }
 
+/// What a binding at rest looks a mesh up by: which of its triangles face out of the body,
+/// their neighbours across edges, each vertex's triangles and neighbours, and a grid over
+/// its vertices at rest (buried ones at infinity, so never nearest).
+struct Lookup {
+    facing_out: Vec<bool>,
+    across: Vec<[u32; 3]>,
+    fans: Adjacency,
+    adjacency: Adjacency,
+    surface: Vec<Vec3A>,
+    grid: Grid,
+}
+
+impl Lookup {
+    /// The lookup of `mesh` at rest, over `body`, with `normal` the outward unit normal it
+    /// gives a triangle. Triangles whose normal faces into the body (the inside of a garment
+    /// folded or wound the other way, where two of its tubes meet) say nothing about what
+    /// they cover; a binding neither starts nor walks on them.
+    fn of(mesh: &ParticleMesh, body: &[Ellipsoid], normal: impl Fn([u32; 3]) -> Vec3A) -> Self {
+        let facing_out: Vec<bool> = mesh
+            .triangles
+            .iter()
+            .map(|&t| {
+                let [a, b, c] = t.map(|v| v as usize);
+                let centre = (mesh.rest[a] + mesh.rest[b] + mesh.rest[c]) / 3.0;
+                body.get(mesh.parent[a] as usize)
+                    .is_none_or(|e| normal(t).dot(e.normal(centre)) >= 0.2)
+            })
+            .collect();
+        let across = neighbours_across(&mesh.triangles, &facing_out);
+        let surface: Vec<Vec3A> = mesh
+            .rest
+            .iter()
+            .zip(&mesh.is_buried)
+            .map(|(&p, &buried)| {
+                if buried {
+                    Vec3A::splat(f32::INFINITY)
+                } else {
+                    p
+                }
+            })
+            .collect();
+        let grid = Grid::new(&surface, REACH_M);
+        Self {
+            facing_out,
+            across,
+            fans: Adjacency::fans(mesh.len(), &mesh.triangles),
+            adjacency: Adjacency::of(mesh.len(), &mesh.triangles),
+            surface,
+            grid,
+        }
+    }
+}
+
 /// Binds each garment vertex of `outer` to the triangle of `inner` nearest it at rest,
 /// within [`REACH_M`]: (the vertices, their triangles, the inner triangles' neighbours).
 /// Triangles facing into the body are left out, as for the garment's own.
@@ -498,32 +531,14 @@ fn bind_over(
     inner: &ParticleMesh,
     body: &[Ellipsoid],
 ) -> (Vec<u32>, Vec<u32>, Vec<[u32; 3]>) {
-    let facing_out: Vec<bool> = inner
-        .triangles
-        .iter()
-        .map(|&t| {
-            let [a, b, c] = t.map(|v| v as usize);
-            let centre = (inner.rest[a] + inner.rest[b] + inner.rest[c]) / 3.0;
-            body.get(inner.parent[a] as usize)
-                .is_none_or(|e| face_normal(&inner.rest, t).dot(e.normal(centre)) >= 0.2)
-        })
-        .collect();
-    let across = neighbours_across(&inner.triangles, &facing_out);
-    let fans = Adjacency::fans(inner.len(), &inner.triangles);
-    let adjacency = Adjacency::of(inner.len(), &inner.triangles);
-    let surface: Vec<Vec3A> = inner
-        .rest
-        .iter()
-        .enumerate()
-        .map(|(j, &p)| {
-            if inner.is_buried[j] {
-                Vec3A::splat(f32::INFINITY)
-            } else {
-                p
-            }
-        })
-        .collect();
-    let grid = Grid::new(&surface, REACH_M);
+    let Lookup {
+        facing_out,
+        across,
+        fans,
+        adjacency,
+        surface,
+        grid,
+    } = Lookup::of(inner, body, |t| face_normal(&inner.rest, t));
     let (mut vertex, mut under) = (Vec::new(), Vec::new());
     for (i, &p) in outer.rest.iter().enumerate() {
         if outer.is_buried[i] {
