@@ -303,32 +303,13 @@ impl Press {
         &self,
         surface: (&[Vec3A], &[Vec3A]),
         outer: &ParticleMesh,
-        mut t: usize,
+        t: usize,
         p: Vec3A,
     ) -> (usize, Nearest) {
-        let mut near = on_triangle_weights(surface, outer.triangles[t], p);
-        for _ in 0..WALK {
-            // On an edge of the triangle (a weight of 0 on the corner opposite it), the
-            // triangle across that edge may be nearer.
-            let mut moved = false;
-            for k in 0..3 {
-                let u = self.across[t][k];
-                if near.1[k] > 0.0 || u == u32::MAX {
-                    continue;
-                }
-                let there = on_triangle_weights(surface, outer.triangles[u as usize], p);
-                if there.0 .2 < near.0 .2 {
-                    near = there;
-                    t = u as usize;
-                    moved = true;
-                    break;
-                }
-            }
-            if !moved {
-                break;
-            }
-        }
-        (t, near)
+        walk_across(&self.across, t, |u| {
+            let near = on_triangle_weights(surface, outer.triangles[u], p);
+            (near.0 .2, near.1, near)
+        })
     }
 
     /// The fringe of the press, after [`Press::press`]: an inner edge from a covered vertex
@@ -403,34 +384,17 @@ impl Press {
             // The gap is measured, and made, along the garment's normal, as the vertex press
             // measures it: the two then agree where both see a vertex (the tip of a skin
             // vertex pressed 2 mm behind the cloth is 2 mm behind, not the 1.9 mm across
-            // the slope of its triangles). The binding walks to the triangle that normal
-            // meets, across the edge it passes outside of.
+            // the slope of its triangles).
             let mut t = self.under[b] as usize;
             // The triangle the garment's normal met last frame, most often; otherwise the
-            // nearest, walking across edges (the distance only falls, so the walk cannot go
-            // back and forth), then the one of it and its neighbours that normal meets.
+            // nearest, walking across edges, then the one of it and its neighbours that
+            // normal meets.
             let mut hit = ray_hit(shown, inner.triangles[t], (g, m));
             if hit.is_none() {
-                let mut near = nearest_on(shown, inner.triangles[t], g);
-                let mut dist2 = g.distance_squared(near.0);
-                for _ in 0..WALK {
-                    let mut moved = false;
-                    for k in 0..3 {
-                        let u = self.inner_across[t][k];
-                        if near.1[k] > 0.0 || u == u32::MAX {
-                            continue;
-                        }
-                        let there = nearest_on(shown, inner.triangles[u as usize], g);
-                        let d2 = g.distance_squared(there.0);
-                        if d2 < dist2 {
-                            (near, dist2, t, moved) = (there, d2, u as usize, true);
-                            break;
-                        }
-                    }
-                    if !moved {
-                        break;
-                    }
-                }
+                (t, _) = walk_across(&self.inner_across, t, |u| {
+                    let (q, w) = nearest_on(shown, inner.triangles[u], g);
+                    (g.distance_squared(q), w, ())
+                });
                 let around = self.inner_across[t];
                 if let Some((u, h)) = std::iter::once(t as u32)
                     .chain(around)
@@ -691,6 +655,36 @@ pub(crate) fn nearest_on(pos: &[Vec3A], tri: [u32; 3], p: Vec3A) -> (Vec3A, [f32
 pub(crate) fn blended(normals: &[Vec3A], tri: [u32; 3], w: [f32; 3], fallback: Vec3A) -> Vec3A {
     let [a, b, c] = tri.map(|v| v as usize);
     (normals[a] * w[0] + normals[b] * w[1] + normals[c] * w[2]).normalize_or(fallback)
+}
+
+/// From triangle `t`, at most [`WALK`] steps across edges to a triangle nearer the point
+/// being looked up, stepping across an edge the nearest point lies on (a weight of 0 on the
+/// corner opposite it) when the triangle there is nearer. `look(u)` is triangle `u`'s
+/// squared distance, the barycentric weights of its nearest point and what the caller keeps
+/// of it; `across` is [`Press::across`] or its like. The distance only falls, so the walk
+/// cannot go back and forth. Returns the triangle it stops on and what `look` said of it.
+#[inline]
+fn walk_across<T>(
+    across: &[[u32; 3]],
+    mut t: usize,
+    look: impl Fn(usize) -> (f32, [f32; 3], T),
+) -> (usize, T) {
+    let mut near = look(t);
+    for _ in 0..WALK {
+        let next = (0..3).find_map(|k| {
+            let u = across[t][k];
+            if near.1[k] > 0.0 || u == u32::MAX {
+                return None;
+            }
+            let there = look(u as usize);
+            (there.0 < near.0).then_some((u as usize, there))
+        });
+        let Some((u, there)) = next else {
+            break;
+        };
+        (t, near) = (u, there);
+    }
+    (t, near.2)
 }
 
 /// What [`on_triangle_weights`] finds: (signed distance, normal, squared distance) and the
