@@ -1121,32 +1121,42 @@ fn no_skin_shows_through_the_blouse_in_the_walk() {
 }
 
 #[test]
-fn the_trousers_stay_behind_the_blouse_at_the_hip_crease_in_the_squat() {
+fn the_trousers_and_the_skin_stay_behind_the_blouse_in_the_squat() {
     // In the squat the trousers' triangles reach 11 cm across the hip crease, and with all
     // three corners 2 cm behind the blouse, triangle 478 came within 0.3 mm of the blouse's
     // fold into the crease at frame 61 (and showed in speckles, from frame 60). Pressed by
     // the blouse's vertices over it, every covered point of the trousers is at least 1 mm
-    // behind the blouse.
+    // behind the blouse. At the right shoulder a skin edge came 0.56 mm through a fold of
+    // the blouse at its middle, its ends behind (frames 68 and 69); pressed by points along
+    // the blouse's edges too, the skin is at least 0.5 mm behind.
+    // The skin's triangles are the smaller, and the press keeps their corners, not their
+    // middles, 2 mm behind.
+    const LAYERS: [(&str, f32); 2] = [("pants", 0.001), ("skin", 0.0005)];
     let mut s = load("squat.ron");
-    let mut worst = (0.0f32, 0u32, usize::MAX);
+    let mut worst = [(0.0f32, 0u32, usize::MAX); 2];
     for f in 1..=75 {
         s.world.step();
         if f < 40 {
             continue;
         }
-        let (h, k) = shown_within(&s.world, ("pants", "blouse"), 0.001);
-        if h > worst.0 {
-            worst = (h, f, k);
+        for (w, (inner, margin)) in worst.iter_mut().zip(LAYERS) {
+            let (h, k) = shown_within(&s.world, (inner, "blouse"), margin);
+            if h > w.0 {
+                *w = (h, f, k);
+            }
         }
     }
-    assert_eq!(
-        worst.0,
-        0.0,
-        "{} mm short of 1 mm behind at frame {}, triangle {}",
-        worst.0 * 1e3,
-        worst.1,
-        worst.2
-    );
+    for (w, (inner, margin)) in worst.iter().zip(LAYERS) {
+        assert_eq!(
+            w.0,
+            0.0,
+            "{inner}: {} mm short of {} mm behind at frame {}, triangle {}",
+            w.0 * 1e3,
+            margin * 1e3,
+            w.1,
+            w.2
+        );
+    }
 }
 
 #[test]

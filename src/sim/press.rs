@@ -71,6 +71,12 @@ const SLACK_M: f32 = 1e-5;
 /// Least barycentric weight of a point still inside a triangle: less is rounding.
 const EDGE_W: f32 = -1e-4;
 
+/// Farthest (metres) in front of the inner mesh both ends of a garment edge may be for
+/// points along it to press the inner triangles under them (see [`Press::press_triangles`]):
+/// the most a straight edge between them comes nearer a curved inner surface than its
+/// ends, a 4 cm edge over a 3 cm limb sagging 6.7 mm.
+const SAG_M: f32 = 0.008;
+
 /// Most triangles a binding walks over in a frame, each to the neighbour across the edge
 /// the nearest point lies on: the garment slides a centimetre or two over the skin in a
 /// frame at most.
@@ -102,6 +108,11 @@ pub struct Press {
     under: Vec<u32>,
     /// [`Press::across`] for the inner mesh's triangles.
     inner_across: Vec<[u32; 3]>,
+    /// The garment's edges between two of `over_vertex`, as pairs of indices into it.
+    over_edges: Vec<[u32; 2]>,
+    /// Height (metres) of each of `over_vertex` over its inner triangle along its normal
+    /// in the last press, infinite where its normal met none.
+    over_height: Vec<f32>,
     /// Per inner vertex, where the last [`Press::press`] found it: [`UNDER`] the garment
     /// (only those are moved by the fringe and triangle presses, so what is seen beside or
     /// in front of the garment is never dented), [`IN_FRONT`] of it, or beside it (also
@@ -177,6 +188,8 @@ impl Press {
             }
         }
         let (over_vertex, under, inner_across) = bind_over(outer, inner, body);
+        let over_edges = edges_between(&outer.triangles, &over_vertex, outer.len());
+        let over_height = vec![f32::INFINITY; over_vertex.len()];
         let mut ring_start = Vec::with_capacity(vertex.len() + 1);
         let mut ring = Vec::new();
         for &i in &vertex {
@@ -194,6 +207,8 @@ impl Press {
             over_vertex,
             under,
             inner_across,
+            over_edges,
+            over_height,
             covered: vec![BESIDE; inner.len()],
             ring_start,
             ring,
@@ -372,7 +387,13 @@ impl Press {
     /// front of the inner triangle nearest it (or behind it) presses that triangle back to
     /// the gap, its corners moving along the triangle's normal by the least that does it
     /// (each in proportion to its barycentric weight under the vertex), no more than
-    /// [`MAX_PRESS_M`]. Run after [`Press::press`], on the same drawn positions.
+    /// [`MAX_PRESS_M`]. So do points a quarter, half and three quarters along each garment
+    /// edge whose ends are both within [`SAG_M`] of the inner mesh: a straight edge over a
+    /// curved inner surface comes nearest it between its ends, and an inner ridge crossing
+    /// it there can come through with every vertex of both meshes on its own side (a skin
+    /// edge across the shoulder, 0.56 mm through a blouse fold at its middle, corners
+    /// 1.9–7.1 mm behind, in the squat). Run after [`Press::press`], on the same drawn
+    /// positions.
     pub fn press_triangles(
         &mut self,
         (shown, inner): (&mut [Vec3A], &ParticleMesh),
@@ -380,57 +401,85 @@ impl Press {
     ) {
         for b in 0..self.over_vertex.len() {
             let j = self.over_vertex[b] as usize;
-            let (g, m) = (over[j], normals[j]);
-            // The gap is measured, and made, along the garment's normal, as the vertex press
-            // measures it: the two then agree where both see a vertex (the tip of a skin
-            // vertex pressed 2 mm behind the cloth is 2 mm behind, not the 1.9 mm across
-            // the slope of its triangles).
-            let mut t = self.under[b] as usize;
-            // The triangle the garment's normal met last frame, most often; otherwise the
-            // nearest, walking across edges, then the one of it and its neighbours that
-            // normal meets.
-            let mut hit = ray_hit(shown, inner.triangles[t], (g, m));
-            if hit.is_none() {
-                (t, _) = walk_across(&self.inner_across, t, |u| {
-                    let (q, w) = nearest_on(shown, inner.triangles[u], g);
-                    (g.distance_squared(q), w, ())
-                });
-                let around = self.inner_across[t];
-                if let Some((u, h)) = std::iter::once(t as u32)
-                    .chain(around)
-                    .filter(|&u| u != u32::MAX)
-                    .find_map(|u| Some((u, ray_hit(shown, inner.triangles[u as usize], (g, m))?)))
-                {
-                    t = u as usize;
-                    hit = Some(h);
-                }
-            }
-            self.under[b] = t as u32;
-            let Some((tri, h, w)) = hit else {
-                continue;
-            };
-            // Deep behind: the vertex is not over this triangle but past some other part
-            // of the inner mesh (the far side of a thin limb).
-            if !(-NEAR_M..=GAP_M - SLACK_M).contains(&h) {
+            let (t, h) = self.press_under((shown, inner), (over[j], normals[j]), self.under[b]);
+            self.under[b] = t;
+            self.over_height[b] = h;
+        }
+        for e in 0..self.over_edges.len() {
+            let [b0, b1] = self.over_edges[e].map(|b| b as usize);
+            let near = |h: f32| (-NEAR_M..=SAG_M).contains(&h);
+            if !near(self.over_height[b0]) || !near(self.over_height[b1]) {
                 continue;
             }
-            let movable = tri.map(|v| self.covered[v as usize] == UNDER);
-            // Mostly over corners out from under the garment (a skin vertex raised in front
-            // of it, or past its edge), the triangle is in front of the garment there, or
-            // beside it: what is seen, not what the garment hides.
-            let share: f32 = (0..3).filter(|&k| movable[k]).map(|k| w[k]).sum();
-            if share < 0.5 {
-                continue;
-            }
-            let norm: f32 = (0..3).filter(|&k| movable[k]).map(|k| w[k] * w[k]).sum();
-            let want = (GAP_M - h).min(MAX_PRESS_M);
-            for k in (0..3).filter(|&k| movable[k]) {
-                let v = tri[k] as usize;
-                // However many garment vertices press a corner, it goes no deeper in all.
-                let at = shown[v] - m * (want * w[k] / norm);
-                shown[v] = inner.pos[v] + (at - inner.pos[v]).clamp_length_max(MAX_PRESS_M);
+            let (j0, j1) = (self.over_vertex[b0] as usize, self.over_vertex[b1] as usize);
+            let mut t = self.under[b0];
+            for s in [0.25f32, 0.5, 0.75] {
+                let g = over[j0] + (over[j1] - over[j0]) * s;
+                let m = (normals[j0] + (normals[j1] - normals[j0]) * s).normalize_or(normals[j0]);
+                (t, _) = self.press_under((shown, inner), (g, m), t);
             }
         }
+    }
+
+    /// Presses the inner triangle that the garment's normal `m` at its point `g` meets back
+    /// to [`GAP_M`] behind `g` (see [`Press::press_triangles`]), looking from inner triangle
+    /// `t`. Returns the triangle that normal meets (the nearest to `g` where it meets none
+    /// there) and the height of `g` over it along `m` (infinite where it meets none).
+    fn press_under(
+        &self,
+        (shown, inner): (&mut [Vec3A], &ParticleMesh),
+        (g, m): (Vec3A, Vec3A),
+        t: u32,
+    ) -> (u32, f32) {
+        // The gap is measured, and made, along the garment's normal, as the vertex press
+        // measures it: the two then agree where both see a vertex (the tip of a skin vertex
+        // pressed 2 mm behind the cloth is 2 mm behind, not the 1.9 mm across the slope of
+        // its triangles).
+        let mut t = t as usize;
+        // The triangle the garment's normal met last frame, most often; otherwise the
+        // nearest, walking across edges, then the one of it and its neighbours that normal
+        // meets.
+        let mut hit = ray_hit(shown, inner.triangles[t], (g, m));
+        if hit.is_none() {
+            (t, _) = walk_across(&self.inner_across, t, |u| {
+                let (q, w) = nearest_on(shown, inner.triangles[u], g);
+                (g.distance_squared(q), w, ())
+            });
+            let around = self.inner_across[t];
+            if let Some((u, h)) = std::iter::once(t as u32)
+                .chain(around)
+                .filter(|&u| u != u32::MAX)
+                .find_map(|u| Some((u, ray_hit(shown, inner.triangles[u as usize], (g, m))?)))
+            {
+                t = u as usize;
+                hit = Some(h);
+            }
+        }
+        let Some((tri, h, w)) = hit else {
+            return (t as u32, f32::INFINITY);
+        };
+        // Deep behind: the point is not over this triangle but past some other part of the
+        // inner mesh (the far side of a thin limb).
+        if !(-NEAR_M..=GAP_M - SLACK_M).contains(&h) {
+            return (t as u32, h);
+        }
+        let movable = tri.map(|v| self.covered[v as usize] == UNDER);
+        // Mostly over corners out from under the garment (a skin vertex raised in front of
+        // it, or past its edge), the triangle is in front of the garment there, or beside
+        // it: what is seen, not what the garment hides.
+        let share: f32 = (0..3).filter(|&k| movable[k]).map(|k| w[k]).sum();
+        if share < 0.5 {
+            return (t as u32, h);
+        }
+        let norm: f32 = (0..3).filter(|&k| movable[k]).map(|k| w[k] * w[k]).sum();
+        let want = (GAP_M - h).min(MAX_PRESS_M);
+        for k in (0..3).filter(|&k| movable[k]) {
+            let v = tri[k] as usize;
+            // However many garment points press a corner, it goes no deeper in all.
+            let at = shown[v] - m * (want * w[k] / norm);
+            shown[v] = inner.pos[v] + (at - inner.pos[v]).clamp_length_max(MAX_PRESS_M);
+        }
+        (t as u32, h)
     }
 }
 
@@ -533,7 +582,26 @@ fn bind_over(
     (vertex, under, across)
 }
 
-/// Where the garment's normal `m` at its vertex `g` meets triangle `tri` over `pos`: the
+/// The edges of `triangles` whose ends are both in `bound` (vertex indices, distinct), each
+/// once, as pairs of positions in `bound`; `n` is the number of vertices.
+fn edges_between(triangles: &[[u32; 3]], bound: &[u32], n: usize) -> Vec<[u32; 2]> {
+    let mut slot = vec![u32::MAX; n];
+    for (b, &v) in bound.iter().enumerate() {
+        slot[v as usize] = b as u32;
+    }
+    let mut edges: Vec<[u32; 2]> = triangles
+        .iter()
+        .flat_map(|t| [[t[0], t[1]], [t[1], t[2]], [t[2], t[0]]])
+        .map(|[a, b]| [slot[a as usize], slot[b as usize]])
+        .filter(|e| e[0] != u32::MAX && e[1] != u32::MAX)
+        .map(|[a, b]| [a.min(b), a.max(b)])
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    edges
+}
+
+/// Where the garment's normal `m` at its point `g` meets triangle `tri` over `pos`: the
 /// triangle, the distance along `m` (negative behind) and the barycentric weights there;
 /// `None` when it passes outside the triangle, or the triangle is turned more than 60° from
 /// the garment (the layers are not one over the other there: a fold of the garment turned
@@ -717,9 +785,14 @@ mod tests {
 
     /// A flat grid of `nx` × `nz` vertices `step` apart in the plane at height `y`, from
     /// (`x0`, `z0`), its triangles facing up.
-    fn sheet(nx: u32, nz: u32, step: f32, (x0, z0, y): (f32, f32, f32)) -> TriMesh {
+    fn sheet(nx: u32, nz: u32, step: f32, origin: (f32, f32, f32)) -> TriMesh {
+        grid(nx, nz, (step, step), origin)
+    }
+
+    /// `nx` × `nz` vertices `sx` apart along x and `sz` along z, from `(x0, y, z0)`.
+    fn grid(nx: u32, nz: u32, (sx, sz): (f32, f32), (x0, z0, y): (f32, f32, f32)) -> TriMesh {
         let positions = (0..nx * nz)
-            .map(|v| Vec3::new(x0 + (v % nx) as f32 * step, y, z0 + (v / nx) as f32 * step))
+            .map(|v| Vec3::new(x0 + (v % nx) as f32 * sx, y, z0 + (v / nx) as f32 * sz))
             .collect();
         let mut triangles = Vec::new();
         for r in 0..nz - 1 {
@@ -976,6 +1049,65 @@ mod tests {
         // Lifted 2 cm clear of the skin, the garment presses nothing.
         for p in &mut cloth.pos {
             p.y += 0.02;
+        }
+        let mut shown = skin.pos.clone();
+        press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
+        assert_eq!(shown, skin.pos);
+    }
+
+    #[test]
+    fn a_ridge_of_the_skin_across_a_garment_edge_is_pressed_behind_its_middle() {
+        let b = body();
+        // Skin: 2 × 5 vertices at x = ±1 cm and z = -4 to 4 cm, its middle row raised 6 mm
+        // into a ridge along x.
+        let mut skin = mesh("skin", &grid(2, 5, (0.02, 0.02), (-0.01, -0.04, 0.0)), &b);
+        for p in &mut skin.pos {
+            if p.z.abs() < 1e-6 {
+                p.y = 0.006;
+            }
+        }
+        // Garment: x = -4, 0 and 4 cm by z = ±3 cm, creased into a valley along x = 0 whose
+        // walls rise 8 mm a centimetre (too steep a fold for the vertex press's crease). Its
+        // edge along the valley floor, 5 mm over the skin at both ends, runs 1 mm behind the
+        // ridge at its middle; every skin vertex is 7 mm or more behind the cloth.
+        let mut cloth = mesh(
+            "cloth",
+            &grid(3, 2, (0.04, 0.06), (-0.04, -0.03, 0.005)),
+            &b,
+        );
+        let mut press = Press::build((1, &cloth), (0, &skin), &b.rest_ellipsoids());
+        assert_eq!(press.over_vertex.len(), 6);
+        for p in &mut cloth.pos {
+            p.y = 0.005 + 0.8 * p.x.abs();
+        }
+        let ridge = |shown: &[Vec3A]| (shown[4].y + shown[5].y) * 0.5;
+        assert_eq!(ridge(&skin.pos), 0.006);
+        let mut shown = skin.pos.clone();
+        let mut normals = vec![Vec3A::ZERO; cloth.len()];
+        let mut faces = vec![Vec3A::ZERO; cloth.triangles.len()];
+        drawn_normals(
+            (&cloth.pos, &cloth.triangles, &cloth.seams),
+            &mut normals,
+            &mut faces,
+        );
+        press.press(
+            (&mut shown, &skin),
+            (&cloth.pos, (&normals, &faces), &cloth),
+        );
+        assert_eq!(shown, skin.pos);
+        assert!(press.covered.iter().skip(2).take(6).all(|&c| c == UNDER));
+        // The edge's middle presses the ridge back to the gap behind the valley's floor, by
+        // moving the two ridge vertices straight back 3 mm; the rest stays.
+        press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
+        let r = ridge(&shown);
+        assert!((r - (0.005 - GAP_M)).abs() < 1e-5, "{r}");
+        for (v, (p, q)) in shown.iter().zip(&skin.pos).enumerate() {
+            let by = if v == 4 || v == 5 { 0.003 } else { 0.0 };
+            assert!(p.distance(*q - Vec3A::Y * by) < 1e-5, "v{v} {p} from {q}");
+        }
+        // With the garment's ends more than 8 mm over the skin, the edge is not looked at.
+        for p in &mut cloth.pos {
+            p.y += 0.0035;
         }
         let mut shown = skin.pos.clone();
         press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
