@@ -10,7 +10,8 @@
 //! Where the inner layer's triangles are the coarser (trousers across the hip crease under
 //! the blouse), vertices alone do not keep them behind: the fringe press keeps the edges
 //! that leave from under a hem behind the garment, and the triangle press the inner
-//! triangle under each garment vertex.
+//! triangle under each garment vertex and under points along its edges. Where a garment's
+//! edge is tucked a little behind what is seen past it, the garment is lifted instead.
 //!
 //! The press is the frame as drawn and exported, not the simulation: it moves a copy of
 //! the positions ([`super::World::shown`]), and the next step goes on from the positions
@@ -76,6 +77,10 @@ const EDGE_W: f32 = -1e-4;
 /// the most a straight edge between them comes nearer a curved inner surface than its
 /// ends, a 4 cm edge over a 3 cm limb sagging 6.7 mm.
 const SAG_M: f32 = 0.008;
+
+/// Deepest (metres) a garment point may lie behind an inner triangle seen beside the
+/// garment for the garment to be lifted in front of it (see [`Press::press_under`]).
+const SHALLOW_M: f32 = 0.003;
 
 /// Most triangles a binding walks over in a frame, each to the neighbour across the edge
 /// the nearest point lies on: the garment slides a centimetre or two over the skin in a
@@ -397,13 +402,15 @@ impl Press {
     pub fn press_triangles(
         &mut self,
         (shown, inner): (&mut [Vec3A], &ParticleMesh),
-        (over, normals): (&[Vec3A], &[Vec3A]),
+        (over, normals): (&mut [Vec3A], &[Vec3A]),
     ) {
         for b in 0..self.over_vertex.len() {
             let j = self.over_vertex[b] as usize;
-            let (t, h) = self.press_under((shown, inner), (over[j], normals[j]), self.under[b]);
+            let (t, h, lift) =
+                self.press_under((shown, inner), (over[j], normals[j]), self.under[b]);
             self.under[b] = t;
             self.over_height[b] = h;
+            over[j] += normals[j] * lift;
         }
         for e in 0..self.over_edges.len() {
             let [b0, b1] = self.over_edges[e].map(|b| b as usize);
@@ -412,11 +419,21 @@ impl Press {
                 continue;
             }
             let (j0, j1) = (self.over_vertex[b0] as usize, self.over_vertex[b1] as usize);
+            let shallow = self.over_height[b0].min(self.over_height[b1]) >= -SHALLOW_M;
             let mut t = self.under[b0];
             for s in [0.25f32, 0.5, 0.75] {
                 let g = over[j0] + (over[j1] - over[j0]) * s;
                 let m = (normals[j0] + (normals[j1] - normals[j0]) * s).normalize_or(normals[j0]);
-                (t, _) = self.press_under((shown, inner), (g, m), t);
+                let lift;
+                (t, _, lift) = self.press_under((shown, inner), (g, m), t);
+                // The least move of the two ends that lifts the point by as much; not where
+                // an end is deep behind the inner mesh, raised through the garment there.
+                if !shallow {
+                    continue;
+                }
+                let norm = (1.0 - s) * (1.0 - s) + s * s;
+                over[j0] += m * (lift * (1.0 - s) / norm);
+                over[j1] += m * (lift * s / norm);
             }
         }
     }
@@ -424,13 +441,15 @@ impl Press {
     /// Presses the inner triangle that the garment's normal `m` at its point `g` meets back
     /// to [`GAP_M`] behind `g` (see [`Press::press_triangles`]), looking from inner triangle
     /// `t`. Returns the triangle that normal meets (the nearest to `g` where it meets none
-    /// there) and the height of `g` over it along `m` (infinite where it meets none).
+    /// there), the height of `g` over it along `m` (infinite where it meets none), and how
+    /// far (metres) to lift the garment at `g` along `m` where the triangle is what is seen
+    /// beside the garment and is not pressed.
     fn press_under(
         &self,
         (shown, inner): (&mut [Vec3A], &ParticleMesh),
         (g, m): (Vec3A, Vec3A),
         t: u32,
-    ) -> (u32, f32) {
+    ) -> (u32, f32, f32) {
         // The gap is measured, and made, along the garment's normal, as the vertex press
         // measures it: the two then agree where both see a vertex (the tip of a skin vertex
         // pressed 2 mm behind the cloth is 2 mm behind, not the 1.9 mm across the slope of
@@ -456,12 +475,12 @@ impl Press {
             }
         }
         let Some((tri, h, w)) = hit else {
-            return (t as u32, f32::INFINITY);
+            return (t as u32, f32::INFINITY, 0.0);
         };
         // Deep behind: the point is not over this triangle but past some other part of the
         // inner mesh (the far side of a thin limb).
         if !(-NEAR_M..=GAP_M - SLACK_M).contains(&h) {
-            return (t as u32, h);
+            return (t as u32, h, 0.0);
         }
         let movable = tri.map(|v| self.covered[v as usize] == UNDER);
         // Mostly over corners out from under the garment (a skin vertex raised in front of
@@ -469,7 +488,12 @@ impl Press {
         // it: what is seen, not what the garment hides.
         let share: f32 = (0..3).filter(|&k| movable[k]).map(|k| w[k]).sum();
         if share < 0.5 {
-            return (t as u32, h);
+            // The garment's edge tucked a little behind what is seen past it (a blouse's hem
+            // 2 mm behind the trousers beside it, a blue notch cut into the hem in the
+            // squat) is lifted in front of it instead; farther behind, the inner mesh is
+            // raised through the garment there (a thigh in front of the hem) and is in front.
+            let lift = if h >= -SHALLOW_M { GAP_M - h } else { 0.0 };
+            return (t as u32, h, lift);
         }
         let norm: f32 = (0..3).filter(|&k| movable[k]).map(|k| w[k] * w[k]).sum();
         let want = (GAP_M - h).min(MAX_PRESS_M);
@@ -479,7 +503,7 @@ impl Press {
             let at = shown[v] - m * (want * w[k] / norm);
             shown[v] = inner.pos[v] + (at - inner.pos[v]).clamp_length_max(MAX_PRESS_M);
         }
-        (t as u32, h)
+        (t as u32, h, 0.0)
     }
 }
 
@@ -868,7 +892,7 @@ mod tests {
         );
         press.press((&mut shown, skin), (&cloth.pos, (&normals, &faces), cloth));
         press.press_fringe((&mut shown, skin), (&cloth.pos, &normals, cloth));
-        press.press_triangles((&mut shown, skin), (&cloth.pos, &normals));
+        press.press_triangles((&mut shown, skin), (&mut cloth.pos.clone(), &normals));
         shown
     }
 
@@ -1036,7 +1060,7 @@ mod tests {
         );
         assert_eq!(shown, skin.pos);
         // With the triangles pressed, the valley's floor is the gap in front of the skin.
-        press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
+        press.press_triangles((&mut shown, &skin), (&mut cloth.pos.clone(), &normals));
         let c = clearance(&shown);
         assert!((GAP_M - 2e-4..=GAP_M + 1e-6).contains(&c), "{c}");
         // Each corner went back, along the cloth's normals over it (which lean by up to
@@ -1051,7 +1075,7 @@ mod tests {
             p.y += 0.02;
         }
         let mut shown = skin.pos.clone();
-        press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
+        press.press_triangles((&mut shown, &skin), (&mut cloth.pos.clone(), &normals));
         assert_eq!(shown, skin.pos);
     }
 
@@ -1098,7 +1122,7 @@ mod tests {
         assert!(press.covered.iter().skip(2).take(6).all(|&c| c == UNDER));
         // The edge's middle presses the ridge back to the gap behind the valley's floor, by
         // moving the two ridge vertices straight back 3 mm; the rest stays.
-        press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
+        press.press_triangles((&mut shown, &skin), (&mut cloth.pos.clone(), &normals));
         let r = ridge(&shown);
         assert!((r - (0.005 - GAP_M)).abs() < 1e-5, "{r}");
         for (v, (p, q)) in shown.iter().zip(&skin.pos).enumerate() {
@@ -1110,8 +1134,49 @@ mod tests {
             p.y += 0.0035;
         }
         let mut shown = skin.pos.clone();
-        press.press_triangles((&mut shown, &skin), (&cloth.pos, &normals));
+        press.press_triangles((&mut shown, &skin), (&mut cloth.pos.clone(), &normals));
         assert_eq!(shown, skin.pos);
+    }
+
+    #[test]
+    fn a_garments_edge_tucked_behind_the_skin_past_it_is_lifted_in_front() {
+        let (mut skin, cloth, mut press) = pair();
+        // The skin rising past the garment's edge at x = 3 cm to a vertex 1.5 cm beyond it
+        // passes 1 mm in front of the edge, and every vertex of the skin is beside the
+        // garment (as trousers seen past a blouse's curved hem): the garment's edge is tucked
+        // behind what is seen past it. The edge is lifted to the gap in front of the skin,
+        // which stays.
+        skin.pos[14] = Vec3A::new(0.045, 0.0105, 0.0);
+        let skin_at_edge = skin.pos[13].y + (skin.pos[14].y - skin.pos[13].y) * 2.0 / 3.5;
+        assert!((skin_at_edge - 0.006).abs() < 1e-6);
+        let mut normals = vec![Vec3A::ZERO; cloth.len()];
+        let mut faces = vec![Vec3A::ZERO; cloth.triangles.len()];
+        drawn_normals(
+            (&cloth.pos, &cloth.triangles, &cloth.seams),
+            &mut normals,
+            &mut faces,
+        );
+        let mut draw = |skin: &ParticleMesh| {
+            let (mut shown, mut over) = (skin.pos.clone(), cloth.pos.clone());
+            press.covered.fill(BESIDE);
+            press.press_triangles((&mut shown, skin), (&mut over, &normals));
+            assert_eq!(shown, skin.pos);
+            over
+        };
+        let over = draw(&skin);
+        // Vertex 5 is the garment's edge over the skin, at (3 cm, 0).
+        assert!(
+            (over[5].y - (skin_at_edge + GAP_M)).abs() < 1e-5,
+            "{}",
+            over[5]
+        );
+        for (j, (p, q)) in over.iter().zip(&cloth.pos).enumerate() {
+            assert!(j == 5 || p == q, "{j}: {p} from {q}");
+        }
+        // Raised 6.4 mm through the garment's edge, the skin is in front of the garment there,
+        // and the garment stays where it is.
+        skin.pos[14].y = 0.02;
+        assert_eq!(draw(&skin), cloth.pos);
     }
 
     #[test]

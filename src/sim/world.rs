@@ -289,7 +289,12 @@ impl World {
         }
         self.pressed = (0..self.meshes.len())
             .map(|k| {
-                if self.presses.iter().any(|p| p.inner as usize == k) {
+                // A garment's edge may be lifted in front of what is seen past it.
+                if self
+                    .presses
+                    .iter()
+                    .any(|p| p.inner as usize == k || p.outer as usize == k)
+                {
                     self.meshes[k].pos.clone()
                 } else {
                     Vec::new()
@@ -317,7 +322,8 @@ impl World {
     }
 
     /// Mesh `k`'s positions as drawn: the simulation's, except where the mesh lies under a
-    /// garment and is pressed behind it (see [`super::press`]).
+    /// garment and is pressed behind it, or is a garment whose edge is lifted in front of
+    /// what is seen past it (see [`super::press`]).
     pub fn shown(&self, k: usize) -> &[Vec3A] {
         match self.pressed.get(k) {
             Some(p) if !p.is_empty() => p,
@@ -325,8 +331,9 @@ impl World {
         }
     }
 
-    /// Draws the frame: every inner layer pressed behind the garments over it (see
-    /// [`super::press`]), outside in, on copies of the positions. Call after anything sets
+    /// Draws the frame: every inner layer pressed behind the garments over it, and garment
+    /// edges lifted in front of what is seen past them (see [`super::press`]), outside in,
+    /// on copies of the positions. Call after anything sets
     /// the positions (a step does).
     pub fn press(&mut self) {
         for (shown, m) in self.pressed.iter_mut().zip(&self.meshes) {
@@ -352,8 +359,7 @@ impl World {
                     &mut self.pressing_faces[o],
                 );
             }
-            let (shown, over) = pair(&mut self.pressed, i, o);
-            let over: &[Vec3A] = if over.is_empty() { &m.pos } else { over };
+            let (shown, over) = pair_mut(&mut self.pressed, i, o);
             p.press(
                 (shown, &self.meshes[i]),
                 (
@@ -700,6 +706,17 @@ impl World {
             let (outer, inner) = pair(&mut self.meshes, k, b.inner as usize);
             b.apply_touched(outer, inner, &self.frames, (margin, yield_at));
         }
+    }
+}
+
+/// Mutable access to two different elements.
+fn pair_mut<T>(v: &mut [T], a: usize, b: usize) -> (&mut T, &mut T) {
+    if a < b {
+        let (lo, hi) = v.split_at_mut(b);
+        (&mut lo[a], &mut hi[0])
+    } else {
+        let (lo, hi) = v.split_at_mut(a);
+        (&mut hi[0], &mut lo[b])
     }
 }
 
