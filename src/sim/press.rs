@@ -880,9 +880,8 @@ mod tests {
         (skin, cloth, press)
     }
 
-    /// The skin's positions as `press` draws them under `cloth`.
-    fn drawn(press: &mut Press, skin: &ParticleMesh, cloth: &ParticleMesh) -> Vec<Vec3A> {
-        let mut shown = skin.pos.clone();
+    /// `drawn_normals` of the garment's positions: its vertex and triangle normals.
+    fn normals_of(cloth: &ParticleMesh) -> (Vec<Vec3A>, Vec<Vec3A>) {
         let mut normals = vec![Vec3A::ZERO; cloth.len()];
         let mut faces = vec![Vec3A::ZERO; cloth.triangles.len()];
         drawn_normals(
@@ -890,6 +889,13 @@ mod tests {
             &mut normals,
             &mut faces,
         );
+        (normals, faces)
+    }
+
+    /// The skin's positions as `press` draws them under `cloth`.
+    fn drawn(press: &mut Press, skin: &ParticleMesh, cloth: &ParticleMesh) -> Vec<Vec3A> {
+        let mut shown = skin.pos.clone();
+        let (normals, faces) = normals_of(cloth);
         press.press((&mut shown, skin), (&cloth.pos, (&normals, &faces), cloth));
         press.press_fringe((&mut shown, skin), (&cloth.pos, &normals, cloth));
         press.press_triangles((&mut shown, skin), (&mut cloth.pos.clone(), &normals));
@@ -1047,13 +1053,7 @@ mod tests {
         assert!((clearance(&skin.pos) + 0.003).abs() < 1e-6);
         // The vertex press alone leaves every corner where it is: each is 5 mm behind.
         let mut shown = skin.pos.clone();
-        let mut normals = vec![Vec3A::ZERO; cloth.len()];
-        let mut faces = vec![Vec3A::ZERO; cloth.triangles.len()];
-        drawn_normals(
-            (&cloth.pos, &cloth.triangles, &cloth.seams),
-            &mut normals,
-            &mut faces,
-        );
+        let (normals, faces) = normals_of(&cloth);
         press.press(
             (&mut shown, &skin),
             (&cloth.pos, (&normals, &faces), &cloth),
@@ -1107,13 +1107,7 @@ mod tests {
         let ridge = |shown: &[Vec3A]| (shown[4].y + shown[5].y) * 0.5;
         assert_eq!(ridge(&skin.pos), 0.006);
         let mut shown = skin.pos.clone();
-        let mut normals = vec![Vec3A::ZERO; cloth.len()];
-        let mut faces = vec![Vec3A::ZERO; cloth.triangles.len()];
-        drawn_normals(
-            (&cloth.pos, &cloth.triangles, &cloth.seams),
-            &mut normals,
-            &mut faces,
-        );
+        let (normals, faces) = normals_of(&cloth);
         press.press(
             (&mut shown, &skin),
             (&cloth.pos, (&normals, &faces), &cloth),
@@ -1149,13 +1143,7 @@ mod tests {
         skin.pos[14] = Vec3A::new(0.045, 0.0105, 0.0);
         let skin_at_edge = skin.pos[13].y + (skin.pos[14].y - skin.pos[13].y) * 2.0 / 3.5;
         assert!((skin_at_edge - 0.006).abs() < 1e-6);
-        let mut normals = vec![Vec3A::ZERO; cloth.len()];
-        let mut faces = vec![Vec3A::ZERO; cloth.triangles.len()];
-        drawn_normals(
-            (&cloth.pos, &cloth.triangles, &cloth.seams),
-            &mut normals,
-            &mut faces,
-        );
+        let (normals, _) = normals_of(&cloth);
         let mut draw = |skin: &ParticleMesh| {
             let (mut shown, mut over) = (skin.pos.clone(), cloth.pos.clone());
             press.covered.fill(BESIDE);
