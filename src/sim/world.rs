@@ -333,8 +333,7 @@ impl World {
 
     /// Draws the frame: every inner layer pressed behind the garments over it, and garment
     /// edges lifted in front of what is seen past them (see [`super::press`]), outside in,
-    /// on copies of the positions. Call after anything sets
-    /// the positions (a step does).
+    /// on copies of the positions. Call after anything sets the positions (a step does).
     pub fn press(&mut self) {
         for (shown, m) in self.pressed.iter_mut().zip(&self.meshes) {
             if !shown.is_empty() {
@@ -722,13 +721,8 @@ fn pair_mut<T>(v: &mut [T], a: usize, b: usize) -> (&mut T, &mut T) {
 
 /// Mutable access to mesh `outer` beside shared access to a different mesh `inner`.
 fn pair<T>(meshes: &mut [T], outer: usize, inner: usize) -> (&mut T, &T) {
-    if inner < outer {
-        let (lo, hi) = meshes.split_at_mut(outer);
-        (&mut hi[0], &lo[inner])
-    } else {
-        let (lo, hi) = meshes.split_at_mut(inner);
-        (&mut lo[outer], &hi[0])
-    }
+    let (outer, inner) = pair_mut(meshes, outer, inner);
+    (outer, inner)
 }
 
 /// Strain-limiting passes after the last projection with the margins, each followed by a
