@@ -141,14 +141,7 @@ impl Press {
         let mut normals = vec![Vec3A::ZERO; outer.len()];
         crate::geometry::compute_normals(&outer.rest, &outer.triangles, &mut normals);
         crate::sim::mesh::weld_normals(&outer.seams, &mut normals);
-        let Lookup {
-            facing_out,
-            across,
-            fans,
-            adjacency,
-            surface,
-            grid,
-        } = Lookup::of(outer, body, |[a, b, c]| {
+        let lookup = Lookup::of(outer, body, |[a, b, c]| {
             (normals[a as usize] + normals[b as usize] + normals[c as usize]).normalize_or_zero()
         });
         let inner_adjacency = Adjacency::of(inner.len(), &inner.triangles);
@@ -157,30 +150,16 @@ impl Press {
             if inner.is_buried[i] {
                 continue;
             }
-            let Some(j) = grid.nearest(&surface, p, REACH_M) else {
+            let Some((t, _)) = lookup.nearest(outer, p) else {
                 continue;
             };
-            // The nearest triangle among those around the nearest vertex and its ring.
-            let mut best = (f32::INFINITY, 0.0f32, u32::MAX);
-            let ring = std::iter::once(j).chain(adjacency.of_vertex(j as usize).iter().copied());
-            for v in ring {
-                for &t in fans.of_vertex(v as usize) {
-                    if !facing_out[t as usize] {
-                        continue;
-                    }
-                    let (d, _, dist2) =
-                        on_triangle((&outer.rest, &normals), outer.triangles[t as usize], p);
-                    if dist2 < best.0 {
-                        best = (dist2, d, t);
-                    }
-                }
-            }
-            let (dist2, d, t) = best;
+            let (d, _, dist2) =
+                on_triangle((&outer.rest, &normals), outer.triangles[t as usize], p);
             // Behind the garment, or beside its edge, where the garment may come to cover it
             // as it slides (trousers below the blouse's hem at rest were covered in the squat,
             // and showed through it unpressed); not in front of it, outside it.
             let in_front = d > 0.0 && d * d >= SQUARELY2 * dist2;
-            if t != u32::MAX && !in_front && dist2 <= REACH_M * REACH_M {
+            if !in_front {
                 vertex.push(i as u32);
                 triangle.push(t);
                 span.push(
@@ -208,7 +187,7 @@ impl Press {
             vertex,
             triangle,
             span,
-            across,
+            across: lookup.across,
             over_vertex,
             under,
             inner_across,
@@ -520,6 +499,28 @@ struct Lookup {
 }
 
 impl Lookup {
+    /// The triangle of `mesh` (the mesh this lookup is of) nearest `p` at rest among those
+    /// around its nearest vertex and that vertex's ring, facing out of the body, and the
+    /// squared distance to it; `None` farther than [`REACH_M`].
+    fn nearest(&self, mesh: &ParticleMesh, p: Vec3A) -> Option<(u32, f32)> {
+        let j = self.grid.nearest(&self.surface, p, REACH_M)?;
+        let mut best = (u32::MAX, f32::INFINITY);
+        let ring = std::iter::once(j).chain(self.adjacency.of_vertex(j as usize).iter().copied());
+        for v in ring {
+            for &t in self.fans.of_vertex(v as usize) {
+                if !self.facing_out[t as usize] {
+                    continue;
+                }
+                let (q, _) = nearest_on(&mesh.rest, mesh.triangles[t as usize], p);
+                let d2 = p.distance_squared(q);
+                if d2 < best.1 {
+                    best = (t, d2);
+                }
+            }
+        }
+        (best.0 != u32::MAX && best.1 <= REACH_M * REACH_M).then_some(best)
+    }
+
     /// The lookup of `mesh` at rest, over `body`, with `normal` the outward unit normal it
     /// gives a triangle. Triangles whose normal faces into the body (the inside of a garment
     /// folded or wound the other way, where two of its tubes meet) say nothing about what
@@ -568,42 +569,18 @@ fn bind_over(
     inner: &ParticleMesh,
     body: &[Ellipsoid],
 ) -> (Vec<u32>, Vec<u32>, Vec<[u32; 3]>) {
-    let Lookup {
-        facing_out,
-        across,
-        fans,
-        adjacency,
-        surface,
-        grid,
-    } = Lookup::of(inner, body, |t| face_normal(&inner.rest, t));
+    let lookup = Lookup::of(inner, body, |t| face_normal(&inner.rest, t));
     let (mut vertex, mut under) = (Vec::new(), Vec::new());
     for (i, &p) in outer.rest.iter().enumerate() {
         if outer.is_buried[i] {
             continue;
         }
-        let Some(j) = grid.nearest(&surface, p, REACH_M) else {
-            continue;
-        };
-        let mut best = (f32::INFINITY, u32::MAX);
-        let ring = std::iter::once(j).chain(adjacency.of_vertex(j as usize).iter().copied());
-        for v in ring {
-            for &t in fans.of_vertex(v as usize) {
-                if !facing_out[t as usize] {
-                    continue;
-                }
-                let (q, _) = nearest_on(&inner.rest, inner.triangles[t as usize], p);
-                let d2 = p.distance_squared(q);
-                if d2 < best.0 {
-                    best = (d2, t);
-                }
-            }
-        }
-        if best.1 != u32::MAX && best.0 <= REACH_M * REACH_M {
+        if let Some((t, _)) = lookup.nearest(inner, p) {
             vertex.push(i as u32);
-            under.push(best.1);
+            under.push(t);
         }
     }
-    (vertex, under, across)
+    (vertex, under, lookup.across)
 }
 
 /// The edges of `triangles` whose ends are both in `bound` (vertex indices, distinct), each
