@@ -100,6 +100,11 @@ pub struct ParticleMesh {
     /// Indices of particles that are not geometric, so the force and projection passes skip
     /// pinned particles without a branch per particle.
     pub dynamic: Vec<u32>,
+    /// The sticky particles of `dynamic` in index order, so the force pass runs one loop
+    /// per behaviour instead of a branch per particle.
+    pub sticky: Vec<u32>,
+    /// The free particles of `dynamic` in index order.
+    pub free: Vec<u32>,
     /// The dynamic particles that collide: all but the buried ones, which were modelled
     /// inside the body (where two parts overlap at a joint) and are held there by their
     /// springs and distance force instead of being thrown out by the first projection.
@@ -133,7 +138,7 @@ pub struct ParticleMesh {
     pub tether_length: Vec<f32>,
     /// Scratch of the strain limit: the particles its last pass moved.
     pub touched: Vec<u32>,
-    /// Scratch of the strain limit: the springs a pass checks.
+    /// Scratch of the strain limit: the particles the pass before moved.
     pub todo: Vec<u32>,
     /// Scratch of the strain limit: pass stamps per particle and per spring, and the
     /// current stamp, so a pass marks what it has seen without clearing an array.
@@ -558,6 +563,8 @@ impl ParticleMesh {
             uvs: tri.uvs.clone(),
             normals,
             dynamic: Vec::new(),
+            sticky: Vec::new(),
+            free: Vec::new(),
             collide: Vec::new(),
             buried,
             has_free: false,
@@ -729,6 +736,13 @@ impl ParticleMesh {
         self.dynamic = (0..n as u32)
             .filter(|&i| behaviour[i as usize] != Behaviour::Geometric)
             .collect();
+        let of = |kind: Behaviour| -> Vec<u32> {
+            (0..n as u32)
+                .filter(|&i| behaviour[i as usize] == kind)
+                .collect()
+        };
+        self.sticky = of(Behaviour::Sticky);
+        self.free = of(Behaviour::Free);
         self.collide = self
             .dynamic
             .iter()
@@ -892,7 +906,7 @@ impl ParticleMesh {
         self.spring_start = start;
         self.particle_springs = list;
         self.touched = Vec::with_capacity(n);
-        self.todo = Vec::with_capacity(structural_springs);
+        self.todo = Vec::with_capacity(n);
         self.particle_stamp = vec![0; n];
         self.spring_stamp = vec![0; structural_springs];
         self.stamp = 0;
@@ -983,7 +997,7 @@ impl ParticleMesh {
     }
 
     /// The skinned (geometric) position of particle `i`.
-    #[inline]
+    #[inline(always)]
     pub fn skinned(&self, i: usize, skinning: &[Affine3A]) -> Vec3A {
         let b = self.bones[i];
         let w = self.bone_weight[i];

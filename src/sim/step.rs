@@ -133,39 +133,38 @@ pub fn spring_pass(
             &mesh.vel,
             &mut mesh.force,
         );
-        for &i in &mesh.dynamic {
+        // One loop per behaviour: each particle's update reads only its own force and
+        // state, so the order across particles does not matter.
+        let wind = forces.wind.speed > 0.0;
+        for &i in &mesh.free {
             let i = i as usize;
             let v = mesh.vel[i];
-            let inv_m = mesh.inv_mass[i];
             let m = mesh.mass[i];
-            let mut f = mesh.force[i] - v * (p.drag * m);
             let to_target = mesh.target[i] - mesh.pos[i];
-            match mesh.behaviour[i] {
-                Behaviour::Free => {
-                    f += gravity * m + to_target * p.attract;
-                    if forces.wind.speed > 0.0 {
-                        let rel = wind_velocity(forces, wind_dir, mesh.pos[i], ts) - v;
-                        let n = mesh.normals[i];
-                        let normal_part = n * rel.dot(n);
-                        f += (normal_part + (rel - normal_part) * 0.1) * p.wind_drag;
-                    }
-                }
-                Behaviour::Sticky => {
-                    let e = &ellipsoids[mesh.parent[i] as usize];
-                    let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
-                    let err = d - (mesh.rest_distance[i] + p.rest_offset);
-                    f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
-                    f += hold_force(to_target, v, n, p.hold, m);
-                }
-                Behaviour::Geometric => {}
+            let mut f = mesh.force[i] - v * (p.drag * m);
+            f += gravity * m + to_target * p.attract;
+            if wind {
+                let rel = wind_velocity(forces, wind_dir, mesh.pos[i], ts) - v;
+                let n = mesh.normals[i];
+                let normal_part = n * rel.dot(n);
+                f += (normal_part + (rel - normal_part) * 0.1) * p.wind_drag;
             }
-            particles::integrate(
-                solver.integrator,
-                &mut mesh.pos[i],
-                &mut mesh.vel[i],
-                f * inv_m,
-                h,
-            );
+            let a = f * mesh.inv_mass[i];
+            particles::integrate(solver.integrator, &mut mesh.pos[i], &mut mesh.vel[i], a, h);
+        }
+        for &i in &mesh.sticky {
+            let i = i as usize;
+            let v = mesh.vel[i];
+            let m = mesh.mass[i];
+            let to_target = mesh.target[i] - mesh.pos[i];
+            let mut f = mesh.force[i] - v * (p.drag * m);
+            let e = &ellipsoids[mesh.parent[i] as usize];
+            let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
+            let err = d - (mesh.rest_distance[i] + p.rest_offset);
+            f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
+            f += hold_force(to_target, v, n, p.hold, m);
+            let a = f * mesh.inv_mass[i];
+            particles::integrate(solver.integrator, &mut mesh.pos[i], &mut mesh.vel[i], a, h);
         }
     }
 }
@@ -243,74 +242,67 @@ pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> f32 {
     }
     let (seen, moved) = (mesh.stamp, mesh.stamp + 1);
     let m = &mut *mesh;
-    if !full {
-        // The springs of last pass's particles.
-        m.todo.clear();
-        for &i in &m.touched {
-            let i = i as usize;
-            let (from, to) = (m.spring_start[i] as usize, m.spring_start[i + 1] as usize);
-            for &k in &m.particle_springs[from..to] {
-                if m.spring_stamp[k as usize] != seen {
-                    m.spring_stamp[k as usize] = seen;
-                    m.todo.push(k);
-                }
-            }
-        }
-    }
+    // The particles the last pass moved; this pass fills `touched` anew.
+    std::mem::swap(&mut m.todo, &mut m.touched);
     m.touched.clear();
     let mut mender = Mender {
         pos: &mut m.pos,
         vel: &mut m.vel,
         inv_mass: &m.inv_mass,
-        springs: &m.springs,
-        rest: &m.spring_rest,
         stamp: &mut m.particle_stamp,
         touched: &mut m.touched,
         moved,
         max,
+        worst: 0.0,
     };
-    let mut worst = 0.0f32;
+    let (springs, rest) = (&m.springs, &m.spring_rest);
     if full {
-        for k in 0..m.structural_springs {
-            worst = worst.max(mender.mend(k));
+        let n = m.structural_springs;
+        for (&ends, &r) in springs[..n].iter().zip(&rest[..n]) {
+            mender.mend(ends, r);
         }
     } else {
-        for &k in &m.todo {
-            worst = worst.max(mender.mend(k as usize));
+        // The springs of the last pass's particles, each once, mended as they are found.
+        let (start, list) = (&m.spring_start[..], &m.particle_springs[..]);
+        let spring_stamp = &mut m.spring_stamp[..];
+        for &i in &m.todo {
+            let i = i as usize;
+            for &k in &list[start[i] as usize..start[i + 1] as usize] {
+                let k = k as usize;
+                if spring_stamp[k] != seen {
+                    spring_stamp[k] = seen;
+                    mender.mend(springs[k], rest[k]);
+                }
+            }
         }
     }
-    worst
+    mender.worst
 }
 
 /// The arrays one strain-limiting pass reads and writes, borrowed apart so the loop keeps
-/// them in registers.
+/// them in registers, and the worst squared ratio to the limit it has mended.
 struct Mender<'a> {
     pos: &'a mut [Vec3A],
     vel: &'a mut [Vec3A],
     inv_mass: &'a [f32],
-    springs: &'a [[u32; 2]],
-    rest: &'a [f32],
     stamp: &'a mut [u32],
     touched: &'a mut Vec<u32>,
     moved: u32,
     max: f32,
+    worst: f32,
 }
 
 impl Mender<'_> {
-    /// Mends spring `k` if it is stretched past the limit; returns the square of its ratio
-    /// to the limit if it was, 0 if not (see [`particles::mend_spring`]).
+    /// Mends the spring between `ends` of rest length `rest` (metres) if it is stretched
+    /// past the limit (see [`particles::mend_spring`]).
     #[inline(always)]
-    fn mend(&mut self, k: usize) -> f32 {
-        let [a, b] = self.springs[k];
+    fn mend(&mut self, [a, b]: [u32; 2], rest: f32) {
         let (a, b) = (a as usize, b as usize);
-        let over2 = particles::mend_spring(
-            self.pos,
-            self.vel,
-            self.inv_mass,
-            (a, b),
-            self.rest[k] * self.max,
-        );
+        let over2 =
+            particles::mend_spring(self.pos, self.vel, self.inv_mass, (a, b), rest * self.max);
+        // Only a mended spring has a ratio (a NaN one is skipped, as `max` would).
         if over2 > 0.0 {
+            self.worst = self.worst.max(over2);
             for p in [a, b] {
                 if self.stamp[p] != self.moved {
                     self.stamp[p] = self.moved;
@@ -318,7 +310,6 @@ impl Mender<'_> {
                 }
             }
         }
-        over2
     }
 }
 
@@ -343,12 +334,24 @@ pub fn project(
     mode: ProjectionMode,
     distance: DistanceMode,
 ) {
-    if mode == ProjectionMode::All {
-        gather_near(mesh, ellipsoids);
+    if mode != ProjectionMode::All {
+        for &i in &mesh.collide {
+            let i = i as usize;
+            let e = &ellipsoids[mesh.parent[i] as usize];
+            project_parent(
+                e,
+                mesh.shell[i],
+                distance,
+                &mut mesh.pos[i],
+                &mut mesh.vel[i],
+            );
+        }
+        return;
     }
+    gather_near(mesh, ellipsoids);
     for k in 0..mesh.collide.len() {
         let i = mesh.collide[k] as usize;
-        project_one(mesh, i, ellipsoids, (mode, distance), f32::INFINITY);
+        project_field(mesh, i, ellipsoids, distance, f32::INFINITY);
     }
 }
 
@@ -362,46 +365,61 @@ pub fn project_touched(
     distance: DistanceMode,
     max_shell: f32,
 ) {
-    for k in 0..mesh.touched.len() {
-        let i = mesh.touched[k] as usize;
-        if mesh.inv_mass[i] > 0.0 && !mesh.is_buried[i] {
-            project_one(mesh, i, ellipsoids, (mode, distance), max_shell);
-        }
-    }
-}
-
-/// Projection of colliding particle `i`.
-#[inline]
-fn project_one(
-    mesh: &mut ParticleMesh,
-    i: usize,
-    ellipsoids: &[EllipsoidFrame],
-    (mode, distance): (ProjectionMode, DistanceMode),
-    max_shell: f32,
-) {
-    let all = mode == ProjectionMode::All;
-    let offset = if all {
-        mesh.field_shell[i]
-    } else {
-        mesh.shell[i]
-    }
-    .min(max_shell);
-    // With `All`, sticky particles too are kept out of every part, except those they lie
-    // in at rest (skin at a joint lies inside the next part, and the distance force holds
-    // it there): a waistband held off the pelvis must not sink into the belly.
-    let sticky = mesh.behaviour[i] != Behaviour::Free;
-    if !all {
-        let e = &ellipsoids[mesh.parent[i] as usize];
-        if let Some((c, n)) = project_out(e, offset, mesh.pos[i], distance) {
-            mesh.pos[i] = c;
-            let vn = mesh.vel[i].dot(n);
-            if vn < 0.0 {
-                mesh.vel[i] -= n * vn;
+    if mode != ProjectionMode::All {
+        for &i in &mesh.touched {
+            let i = i as usize;
+            if mesh.inv_mass[i] > 0.0 && !mesh.is_buried[i] {
+                let e = &ellipsoids[mesh.parent[i] as usize];
+                let offset = mesh.shell[i].min(max_shell);
+                project_parent(e, offset, distance, &mut mesh.pos[i], &mut mesh.vel[i]);
             }
         }
         return;
     }
-    // All: out of the smooth union of the near parts (see `geometry::field`), by Newton
+    for k in 0..mesh.touched.len() {
+        let i = mesh.touched[k] as usize;
+        if mesh.inv_mass[i] > 0.0 && !mesh.is_buried[i] {
+            project_field(mesh, i, ellipsoids, distance, max_shell);
+        }
+    }
+}
+
+/// Projection of a particle at `pos` moving at `vel` out of its parent ellipsoid `e` alone,
+/// inflated by `offset` metres: moved onto its surface, and the inward part of its velocity
+/// removed.
+#[inline(always)]
+fn project_parent(
+    e: &EllipsoidFrame,
+    offset: f32,
+    distance: DistanceMode,
+    pos: &mut Vec3A,
+    vel: &mut Vec3A,
+) {
+    if let Some((c, n)) = project_out(e, offset, *pos, distance) {
+        *pos = c;
+        let vn = vel.dot(n);
+        if vn < 0.0 {
+            *vel -= n * vn;
+        }
+    }
+}
+
+/// Projection of colliding particle `i` out of the body's whole field
+/// ([`ProjectionMode::All`]), with its field shell cut to `max_shell` metres.
+#[inline]
+fn project_field(
+    mesh: &mut ParticleMesh,
+    i: usize,
+    ellipsoids: &[EllipsoidFrame],
+    distance: DistanceMode,
+    max_shell: f32,
+) {
+    let offset = mesh.field_shell[i].min(max_shell);
+    // Sticky particles too are kept out of every part, except those they lie in at rest
+    // (skin at a joint lies inside the next part, and the distance force holds it there):
+    // a waistband held off the pelvis must not sink into the belly.
+    let sticky = mesh.behaviour[i] != Behaviour::Free;
+    // Out of the smooth union of the near parts (see `geometry::field`), by Newton
     // steps along its gradient: the level distance is first-order, so a step lands within
     // a fraction of a millimetre of the surface and a second one on it.
     let parent = mesh.parent[i];
