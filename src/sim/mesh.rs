@@ -129,6 +129,9 @@ pub struct ParticleMesh {
     pub spring_start: Vec<u32>,
     /// See `spring_start`.
     pub particle_springs: Vec<u32>,
+    /// The ends and rest length (metres) of each spring of `particle_springs`, beside it,
+    /// so the strain limit's passes read them in order instead of looking each one up.
+    pub particle_spring_ends: Vec<([u32; 2], f32)>,
     /// Long-range attachments: free particles tethered to their nearest anchor (a sticky or
     /// geometric particle), by the shortest path along the structural springs at rest.
     pub tether_particle: Vec<u32>,
@@ -570,6 +573,7 @@ impl ParticleMesh {
             has_free: false,
             spring_start: Vec::new(),
             particle_springs: Vec::new(),
+            particle_spring_ends: Vec::new(),
             touched: Vec::new(),
             todo: Vec::new(),
             tether_particle: Vec::new(),
@@ -903,6 +907,10 @@ impl ParticleMesh {
                 fill[v as usize] += 1;
             }
         }
+        self.particle_spring_ends = list
+            .iter()
+            .map(|&k| (springs[k as usize], self.spring_rest[k as usize]))
+            .collect();
         self.spring_start = start;
         self.particle_springs = list;
         self.touched = Vec::with_capacity(n);
@@ -999,21 +1007,7 @@ impl ParticleMesh {
     /// The skinned (geometric) position of particle `i`.
     #[inline(always)]
     pub fn skinned(&self, i: usize, skinning: &[Affine3A]) -> Vec3A {
-        let b = self.bones[i];
-        let w = self.bone_weight[i];
-        let r = self.rest[i];
-        let p0 = skinning[b[0] as usize].transform_point3a(r);
-        if w[0] >= 1.0 {
-            return p0;
-        }
-        let mut p = p0 * w[0];
-        for k in 1..INFLUENCES {
-            if w[k] <= 0.0 {
-                break;
-            }
-            p += skinning[b[k] as usize].transform_point3a(r) * w[k];
-        }
-        p
+        skin_point(self.rest[i], self.bones[i], self.bone_weight[i], skinning)
     }
 
     /// Per-particle stability bound on the substep (seconds) for the given integrator, from
@@ -1068,6 +1062,29 @@ impl ParticleMesh {
         // Safety margin for the bound's approximations.
         h * 0.9
     }
+}
+
+/// Linear blend skinning of rest point `r` by `bones` with `weights` (which sum to 1, the
+/// largest first, unused ones 0) under this frame's skinning matrices.
+#[inline(always)]
+pub fn skin_point(
+    r: Vec3A,
+    bones: [u32; INFLUENCES],
+    weights: [f32; INFLUENCES],
+    skinning: &[Affine3A],
+) -> Vec3A {
+    let p0 = skinning[bones[0] as usize].transform_point3a(r);
+    if weights[0] >= 1.0 {
+        return p0;
+    }
+    let mut p = p0 * weights[0];
+    for k in 1..INFLUENCES {
+        if weights[k] <= 0.0 {
+            break;
+        }
+        p += skinning[bones[k] as usize].transform_point3a(r) * weights[k];
+    }
+    p
 }
 
 /// The substep bound (seconds) of one direction of a particle of mass `m` (kg): its springs'

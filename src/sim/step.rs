@@ -40,14 +40,16 @@ pub fn geometric_move(
     enabled: bool,
 ) {
     let follow = mesh.params.follow;
-    for i in 0..mesh.len() {
-        let t = mesh.skinned(i, skinning);
-        let old_target = mesh.target[i];
-        mesh.target[i] = t;
-        let behaviour = mesh.behaviour[i];
+    let m = &mut *mesh;
+    let binding = m.rest.iter().zip(&m.bones).zip(&m.bone_weight);
+    let state = m.pos.iter_mut().zip(&mut m.vel).zip(&mut m.target);
+    for ((((&r, &b), &w), ((pos, vel), target)), &behaviour) in binding.zip(state).zip(&m.behaviour)
+    {
+        let t = super::mesh::skin_point(r, b, w, skinning);
+        let old_target = std::mem::replace(target, t);
         if behaviour == Behaviour::Geometric {
-            mesh.pos[i] = t;
-            mesh.vel[i] = Vec3A::ZERO;
+            *pos = t;
+            *vel = Vec3A::ZERO;
             continue;
         }
         if !enabled {
@@ -55,9 +57,7 @@ pub fn geometric_move(
         }
         // The offset turns by the blend of the binding bones' turns, as the particle's
         // target is the blend of their transforms.
-        let b = mesh.bones[i];
-        let w = mesh.bone_weight[i];
-        let offset = mesh.pos[i] - old_target;
+        let offset = *pos - old_target;
         let mut turned = turns[b[0] as usize] * offset;
         if w[0] < 1.0 {
             turned *= w[0];
@@ -69,9 +69,8 @@ pub fn geometric_move(
             }
         }
         let carried = t + turned;
-        mesh.pos[i] = if behaviour == Behaviour::Free {
-            let p = mesh.pos[i];
-            p + (carried - p) * follow
+        *pos = if behaviour == Behaviour::Free {
+            *pos + (carried - *pos) * follow
         } else {
             carried
         };
@@ -264,14 +263,15 @@ pub fn limit_strain(mesh: &mut ParticleMesh, full: bool) -> f32 {
     } else {
         // The springs of the last pass's particles, each once, mended as they are found.
         let (start, list) = (&m.spring_start[..], &m.particle_springs[..]);
+        let ends = &m.particle_spring_ends[..];
         let spring_stamp = &mut m.spring_stamp[..];
         for &i in &m.todo {
-            let i = i as usize;
-            for &k in &list[start[i] as usize..start[i + 1] as usize] {
+            let row = start[i as usize] as usize..start[i as usize + 1] as usize;
+            for (&k, &(e, r)) in list[row.clone()].iter().zip(&ends[row]) {
                 let k = k as usize;
                 if spring_stamp[k] != seen {
                     spring_stamp[k] = seen;
-                    mender.mend(springs[k], rest[k]);
+                    mender.mend(e, r);
                 }
             }
         }
