@@ -137,10 +137,7 @@ pub fn spring_pass(
         let wind = forces.wind.speed > 0.0;
         for &i in &mesh.free {
             let i = i as usize;
-            let v = mesh.vel[i];
-            let m = mesh.mass[i];
-            let to_target = mesh.target[i] - mesh.pos[i];
-            let mut f = mesh.force[i] - v * (p.drag * m);
+            let (mut f, v, m, to_target) = own_start(mesh, i);
             f += gravity * m + to_target * p.attract;
             if wind {
                 let rel = wind_velocity(forces, wind_dir, mesh.pos[i], ts) - v;
@@ -153,10 +150,7 @@ pub fn spring_pass(
         }
         for &i in &mesh.sticky {
             let i = i as usize;
-            let v = mesh.vel[i];
-            let m = mesh.mass[i];
-            let to_target = mesh.target[i] - mesh.pos[i];
-            let mut f = mesh.force[i] - v * (p.drag * m);
+            let (mut f, v, m, to_target) = own_start(mesh, i);
             let e = &ellipsoids[mesh.parent[i] as usize];
             let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
             let err = d - (mesh.rest_distance[i] + p.rest_offset);
@@ -166,6 +160,17 @@ pub fn spring_pass(
             particles::integrate(solver.integrator, &mut mesh.pos[i], &mut mesh.vel[i], a, h);
         }
     }
+}
+
+/// Where the force on dynamic particle `i` starts, whatever its behaviour: its springs'
+/// force less air drag (N); with its velocity (m/s), mass (kg) and the way to its skinned
+/// target (m), which the behaviours' own forces use.
+#[inline(always)]
+fn own_start(mesh: &ParticleMesh, i: usize) -> (Vec3A, Vec3A, f32, Vec3A) {
+    let v = mesh.vel[i];
+    let m = mesh.mass[i];
+    let to_target = mesh.target[i] - mesh.pos[i];
+    (mesh.force[i] - v * (mesh.params.drag * m), v, m, to_target)
 }
 
 /// The hold of a sticky particle (newtons): a pull of `hold` N/m towards its skinned
