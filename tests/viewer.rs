@@ -349,6 +349,26 @@ fn painting_a_garment_changes_its_simulation() {
     for i in 0..m.len() {
         assert_eq!(m.inv_mass[i] == 0.0, m.behaviour[i] == Behaviour::Geometric);
     }
+    // The force pass's loops follow the paint: each particle is in the list of its
+    // behaviour, and only there.
+    let listed = |list: &[u32], i: usize| list.binary_search(&(i as u32)).is_ok();
+    for i in 0..m.len() {
+        assert_eq!(
+            listed(&m.sticky, i),
+            m.behaviour[i] == Behaviour::Sticky,
+            "{i}"
+        );
+        assert_eq!(listed(&m.free, i), m.behaviour[i] == Behaviour::Free, "{i}");
+    }
+    assert_eq!(m.sticky.len(), m.behaviour_counts()[0]);
+    // And the strain limit's rows carry the springs they name.
+    for (&k, &(ends, rest)) in m.particle_springs.iter().zip(&m.particle_spring_ends) {
+        assert_eq!(
+            (ends, rest),
+            (m.springs[k as usize], m.spring_rest[k as usize])
+        );
+    }
+    assert_eq!(m.particle_spring_ends.len(), m.particle_springs.len());
     // The skin's parts overlap at the joints, their hidden sides inside the body. Painted
     // free there, buried particles still never collide and are held at their depth as
     // sticky ones; masses follow behaviour.
