@@ -45,8 +45,9 @@
 //! - `track` (`parse_track`) and `fap` (`parse_fap`, `fap_to_track`), each then fitted.
 //! - `bvh` (`parse_bvh`): seeded with a small BVH written here and the first frames of the
 //!   two real BVH files in `tests/fixtures/realdata/` (their `Frames:` lines made to match).
-//! - `gltf` (`load_gltf_motion`, the first and the last animation): seeded with a small
-//!   glTF written here, as JSON with a base64 buffer and as a `.glb`.
+//! - `gltf` (`load_gltf_skeleton`, then `load_gltf_motion`, the first and the last
+//!   animation): seeded with a small glTF written here, as JSON with a base64 buffer and as
+//!   a `.glb`.
 //!
 //! Isolation: the fuzzer runs each input in a worker (this binary with `--worker`) that
 //! reads inputs on stdin, runs the loader inside `catch_unwind` under a data limit
@@ -990,7 +991,15 @@ fn run_input(
             ))
         }
         Target::Gltf => {
-            use scene::gltf_motion::{load_gltf_motion, AnimationChoice};
+            use scene::gltf_motion::{load_gltf_motion, load_gltf_skeleton, AnimationChoice};
+            // The same file as `drape fit --skeleton` reads it: its joints only.
+            let skeleton = match load_gltf_skeleton(&slot, data) {
+                Ok(k) if k.names.len() != k.parents.len() || k.names.len() != k.positions.len() => {
+                    panic!("load_gltf_skeleton returned joints of unequal counts")
+                }
+                Ok(k) => format!("skeleton={}", bucket(k.names.len())),
+                Err(_) => "skeleton=err".to_string(),
+            };
             // The bytes as given; buffer URIs resolve beside the slot among shipped files.
             let g = load_gltf_motion(&src, &slot, data, AnimationChoice::First, 60.0)?;
             let last = g.animations.len().saturating_sub(1);
@@ -1000,7 +1009,7 @@ fn run_input(
             }
             let fit = retarget_summary(&g.motion, &env.body);
             Ok(format!(
-                "joints={} frames={}/{} animations={} warnings={} {fit}",
+                "{skeleton} joints={} frames={}/{} animations={} warnings={} {fit}",
                 bucket(g.motion.joints()),
                 bucket(g.motion.frames()),
                 bucket(l.motion.frames()),

@@ -133,7 +133,8 @@ enum Command {
         /// joints are given.
         body: PathBuf,
         /// The joints: a joint-centre file (JSON: joint name → [x, y, z], in the body file's
-        /// coordinates) or a BVH whose rest pose is the body's pose.
+        /// coordinates), a BVH whose rest pose is the body's pose, or a glTF skeleton (its
+        /// skin's joints, or its nodes, at rest, in the body file's coordinates).
         #[arg(long, value_name = "FILE")]
         skeleton: Option<PathBuf>,
         /// Output folder (created when missing).

@@ -404,6 +404,101 @@ fn joints_from_a_file_are_used_as_given() {
 }
 
 #[test]
+fn joints_from_a_gltf_skeleton_are_used_as_given() {
+    // An armature exported alone (no mesh, no skin): a root node scaled from centimetres,
+    // joints named as Mixamo names them, translations relative to their parents.
+    let a = fit_file(&fixture(), None, MeshTransform::default());
+    let t = a.transform.translation;
+    let names = [
+        "mixamorig:Hips",
+        "mixamorig:Spine",
+        "mixamorig:Spine2",
+        "mixamorig:Neck",
+        "mixamorig:Head",
+        "mixamorig:LeftArm",
+        "mixamorig:LeftForeArm",
+        "mixamorig:LeftHand",
+        "mixamorig:LeftUpLeg",
+        "mixamorig:LeftLeg",
+        "mixamorig:LeftFoot",
+        "mixamorig:RightArm",
+        "mixamorig:RightForeArm",
+        "mixamorig:RightHand",
+        "mixamorig:RightUpLeg",
+        "mixamorig:RightLeg",
+        "mixamorig:RightFoot",
+    ];
+    let file_pos = |k: usize| a.fit.joints.positions[k] - t + Vec3::new(0.0, 0.0, 0.01);
+    let mut nodes =
+        vec![r#"{"name": "Armature", "scale": [0.01, 0.01, 0.01], "children": [1]}"#.to_string()];
+    for (k, (_, parent)) in JOINTS.iter().enumerate() {
+        let from = parent.map_or(Vec3::ZERO, |p| file_pos(j(p)));
+        let d = (file_pos(k) - from) * 100.0;
+        let children: Vec<String> = JOINTS
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, p))| *p == Some(JOINTS[k].0))
+            .map(|(c, _)| (c + 1).to_string())
+            .collect();
+        nodes.push(format!(
+            r#"{{"name": "{}", "translation": [{}, {}, {}], "children": [{}]}}"#,
+            names[k],
+            d.x,
+            d.y,
+            d.z,
+            children.join(", ")
+        ));
+    }
+    let text = format!(
+        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{}]}}"#,
+        nodes.join(",\n")
+    );
+    let dir = tmp("gltf-skeleton");
+    let file = dir.join("armature.gltf");
+    std::fs::write(&file, &text).unwrap();
+    let o = fit_file(&fixture(), Some(&file), MeshTransform::default());
+    assert!(o.warnings.is_empty(), "{:?}", o.warnings);
+    assert!(o.fit.placed.iter().all(|&p| !p));
+    for k in 0..JOINTS.len() {
+        let want = a.fit.joints.positions[k] + Vec3::new(0.0, 0.0, 0.01);
+        assert!(
+            o.fit.joints.positions[k].distance(want) < 1e-4,
+            "{}: {} vs {want}",
+            JOINTS[k].0,
+            o.fit.joints.positions[k]
+        );
+    }
+    assert!(o
+        .skeleton_note
+        .as_deref()
+        .unwrap()
+        .starts_with("17 of 17 joints from"));
+
+    // A file whose nodes name no humanoid joint is refused, naming the file.
+    let bad = dir.join("props.gltf");
+    std::fs::write(
+        &bad,
+        r#"{"asset": {"version": "2.0"}, "nodes": [{"name": "Lamp"}, {"name": "Table"}]}"#,
+    )
+    .unwrap();
+    let e = fit_body_file(
+        &FsSource,
+        &FitRequest {
+            body: &fixture(),
+            skeleton: Some(&bad),
+            transform: MeshTransform::default(),
+        },
+    )
+    .unwrap_err();
+    assert_eq!(e.path, bad);
+    assert!(
+        e.message
+            .contains("1 of its 2 joints are named as humanoid joints: expected a humanoid skeleton with at least 3"),
+        "{e}"
+    );
+}
+
+#[test]
 fn bad_joint_files_are_refused_at_their_line_and_column() {
     let p = Path::new("joints.json");
     let e = parse_joint_centres(p, "{\n  \"pelvis\": [0, 1, 0],\n  \"head\" [0, 1.6, 0]\n}")

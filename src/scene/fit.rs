@@ -18,6 +18,9 @@ use crate::sim::Behaviour;
 /// The most entries a joint-centre file may hold.
 pub const MAX_JOINT_ENTRIES: usize = 1024;
 
+/// The fewest humanoid joints a glTF skeleton must give.
+const MIN_GLTF_JOINTS: usize = 3;
+
 /// Joints given by a file: (index into [`JOINTS`], position in metres).
 pub type GivenJoints = Vec<(usize, Vec3)>;
 
@@ -118,6 +121,40 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
         .map(|&(j, p)| (j, m.transform_point3(p)))
         .collect();
     if let Some(path) = req.skeleton {
+        let ext = extension(path);
+        if ext == "gltf" || ext == "glb" {
+            let bytes = src.read_bytes(path)?;
+            let sk = super::gltf_motion::load_gltf_skeleton(path, &bytes)?;
+            let roles = humanoid_roles(&sk.names, &sk.parents);
+            let m = transform.matrix();
+            given = roles
+                .iter()
+                .zip(&sk.positions)
+                .filter_map(|(r, p)| Some((r.and_then(fit::joint_index)?, m.transform_point3(*p))))
+                .collect();
+            // A lone root is always taken for the hips: a skeleton must name a few more.
+            if given.len() < MIN_GLTF_JOINTS {
+                return Err(LoadError::file(
+                    path,
+                    format!(
+                        "{} of its {} joints are named as humanoid joints: expected a humanoid skeleton with at least {MIN_GLTF_JOINTS} (Hips, Spine, Head, LeftArm, LeftUpLeg and the like)",
+                        given.len(),
+                        sk.names.len()
+                    ),
+                ));
+            }
+            note = Some(format!(
+                "{} of {} joints from {}",
+                given.len(),
+                JOINTS.len(),
+                path.display()
+            ));
+        }
+    }
+    if let Some(path) = req
+        .skeleton
+        .filter(|p| !matches!(extension(p).as_str(), "gltf" | "glb"))
+    {
         let text = src.read(path)?;
         match extension(path).as_str() {
             "json" => {
@@ -143,7 +180,7 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
             other => {
                 return Err(LoadError::file(
                     path,
-                    format!("`.{other}` skeletons are not read: expected a joint-centre file (.json) or a BVH (.bvh)"),
+                    format!("`.{other}` skeletons are not read: expected a joint-centre file (.json), a BVH (.bvh) or a glTF skeleton (.gltf, .glb)"),
                 ))
             }
         }

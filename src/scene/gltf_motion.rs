@@ -784,37 +784,7 @@ pub fn load_gltf_body(
             "no triangles in any mesh node: expected a body mesh",
         ));
     }
-    let (mut joint_names, mut joint_parents, mut joint_positions) =
-        (Vec::new(), Vec::new(), Vec::new());
-    if let Some(skin) = root.skins.first() {
-        if skin.joints.len() > MAX_JOINTS {
-            return Err(ctx.err(
-                &[K("skins"), I(0), K("joints")],
-                format!(
-                    "skin 0 has {} joints: expected at most {MAX_JOINTS}",
-                    skin.joints.len()
-                ),
-            ));
-        }
-        let nodes: Vec<usize> = skin.joints.iter().map(|j| j.value()).collect();
-        for &j in &nodes {
-            joint_names.push(match root.nodes.get(j).and_then(|n| n.name.clone()) {
-                Some(n) if !n.is_empty() => n,
-                _ => format!("node {j}"),
-            });
-            let mut p = parents.get(j).copied().flatten();
-            let mut parent = NO_PARENT;
-            while let Some(q) = p {
-                if let Some(k) = nodes.iter().position(|&n| n == q) {
-                    parent = k as u32;
-                    break;
-                }
-                p = parents.get(q).copied().flatten();
-            }
-            joint_parents.push(parent);
-            joint_positions.push(world.get(j).map_or(Vec3::ZERO, |w| w.w_axis.truncate()));
-        }
-    }
+    let (joint_names, joint_parents, joint_positions) = skin_joints(&ctx, &root, &parents, &world)?;
     Ok(GltfBody {
         mesh,
         joint_names,
@@ -823,6 +793,113 @@ pub fn load_gltf_body(
         animations: root.animations.len(),
         warnings,
     })
+}
+
+/// A skeleton for a bare body mesh, from a `.gltf` or `.glb` file.
+#[derive(Clone, Debug)]
+pub struct GltfSkeleton {
+    /// Joint names (node names, or `node N`), parents first.
+    pub names: Vec<String>,
+    /// Parent of each joint within `names` ([`NO_PARENT`] for a top joint).
+    pub parents: Vec<u32>,
+    /// Rest world position of each joint, in the file's space.
+    pub positions: Vec<Vec3>,
+}
+
+/// Reads the joints of a `.gltf` or `.glb` skeleton at their rest transforms: the first
+/// skin's joints, or, in a file without a skin (an armature exported alone), every node that
+/// carries no mesh or camera. Meshes, animations and buffers are not read.
+pub fn load_gltf_skeleton(path: &Path, bytes: &[u8]) -> Result<GltfSkeleton, LoadError> {
+    let (root, ctx, _) = open(path, bytes)?;
+    let parents = node_parents(&ctx, &root)?;
+    let mut memo = HashMap::new();
+    let mut world = Vec::with_capacity(root.nodes.len());
+    for i in 0..root.nodes.len() {
+        world.push(world_of(&ctx, &root, &parents, i, &mut memo)?.0);
+    }
+    let (names, parents, positions) = if root.skins.is_empty() {
+        let nodes: Vec<usize> = (0..root.nodes.len())
+            .filter(|&i| root.nodes[i].mesh.is_none() && root.nodes[i].camera.is_none())
+            .collect();
+        if nodes.len() > MAX_JOINTS {
+            return Err(ctx.err(
+                &[K("nodes")],
+                format!(
+                    "{} nodes would be joints: expected at most {MAX_JOINTS}",
+                    nodes.len()
+                ),
+            ));
+        }
+        joints_of_nodes(&root, &parents, &world, &nodes)
+    } else {
+        skin_joints(&ctx, &root, &parents, &world)?
+    };
+    if names.is_empty() {
+        return Err(ctx.err(
+            &[K("nodes")],
+            "no joints: expected a skin or a node hierarchy (an armature)",
+        ));
+    }
+    Ok(GltfSkeleton {
+        names,
+        parents,
+        positions,
+    })
+}
+
+type Joints = (Vec<String>, Vec<u32>, Vec<Vec3>);
+
+/// The first skin's joints (none without a skin), bounded by [`MAX_JOINTS`].
+fn skin_joints(
+    ctx: &Ctx,
+    root: &Root,
+    parents: &[Option<usize>],
+    world: &[Mat4],
+) -> Result<Joints, LoadError> {
+    let Some(skin) = root.skins.first() else {
+        return Ok(Default::default());
+    };
+    if skin.joints.len() > MAX_JOINTS {
+        return Err(ctx.err(
+            &[K("skins"), I(0), K("joints")],
+            format!(
+                "skin 0 has {} joints: expected at most {MAX_JOINTS}",
+                skin.joints.len()
+            ),
+        ));
+    }
+    let nodes: Vec<usize> = skin.joints.iter().map(|j| j.value()).collect();
+    Ok(joints_of_nodes(root, parents, world, &nodes))
+}
+
+/// Names, parents (the nearest ancestor among `nodes`) and rest world positions of `nodes`.
+fn joints_of_nodes(
+    root: &Root,
+    parents: &[Option<usize>],
+    world: &[Mat4],
+    nodes: &[usize],
+) -> Joints {
+    let mut out: Joints = Default::default();
+    for &j in nodes {
+        out.0
+            .push(match root.nodes.get(j).and_then(|n| n.name.clone()) {
+                Some(n) if !n.is_empty() => n,
+                _ => format!("node {j}"),
+            });
+        let mut p = parents.get(j).copied().flatten();
+        let mut parent = NO_PARENT;
+        while let Some(q) = p {
+            if let Some(k) = nodes.iter().position(|&n| n == q) {
+                parent = k as u32;
+                break;
+            }
+            p = parents.get(q).copied().flatten();
+        }
+        out.1.push(parent);
+        out.2
+            .push(world.get(j).map_or(Vec3::ZERO, |w| w.w_axis.truncate()));
+    }
+    out
 }
 
 // ---------------------------------------------------------------------------------------
