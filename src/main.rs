@@ -52,6 +52,10 @@ enum Command {
         /// instead of the scene's own clip, with the import options at their defaults.
         #[arg(long, value_name = "FILE")]
         motion: Option<PathBuf>,
+        /// Start in the joint editor (for a scene `drape fit` wrote): the body at rest with
+        /// its joints, to drag where they belong and refit.
+        #[arg(long)]
+        edit_joints: bool,
     },
     /// Simulate and render frames offscreen: DIR/frame_0001.png…, contact_sheet.png, stats.csv.
     Render {
@@ -386,11 +390,13 @@ fn run(cli: Cli) -> Result<()> {
             exit_after_frames,
             screenshot,
             motion,
+            edit_joints,
         } => viewer::run(viewer::ViewOptions {
             scene,
             exit_after_frames,
             screenshot,
             motion: motion.as_deref().map(absolute),
+            edit_joints,
         }),
         Command::Render {
             scene,

@@ -111,6 +111,16 @@ fn no_display_is_a_machine_failure_not_bad_input() {
 }
 
 #[test]
+fn the_joint_editor_opens_only_a_fitted_scene() {
+    let (code, _, err) = run(&["view", "assets/scenes/skirt.ron", "--edit-joints"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert_eq!(
+        err.trim(),
+        "drape: --edit-joints: assets/scenes/skirt.ron was not written by `drape fit` (expected joints.json and skeleton.ron beside it): fit the body first"
+    );
+}
+
+#[test]
 fn check_reports_every_scene() {
     let (code, out, err) = run(&[
         "check",

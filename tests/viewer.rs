@@ -669,3 +669,147 @@ fn the_viewer_fits_a_body_and_opens_its_scene() {
     assert!(v.open_error.clone().unwrap().contains("skeleton.ron"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_joint_editor_moves_a_joint_and_refits() {
+    use drape::rig::fit::{joint_index, JOINTS};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("drape-viewer-joints-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let body = dir.join("me.obj");
+    std::fs::copy(root.join("tests/fixtures/realdata/mh_body_1229.obj"), &body).unwrap();
+    let mut v = drape::ui::state::Viewer::new(drape::view::Document::builtin().unwrap());
+    assert!(
+        v.joint_edit.is_none(),
+        "the built-in scene has no fit to edit"
+    );
+    v.fit_body(&body);
+    assert!(v.open_error.is_none(), "{:?}", v.open_error);
+    let fit_dir = dir.join("me-fit");
+    let scene_text = std::fs::read(fit_dir.join("scene.ron")).unwrap();
+
+    // The editor starts from the scene's skeleton at rest.
+    let e = v.joint_edit.clone().unwrap();
+    assert_eq!(e.dir, fit_dir);
+    let sk = &v.doc.scene.world.body.skeleton;
+    for (k, (name, _)) in JOINTS.iter().enumerate() {
+        let j = sk.find(name).unwrap() as usize;
+        assert_eq!(
+            e.joints[k],
+            Vec3::from(sk.rest_world[j].translation),
+            "{name}"
+        );
+    }
+    assert!(!e.moved());
+
+    // A frame on the timeline, then editing: the body stands at rest, the frame waits.
+    v.goto(30);
+    let at_30: Vec<Vec3A> = v.doc.scene.world.meshes[0].pos.clone();
+    v.set_joint_editing(true);
+    v.tick(1.0 / 60.0);
+    assert_eq!(v.playback.frame, 30);
+    {
+        let w = &v.doc.scene.world;
+        let skin = &w.meshes[0];
+        for (p, r) in skin.pos.iter().zip(&skin.rest) {
+            assert!(p.distance(*r) < 1e-6);
+        }
+        let knee = joint_index("calf_l").unwrap();
+        let j = sk_index(w, "calf_l");
+        assert!(Vec3::from(w.joint_world()[j].translation).distance(e.joints[knee]) < 1e-6);
+    }
+    // Scrubbing while editing moves the timeline only.
+    v.goto(40);
+    assert_eq!(v.playback.frame, 40);
+    assert!(v.doc.scene.world.meshes[0]
+        .pos
+        .iter()
+        .zip(&v.doc.scene.world.meshes[0].rest)
+        .all(|(p, r)| p.distance(*r) < 1e-6));
+    v.goto(30);
+
+    // Grab the left knee where it is drawn and drag it 12 points down the view.
+    let cam = v.camera();
+    let (w, h) = (800.0, 600.0);
+    let knee = joint_index("calf_l").unwrap();
+    let (x, y) = project_point(&cam, e.joints[knee], w, h).unwrap();
+    let ed = v.joint_edit.as_mut().unwrap();
+    assert_eq!(ed.nearest(&cam, x + 3.0, y - 2.0, w, h, 14.0), Some(knee));
+    assert_eq!(ed.nearest(&cam, x + 300.0, y - 200.0, w, h, 14.0), None);
+    assert!(ed.drag_to(knee, &cam, x, y + 12.0, w, h));
+    let moved = ed.joints[knee];
+    let (x2, y2) = project_point(&cam, moved, w, h).unwrap();
+    assert!(
+        (x2 - x).abs() < 0.01 && (y2 - y - 12.0).abs() < 0.01,
+        "{x2} {y2}"
+    );
+    let view = (cam.target - cam.eye).normalize();
+    assert!(
+        (moved - e.joints[knee]).dot(view).abs() < 1e-5,
+        "depth kept"
+    );
+    assert!(moved.y < e.joints[knee].y - 0.005);
+    assert!(ed.moved());
+    for k in (0..JOINTS.len()).filter(|&k| k != knee) {
+        assert_eq!(ed.joints[k], e.joints[k]);
+    }
+
+    // Refit: the skeleton, map and joint file are rewritten, the scene is not, the scene
+    // reloads with the knee where it was dragged, and editing goes on at rest.
+    v.refit_joints();
+    let status = v.status.as_ref().unwrap();
+    assert!(!status.error, "{}", status.text);
+    assert!(status.text.starts_with("refitted "), "{}", status.text);
+    assert_eq!(
+        std::fs::read(fit_dir.join("scene.ron")).unwrap(),
+        scene_text
+    );
+    let ed = v.joint_edit.clone().unwrap();
+    assert!(ed.enabled);
+    assert!(!ed.moved());
+    assert!(
+        ed.joints[knee].distance(moved) < 1e-5,
+        "{}",
+        ed.joints[knee]
+    );
+    v.tick(1.0 / 60.0);
+    let j = sk_index(&v.doc.scene.world, "calf_l");
+    assert!(Vec3::from(v.doc.scene.world.joint_world()[j].translation).distance(moved) < 1e-5);
+    // joints.json gives `drape fit --skeleton` the same joints.
+    let o = drape::scene::fit::fit_body_file(
+        &drape::scene::FsSource,
+        &drape::scene::fit::FitRequest {
+            body: &body,
+            skeleton: Some(&fit_dir.join("joints.json")),
+            transform: Default::default(),
+        },
+    )
+    .unwrap();
+    for ((name, _), (got, want)) in JOINTS
+        .iter()
+        .zip(o.fit.joints.positions.iter().zip(&ed.joints))
+    {
+        assert!(got.distance(*want) < 1e-4, "{name}");
+    }
+
+    // Editing off: the timeline's frame comes back, simulated with the new skeleton.
+    v.set_joint_editing(false);
+    assert_eq!(v.doc.scene.world.frame, 30);
+    let skin = &v.doc.scene.world.meshes[0];
+    assert!(skin.pos.iter().all(|p| p.is_finite()));
+    assert!(skin.pos.iter().zip(&at_30).any(|(a, b)| a != b));
+
+    // Without a refit, leaving the editor gives the frame back bit for bit.
+    v.goto(30);
+    let again: Vec<Vec3A> = v.doc.scene.world.meshes[0].pos.clone();
+    v.set_joint_editing(true);
+    v.tick(1.0 / 60.0);
+    v.set_joint_editing(false);
+    assert_eq!(v.doc.scene.world.meshes[0].pos, again);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn sk_index(w: &World, name: &str) -> usize {
+    w.body.skeleton.find(name).unwrap() as usize
+}

@@ -57,6 +57,25 @@ pub struct FitOutcome {
 
 /// Reads the body (and the joint file) and fits the skeleton and its ellipsoids.
 pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutcome, LoadError> {
+    fit_with(src, req, None)
+}
+
+/// Fits again with every joint where the user put it (scene space, [`JOINTS`] order), as
+/// the viewer's joint editor does: the body is read and placed as `req` says (its skeleton
+/// file is not read), and the ellipsoids and the skin's map are fitted anew.
+pub fn refit_body_file(
+    src: &dyn AssetSource,
+    req: &FitRequest,
+    joints: &[Vec3; JOINTS.len()],
+) -> Result<FitOutcome, LoadError> {
+    fit_with(src, req, Some(joints))
+}
+
+fn fit_with(
+    src: &dyn AssetSource,
+    req: &FitRequest,
+    by_hand: Option<&[Vec3; JOINTS.len()]>,
+) -> Result<FitOutcome, LoadError> {
     let ext = extension(req.body);
     let mut warnings = Vec::new();
     let mut from_file: GivenJoints = Vec::new();
@@ -120,7 +139,15 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
         .iter()
         .map(|&(j, p)| (j, m.transform_point3(p)))
         .collect();
-    if let Some(path) = req.skeleton {
+    let skeleton = match by_hand {
+        Some(joints) => {
+            given = joints.iter().copied().enumerate().collect();
+            note = Some(format!("{0} of {0} joints placed by hand", JOINTS.len()));
+            None
+        }
+        None => req.skeleton,
+    };
+    if let Some(path) = skeleton {
         let ext = extension(path);
         if ext == "gltf" || ext == "glb" {
             let bytes = src.read_bytes(path)?;
@@ -151,10 +178,7 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
             ));
         }
     }
-    if let Some(path) = req
-        .skeleton
-        .filter(|p| !matches!(extension(p).as_str(), "gltf" | "glb"))
-    {
+    if let Some(path) = skeleton.filter(|p| !matches!(extension(p).as_str(), "gltf" | "glb")) {
         let text = src.read(path)?;
         match extension(path).as_str() {
             "json" => {
@@ -187,7 +211,7 @@ pub fn fit_body_file(src: &dyn AssetSource, req: &FitRequest) -> Result<FitOutco
     }
     let fit = fit::fit_body(&tri.positions, &tri.triangles, &given).map_err(|e| {
         let at = match e {
-            fit::FitError::Coincident { .. } => req.skeleton.unwrap_or(req.body),
+            fit::FitError::Coincident { .. } => skeleton.unwrap_or(req.body),
             _ => req.body,
         };
         LoadError::file(at, e.to_string())
@@ -552,7 +576,53 @@ pub enum WriteError {
 }
 
 /// The files `drape fit` writes.
-pub const FIT_FILES: [&str; 4] = ["skeleton.ron", "skin.map.ron", "walk.ron", "scene.ron"];
+pub const FIT_FILES: [&str; 5] = [
+    "skeleton.ron",
+    "skin.map.ron",
+    "joints.json",
+    "walk.ron",
+    "scene.ron",
+];
+
+/// The files a refit writes: what depends on the joints. The scene and the walk are the
+/// user's to edit (garments added, another clip) and stay as they are.
+pub const REFIT_FILES: [&str; 3] = ["skeleton.ron", "skin.map.ron", "joints.json"];
+
+/// The fitted joints as a joint-centre file, in the body file's coordinates (what
+/// `--skeleton` reads back to the same joints): `{"joints": {name: [x, y, z], …}}`.
+pub fn joints_json(outcome: &FitOutcome) -> String {
+    let to_file = outcome.transform.matrix().inverse();
+    let rows: Vec<String> = JOINTS
+        .iter()
+        .zip(&outcome.fit.joints.positions)
+        .map(|((name, _), p)| {
+            let q = to_file.transform_point3(*p);
+            format!("    \"{name}\": [{}, {}, {}]", q.x, q.y, q.z)
+        })
+        .collect();
+    format!("{{\n  \"joints\": {{\n{}\n  }}\n}}\n", rows.join(",\n"))
+}
+
+/// Writes a refit into the folder of an earlier fit: [`REFIT_FILES`] only. Returns the files
+/// written.
+pub fn write_refit(dir: &Path, outcome: &FitOutcome) -> Result<Vec<PathBuf>, WriteError> {
+    let ron = |r: Result<String, ron::Error>| r.map_err(|e| WriteError::Ron(e.to_string()));
+    let texts = [
+        ron(super::to_ron(&skeleton_file(&outcome.fit)))?,
+        ron(super::to_ron(&skin_map(&outcome.fit)))?,
+        joints_json(outcome),
+    ];
+    let mut written = Vec::new();
+    for (name, text) in REFIT_FILES.iter().zip(&texts) {
+        let path = dir.join(name);
+        std::fs::write(&path, text).map_err(|source| WriteError::Write {
+            path: path.clone(),
+            source,
+        })?;
+        written.push(path);
+    }
+    Ok(written)
+}
 
 /// Writes a fit into `dir` (created): the skeleton, the skin's map, the walk, the scene, and
 /// for a glTF body its mesh as `body.obj`. Files already there are an error unless `force`.
@@ -603,6 +673,7 @@ pub fn write_fitted(
     let mut texts = vec![
         ron(super::to_ron(&skeleton_file(&outcome.fit)))?,
         ron(super::to_ron(&skin_map(&outcome.fit)))?,
+        joints_json(outcome),
         walk_clip()?,
         ron(super::to_ron(&scene))?,
     ];

@@ -409,6 +409,26 @@ impl World {
         }
     }
 
+    /// Shows the character at rest, for editing its skeleton against its body: every joint
+    /// at its rest transform, every particle where its mesh was made, velocities zero. Time
+    /// and frame are left as they were, so the caller brings back a frame afterwards (from
+    /// a cache, or by [`World::reset`] and stepping).
+    pub fn show_rest(&mut self) {
+        self.origin = glam::DVec3::ZERO;
+        self.joint_world
+            .copy_from_slice(&self.body.skeleton.rest_world);
+        self.skinning.fill(glam::Affine3A::IDENTITY);
+        self.body
+            .pose_ellipsoids(&self.skinning, &mut self.ellipsoids);
+        for (f, e) in self.frames.iter_mut().zip(&self.ellipsoids) {
+            *f = EllipsoidFrame::from(e);
+        }
+        for m in &mut self.meshes {
+            m.reset(&self.skinning);
+        }
+        self.press();
+    }
+
     /// Simulates the meshes in the current pose for `solver.settle_frames` frames, time
     /// standing still, so frame 1 starts from a settled state: garments hang and fit their
     /// layers, and the strain limit has relaxed the skin where the first pose bends a joint

@@ -172,6 +172,35 @@ fn menu(ui: &mut Ui, v: &mut Viewer) {
             let p = std::path::PathBuf::from(v.open_path.clone());
             v.fit_body(&p);
         }
+        if v.joint_edit.is_some() {
+            let mut on = v.joint_editing();
+            if ui
+                .toggle_value(&mut on, "Edit joints")
+                .on_hover_text("Show the fitted body at rest with its joints. Drag a joint with the left button to move it (in the plane facing you; orbit to move it in depth), then Refit")
+                .changed()
+            {
+                v.set_joint_editing(on);
+            }
+            let moved = v.joint_edit.as_ref().is_some_and(|e| e.moved());
+            if on {
+                if ui
+                    .add_enabled(moved, egui::Button::new("Refit"))
+                    .on_hover_text("Fit the ellipsoids again to the joints where they are now, and write the skeleton, the skin's map and joints.json into the fit's folder (the scene and the walk stay as they are)")
+                    .clicked()
+                {
+                    v.refit_joints();
+                }
+                if ui
+                    .add_enabled(moved, egui::Button::new("Revert"))
+                    .on_hover_text("Put the joints back where the scene's skeleton has them")
+                    .clicked()
+                {
+                    if let Some(e) = &mut v.joint_edit {
+                        e.joints = e.fitted;
+                    }
+                }
+            }
+        }
         ui.separator();
         if v.doc.builtin {
             ui.label("export to:");
@@ -855,6 +884,78 @@ fn timing(ui: &mut Ui, v: &mut Viewer) {
         });
 }
 
+/// The joint editor's part of the view: the joints over the body at rest, grabbed and
+/// dragged with the left button. Returns whether a joint is held (the drag is not an orbit).
+fn edit_joints(ui: &Ui, v: &mut Viewer, response: &egui::Response, rect: Rect) -> bool {
+    if !v.joint_editing() {
+        return false;
+    }
+    let cam = v.camera();
+    let (w, h) = (rect.width(), rect.height());
+    let pointer = response
+        .interact_pointer_pos()
+        .or(response.hover_pos())
+        .map(|p| p - rect.min);
+    let Some(e) = v.joint_edit.as_mut() else {
+        return false;
+    };
+    if response.drag_started_by(PointerButton::Primary) {
+        e.grabbed =
+            pointer.and_then(|p| e.nearest(&cam, p.x, p.y, w, h, crate::view::joints::GRAB_RADIUS));
+    }
+    if let (Some(k), Some(p)) = (e.grabbed, pointer) {
+        if response.dragged_by(PointerButton::Primary) {
+            e.drag_to(k, &cam, p.x, p.y, w, h);
+        }
+    }
+    let held = e.grabbed.is_some();
+    if response.drag_stopped() {
+        e.grabbed = None;
+    }
+    let hover = match e.grabbed {
+        Some(k) => Some(k),
+        None => {
+            pointer.and_then(|p| e.nearest(&cam, p.x, p.y, w, h, crate::view::joints::GRAB_RADIUS))
+        }
+    };
+    let painter = ui.painter();
+    let at = |p: glam::Vec3| {
+        crate::view::project_point(&cam, p, w, h).map(|(x, y)| rect.min + egui::vec2(x, y))
+    };
+    for (k, (_, parent)) in crate::rig::fit::JOINTS.iter().enumerate() {
+        let Some(parent) = parent.and_then(crate::rig::fit::joint_index) else {
+            continue;
+        };
+        if let (Some(a), Some(b)) = (at(e.joints[k]), at(e.joints[parent])) {
+            painter.line_segment([a, b], egui::Stroke::new(1.5, Color32::from_gray(235)));
+        }
+    }
+    for (k, (name, _)) in crate::rig::fit::JOINTS.iter().enumerate() {
+        let Some(c) = at(e.joints[k]) else {
+            continue;
+        };
+        let moved = e.joints[k] != e.fitted[k];
+        let fill = if moved {
+            Color32::from_rgb(255, 170, 60)
+        } else {
+            Color32::from_rgb(90, 200, 255)
+        };
+        let r = if hover == Some(k) { 7.0 } else { 5.0 };
+        painter.circle_filled(c, r, fill);
+        painter.circle_stroke(c, r, egui::Stroke::new(1.0, Color32::BLACK));
+        if hover == Some(k) {
+            painter.text(
+                c + egui::vec2(9.0, -9.0),
+                egui::Align2::LEFT_BOTTOM,
+                *name,
+                egui::FontId::proportional(13.0),
+                Color32::from_rgb(255, 235, 160),
+            );
+        }
+    }
+    held
+}
+
 fn view3d(ui: &mut Ui, v: &mut Viewer, texture: egui::TextureId) {
     let rect = ui.max_rect();
     let ppp = ui.ctx().pixels_per_point();
@@ -873,8 +974,9 @@ fn view3d(ui: &mut Ui, v: &mut Viewer, texture: egui::TextureId) {
     let shift = ui.input(|i| i.modifiers.shift);
     let delta = response.drag_delta();
     let painting = v.paint.enabled;
+    let grabbing = edit_joints(ui, v, &response, rect);
     let navigate = response.dragged_by(PointerButton::Middle)
-        || (!painting && response.dragged_by(PointerButton::Primary));
+        || (!painting && !grabbing && response.dragged_by(PointerButton::Primary));
     if navigate && delta != egui::Vec2::ZERO {
         if shift {
             v.orbit.pan(delta.x, delta.y, rect.height());
@@ -932,7 +1034,13 @@ fn view3d(ui: &mut Ui, v: &mut Viewer, texture: egui::TextureId) {
     } else {
         "persp"
     };
-    let paint = if painting { " · PAINT" } else { "" };
+    let paint = if painting {
+        " · PAINT"
+    } else if v.joint_editing() {
+        " · JOINTS (at rest)"
+    } else {
+        ""
+    };
     ui.painter().text(
         rect.left_top() + egui::vec2(8.0, 6.0),
         egui::Align2::LEFT_TOP,

@@ -8,7 +8,9 @@ use crate::present::scene_camera;
 use crate::render::Camera;
 use crate::scene::EllipsoidView;
 use crate::sim::{seek, Behaviour, FrameCache, FrameStats};
-use crate::view::{heat, Brush, Document, OrbitCamera, Playback, Reload, Shading, Stroke};
+use crate::view::{
+    heat, Brush, Document, JointEdit, OrbitCamera, Playback, Reload, Shading, Stroke,
+};
 use glam::Vec3;
 
 /// Most memory the frame cache may hold.
@@ -160,6 +162,11 @@ pub struct Viewer {
     pub track_path: String,
     /// The motion file field of the Motion panel.
     pub motion_path: String,
+    /// The joint editor, for a scene `drape fit` wrote.
+    pub joint_edit: Option<JointEdit>,
+    /// Whether the world shows the character at rest for the joint editor (anything that
+    /// poses it again clears this).
+    rest_shown: bool,
 }
 
 impl Viewer {
@@ -208,6 +215,8 @@ impl Viewer {
             speech_text: "Hello! I am Drape, and I can talk.".into(),
             track_path: String::new(),
             motion_path: String::new(),
+            joint_edit: None,
+            rest_shown: false,
             doc,
         };
         v.adopt_scene();
@@ -252,6 +261,95 @@ impl Viewer {
         self.cache = FrameCache::new(&scene.world, CACHE_BYTES);
         self.paint.stroke = None;
         self.scene_changed = true;
+        // A refit reloads the scene: editing goes on over the new skeleton.
+        let editing = self.joint_editing();
+        self.joint_edit = JointEdit::for_scene(&self.doc.scene);
+        if let Some(e) = &mut self.joint_edit {
+            e.enabled = editing;
+        }
+        self.rest_shown = false;
+    }
+
+    /// Whether the joint editor is on: the view shows the character at rest and left drag
+    /// moves joints.
+    pub fn joint_editing(&self) -> bool {
+        self.joint_edit.as_ref().is_some_and(|e| e.enabled)
+    }
+
+    /// Turns the joint editor on (the character is shown at rest, playback holds) or off
+    /// (the frame on the timeline comes back).
+    pub fn set_joint_editing(&mut self, on: bool) {
+        let Some(e) = &mut self.joint_edit else {
+            return;
+        };
+        if e.enabled == on {
+            return;
+        }
+        e.enabled = on;
+        e.grabbed = None;
+        if on {
+            self.playback.playing = false;
+            self.paint.enabled = false;
+            self.show_rest();
+        } else {
+            let frame = self.playback.frame;
+            let world = &mut self.doc.scene.world;
+            world.reset();
+            self.last_simulated = seek(world, &mut self.cache, frame);
+            self.rest_shown = false;
+        }
+    }
+
+    fn show_rest(&mut self) {
+        self.doc.scene.world.show_rest();
+        self.rest_shown = true;
+    }
+
+    /// Fits the ellipsoids again to the joints as the editor has them and writes the
+    /// skeleton, the skin's map and the joint file into the fit's folder (the scene and the
+    /// walk stay as they are), then loads the scene again.
+    pub fn refit_joints(&mut self) {
+        use crate::scene::fit::{refit_body_file, write_refit, FitRequest};
+        let Some(e) = &self.joint_edit else {
+            return;
+        };
+        let req = FitRequest {
+            body: &e.body,
+            skeleton: None,
+            transform: e.transform.clone(),
+        };
+        let outcome = match refit_body_file(&crate::scene::FsSource, &req, &e.joints) {
+            Ok(o) => o,
+            Err(err) => {
+                self.say(format!("cannot refit: {err}"), true);
+                return;
+            }
+        };
+        if let Err(err) = write_refit(&e.dir, &outcome) {
+            self.say(format!("cannot refit: {err}"), true);
+            return;
+        }
+        let dir = e.dir.clone();
+        match self.doc.reload() {
+            Ok(()) => {
+                let frame = self.playback.frame;
+                self.adopt_scene();
+                self.goto(frame);
+                self.say(
+                    format!(
+                        "refitted {} ellipsoids to the joints ({:.0}% of the skin within 1 cm); skeleton, skin map and joints written in {}",
+                        outcome.fit.ellipsoids.len(),
+                        outcome.fit.within_1cm * 100.0,
+                        dir.display()
+                    ),
+                    false,
+                );
+            }
+            Err(err) => self.say(
+                format!("refitted, but the scene does not load: {err}"),
+                true,
+            ),
+        }
     }
 
     pub fn say(&mut self, text: impl Into<String>, error: bool) {
@@ -422,6 +520,12 @@ impl Viewer {
         if self.recording.is_some() {
             return;
         }
+        if self.joint_editing() {
+            if !self.rest_shown {
+                self.show_rest();
+            }
+            return;
+        }
         let frame = self
             .playback
             .advance(dt, self.doc.scene.world.solver.frame_dt);
@@ -431,6 +535,10 @@ impl Viewer {
     /// Shows `frame`: from the cache, or simulated up to it.
     pub fn goto(&mut self, frame: u64) {
         self.playback.set_frame(frame);
+        if self.joint_editing() {
+            // The world stands at rest; the frame is shown when editing ends.
+            return;
+        }
         let world = &mut self.doc.scene.world;
         if self.cache.is_empty() && world.frame == 0 {
             self.cache.store(world);
@@ -523,6 +631,7 @@ impl Viewer {
 
     /// Starts recording the playback range into `record_dir`.
     pub fn start_recording(&mut self) {
+        self.set_joint_editing(false);
         let start = self.playback.start;
         let end = self.playback.end;
         let dir = PathBuf::from(&self.record_dir);
@@ -547,6 +656,7 @@ impl Viewer {
     /// Writes the playback range's meshes into `anim_dir` as `anim_format`, as
     /// `drape export` does, and comes back to the frame shown.
     pub fn export_animation(&mut self) {
+        self.set_joint_editing(false);
         let (start, end) = (
             self.playback.start,
             self.playback.end.max(self.playback.start),

@@ -30,6 +30,8 @@ pub struct ViewOptions {
     pub screenshot: Option<PathBuf>,
     /// A motion file to play instead of the scene's clip.
     pub motion: Option<PathBuf>,
+    /// Start in the joint editor.
+    pub edit_joints: bool,
 }
 
 /// Opens the window.
@@ -38,6 +40,12 @@ pub fn run(opts: ViewOptions) -> Result<()> {
         Some(p) => Document::open_with(p, opts.motion.as_deref())?,
         None => Document::builtin_with(opts.motion.as_deref())?,
     };
+    if opts.edit_joints && drape::view::JointEdit::for_scene(&doc.scene).is_none() {
+        return Err(crate::bad(format!(
+            "--edit-joints: {} was not written by `drape fit` (expected joints.json and skeleton.ron beside it): fit the body first",
+            doc.path().display()
+        )));
+    }
     let has_display =
         std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
     if !has_display && cfg!(target_os = "linux") {
@@ -49,8 +57,12 @@ pub fn run(opts: ViewOptions) -> Result<()> {
     let event_loop = EventLoop::new()
         .context("cannot open the window system; without a display use `drape render`")?;
     event_loop.set_control_flow(ControlFlow::Poll);
+    let mut viewer = Viewer::new(doc);
+    if opts.edit_joints {
+        viewer.set_joint_editing(true);
+    }
     let mut app = App {
-        viewer: Viewer::new(doc),
+        viewer,
         gfx: None,
         error: None,
         last: Instant::now(),
