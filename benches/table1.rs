@@ -58,6 +58,7 @@ fn mesh(name: &str, skirt: &scene::LoadedScene, default: &scene::LoadedScene) ->
         &BindOptions {
             joints,
             skin: desc.kind == scene::MeshKind::Skin,
+            ..Default::default()
         },
     )
 }

@@ -977,6 +977,14 @@ fn run_input(
         Target::Gltf if data.len() > 4 && body_seed_marker(data) => {
             // A body (`drape fit` on a glTF file): its meshes and skin, then the fit.
             let b = scene::gltf_motion::load_gltf_body(&src, &slot, data)?;
+            let m = &b.mesh;
+            let n = m.positions.len();
+            if (!b.weights.is_empty() && b.weights.len() != n)
+                || (!m.corner_uvs.is_empty() && m.corner_uvs.len() != m.triangles.len())
+                || m.triangles.iter().flatten().any(|&i| i as usize >= n)
+            {
+                panic!("load_gltf_body returned a mesh whose weights, UVs or triangles disagree with its vertices");
+            }
             let fit = fit_summary_of(drape::rig::fit::fit_body(
                 &b.mesh.positions,
                 &b.mesh.triangles,

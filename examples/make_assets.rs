@@ -1124,6 +1124,7 @@ fn mesh_desc(
         },
         visible: true,
         transform: None,
+        weights: Default::default(),
     }
 }
 

@@ -1,4 +1,4 @@
-//! Resolution-independent cloth: the same panel meshed at 529 and at 5,041 vertices, given
+//! Resolution-independent cloth: the same panel meshed at 529 and at 5,329 vertices, given
 //! per area and per strain (`params.cloth`), hangs and swings alike; given per particle and
 //! per spring (the paper's way), it does not.
 
@@ -104,7 +104,7 @@ fn compare(a: &[(f32, f32)], b: &[(f32, f32)]) -> (f32, f32) {
 fn a_cloth_given_per_area_moves_alike_at_any_resolution() {
     let cloth = "MeshParams(drag: 0.5, collision_offset: 0.0, cloth: Some(ClothMaterial(density: 0.12, stretch: 60.0, damping_ratio: 0.0, stretch_damping: 0.005, wind_drag: 0.0)))";
     let (coarse, sc) = swing(23, cloth);
-    let (fine, sf) = swing(71, cloth);
+    let (fine, sf) = swing(73, cloth);
     // The fine mesh's lighter particles on its shorter springs need more substeps, taken
     // from the stability bound.
     assert!(sf > sc, "substeps {sf} vs {sc}");
@@ -121,7 +121,7 @@ fn a_cloth_given_per_area_moves_alike_at_any_resolution() {
     // as the coarse one's: it sags and swings differently.
     let per_particle = "MeshParams(particle_mass: 0.0005, stiffness: 20.0, damping: 0.01, drag: 0.5, collision_offset: 0.0, wind_drag: 0.0)";
     let (coarse_p, _) = swing(23, per_particle);
-    let (fine_p, _) = swing(71, per_particle);
+    let (fine_p, _) = swing(73, per_particle);
     let (worst_p, hang_p) = compare(&coarse_p, &fine_p);
     assert!(
         worst_p > 2.0 * worst && hang_p > 2.0 * hang,

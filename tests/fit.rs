@@ -1044,8 +1044,8 @@ fn a_rigged_gltf_body_brings_its_mesh_joints_and_animation() {
         .unwrap()
         .starts_with("17 of 17 joints from the skin of"));
 
-    // The command line writes the mesh as body.obj and a scene that plays the file's own
-    // animation on it.
+    // The command line writes a scene whose skin is the file itself, playing the file's own
+    // animation.
     let out = dir.join("out");
     let r = Command::new(DRAPE)
         .arg("fit")
@@ -1055,33 +1055,118 @@ fn a_rigged_gltf_body_brings_its_mesh_joints_and_animation() {
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    assert!(out.join("body.obj").is_file());
+    assert!(!out.join("body.obj").exists());
     let scene_text = std::fs::read_to_string(out.join("scene.ron")).unwrap();
-    assert!(scene_text.contains("obj: \"body.obj\""), "{scene_text}");
+    assert!(
+        scene_text.contains("obj: \"../rigged.gltf\""),
+        "{scene_text}"
+    );
     assert!(
         scene_text.contains("clip: \"../rigged.gltf\""),
         "{scene_text}"
     );
     let mut s = scene::load_scene(&FsSource, &out.join("scene.ron")).unwrap();
-    assert!(
-        s.warnings.iter().all(|w| !w.message.contains("lies away")),
-        "{:?}",
-        s.warnings
-    );
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
     let m = s.motion.as_ref().unwrap();
     assert!(m.mapped.len() >= 16, "{:?}", m.mapped);
-    // A scene may name the glTF file as the mesh itself: the same particles.
-    let direct = scene_text.replacen("obj: \"body.obj\"", "obj: \"../rigged.gltf\"", 1);
-    std::fs::write(out.join("direct.ron"), direct).unwrap();
-    let d = scene::load_scene(&FsSource, &out.join("direct.ron")).unwrap();
-    assert_eq!(d.world.meshes[0].rest.len(), s.world.meshes[0].rest.len());
-    for (a, b) in d.world.meshes[0].rest.iter().zip(&s.world.meshes[0].rest) {
-        assert!(a.distance(*b) < 1e-4);
+    // The skin is carried by the file's weights: each vertex wholly by the joint the file
+    // gives it (the nearest joint centre), found by its Mixamo name's role.
+    let skin = &s.world.meshes[0];
+    assert_eq!(skin.len(), obj.positions.len());
+    let sk = &s.world.body.skeleton;
+    for (i, p) in obj.positions.iter().enumerate() {
+        let near = (0..17)
+            .min_by(|&a, &b| p.distance(joints[a]).total_cmp(&p.distance(joints[b])))
+            .unwrap();
+        let want = sk.find(JOINTS[near].0).unwrap();
+        assert_eq!(
+            (skin.bones[i][0], skin.bone_weight[i][0]),
+            (want, 1.0),
+            "vertex {i}"
+        );
     }
+    // `weights: Derived` gives Drape's own, blended across the joints.
+    let derived = scene_text.replacen(
+        "obj: \"../rigged.gltf\",",
+        "obj: \"../rigged.gltf\", weights: Derived,",
+        1,
+    );
+    assert_ne!(derived, scene_text);
+    std::fs::write(out.join("derived.ron"), derived).unwrap();
+    let d = scene::load_scene(&FsSource, &out.join("derived.ron")).unwrap();
+    let dskin = &d.world.meshes[0];
+    assert_eq!(dskin.rest, skin.rest);
+    assert!(dskin.bone_weight.iter().any(|w| w[0] < 0.9));
     for _ in 0..120 {
         s.world.step();
     }
     assert!(s.world.meshes[0].pos.iter().all(|p| p.is_finite()));
+}
+
+#[test]
+fn a_gltf_mesh_split_at_seams_is_joined_with_its_uvs_kept_per_corner() {
+    // Two quads side by side, as two primitives (two materials), each with its own copy
+    // of the shared edge and its own UV island: what Blender writes for a seam.
+    let f32s = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let quad = |x0: f32| {
+        [
+            x0,
+            0.0,
+            0.0,
+            x0 + 1.0,
+            0.0,
+            0.0,
+            x0 + 1.0,
+            1.0,
+            0.0,
+            x0,
+            1.0,
+            0.0,
+        ]
+    };
+    let mut bin = f32s(&quad(0.0));
+    bin.extend(f32s(&quad(1.0)));
+    bin.extend(f32s(&[0.0, 0.0, 0.5, 0.0, 0.5, 1.0, 0.0, 1.0]));
+    bin.extend(f32s(&[0.6, 0.0, 1.0, 0.0, 1.0, 1.0, 0.6, 1.0]));
+    bin.extend([0u16, 1, 2, 0, 2, 3].iter().flat_map(|i| i.to_le_bytes()));
+    let text = format!(
+        r#"{{"asset": {{"version": "2.0"}},
+"nodes": [{{"name": "Sheet", "mesh": 0}}],
+"meshes": [{{"primitives": [
+  {{"attributes": {{"POSITION": 0, "TEXCOORD_0": 2}}, "indices": 4}},
+  {{"attributes": {{"POSITION": 1, "TEXCOORD_0": 3}}, "indices": 4}}]}}],
+"buffers": [{{"byteLength": {}, "uri": "data:application/octet-stream;base64,{}"}}],
+"bufferViews": [
+  {{"buffer": 0, "byteOffset": 0, "byteLength": 48}},
+  {{"buffer": 0, "byteOffset": 48, "byteLength": 48}},
+  {{"buffer": 0, "byteOffset": 96, "byteLength": 32}},
+  {{"buffer": 0, "byteOffset": 128, "byteLength": 32}},
+  {{"buffer": 0, "byteOffset": 160, "byteLength": 12}}],
+"accessors": [
+  {{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]}},
+  {{"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3", "min": [1, 0, 0], "max": [2, 1, 0]}},
+  {{"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"}},
+  {{"bufferView": 3, "componentType": 5126, "count": 4, "type": "VEC2"}},
+  {{"bufferView": 4, "componentType": 5123, "count": 6, "type": "SCALAR"}}]}}"#,
+        bin.len(),
+        base64(&bin)
+    );
+    let path = tmp("seams").join("sheet.gltf");
+    let g = scene::gltf_motion::load_gltf_body(&FsSource, &path, text.as_bytes()).unwrap();
+    let m = &g.mesh;
+    assert_eq!(m.positions.len(), 6, "{:?}", m.positions);
+    assert_eq!(
+        m.triangles,
+        vec![[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]]
+    );
+    assert_eq!(m.positions[4], Vec3::new(2.0, 0.0, 0.0));
+    // The seam keeps both islands' UVs, per corner, with v turned up as OBJ has it.
+    let uv = |u: f32, v: f32| glam::Vec2::new(u, 1.0 - v);
+    assert_eq!(m.corner_uvs.len(), 4);
+    assert_eq!(m.corner_uvs[0], [uv(0.0, 0.0), uv(0.5, 0.0), uv(0.5, 1.0)]);
+    assert_eq!(m.corner_uvs[2], [uv(0.6, 0.0), uv(1.0, 0.0), uv(1.0, 1.0)]);
+    assert_eq!(m.uvs.len(), 6);
+    assert!(g.weights.is_empty(), "no skin, no weights");
 }
 
 #[test]

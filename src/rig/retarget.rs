@@ -467,6 +467,88 @@ pub fn humanoid_roles(names: &[String], parents: &[u32]) -> Vec<Option<&'static 
         .collect()
 }
 
+/// One vertex's skinning: up to four joints of the skeleton and their weights, heaviest
+/// first, summing to 1.
+pub type VertexSkin = ([u32; 4], [f32; 4]);
+
+/// A mesh file's skin weights, given on its own rig's joints (`names`, `parents`: parents by
+/// index, [`NO_PARENT`] for a top joint), carried onto `skeleton`: each file joint is the
+/// skeleton's joint of the same name, else the one its role names (as motion import finds
+/// roles), else that of the nearest joint above it that has one, else the skeleton's root.
+/// Weights landing on the same joint add up; the four heaviest are kept and normalised.
+/// Per vertex, `None` where the file gives no weight. Also returns how many file joints
+/// found a joint by name or role (a rig that matches none has nothing to say).
+pub fn carry_skin_weights(
+    names: &[String],
+    parents: &[u32],
+    weights: &[[(u32, f32); 4]],
+    skeleton: &super::Skeleton,
+) -> (Vec<Option<VertexSkin>>, usize) {
+    let roles = humanoid_roles(names, parents);
+    let own: Vec<Option<u32>> = names
+        .iter()
+        .zip(&roles)
+        .map(|(n, r)| {
+            skeleton
+                .find(n)
+                .or_else(|| r.and_then(|r| skeleton.find(r)))
+        })
+        .collect();
+    let matched = own.iter().filter(|o| o.is_some()).count();
+    let target: Vec<u32> = (0..names.len())
+        .map(|k| {
+            // Bounded by the joint count, so a cycle in the parents cannot hang it.
+            let mut j = k;
+            for _ in 0..=names.len() {
+                if let Some(t) = own[j] {
+                    return t;
+                }
+                match parents.get(j) {
+                    Some(&p) if (p as usize) < names.len() => j = p as usize,
+                    _ => break,
+                }
+            }
+            0
+        })
+        .collect();
+    let out = weights
+        .iter()
+        .map(|w| {
+            let mut acc: [(u32, f32); 4] = [(0, 0.0); 4];
+            let mut used = 0;
+            for &(j, x) in w {
+                // NaN and negative weights count as none.
+                if x.is_nan() || x <= 0.0 {
+                    continue;
+                }
+                let Some(&t) = target.get(j as usize) else {
+                    continue;
+                };
+                match acc[..used].iter_mut().find(|a| a.0 == t) {
+                    Some(a) => a.1 += x,
+                    None => {
+                        acc[used] = (t, x);
+                        used += 1;
+                    }
+                }
+            }
+            let total: f32 = acc[..used].iter().map(|a| a.1).sum();
+            if used == 0 || !total.is_finite() || total <= 0.0 {
+                return None;
+            }
+            acc[..used].sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            let mut bones = [acc[0].0; 4];
+            let mut ws = [0.0f32; 4];
+            for (k, a) in acc[..used].iter().enumerate() {
+                bones[k] = a.0;
+                ws[k] = a.1 / total;
+            }
+            Some((bones, ws))
+        })
+        .collect();
+    (out, matched)
+}
+
 /// The shipped character's joint that a lone name (no hierarchy, as in a joint-centre file)
 /// stands for: the character's own names, limb names with a side (`LeftUpLeg`, `l_knee`),
 /// and the torso's usual names (`hips`, `spine1`, `spine2`, `chest`, `neck`, `head`).
@@ -1334,6 +1416,99 @@ mod tests {
             .enumerate()
             .filter_map(|(j, r)| r.map(|r| (names[j].clone(), r)))
             .collect()
+    }
+
+    #[test]
+    fn a_rigs_weights_are_carried_to_the_joints_they_stand_for() {
+        // The character's skeleton (names and parents of the fit's seventeen joints).
+        let names: Vec<String> = crate::rig::fit::JOINTS
+            .iter()
+            .map(|j| j.0.to_string())
+            .collect();
+        let parents: Vec<u32> = crate::rig::fit::JOINTS
+            .iter()
+            .map(|j| {
+                j.1.and_then(crate::rig::fit::joint_index)
+                    .map_or(NO_PARENT, |p| p as u32)
+            })
+            .collect();
+        let n = names.len();
+        let sk = crate::rig::Skeleton::new(
+            names,
+            parents,
+            vec![Vec3::Y * 0.1; n],
+            vec![Quat::IDENTITY; n],
+        );
+        // A Mixamo rig under an armature root, with a middle spine and a finger.
+        let rig = [
+            ("Armature", None),
+            ("mixamorig:Hips", Some("Armature")),
+            ("mixamorig:Spine", Some("mixamorig:Hips")),
+            ("mixamorig:Spine1", Some("mixamorig:Spine")),
+            ("mixamorig:Spine2", Some("mixamorig:Spine1")),
+            ("mixamorig:Neck", Some("mixamorig:Spine2")),
+            ("mixamorig:Head", Some("mixamorig:Neck")),
+            ("mixamorig:LeftShoulder", Some("mixamorig:Spine2")),
+            ("mixamorig:LeftArm", Some("mixamorig:LeftShoulder")),
+            ("mixamorig:LeftForeArm", Some("mixamorig:LeftArm")),
+            ("mixamorig:LeftHand", Some("mixamorig:LeftForeArm")),
+            ("mixamorig:LeftHandIndex1", Some("mixamorig:LeftHand")),
+            ("mixamorig:LeftUpLeg", Some("mixamorig:Hips")),
+            ("mixamorig:LeftLeg", Some("mixamorig:LeftUpLeg")),
+            ("mixamorig:LeftFoot", Some("mixamorig:LeftLeg")),
+            ("mixamorig:RightUpLeg", Some("mixamorig:Hips")),
+            ("mixamorig:RightLeg", Some("mixamorig:RightUpLeg")),
+            ("mixamorig:RightFoot", Some("mixamorig:RightLeg")),
+        ];
+        let rig_names: Vec<String> = rig.iter().map(|j| j.0.to_string()).collect();
+        let rig_parents: Vec<u32> = rig
+            .iter()
+            .map(|j| {
+                j.1.map_or(NO_PARENT, |p| {
+                    rig.iter().position(|r| r.0 == p).unwrap() as u32
+                })
+            })
+            .collect();
+        let at = |name: &str| rig.iter().position(|r| r.0 == name).unwrap() as u32;
+        let joint = |name: &str| sk.find(name).unwrap();
+        let weights = [
+            // A fingertip: finger and hand both go to the hand.
+            [
+                (at("mixamorig:LeftHandIndex1"), 0.7),
+                (at("mixamorig:LeftHand"), 0.3),
+                (0, 0.0),
+                (0, 0.0),
+            ],
+            // The middle spine goes to the spine above the hips, and merges with it.
+            [
+                (at("mixamorig:Spine1"), 0.5),
+                (at("mixamorig:Spine"), 0.25),
+                (at("mixamorig:Spine2"), 0.25),
+                (0, 0.0),
+            ],
+            // The armature itself (no role, nothing above): the skeleton's root.
+            [(at("Armature"), 2.0), (0, 0.0), (0, 0.0), (0, 0.0)],
+            // No weight, NaN and a joint index the rig lacks: nothing from the file.
+            [
+                (at("mixamorig:Head"), f32::NAN),
+                (99, 1.0),
+                (0, 0.0),
+                (0, -1.0),
+            ],
+        ];
+        let (out, matched) = carry_skin_weights(&rig_names, &rig_parents, &weights, &sk);
+        assert_eq!(
+            matched, 14,
+            "every joint but the armature, middle spine, shoulder and finger"
+        );
+        assert_eq!(out[0], Some(([joint("hand_l"); 4], [1.0, 0.0, 0.0, 0.0])));
+        let spine = out[1].unwrap();
+        assert_eq!(spine.0[0], joint("spine"));
+        assert!((spine.1[0] - 0.75).abs() < 1e-6, "{spine:?}");
+        assert_eq!(spine.0[1], joint("chest"));
+        assert!((spine.1[1] - 0.25).abs() < 1e-6, "{spine:?}");
+        assert_eq!(out[2], Some(([0; 4], [1.0, 0.0, 0.0, 0.0])));
+        assert_eq!(out[3], None);
     }
 
     fn has(roles: &[(String, Role)], name: &str, role: Role) {

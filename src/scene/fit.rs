@@ -48,8 +48,8 @@ pub struct FitOutcome {
     pub skeleton_note: Option<String>,
     /// Things the user should know (ignored joint names).
     pub warnings: Vec<LoadError>,
-    /// For a glTF body: its mesh in the file's coordinates, for the caller to write as the
-    /// OBJ a scene reads (scenes read OBJ meshes).
+    /// For a glTF body: its mesh as a scene reads it (split vertices welded), in the
+    /// file's coordinates.
     pub converted: Option<crate::geometry::TriMesh>,
     /// For a glTF body: how many animations the file has (a scene can play them).
     pub animations: usize,
@@ -624,8 +624,9 @@ pub fn write_refit(dir: &Path, outcome: &FitOutcome) -> Result<Vec<PathBuf>, Wri
     Ok(written)
 }
 
-/// Writes a fit into `dir` (created): the skeleton, the skin's map, the walk, the scene, and
-/// for a glTF body its mesh as `body.obj`. Files already there are an error unless `force`.
+/// Writes a fit into `dir` (created): the skeleton, the skin's map, the joints, the walk and
+/// the scene, whose skin is the body file itself (a glTF body brings its skin weights).
+/// Files already there are an error unless `force`.
 /// Returns the files written; the scene is `dir/scene.ron`.
 pub fn write_fitted(
     dir: &Path,
@@ -638,10 +639,7 @@ pub fn write_fitted(
         move |source| WriteError::Write { path, source }
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let mut names: Vec<&str> = FIT_FILES.to_vec();
-    if outcome.converted.is_some() {
-        names.push("body.obj");
-    }
+    let names: Vec<&str> = FIT_FILES.to_vec();
     if !force {
         let taken: Vec<String> = names
             .iter()
@@ -656,12 +654,8 @@ pub fn write_fitted(
     let stem = body
         .file_stem()
         .map_or_else(|| "body".into(), |s| s.to_string_lossy().into_owned());
-    // Scenes name their meshes relative to themselves; a glTF body is written beside the
-    // scene as an OBJ.
-    let body_ref = match outcome.converted {
-        Some(_) => "body.obj".to_string(),
-        None => relative_ref(dir, body),
-    };
+    // Scenes name their meshes relative to themselves.
+    let body_ref = relative_ref(dir, body);
     // A glTF body's own animations play on it; otherwise the built-in walk.
     let clip = if outcome.animations > 0 {
         relative_ref(dir, body)
@@ -670,17 +664,13 @@ pub fn write_fitted(
     };
     let ron = |r: Result<String, ron::Error>| r.map_err(|e| WriteError::Ron(e.to_string()));
     let scene = fitted_scene(&body_ref, &outcome.transform, &stem, &clip)?;
-    let mut texts = vec![
+    let texts = [
         ron(super::to_ron(&skeleton_file(&outcome.fit)))?,
         ron(super::to_ron(&skin_map(&outcome.fit)))?,
         joints_json(outcome),
         walk_clip()?,
         ron(super::to_ron(&scene))?,
     ];
-    if let Some(mesh) = &outcome.converted {
-        let header = format!("{stem}: the meshes of {} (metres, Y up)", body.display());
-        texts.push(super::obj::write_obj(mesh, &[], &header));
-    }
     let mut written = Vec::new();
     for (name, text) in names.iter().zip(&texts) {
         let path = dir.join(name);

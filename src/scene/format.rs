@@ -140,6 +140,29 @@ pub struct MeshDesc {
     /// metres, Y up, in the skeleton's rest pose (none: as the file has them).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub transform: Option<MeshTransform>,
+    /// Where the skinning weights come from (a skinned glTF file's own, by default).
+    #[serde(default, skip_serializing_if = "SkinWeights::is_file")]
+    pub weights: SkinWeights,
+}
+
+/// Where a mesh's skinning weights (which joints carry each vertex in the geometric move)
+/// come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SkinWeights {
+    /// A skinned glTF mesh's own weights, its rig's joints matched to the skeleton's by
+    /// name or by role (a joint with neither goes to the nearest one above it that has
+    /// one); Drape's own for vertices the file does not weight and for OBJ meshes.
+    #[default]
+    File,
+    /// Drape's own for every vertex: the nearest ellipsoids' bones, blended across joints
+    /// and smoothed over the surface.
+    Derived,
+}
+
+impl SkinWeights {
+    fn is_file(&self) -> bool {
+        *self == SkinWeights::File
+    }
 }
 
 /// How a mesh file's coordinates become the scene's, applied to every vertex at load in

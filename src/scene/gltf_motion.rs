@@ -546,6 +546,12 @@ pub struct GltfBody {
     pub joint_parents: Vec<u32>,
     /// Rest world position of each joint, metres.
     pub joint_positions: Vec<Vec3>,
+    /// Per vertex of `mesh`, its skin weights as the file has them: up to four (index into
+    /// `joint_names`, weight), unused slots at weight 0. A vertex of a primitive of another
+    /// skin is weighted to the first skin's joints at or above that skin's joints; one of
+    /// an unskinned mesh node, wholly to the joint at or above its node; all zero where the
+    /// first skin has none. Empty without a skin.
+    pub weights: Vec<[(u32, f32); 4]>,
     /// How many animations the file has (`motion.clip` can play them).
     pub animations: usize,
     /// Primitives left out (points, lines) and the like.
@@ -577,6 +583,26 @@ pub fn load_gltf_body(
     };
     let mut warnings = Vec::new();
     let mut mesh = crate::geometry::TriMesh::default();
+    let (joint_names, joint_parents, joint_positions) = skin_joints(&ctx, &root, &parents, &world)?;
+    // Each node's joint of the first skin: itself or its nearest ancestor among them.
+    let first: Vec<usize> = root
+        .skins
+        .first()
+        .map(|s| s.joints.iter().map(|j| j.value()).collect())
+        .unwrap_or_default();
+    let joint_of_node = |n: usize| -> Option<u32> {
+        let mut p = Some(n);
+        while let Some(q) = p {
+            if let Some(k) = first.iter().position(|&f| f == q) {
+                return Some(k as u32);
+            }
+            p = parents.get(q).copied().flatten();
+        }
+        None
+    };
+    let mut weights: Vec<[(u32, f32); 4]> = Vec::new();
+    // Per vertex, TEXCOORD_0 (OBJ's convention, v up), while every primitive has one.
+    let mut uvs: Option<Vec<glam::Vec2>> = Some(Vec::new());
     for (ni, node) in root.nodes.iter().enumerate() {
         let Some(mi) = node.mesh.map(|m| m.value()) else {
             continue;
@@ -622,6 +648,7 @@ pub fn load_gltf_body(
                     None => vec![Mat4::IDENTITY; skin.joints.len()],
                 };
                 let mut mats = Vec::with_capacity(skin.joints.len());
+                let mut to_first = Vec::with_capacity(skin.joints.len());
                 for (k, j) in skin.joints.iter().enumerate() {
                     let Some(w) = world.get(j.value()) else {
                         return Err(ctx.err(
@@ -634,11 +661,13 @@ pub fn load_gltf_body(
                         ));
                     };
                     mats.push(*w * ibm[k]);
+                    to_first.push(joint_of_node(j.value()));
                 }
-                Some(mats)
+                Some((mats, to_first))
             }
             None => None,
         };
+        let node_joint = joint_of_node(ni);
         for (pi, prim) in m.primitives.iter().enumerate() {
             let here = |f: &'static str| [K("meshes"), I(mi), K("primitives"), I(pi), K(f)];
             match prim.mode {
@@ -678,8 +707,8 @@ pub fn load_gltf_body(
                     format!("the body has more than {MAX_BODY_VERTICES} vertices: expected at most that many"),
                 ));
             }
-            let weights = match (&skin, attr(Semantic::Joints(0)), attr(Semantic::Weights(0))) {
-                (Some(mats), Some(ja), Some(wa)) => {
+            let skinned = match (&skin, attr(Semantic::Joints(0)), attr(Semantic::Weights(0))) {
+                (Some((mats, to_first)), Some(ja), Some(wa)) => {
                     let (js, jl) = reader.read(ja, &here("attributes"))?;
                     let (ws, wl) = reader.read(wa, &here("attributes"))?;
                     if jl.comps != 4 || wl.comps != 4 || jl.count != n || wl.count != n {
@@ -688,19 +717,21 @@ pub fn load_gltf_body(
                             format!("mesh {mi} primitive {pi}: JOINTS_0 and WEIGHTS_0 must be VEC4 with one element per vertex ({n})"),
                         ));
                     }
-                    Some((mats, js, ws))
+                    Some((mats, to_first, js, ws))
                 }
                 _ => None,
             };
             for v in 0..n {
                 let p = Vec3::new(pos[3 * v], pos[3 * v + 1], pos[3 * v + 2]);
-                let placed = match &weights {
-                    Some((mats, js, ws)) => {
+                let mut own = [(0u32, 0.0f32); 4];
+                let placed = match &skinned {
+                    Some((mats, to_first, js, ws)) => {
                         let mut acc = Vec3::ZERO;
                         let mut total = 0.0;
                         for k in 0..4 {
                             let w = ws[4 * v + k];
                             let j = js[4 * v + k] as usize;
+                            // NaN and negative weights count as none.
                             if w > 0.0 {
                                 let Some(m) = mats.get(j) else {
                                     return Err(ctx.err(
@@ -710,6 +741,9 @@ pub fn load_gltf_body(
                                 };
                                 acc += m.transform_point3(p) * w;
                                 total += w;
+                                if let Some(Some(f)) = to_first.get(j) {
+                                    own[k] = (*f, w);
+                                }
                             }
                         }
                         if total > 1e-6 {
@@ -718,7 +752,12 @@ pub fn load_gltf_body(
                             world[ni].transform_point3(p)
                         }
                     }
-                    None => world[ni].transform_point3(p),
+                    None => {
+                        if let Some(f) = node_joint {
+                            own[0] = (f, 1.0);
+                        }
+                        world[ni].transform_point3(p)
+                    }
                 };
                 if !placed.is_finite() || placed.abs().max_element() > 1e4 {
                     return Err(ctx.err(
@@ -727,6 +766,22 @@ pub fn load_gltf_body(
                     ));
                 }
                 mesh.positions.push(placed);
+                if !first.is_empty() {
+                    weights.push(own);
+                }
+            }
+            match (attr(Semantic::TexCoords(0)), uvs.as_mut()) {
+                (Some(ta), Some(list)) => {
+                    let (t, tl) = reader.read(ta, &here("attributes"))?;
+                    if tl.comps != 2 || tl.count != n {
+                        return Err(ctx.err(
+                            &here("attributes"),
+                            format!("mesh {mi} primitive {pi}: TEXCOORD_0 must be VEC2 with one element per vertex ({n})"),
+                        ));
+                    }
+                    list.extend(t.chunks_exact(2).map(|c| glam::Vec2::new(c[0], 1.0 - c[1])));
+                }
+                _ => uvs = None,
             }
             let idx: Vec<u32> = match prim.indices.map(|a| a.value()) {
                 Some(ia) => {
@@ -776,23 +831,79 @@ pub fn load_gltf_body(
             }
         }
     }
-    mesh.triangles
-        .retain(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]);
+    weld(&mut mesh, &mut weights, uvs);
     if mesh.triangles.is_empty() {
         return Err(ctx.err(
             &[K("meshes")],
             "no triangles in any mesh node: expected a body mesh",
         ));
     }
-    let (joint_names, joint_parents, joint_positions) = skin_joints(&ctx, &root, &parents, &world)?;
     Ok(GltfBody {
         mesh,
         joint_names,
         joint_parents,
         joint_positions,
+        weights,
         animations: root.animations.len(),
         warnings,
     })
+}
+
+/// Joins the vertices exporters split where a UV or a normal changes (at the same place,
+/// to a micrometre), so the cloth made of the mesh does not open along its seams: each
+/// triangle then names the first of the coincident vertices, which keeps its weights. The
+/// UVs, when every primitive has them, stay per corner (seams kept apart for drawing and
+/// export). Triangles left with a repeated vertex are dropped.
+fn weld(
+    mesh: &mut crate::geometry::TriMesh,
+    weights: &mut Vec<[(u32, f32); 4]>,
+    uvs: Option<Vec<glam::Vec2>>,
+) {
+    let mut first: HashMap<[i64; 3], u32> = HashMap::with_capacity(mesh.positions.len());
+    let mut remap = Vec::with_capacity(mesh.positions.len());
+    let mut positions = Vec::new();
+    let mut kept_weights = Vec::new();
+    for (i, p) in mesh.positions.iter().enumerate() {
+        // Positions are bounded (10 km) before they get here, so the keys fit.
+        let key = (*p * 1e6).round().as_i64vec3().to_array();
+        let next = positions.len() as u32;
+        let k = *first.entry(key).or_insert(next);
+        if k == next {
+            positions.push(*p);
+            if let Some(w) = weights.get(i) {
+                kept_weights.push(*w);
+            }
+        }
+        remap.push(k);
+    }
+    let uvs = uvs.filter(|u| u.len() == mesh.positions.len());
+    let mut triangles = Vec::with_capacity(mesh.triangles.len());
+    let mut corner_uvs = Vec::new();
+    for t in &mesh.triangles {
+        let w = t.map(|i| remap[i as usize]);
+        if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
+            continue;
+        }
+        triangles.push(w);
+        if let Some(u) = &uvs {
+            corner_uvs.push(t.map(|i| u[i as usize]));
+        }
+    }
+    let mut vertex_uvs = Vec::new();
+    if uvs.is_some() {
+        // One UV per welded vertex, the last a corner gave it (as the OBJ reader does).
+        vertex_uvs = vec![glam::Vec2::ZERO; positions.len()];
+        for (t, c) in triangles.iter().zip(&corner_uvs) {
+            for (v, uv) in t.iter().zip(c) {
+                vertex_uvs[*v as usize] = *uv;
+            }
+        }
+    }
+    mesh.positions = positions;
+    mesh.triangles = triangles;
+    mesh.corner_uvs = corner_uvs;
+    mesh.uvs = vertex_uvs;
+    *weights = kept_weights;
 }
 
 /// A skeleton for a bare body mesh, from a `.gltf` or `.glb` file.

@@ -146,14 +146,39 @@ pub fn load_scene_with(
             .extension()
             .map(|e| e.to_string_lossy().to_lowercase())
             .unwrap_or_default();
+        let mut file_weights = Vec::new();
         let mut tri = if ext == "gltf" || ext == "glb" {
-            // A glTF file's meshes, posed by its skin at rest (its joints are not used here:
-            // the scene's skeleton carries the mesh).
+            // A glTF file's meshes, posed by its skin at rest; its weights carried onto the
+            // scene's skeleton.
             let bytes = src
                 .read_bytes(&obj_path)
                 .map_err(|e| refer(&path, &text, &m.obj, e))?;
             let g = gltf_motion::load_gltf_body(src, &obj_path, &bytes)?;
             load_warnings.extend(g.warnings);
+            if m.weights == SkinWeights::File && !g.weights.is_empty() {
+                let (w, matched) = crate::rig::retarget::carry_skin_weights(
+                    &g.joint_names,
+                    &g.joint_parents,
+                    &g.weights,
+                    &body.skeleton,
+                );
+                // A rig that shares no joint with the skeleton says nothing about it.
+                if matched >= MIN_MATCHED_JOINTS {
+                    file_weights = w;
+                } else {
+                    load_warnings.push(LoadError::near(
+                        &path,
+                        &text,
+                        &format!("\"{}\"", m.name),
+                        format!(
+                            "mesh `{}`: {matched} of the {} joints of {}'s skin match the skeleton's by name or role: expected at least {MIN_MATCHED_JOINTS}; Drape's own weights are used (set `weights: Derived` to say so)",
+                            m.name,
+                            g.joint_names.len(),
+                            obj_path.display()
+                        ),
+                    ));
+                }
+            }
             g.mesh
         } else {
             let obj_text = read_ref(src, &path, &text, &m.obj, &obj_path)?;
@@ -202,6 +227,7 @@ pub fn load_scene_with(
             &BindOptions {
                 joints,
                 skin: m.kind == MeshKind::Skin,
+                weights: file_weights,
             },
         ));
         trimeshes.push(tri);
@@ -450,6 +476,9 @@ pub(crate) fn refer(scene_path: &Path, scene_text: &str, written: &str, e: LoadE
 pub use crate::rig::clip::MAX_CLIP_ROTATIONS;
 /// The most joints a skeleton may have.
 pub const MAX_JOINTS: usize = 1024;
+/// The fewest joints of a glTF mesh's skin that must match the skeleton's for its weights
+/// to be used (a lone root always matches the pelvis).
+const MIN_MATCHED_JOINTS: usize = 3;
 /// The most ellipsoids a body may have.
 pub const MAX_ELLIPSOIDS: usize = 1024;
 

@@ -34,6 +34,9 @@ pub struct BindOptions {
     /// The mesh is the body's skin: a particle's parent ellipsoid is one its main bone
     /// carries where one lies nearly as close as the nearest (see `PARENT_SLACK_M`).
     pub skin: bool,
+    /// Skinning given per vertex (the mesh file's own weights), replacing the derived one
+    /// where `Some`; empty: derived for every vertex.
+    pub weights: Vec<Option<crate::rig::retarget::VertexSkin>>,
 }
 
 /// A particle-spring mesh. Every per-particle attribute is its own array, indexed by `u32`.
@@ -489,8 +492,16 @@ impl ParticleMesh {
 
         let adjacency = crate::sim::layers::Adjacency::of(n, &tri.triangles);
         let weights = smooth_weights(&rest, &adjacency, &bones, &bone_weight, &has_bones);
-        let bones: Vec<[u32; INFLUENCES]> = weights.iter().map(|w| w.0).collect();
-        let bone_weight: Vec<[f32; INFLUENCES]> = weights.iter().map(|w| w.1).collect();
+        let bones: Vec<[u32; INFLUENCES]> = weights
+            .iter()
+            .enumerate()
+            .map(|(i, w)| bind.weights.get(i).copied().flatten().map_or(w.0, |g| g.0))
+            .collect();
+        let bone_weight: Vec<[f32; INFLUENCES]> = weights
+            .iter()
+            .enumerate()
+            .map(|(i, w)| bind.weights.get(i).copied().flatten().map_or(w.1, |g| g.1))
+            .collect();
         // A skin particle held off an ellipsoid that another bone carries is dragged
         // whenever that bone moves relative to its own: at an armpit, skin that follows the
         // chest but is held off the upper arm tears when the arm swings. Where an ellipsoid
