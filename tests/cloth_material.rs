@@ -123,6 +123,9 @@ fn a_cloth_given_per_area_moves_alike_at_any_resolution() {
     let (coarse_p, _) = swing(23, per_particle);
     let (fine_p, _) = swing(73, per_particle);
     let (worst_p, hang_p) = compare(&coarse_p, &fine_p);
+    eprintln!(
+        "substeps {sc} / {sf}; per area: paths within {worst} m, hangs within {hang} m; per particle: {worst_p} m, {hang_p} m"
+    );
     assert!(
         worst_p > 2.0 * worst && hang_p > 2.0 * hang,
         "per particle: {worst_p} {hang_p}; per area: {worst} {hang}"
