@@ -201,6 +201,21 @@ fn fap_files_round_trip_and_drive_the_face() {
     assert!((back.frames[7][3] - track.frames[7][3]).length() < 1e-4);
 }
 
+#[test]
+fn a_track_at_another_rate_is_resampled_to_the_faces() {
+    // 25 frames a second of a point moving 1 cm a second: at 60 Hz, the same motion.
+    let mut text = String::from("# fps: 25\nframe,fp,x,y,z\n");
+    for f in 0..26 {
+        text += &format!("{f},2.1,{},0,0\n", 0.01 * f as f32 / 25.0);
+    }
+    let t = parse_track(Path::new("t.csv"), &text, 60.0).unwrap();
+    assert_eq!(t.fps, 60.0);
+    assert_eq!(t.len(), 61);
+    for (k, f) in t.frames.iter().enumerate() {
+        assert!((f[0].x - 0.01 * k as f32 / 60.0).abs() < 1e-7, "frame {k}");
+    }
+}
+
 fn track_err(text: &str) -> String {
     parse_track(Path::new("bad.csv"), text, 60.0)
         .unwrap_err()
@@ -217,8 +232,11 @@ fn bad_tracks_name_file_line_and_what_was_expected() {
         e.contains("bad.csv:3") && e.contains("unknown feature point `7.7`"),
         "{e}"
     );
-    let e = track_err("# fps: 30\nframe,fp,x,y,z\n0,2.1,0,0,0\n");
-    assert!(e.contains("frame rate 30") && e.contains("60"), "{e}");
+    let e = track_err("# fps: 0\nframe,fp,x,y,z\n0,2.1,0,0,0\n");
+    assert!(
+        e.contains("bad.csv:1:8") && e.contains("frame rate 0 is out of range"),
+        "{e}"
+    );
     let e = track_err(&format!("{head}0,2.1,0,0,0\n0,2.2,0,0,0\n1,2.1,0,0,0\n"));
     assert!(
         e.contains("missing feature points 2.2") && e.contains("truncated"),

@@ -520,10 +520,10 @@ fn track_rows_are_checked_at_their_fields() {
 fn track_headers_and_rates_are_checked_where_written() {
     let cases: Vec<(String, usize, Option<usize>, &str)> = vec![
         (
-            "# fps: 30\nframe,fp,x,y,z\n0,2.1,0,0,0\n".into(),
+            "# fps: 1001\nframe,fp,x,y,z\n0,2.1,0,0,0\n".into(),
             1,
             Some(8),
-            "frame rate 30 does not match the face's 60 Hz",
+            "frame rate 1001 is out of range: expected a frame rate in frames per second",
         ),
         (
             "#fps:NaN\nframe,fp,x,y,z\n0,2.1,0,0,0\n".into(),
@@ -535,19 +535,19 @@ fn track_headers_and_rates_are_checked_where_written() {
             "  #  fps:   1e-30\nframe,fp,x,y,z\n".into(),
             1,
             Some(13),
-            "does not match",
+            "is out of range: expected a frame rate",
         ),
         (
             "# fps: sixty\nframe,fp,x,y,z\n".into(),
             1,
             Some(8),
-            "frame rate `sixty`: expected `# fps: 60`",
+            "frame rate `sixty`: expected `# fps: N`, such as `# fps: 60`",
         ),
         (
             "frame,fp,x,y,z\n0,2.1,0,0,0\n".into(),
             1,
             Some(1),
-            "no `# fps: 60` line",
+            "no `# fps:` line",
         ),
         (
             "# fps: 60\n  frame,fp,x,y\n0,2.1,0,0,0\n".into(),

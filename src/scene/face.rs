@@ -680,7 +680,8 @@ fn end_col(raw: &str) -> usize {
 /// The documented track format's header line.
 pub const TRACK_HEADER: &str = "frame,fp,x,y,z";
 
-/// Parses a speech track: CSV, `#` comments, an `# fps: 60` line, the header
+/// Parses a speech track and resamples it to `fps`: CSV, `#` comments, an `# fps: N` line
+/// (any rate inside [`TRACK_RATE`]), the header
 /// `frame,fp,x,y,z`, then one row per feature point per frame (metres, face space, each
 /// coordinate inside [`FACE_COORD`]). Every frame lists the same points (at most
 /// [`MAX_TRACK_POINTS`]); frames count up from 0 without gaps, at most [`MAX_FRAMES`].
@@ -751,17 +752,15 @@ pub fn parse_track(path: &Path, text: &str, fps: f32) -> Result<Track, LoadError
                     at(
                         line,
                         col,
-                        format!("frame rate `{}`: expected `# fps: {fps}`", shown(value)),
+                        format!(
+                            "frame rate `{}`: expected `# fps: N`, such as `# fps: {fps}`",
+                            shown(value)
+                        ),
                     )
                 })?;
-                let close = (f - fps).abs() <= 1e-3;
-                if !close {
-                    return Err(at(
-                        line,
-                        col,
-                        format!("frame rate {f} does not match the face's {fps} Hz: resample the track to {fps} frames a second"),
-                    ));
-                }
+                TRACK_RATE
+                    .check(f64::from(f))
+                    .map_err(|e| at(line, col, format!("frame rate {e}")))?;
                 declared = Some(f);
             }
             continue;
@@ -877,7 +876,7 @@ pub fn parse_track(path: &Path, text: &str, fps: f32) -> Result<Track, LoadError
         at(
             header,
             1,
-            format!("no `# fps: {fps}` line: expected the track's frame rate before the header"),
+            format!("no `# fps:` line: expected the track's frame rate (such as `# fps: {fps}`) before the header"),
         )
     })?;
     if frames.is_empty() {
@@ -887,11 +886,60 @@ pub fn parse_track(path: &Path, text: &str, fps: f32) -> Result<Track, LoadError
             "the track has no frames: expected rows `frame,fp,x,y,z` after the header".into(),
         ));
     }
-    Ok(Track {
+    let track = Track {
         fps: declared,
         points: ids,
         frames,
-    })
+    };
+    if (declared - fps).abs() <= 1e-3 {
+        return Ok(track);
+    }
+    if resampled_len(track.len(), declared, fps).is_none() {
+        return Err(at(
+            header,
+            1,
+            format!("{} frames at {declared} Hz are more than {MAX_FRAMES} at {fps} Hz: expected a shorter track", track.len()),
+        ));
+    }
+    Ok(resample_track(&track, fps))
+}
+
+/// A track's frame rate (`# fps:`); tracks at another rate than the face's are resampled.
+pub const TRACK_RATE: Limit = Limit {
+    min: 1.0,
+    max: 1000.0,
+    what: "a frame rate in frames per second",
+};
+
+/// `track` at `fps` frames a second, each frame linearly interpolated between the two
+/// source frames around its time.
+pub fn resample_track(track: &Track, fps: f32) -> Track {
+    let from = f64::from(track.fps.max(1e-3));
+    let to = f64::from(fps.max(1e-3));
+    let n = track.len();
+    let count = if n == 0 {
+        0
+    } else {
+        ((n - 1) as f64 / from * to).floor() as usize + 1
+    };
+    let frames = (0..count)
+        .map(|k| {
+            let x = k as f64 / to * from;
+            let a = (x.floor() as usize).min(n - 1);
+            let b = (a + 1).min(n - 1);
+            let w = (x - a as f64) as f32;
+            track.frames[a]
+                .iter()
+                .zip(&track.frames[b])
+                .map(|(p, q)| *p + (*q - *p) * w)
+                .collect()
+        })
+        .collect();
+    Track {
+        fps,
+        points: track.points.clone(),
+        frames,
+    }
 }
 
 /// Writes a track in the format [`parse_track`] reads.
