@@ -42,7 +42,9 @@
 //!   their scenes.
 //! - `face`: `face.ron` through `load_face_with`, then fitted to the sample track
 //!   (`FaceSim::new`), as a scene does.
-//! - `track` (`parse_track`) and `fap` (`parse_fap`, `fap_to_track`), each then fitted.
+//! - `track` (`load_track`: Drape, OpenFace, MediaPipe and iBUG `.pts` tracks, seeded with
+//!   the shipped tracks and a small file of each tracker's) and `fap` (`parse_fap`,
+//!   `fap_to_track`), each then fitted.
 //! - `bvh` (`parse_bvh`): seeded with a small BVH written here and the first frames of the
 //!   two real BVH files in `tests/fixtures/realdata/` (their `Frames:` lines made to match).
 //! - `gltf` (`load_gltf_skeleton`, then `load_gltf_motion`, the first and the last
@@ -961,8 +963,13 @@ fn run_input(
             Ok(fit_summary(&sim))
         }
         Target::Track => {
+            // Any track format, as a scene reads it (by the slot's extension and the header).
             let text = src.read(&slot)?;
-            let track = scene::face::parse_track(&slot, &text, 60.0)?;
+            let neutral = env.face.model.neutral();
+            let (track, _, _) = scene::landmarks::load_track(&slot, &text, &neutral, 60.0)?;
+            if track.frames.iter().any(|f| f.len() != track.points.len()) {
+                panic!("load_track returned frames of unequal length");
+            }
             let sim = drape::face::FaceSim::new(&env.face.model, env.face.params.clone(), track);
             Ok(fit_summary(&sim))
         }
@@ -2126,6 +2133,80 @@ fn gltf_seeds() -> Vec<Input> {
     ]
 }
 
+/// Tracker seeds: an OpenFace CSV, a MediaPipe CSV and an iBUG `.pts`, a few frames each of
+/// landmarks spread over a face-sized patch.
+fn tracker_seeds() -> Vec<Input> {
+    let seed = |text: String, slot: &str, origin: &str| Input {
+        target: Target::Track,
+        scene: String::new(),
+        slot: slot.to_string(),
+        data: text.into_bytes(),
+        origin: origin.to_string(),
+        ok: false,
+    };
+    let spot = |i: usize, f: usize| {
+        let a = i as f64 * 2.399;
+        let r = (i as f64 / 68.0).sqrt();
+        (
+            r * a.cos() + 0.001 * f as f64,
+            r * a.sin(),
+            0.1 * (3.0 * a).sin(),
+        )
+    };
+    let mut of = String::from("frame, face_id, timestamp, confidence, success");
+    for a in ["x", "y", "X", "Y", "Z"] {
+        for i in 0..68 {
+            of += &format!(", {a}_{i}");
+        }
+    }
+    of += "\n";
+    for f in 0..4 {
+        of += &format!(
+            "{}, 0, {:.3}, {}, {}",
+            f + 1,
+            f as f64 / 30.0,
+            0.98,
+            u8::from(f != 2)
+        );
+        for a in 0..5 {
+            for i in 0..68 {
+                let (x, y, z) = spot(i, f);
+                let v = match a {
+                    0 | 2 => 300.0 + 80.0 * x,
+                    1 | 3 => 200.0 + 80.0 * y,
+                    _ => 600.0 + 80.0 * z,
+                };
+                of += &format!(", {v:.3}");
+            }
+        }
+        of += "\n";
+    }
+    let mut mp = String::from("# image: 640x480\ntimestamp_ms,presence");
+    for i in 0..468 {
+        mp += &format!(",x_{i},y_{i},z_{i}");
+    }
+    mp += "\n";
+    for f in 0..3 {
+        mp += &format!("{},0.9", f * 40);
+        for i in 0..468 {
+            let (x, y, z) = spot(i % 97 + i / 97, f);
+            mp += &format!(",{:.5},{:.5},{:.5}", 0.5 + 0.2 * x, 0.5 + 0.2 * y, 0.05 * z);
+        }
+        mp += "\n";
+    }
+    let mut pts = String::from("version: 1\nn_points: 68\n{\n");
+    for i in 0..68 {
+        let (x, y, _) = spot(i, 0);
+        pts += &format!("{:.3} {:.3}\n", 300.0 + 80.0 * x, 200.0 + 80.0 * y);
+    }
+    pts += "}\n";
+    vec![
+        seed(of, "fuzz/openface.csv", "tracker_seeds (OpenFace)"),
+        seed(mp, "fuzz/mediapipe.csv", "tracker_seeds (MediaPipe)"),
+        seed(pts, "fuzz/neutral.pts", "tracker_seeds (iBUG .pts)"),
+    ]
+}
+
 /// Joint-centre seeds: the real body's joints as a rig tool names them, one file flat and one
 /// under `"joints"` with a few joints only.
 fn joints_seeds() -> Vec<Input> {
@@ -2271,6 +2352,7 @@ fn fuzz(args: &Args) -> Result<i32, String> {
     seeds.extend(bvh_seeds(&args.root));
     seeds.extend(gltf_seeds());
     seeds.extend(joints_seeds());
+    seeds.extend(tracker_seeds());
     seeds.extend(folder_seeds(&args.root.join("tests/fuzz")));
     if let Some(dir) = &args.corpus {
         seeds.extend(folder_seeds(dir));

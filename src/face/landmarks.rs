@@ -239,15 +239,36 @@ impl Layout {
             Layout::MediaPipe => MEDIAPIPE_STABLE,
         }
     }
+
+    /// Every landmark a track of `points` landmarks is read for (feature points and the
+    /// stable ones), sorted, each once.
+    pub fn used(self, points: usize) -> Vec<u16> {
+        let mut v: Vec<u16> = self
+            .point_map(points)
+            .iter()
+            .flat_map(|p| p.landmarks.iter().copied())
+            .chain(self.stable().iter().copied())
+            .filter(|&l| (l as usize) < points)
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
 }
 
 /// A tracker's landmarks over time, in the face frame's orientation (see the module docs).
 #[derive(Clone, Debug)]
 pub struct LandmarkTrack {
     pub layout: Layout,
+    /// How many landmarks the tracker gave a frame (the layout's count, or MediaPipe's
+    /// 468 without the irises).
+    pub count: usize,
+    /// Which of the layout's landmarks each frame keeps, in the order it keeps them (the
+    /// ones [`Layout::used`] names: a track need not hold the points nothing reads).
+    pub kept: Vec<u16>,
     /// Seconds, increasing.
     pub times: Vec<f64>,
-    /// Per frame, every landmark (the same count in every frame, within the layout's).
+    /// Per frame, the kept landmarks' positions, in `kept`'s order.
     pub frames: Vec<Vec<Vec3>>,
     /// Per frame, whether the tracker found the face (success, confidence).
     pub valid: Vec<bool>,
@@ -300,7 +321,7 @@ pub fn similarity(from: &[DVec3], to: &[DVec3], scale: bool) -> Option<(DQuat, f
         var += a.length_squared();
         s += DMat3::from_cols(a * b.x, a * b.y, a * b.z);
     }
-    if !(var > 1e-30) {
+    if var.is_nan() || var <= 1e-30 {
         return None;
     }
     // s[i][j] = Σ a_i b_j; Horn's symmetric 4×4 matrix, whose top eigenvector is the
@@ -357,13 +378,13 @@ fn top_eigenvector(mut a: [[f64; 4]; 4]) -> Option<[f64; 4]> {
                     / (theta.abs() + (theta * theta + 1.0).sqrt());
                 let c = 1.0 / (t * t + 1.0).sqrt();
                 let s = t * c;
-                for k in 0..4 {
-                    let (akp, akq) = (a[k][p], a[k][q]);
-                    a[k][p] = c * akp - s * akq;
-                    a[k][q] = s * akp + c * akq;
+                for row in a.iter_mut() {
+                    let (akp, akq) = (row[p], row[q]);
+                    row[p] = c * akp - s * akq;
+                    row[q] = s * akp + c * akq;
                 }
-                for k in 0..4 {
-                    let (apk, aqk) = (a[p][k], a[q][k]);
+                let (rp, rq) = (a[p], a[q]);
+                for (k, (apk, aqk)) in rp.iter().zip(&rq).enumerate() {
                     a[p][k] = c * apk - s * aqk;
                     a[q][k] = s * apk + c * aqk;
                 }
@@ -401,7 +422,7 @@ fn one_euro(times: &[f64], x: &mut [f64], o: &TrackOptions, backward: bool) {
     for k in 1..n {
         let (i, j) = (idx(k), idx(k - 1));
         let dt = (times[i] - times[j]).abs();
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             x[i] = prev;
             continue;
         }
@@ -421,20 +442,19 @@ pub fn to_track(lt: &LandmarkTrack, neutral: &[(FpId, Vec3)], o: &TrackOptions) 
         .filter(|&f| lt.valid.get(f).copied().unwrap_or(false))
         .collect();
     let &first = good.first()?;
-    let count = lt.frames[first].len();
-    let map: Vec<PointMap> = lt
+    // Where each of the layout's landmarks is kept in a frame.
+    let slot = |l: u16| lt.kept.iter().position(|&k| k == l);
+    let map: Vec<(FpId, Vec<usize>)> = lt
         .layout
-        .point_map(count)
+        .point_map(lt.count)
         .into_iter()
-        .filter(|p| p.landmarks.iter().all(|&l| (l as usize) < count))
+        .filter_map(|p| {
+            let at: Option<Vec<usize>> = p.landmarks.iter().map(|&l| slot(l)).collect();
+            Some((p.fp, at?))
+        })
         .collect();
-    let stable: Vec<usize> = lt
-        .layout
-        .stable()
-        .iter()
-        .map(|&l| l as usize)
-        .filter(|&l| l < count)
-        .collect();
+    let stable: Vec<usize> = lt.layout.stable().iter().filter_map(|&l| slot(l)).collect();
+    let count = lt.kept.len();
     let d = |p: Vec3| p.as_dvec3();
     let reference: Vec<DVec3> = stable.iter().map(|&l| d(lt.frames[first][l])).collect();
     // 1–3: pose removed, feature points taken.
@@ -446,27 +466,29 @@ pub fn to_track(lt: &LandmarkTrack, neutral: &[(FpId, Vec3)], o: &TrackOptions) 
             continue;
         }
         let here: Vec<DVec3> = stable.iter().map(|&l| d(frame[l])).collect();
-        let (r, s, t) = similarity(&here, &reference, !lt.metric)?;
+        // A frame whose stable points are degenerate is as good as lost.
+        let Some((r, s, t)) = similarity(&here, &reference, !lt.metric) else {
+            continue;
+        };
         let aligned = |p: Vec3| r * d(p) * s + t;
         times.push(lt.times[f]);
         fps_frames.push(
             map.iter()
-                .map(|pm| {
-                    pm.landmarks
-                        .iter()
-                        .map(|&l| aligned(frame[l as usize]))
-                        .sum::<DVec3>()
-                        / pm.landmarks.len() as f64
+                .map(|(_, at)| {
+                    at.iter().map(|&l| aligned(frame[l])).sum::<DVec3>() / at.len() as f64
                 })
                 .collect(),
         );
+    }
+    if fps_frames.is_empty() {
+        return None;
     }
     // 4: onto the mask, on the stable feature points both have.
     let mut from = Vec::new();
     let mut to = Vec::new();
     for id in STABLE_POINTS {
         let (Some(k), Some((_, q))) = (
-            map.iter().position(|p| p.fp == *id),
+            map.iter().position(|p| p.0 == *id),
             neutral.iter().find(|(n, _)| n == id),
         ) else {
             continue;
@@ -520,7 +542,7 @@ pub fn to_track(lt: &LandmarkTrack, neutral: &[(FpId, Vec3)], o: &TrackOptions) 
     }
     Some(Track {
         fps: o.fps,
-        points: map.iter().map(|p| p.fp).collect(),
+        points: map.iter().map(|p| p.0).collect(),
         frames,
     })
 }

@@ -393,7 +393,7 @@ fn fp_of(path: &Path, text: &str, s: &str) -> Result<FpId, LoadError> {
 }
 
 /// At most 40 characters of a token a file gave, for messages.
-fn shown(s: &str) -> String {
+pub(crate) fn shown(s: &str) -> String {
     match s.char_indices().nth(40) {
         Some((k, _)) => format!("{}…", &s[..k]),
         None => s.to_string(),
@@ -635,7 +635,12 @@ fn fields(raw: &str, sep: Option<char>, max: usize) -> Vec<(usize, &str)> {
 }
 
 /// [`fields`] into a buffer the caller reuses (cleared first).
-fn fields_into<'a>(raw: &'a str, sep: Option<char>, max: usize, out: &mut Vec<(usize, &'a str)>) {
+pub(crate) fn fields_into<'a>(
+    raw: &'a str,
+    sep: Option<char>,
+    max: usize,
+    out: &mut Vec<(usize, &'a str)>,
+) {
     out.clear();
     match sep {
         Some(sep) => {

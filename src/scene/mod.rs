@@ -7,6 +7,7 @@ pub mod face;
 pub mod fit;
 pub mod format;
 pub mod gltf_motion;
+pub mod landmarks;
 pub mod motion;
 pub mod obj;
 pub mod source;
@@ -378,7 +379,10 @@ fn load_face_and_track(
     let track = if let Some(t) = &d.track {
         let p = source::resolve(scene_path, t);
         let text = read_ref(src, scene_path, scene_text, t, &p)?;
-        let track = face::parse_track(&p, &text, fps)?;
+        let (track, _, warnings) = landmarks::load_track(&p, &text, &neutral, fps)?;
+        for w in warnings {
+            log::warn!("{w}");
+        }
         files.push(p);
         track
     } else if let Some(f) = &d.fap {

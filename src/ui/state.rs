@@ -813,7 +813,16 @@ impl Viewer {
         let result = std::fs::read_to_string(&path)
             .map_err(|e| format!("{}: cannot read file: {e}", path.display()))
             .and_then(|text| {
-                crate::scene::face::parse_track(&path, &text, 60.0).map_err(|e| e.to_string())
+                let neutral = self
+                    .doc
+                    .scene
+                    .face
+                    .as_ref()
+                    .map(|f| f.model.neutral())
+                    .unwrap_or_default();
+                crate::scene::landmarks::load_track(&path, &text, &neutral, 60.0)
+                    .map(|(t, _, _)| t)
+                    .map_err(|e| e.to_string())
             });
         match result {
             Ok(track) => self.set_face_track(track, &path.display().to_string()),

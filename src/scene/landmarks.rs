@@ -1,0 +1,773 @@
+//! Face tracks from real trackers, read and made into the face's feature-point track
+//! ([`crate::face::landmarks`] does the conversion):
+//!
+//! - **OpenFace 2.0** `FeatureExtraction` CSV: a header of column names (a space after each
+//!   comma), then a row per frame. Read: `timestamp` (seconds), `success` and
+//!   `confidence` (a frame with success 0 or confidence under [`MIN_CONFIDENCE`] is lost
+//!   and bridged), `face_id` (only the first row's face is read), and the 68 landmarks,
+//!   `X_i, Y_i, Z_i` (3D, millimetres, camera space: x right, y down, z away from the
+//!   camera) or, without them, `x_i, y_i` (2D, pixels). Every other column is skipped.
+//! - **MediaPipe** Face Landmarker, one row per frame: a time column (`timestamp_ms`,
+//!   `timestamp` in seconds, or `frame` with a `# fps: N` line), `x_i, y_i, z_i` for the 468
+//!   face points (and the iris points up to 477, all or none), normalised to the image (x
+//!   right, y down, z depth at the scale of x, smaller nearer the camera), the image's size
+//!   (`image_width` and `image_height` columns or a `# image: WIDTHxHEIGHT` line), and
+//!   optionally `presence` (under [`MIN_PRESENCE`] the frame is lost). A row whose landmark
+//!   fields are empty is a lost frame.
+//! - **iBUG `.pts`** (one file, one frame: a neutral face): `version: 1`, `n_points: 68`, then
+//!   `{`, 68 lines of `x y` (pixels, y down) or `x y z`, and `}`.
+//! - Drape's own CSV (`frame,fp,x,y,z`, see [`super::face::parse_track`]).
+//!
+//! Every count is bounded before it is stored: [`MAX_COLUMNS`] columns, the kept landmark
+//! positions within [`MAX_POSITIONS`], and the track, resampled, within
+//! [`super::face::MAX_FRAMES`].
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use glam::Vec3;
+
+use super::face::{fields_into, shown, MAX_FRAMES};
+use super::LoadError;
+use crate::face::fdp::FpId;
+use crate::face::landmarks::{to_track, LandmarkTrack, Layout, TrackOptions};
+use crate::face::Track;
+
+/// OpenFace frames under this confidence are lost (bridged by interpolation).
+pub const MIN_CONFIDENCE: f64 = 0.7;
+/// MediaPipe frames under this presence score are lost.
+pub const MIN_PRESENCE: f64 = 0.5;
+/// The most columns a tracker CSV may have (OpenFace writes about 710).
+pub const MAX_COLUMNS: usize = 4096;
+/// The most landmark positions a track may keep (frames × kept landmarks): 400 MB.
+pub const MAX_POSITIONS: usize = 1 << 25;
+/// The largest magnitude of a raw coordinate (pixels, millimetres or normalised).
+const MAX_RAW: f64 = 1e7;
+
+/// A track file's format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrackFormat {
+    Drape,
+    OpenFace,
+    MediaPipe,
+    Pts,
+}
+
+impl TrackFormat {
+    /// What the file is, from its extension and its header line.
+    pub fn of(path: &Path, text: &str) -> Self {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        if ext == "pts" {
+            return TrackFormat::Pts;
+        }
+        let header = text
+            .lines()
+            .map(str::trim)
+            .find(|l| !l.is_empty() && !l.starts_with('#'))
+            .unwrap_or("");
+        let names: Vec<&str> = header.split(',').map(str::trim).collect();
+        let has = |n: &str| names.contains(&n);
+        if has("fp") {
+            TrackFormat::Drape
+        } else if has("X_0") || (has("x_0") && (has("success") || has("confidence"))) {
+            TrackFormat::OpenFace
+        } else if has("x_0") && has("z_0") {
+            TrackFormat::MediaPipe
+        } else {
+            // Its parser says what a track must look like.
+            TrackFormat::Drape
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackFormat::Drape => "Drape track",
+            TrackFormat::OpenFace => "OpenFace track",
+            TrackFormat::MediaPipe => "MediaPipe track",
+            TrackFormat::Pts => "iBUG .pts landmarks",
+        }
+    }
+}
+
+/// A track file of any format, as the face plays it: feature points in the mask's face
+/// space at `fps` frames a second. `neutral` is the mask's neutral feature points (a
+/// tracker's landmarks are put onto it). Returns the track, the format and warnings.
+pub fn load_track(
+    path: &Path,
+    text: &str,
+    neutral: &[(FpId, Vec3)],
+    fps: f32,
+) -> Result<(Track, TrackFormat, Vec<LoadError>), LoadError> {
+    let format = TrackFormat::of(path, text);
+    let mut warnings = Vec::new();
+    let lt = match format {
+        TrackFormat::Drape => {
+            return Ok((super::face::parse_track(path, text, fps)?, format, warnings))
+        }
+        TrackFormat::OpenFace => parse_openface(path, text, &mut warnings)?,
+        TrackFormat::MediaPipe => parse_mediapipe(path, text)?,
+        TrackFormat::Pts => parse_pts(path, text)?,
+    };
+    let (t0, t1) = (lt.times[0], lt.times[lt.times.len() - 1]);
+    if (t1 - t0) * f64::from(fps) >= MAX_FRAMES as f64 {
+        return Err(LoadError::file(
+            path,
+            format!(
+                "the track lasts {:.0} s: expected at most {MAX_FRAMES} frames at {fps} Hz",
+                t1 - t0
+            ),
+        ));
+    }
+    let options = TrackOptions {
+        fps,
+        ..Default::default()
+    };
+    let lost = lt.valid.iter().filter(|v| !**v).count();
+    let track = to_track(&lt, neutral, &options).ok_or_else(|| {
+        LoadError::file(
+            path,
+            if lost == lt.valid.len() {
+                "no frame found the face (every frame is lost: success 0, confidence or presence too low, or no landmarks): expected a track of a face".to_string()
+            } else {
+                "the eye corners and nose of the first good frame lie in one place: expected a face's landmarks".to_string()
+            },
+        )
+    })?;
+    if lost > 0 {
+        log::info!(
+            "{}: {lost} of {} frames lost by the tracker, bridged",
+            path.display(),
+            lt.valid.len()
+        );
+    }
+    Ok((track, format, warnings))
+}
+
+/// A CSV with a header of column names: each name's column, and where the header is.
+struct Header<'a> {
+    line: usize,
+    names: Vec<&'a str>,
+    index: HashMap<&'a str, usize>,
+}
+
+impl<'a> Header<'a> {
+    fn read(path: &Path, text: &'a str, what: &str) -> Result<Self, LoadError> {
+        let mut cols = Vec::new();
+        for (k, raw) in text.lines().enumerate() {
+            let l = raw.trim();
+            if l.is_empty() || l.starts_with('#') {
+                continue;
+            }
+            fields_into(raw, Some(','), MAX_COLUMNS + 1, &mut cols);
+            if cols.len() > MAX_COLUMNS {
+                return Err(LoadError::at(
+                    path,
+                    k + 1,
+                    Some(cols[MAX_COLUMNS].0),
+                    format!("more than {MAX_COLUMNS} columns: expected {what}"),
+                ));
+            }
+            let names: Vec<&str> = cols.iter().map(|c| c.1).collect();
+            let mut index = HashMap::with_capacity(names.len());
+            for (i, (col, n)) in cols.iter().enumerate() {
+                if index.insert(*n, i).is_some() {
+                    return Err(LoadError::at(
+                        path,
+                        k + 1,
+                        Some(*col),
+                        format!("column `{}` appears twice in the header", shown(n)),
+                    ));
+                }
+            }
+            return Ok(Self {
+                line: k + 1,
+                names,
+                index,
+            });
+        }
+        Err(LoadError::at(
+            path,
+            text.lines().count().max(1),
+            Some(1),
+            format!("no header: expected {what}"),
+        ))
+    }
+
+    fn get(&self, name: &str) -> Option<usize> {
+        self.index.get(name).copied()
+    }
+
+    /// The columns `{prefix}{i}` for `i` in `0..n`, all present, or `None` when the first
+    /// is missing; a later one missing is an error.
+    fn series(&self, path: &Path, prefix: &str, n: usize) -> Result<Option<Vec<usize>>, LoadError> {
+        if self.get(&format!("{prefix}0")).is_none() {
+            return Ok(None);
+        }
+        (0..n)
+            .map(|i| {
+                let name = format!("{prefix}{i}");
+                self.get(&name).ok_or_else(|| {
+                    LoadError::at(
+                        path,
+                        self.line,
+                        Some(1),
+                        format!("the header has `{prefix}0` but no `{name}`: expected the columns `{prefix}0` … `{prefix}{}`", n - 1),
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    }
+}
+
+/// A data row: its line and its fields (column, text).
+type Row<'a> = (usize, Vec<(usize, &'a str)>);
+
+/// The data rows after the header, each checked to have the header's column count.
+fn rows<'a>(
+    path: &'a Path,
+    text: &'a str,
+    header: &'a Header<'a>,
+) -> impl Iterator<Item = Result<Row<'a>, LoadError>> + 'a {
+    text.lines()
+        .enumerate()
+        .skip(header.line)
+        .filter(|(_, raw)| {
+            let l = raw.trim();
+            !l.is_empty() && !l.starts_with('#')
+        })
+        .map(move |(k, raw)| {
+            let mut cols = Vec::new();
+            let n = header.names.len();
+            fields_into(raw, Some(','), n + 1, &mut cols);
+            if cols.len() != n {
+                let found = raw.matches(',').count() + 1;
+                let col = cols
+                    .get(n)
+                    .map_or_else(|| raw.trim_end().chars().count() + 1, |c| c.0);
+                return Err(LoadError::at(
+                    path,
+                    k + 1,
+                    Some(col),
+                    format!("expected {n} columns, as the header has, found {found}"),
+                ));
+            }
+            Ok((k + 1, cols))
+        })
+}
+
+/// The number in field `i` of a row, finite and within [`MAX_RAW`].
+fn number(
+    path: &Path,
+    line: usize,
+    cols: &[(usize, &str)],
+    i: usize,
+    name: &str,
+) -> Result<f64, LoadError> {
+    let (col, s) = cols[i];
+    s.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite() && v.abs() <= MAX_RAW)
+        .ok_or_else(|| {
+            LoadError::at(
+                path,
+                line,
+                Some(col),
+                format!(
+                    "`{}` in column `{name}`: expected a finite number within ±{MAX_RAW:e}",
+                    shown(s)
+                ),
+            )
+        })
+}
+
+/// Checks the time of a new frame: after the last one.
+fn check_time(
+    path: &Path,
+    line: usize,
+    col: usize,
+    t: f64,
+    times: &[f64],
+) -> Result<(), LoadError> {
+    if let Some(&last) = times.last() {
+        if t <= last {
+            return Err(LoadError::at(
+                path,
+                line,
+                Some(col),
+                format!("time {t} s does not come after the previous frame's {last} s: expected the frames in order, each once"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks that one more frame of `kept` positions stays within the bounds.
+fn check_size(path: &Path, line: usize, frames: usize, kept: usize) -> Result<(), LoadError> {
+    if frames >= MAX_FRAMES || (frames + 1) * kept > MAX_POSITIONS {
+        return Err(LoadError::at(
+            path,
+            line,
+            Some(1),
+            format!("more than {} frames: expected at most that many (each keeps {kept} landmarks, at most {MAX_POSITIONS} positions in all)", (MAX_POSITIONS / kept.max(1)).min(MAX_FRAMES)),
+        ));
+    }
+    Ok(())
+}
+
+/// The track read, refused when it has no frames.
+fn finish(lt: LandmarkTrack, path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
+    if lt.frames.is_empty() {
+        return Err(LoadError::at(
+            path,
+            text.lines().count().max(1),
+            Some(1),
+            "the track has no frames: expected a row per frame after the header",
+        ));
+    }
+    Ok(lt)
+}
+
+/// Reads an OpenFace 2.0 `FeatureExtraction` CSV (see the module docs).
+pub fn parse_openface(
+    path: &Path,
+    text: &str,
+    warnings: &mut Vec<LoadError>,
+) -> Result<LandmarkTrack, LoadError> {
+    const WHAT: &str =
+        "OpenFace's header (frame, face_id, timestamp, confidence, success, …, X_0 … Z_67)";
+    let header = Header::read(path, text, WHAT)?;
+    let layout = Layout::Ibug68;
+    let kept = layout.used(68);
+    let (axes, metric) = match header.series(path, "X_", 68)? {
+        Some(x) => {
+            let y = header.series(path, "Y_", 68)?;
+            let z = header.series(path, "Z_", 68)?;
+            match (y, z) {
+                (Some(y), Some(z)) => ([x, y, z], true),
+                _ => {
+                    return Err(LoadError::at(
+                        path,
+                        header.line,
+                        Some(1),
+                        "the header has `X_0` but not `Y_0` and `Z_0`: expected OpenFace's 3D landmarks X_i, Y_i, Z_i",
+                    ))
+                }
+            }
+        }
+        None => match (header.series(path, "x_", 68)?, header.series(path, "y_", 68)?) {
+            (Some(x), Some(y)) => ([x, y, Vec::new()], false),
+            _ => {
+                return Err(LoadError::at(
+                    path,
+                    header.line,
+                    Some(1),
+                    format!("no landmark columns: expected {WHAT}, with the 3D landmarks X_i, Y_i, Z_i or the 2D x_i, y_i"),
+                ))
+            }
+        },
+    };
+    let Some(time_col) = header.get("timestamp") else {
+        return Err(LoadError::at(
+            path,
+            header.line,
+            Some(1),
+            format!("no `timestamp` column: expected {WHAT}"),
+        ));
+    };
+    let (success, confidence, face_id) = (
+        header.get("success"),
+        header.get("confidence"),
+        header.get("face_id"),
+    );
+    let (mut times, mut frames, mut valid) = (Vec::new(), Vec::new(), Vec::new());
+    let mut face: Option<f64> = None;
+    let mut other_faces = 0usize;
+    for row in rows(path, text, &header) {
+        let (line, cols) = row?;
+        if let Some(f) = face_id {
+            let id = number(path, line, &cols, f, "face_id")?;
+            match face {
+                None => face = Some(id),
+                Some(first) if first != id => {
+                    other_faces += 1;
+                    continue;
+                }
+                _ => {}
+            }
+        }
+        check_size(path, line, frames.len(), kept.len())?;
+        let t = number(path, line, &cols, time_col, "timestamp")?;
+        check_time(path, line, cols[time_col].0, t, &times)?;
+        let ok_success = match success {
+            Some(s) => number(path, line, &cols, s, "success")? != 0.0,
+            None => true,
+        };
+        let ok_conf = match confidence {
+            Some(c) => number(path, line, &cols, c, "confidence")? >= MIN_CONFIDENCE,
+            None => true,
+        };
+        let mut frame = Vec::with_capacity(kept.len());
+        for &l in &kept {
+            let l = l as usize;
+            let x = number(path, line, &cols, axes[0][l], header.names[axes[0][l]])?;
+            let y = number(path, line, &cols, axes[1][l], header.names[axes[1][l]])?;
+            let p = if metric {
+                let z = number(path, line, &cols, axes[2][l], header.names[axes[2][l]])?;
+                // Camera space (x right, y down, z away), millimetres → face frame, metres.
+                Vec3::new(x as f32, -y as f32, -z as f32) * 0.001
+            } else {
+                Vec3::new(x as f32, -y as f32, 0.0)
+            };
+            frame.push(p);
+        }
+        times.push(t);
+        frames.push(frame);
+        valid.push(ok_success && ok_conf);
+    }
+    if other_faces > 0 {
+        warnings.push(LoadError::file(
+            path,
+            format!(
+                "{other_faces} rows of other faces (face_id other than the first row's {}) were skipped",
+                face.unwrap_or(0.0)
+            ),
+        ));
+    }
+    let lt = LandmarkTrack {
+        layout,
+        count: 68,
+        kept,
+        times,
+        frames,
+        valid,
+        metric,
+    };
+    finish(lt, path, text)
+}
+
+/// Reads a MediaPipe Face Landmarker CSV (see the module docs).
+pub fn parse_mediapipe(path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
+    const WHAT: &str = "a time column (timestamp_ms, timestamp or frame), x_0, y_0, z_0 … x_467, y_467, z_467 (and the irises to 477), and the image size";
+    let header = Header::read(path, text, WHAT)?;
+    let count = if header.get("x_468").is_some() {
+        478
+    } else {
+        468
+    };
+    let cols_of = |p: &str| header.series(path, p, count);
+    let axes = match (cols_of("x_")?, cols_of("y_")?, cols_of("z_")?) {
+        (Some(x), Some(y), Some(z)) => [x, y, z],
+        _ => {
+            return Err(LoadError::at(
+                path,
+                header.line,
+                Some(1),
+                format!("no landmark columns: expected {WHAT}"),
+            ))
+        }
+    };
+    // Comments: the image size and the frame rate.
+    let mut image: Option<(f64, f64)> = None;
+    let mut fps: Option<f64> = None;
+    for (k, raw) in text.lines().enumerate().take(header.line) {
+        let Some(c) = raw.trim().strip_prefix('#') else {
+            continue;
+        };
+        let c = c.trim();
+        let col = raw.len() - raw.trim_start().len() + 1;
+        if let Some(v) = c.strip_prefix("image:") {
+            let wh = v.trim().split_once(['x', 'X']).and_then(|(w, h)| {
+                Some((w.trim().parse::<f64>().ok()?, h.trim().parse::<f64>().ok()?))
+            });
+            match wh {
+                Some((w, h)) if w >= 1.0 && h >= 1.0 && w <= 1e5 && h <= 1e5 => {
+                    image = Some((w, h))
+                }
+                _ => {
+                    return Err(LoadError::at(
+                        path,
+                        k + 1,
+                        Some(col),
+                        format!(
+                        "image size `{}`: expected `# image: WIDTHxHEIGHT` in pixels, 1 to 100000",
+                        shown(v.trim())
+                    ),
+                    ))
+                }
+            }
+        } else if let Some(v) = c.strip_prefix("fps:") {
+            match v.trim().parse::<f64>() {
+                Ok(f) if (1.0..=1000.0).contains(&f) => fps = Some(f),
+                _ => {
+                    return Err(LoadError::at(
+                        path,
+                        k + 1,
+                        Some(col),
+                        format!(
+                            "frame rate `{}`: expected `# fps: N`, 1 to 1000",
+                            shown(v.trim())
+                        ),
+                    ))
+                }
+            }
+        }
+    }
+    let size_cols = (header.get("image_width"), header.get("image_height"));
+    if image.is_none() && size_cols.0.is_none() {
+        return Err(LoadError::at(
+            path,
+            header.line,
+            Some(1),
+            "no image size: expected `image_width` and `image_height` columns or a `# image: WIDTHxHEIGHT` line before the header (MediaPipe's coordinates are fractions of the image)",
+        ));
+    }
+    enum Clock {
+        Ms(usize),
+        S(usize),
+        Frame(usize, f64),
+    }
+    let clock = match (header.get("timestamp_ms"), header.get("timestamp"), header.get("frame")) {
+        (Some(c), _, _) => Clock::Ms(c),
+        (None, Some(c), _) => Clock::S(c),
+        (None, None, Some(c)) => match fps {
+            Some(f) => Clock::Frame(c, f),
+            None => {
+                return Err(LoadError::at(
+                    path,
+                    header.line,
+                    Some(1),
+                    "a `frame` column but no `# fps: N` line: expected the frame rate before the header, or a timestamp_ms or timestamp column",
+                ))
+            }
+        },
+        _ => {
+            return Err(LoadError::at(
+                path,
+                header.line,
+                Some(1),
+                format!("no time column: expected {WHAT}"),
+            ))
+        }
+    };
+    let presence = header
+        .get("presence")
+        .or_else(|| header.get("face_presence"))
+        .or_else(|| header.get("score"));
+    let layout = Layout::MediaPipe;
+    let kept = layout.used(count);
+    let (mut times, mut frames, mut valid) = (Vec::new(), Vec::new(), Vec::new());
+    for row in rows(path, text, &header) {
+        let (line, cols) = row?;
+        check_size(path, line, frames.len(), kept.len())?;
+        let (tc, t) = match clock {
+            Clock::Ms(c) => (c, number(path, line, &cols, c, "timestamp_ms")? * 1e-3),
+            Clock::S(c) => (c, number(path, line, &cols, c, "timestamp")?),
+            Clock::Frame(c, f) => (c, number(path, line, &cols, c, "frame")? / f),
+        };
+        check_time(path, line, cols[tc].0, t, &times)?;
+        // No face in this frame: its landmark fields are empty.
+        if cols[axes[0][0]].1.is_empty() {
+            let last = frames
+                .last()
+                .cloned()
+                .unwrap_or_else(|| vec![Vec3::ZERO; kept.len()]);
+            times.push(t);
+            frames.push(last);
+            valid.push(false);
+            continue;
+        }
+        let (w, h) = match image {
+            Some(wh) => wh,
+            None => {
+                let (Some(wc), Some(hc)) = size_cols else {
+                    return Err(LoadError::at(
+                        path,
+                        header.line,
+                        Some(1),
+                        "an `image_width` column but no `image_height`",
+                    ));
+                };
+                (
+                    number(path, line, &cols, wc, "image_width")?,
+                    number(path, line, &cols, hc, "image_height")?,
+                )
+            }
+        };
+        let ok = match presence {
+            Some(c) => number(path, line, &cols, c, "presence")? >= MIN_PRESENCE,
+            None => true,
+        };
+        let mut frame = Vec::with_capacity(kept.len());
+        for &l in &kept {
+            let l = l as usize;
+            let x = number(path, line, &cols, axes[0][l], header.names[axes[0][l]])?;
+            let y = number(path, line, &cols, axes[1][l], header.names[axes[1][l]])?;
+            let z = number(path, line, &cols, axes[2][l], header.names[axes[2][l]])?;
+            // Image fractions (x right, y down, z away at x's scale) → face frame, pixels.
+            frame.push(Vec3::new((x * w) as f32, (-y * h) as f32, (-z * w) as f32));
+        }
+        times.push(t);
+        frames.push(frame);
+        valid.push(ok);
+    }
+    let lt = LandmarkTrack {
+        layout,
+        count,
+        kept,
+        times,
+        frames,
+        valid,
+        metric: false,
+    };
+    finish(lt, path, text)
+}
+
+/// Reads an iBUG `.pts` file: one frame (see the module docs).
+pub fn parse_pts(path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
+    let mut n_points: Option<usize> = None;
+    let mut open = false;
+    let mut closed = false;
+    let mut points: Vec<Vec3> = Vec::new();
+    let mut last = 1;
+    let mut cols = Vec::new();
+    for (k, raw) in text.lines().enumerate() {
+        let line = k + 1;
+        last = line;
+        let l = raw.trim();
+        if l.is_empty() {
+            continue;
+        }
+        let col = raw.len() - raw.trim_start().len() + 1;
+        if closed {
+            return Err(LoadError::at(
+                path,
+                line,
+                Some(col),
+                format!(
+                    "`{}` after the closing `}}`: expected the end of the file",
+                    shown(l)
+                ),
+            ));
+        }
+        if !open {
+            if let Some(v) = l.strip_prefix("version:") {
+                if v.trim() != "1" {
+                    return Err(LoadError::at(
+                        path,
+                        line,
+                        Some(col),
+                        format!("version `{}`: expected `version: 1`", shown(v.trim())),
+                    ));
+                }
+            } else if let Some(v) = l.strip_prefix("n_points:") {
+                match v.trim().parse::<usize>() {
+                    Ok(68) => n_points = Some(68),
+                    _ => {
+                        return Err(LoadError::at(
+                            path,
+                            line,
+                            Some(col),
+                            format!(
+                                "n_points `{}`: expected 68 (the iBUG 68-point layout)",
+                                shown(v.trim())
+                            ),
+                        ));
+                    }
+                }
+            } else if l == "{" {
+                if n_points.is_none() {
+                    return Err(LoadError::at(path, line, Some(col), "`{` before `n_points: 68`: expected the header `version: 1`, `n_points: 68`"));
+                }
+                open = true;
+            } else {
+                return Err(LoadError::at(
+                    path,
+                    line,
+                    Some(col),
+                    format!(
+                        "`{}`: expected `version: 1`, `n_points: 68` or `{{`",
+                        shown(l)
+                    ),
+                ));
+            }
+            continue;
+        }
+        if l == "}" {
+            closed = true;
+            continue;
+        }
+        fields_into(raw, None, 4, &mut cols);
+        if cols.len() < 2 || cols.len() > 3 {
+            return Err(LoadError::at(
+                path,
+                line,
+                Some(cols.get(3).map_or(col, |c| c.0)),
+                format!(
+                    "expected a point `x y` or `x y z`, found {} numbers",
+                    if cols.len() > 3 {
+                        "more than 3".to_string()
+                    } else {
+                        cols.len().to_string()
+                    }
+                ),
+            ));
+        }
+        if points.len() == 68 {
+            return Err(LoadError::at(
+                path,
+                line,
+                Some(col),
+                "a 69th point: expected 68 and then `}`",
+            ));
+        }
+        let mut v = [0.0f32; 3];
+        for (i, (c, s)) in cols.iter().enumerate() {
+            let x: f64 = s
+                .parse()
+                .ok()
+                .filter(|x: &f64| x.is_finite() && x.abs() <= MAX_RAW)
+                .ok_or_else(|| {
+                    LoadError::at(
+                        path,
+                        line,
+                        Some(*c),
+                        format!(
+                            "`{}`: expected a finite number within ±{MAX_RAW:e}",
+                            shown(s)
+                        ),
+                    )
+                })?;
+            v[i] = x as f32;
+        }
+        // Image space (y down, z away) → the face frame's orientation.
+        points.push(Vec3::new(v[0], -v[1], -v[2]));
+    }
+    if !closed || points.len() != 68 {
+        return Err(LoadError::at(
+            path,
+            last,
+            Some(1),
+            format!(
+                "the file ends after {} points{}: expected 68 points between `{{` and `}}`",
+                points.len(),
+                if open { "" } else { " and no `{`" }
+            ),
+        ));
+    }
+    let layout = Layout::Ibug68;
+    let kept = layout.used(68);
+    let frame = kept.iter().map(|&l| points[l as usize]).collect();
+    Ok(LandmarkTrack {
+        layout,
+        count: 68,
+        kept,
+        times: vec![0.0],
+        frames: vec![frame],
+        valid: vec![true],
+        metric: false,
+    })
+}
