@@ -13,7 +13,7 @@ use crate::scene::LoadedScene;
 use crate::sim::FrameStats;
 
 /// The exact header of `stats.csv`.
-pub const STATS_HEADER: &str = "frame,t,pose_ms,geometric_ms,springs_ms,projection_ms,face_ms,render_ms,particles,max_penetration_m,max_stretch_ratio,nonfinite,max_layer_penetration_m";
+pub const STATS_HEADER: &str = "frame,t,pose_ms,geometric_ms,springs_ms,projection_ms,face_ms,render_ms,particles,max_penetration_m,max_stretch_ratio,nonfinite,max_layer_penetration_m,face_max_fold_deg,face_turned";
 
 /// Why a dump failed.
 #[derive(Debug, thiserror::Error)]
@@ -43,7 +43,7 @@ pub enum DumpError {
 pub fn stats_row(s: &FrameStats, render_ms: f64) -> String {
     let t = &s.times;
     format!(
-        "{},{:.5},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{},{:.6},{:.4},{},{:.6}",
+        "{},{:.5},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{},{:.6},{:.4},{},{:.6},{:.3},{}",
         s.frame,
         s.time,
         t.pose_ms,
@@ -56,7 +56,9 @@ pub fn stats_row(s: &FrameStats, render_ms: f64) -> String {
         s.max_penetration_m,
         s.max_stretch_ratio,
         s.nonfinite,
-        s.max_layer_penetration_m
+        s.max_layer_penetration_m,
+        s.face_max_fold_deg,
+        s.face_turned
     )
 }
 

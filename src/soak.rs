@@ -74,6 +74,11 @@ pub struct MeshSoak {
     /// Mean wall time of this mesh's simulation per frame, milliseconds (the Timing
     /// panel's per-mesh figure; for the face its four steps).
     pub ms_per_frame: f64,
+    /// The face only (0 for body meshes): the largest change of dihedral angle across an
+    /// interior edge of the mask from its fitted neutral in any frame, degrees.
+    pub max_fold_deg: f64,
+    /// The face only: the most triangles turned more than 60° from neutral in one frame.
+    pub max_turned: u64,
 }
 
 /// Writes per-mesh results (in scene order) as a JSON object keyed by mesh name, in that
@@ -210,6 +215,8 @@ struct Acc {
     nonfinite: u64,
     max_kinetic_j: f64,
     ms_sum: f64,
+    max_fold_deg: f64,
+    max_turned: u64,
 }
 
 impl Acc {
@@ -222,6 +229,8 @@ impl Acc {
             nonfinite: 0,
             max_kinetic_j: 0.0,
             ms_sum: 0.0,
+            max_fold_deg: 0.0,
+            max_turned: 0,
         }
     }
 
@@ -233,6 +242,8 @@ impl Acc {
         self.nonfinite += w.nonfinite;
         self.max_kinetic_j = self.max_kinetic_j.max(w.max_kinetic_j);
         self.ms_sum += w.ms_sum;
+        self.max_fold_deg = self.max_fold_deg.max(w.max_fold_deg);
+        self.max_turned = self.max_turned.max(w.max_turned);
     }
 
     fn clear(&mut self) {
@@ -243,6 +254,8 @@ impl Acc {
         self.nonfinite = 0;
         self.max_kinetic_j = 0.0;
         self.ms_sum = 0.0;
+        self.max_fold_deg = 0.0;
+        self.max_turned = 0;
     }
 
     fn report(&self, frames: u64) -> MeshSoak {
@@ -258,6 +271,8 @@ impl Acc {
             } else {
                 0.0
             },
+            max_fold_deg: self.max_fold_deg,
+            max_turned: self.max_turned,
         }
     }
 }
@@ -540,6 +555,9 @@ fn face_frame(
     acc.max_penetration_m = acc.max_penetration_m.max(pen as f64);
     acc.max_kinetic_j = acc.max_kinetic_j.max(ke);
     acc.nonfinite += u64::from(repaired);
+    let fold = face.fold();
+    acc.max_fold_deg = acc.max_fold_deg.max(f64::from(fold.max_fold_deg));
+    acc.max_turned = acc.max_turned.max(u64::from(fold.turned));
 }
 
 /// Steps `world` `opts.frames` times, calling `on_window` after every `opts.window` frames
@@ -581,8 +599,13 @@ pub fn format_window(w: &WindowReport) -> String {
 }
 
 /// One mesh's line: stretch (max, p99), penetration into the body and behind the layers
-/// beneath, non-finite resets, kinetic energy, ms.
+/// beneath, non-finite resets, kinetic energy, ms; for the face, its folds.
 pub fn format_mesh(name: &str, m: &MeshSoak) -> String {
+    let folds = if name == FACE_NAME {
+        format!("  fold {:.1}° turned {}", m.max_fold_deg, m.max_turned)
+    } else {
+        String::new()
+    };
     format!(
         "  {name:<10} stretch max {:.4} p99 {:.4}  pen {:.2e} m  layer {:.2e} m  nonfinite {}  ke {:.3e} J  {:.3} ms",
         m.max_stretch,
@@ -592,7 +615,7 @@ pub fn format_mesh(name: &str, m: &MeshSoak) -> String {
         m.nonfinite,
         m.max_kinetic_j,
         m.ms_per_frame
-    )
+    ) + &folds
 }
 
 /// The text mode's summary of a whole run.

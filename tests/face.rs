@@ -96,6 +96,13 @@ fn lip_points_follow_the_track_exactly_and_nothing_enters_skull_or_jaw() {
     let f = face();
     let track = sample_track();
     let mut sim = FaceSim::new(&f.model, f.params.clone(), track.clone());
+    // At the fitted neutral nothing is folded; the measure sees every interior edge.
+    assert_eq!(sim.fold(), drape::face::fold::Fold::default());
+    assert!(
+        sim.folds.edges() > sim.triangles.len(),
+        "{}",
+        sim.folds.edges()
+    );
     let lips: Vec<FpId> = track
         .points
         .iter()
@@ -122,6 +129,9 @@ fn lip_points_follow_the_track_exactly_and_nothing_enters_skull_or_jaw() {
         );
         assert!(sim.pos.iter().all(|p| p.is_finite()));
         opened = opened.max(sim.jaw_angle);
+        let fold = sim.fold();
+        assert!(fold.max_fold_deg.is_finite() && fold.max_fold_deg <= 180.0);
+        assert!(fold.turned as usize <= sim.triangles.len());
     }
     assert!(
         opened.to_degrees() > 3.0,

@@ -92,12 +92,14 @@ fn render_command_writes_frames_sheet_and_stats() {
     let csv = std::fs::read_to_string(out.join("stats.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(lines.next(), Some(drape::dump::STATS_HEADER));
-    assert_eq!(drape::dump::STATS_HEADER, "frame,t,pose_ms,geometric_ms,springs_ms,projection_ms,face_ms,render_ms,particles,max_penetration_m,max_stretch_ratio,nonfinite,max_layer_penetration_m");
+    assert_eq!(drape::dump::STATS_HEADER, "frame,t,pose_ms,geometric_ms,springs_ms,projection_ms,face_ms,render_ms,particles,max_penetration_m,max_stretch_ratio,nonfinite,max_layer_penetration_m,face_max_fold_deg,face_turned");
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 6);
     for (k, r) in rows.iter().enumerate() {
         let cols: Vec<&str> = r.split(',').collect();
-        assert_eq!(cols.len(), 13, "{r}");
+        assert_eq!(cols.len(), 15, "{r}");
+        // The default scene has no face: nothing folds.
+        assert_eq!((cols[13], cols[14]), ("0.000", "0"), "{r}");
         assert_eq!(cols[0], (k + 1).to_string());
         assert_eq!(cols[8], "2824");
         assert_eq!(cols[11], "0");

@@ -134,10 +134,12 @@ fn json_has_exactly_the_documented_keys_in_scene_order() {
         assert_eq!(
             keys,
             [
+                "max_fold_deg",
                 "max_kinetic_j",
                 "max_layer_penetration_m",
                 "max_penetration_m",
                 "max_stretch",
+                "max_turned",
                 "ms_per_frame",
                 "nonfinite",
                 "p99_stretch"

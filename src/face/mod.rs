@@ -3,6 +3,7 @@
 //! skull and jaw ellipsoids the skin may not penetrate. Pure: no files, no GPU.
 
 pub mod fdp;
+pub mod fold;
 pub mod landmarks;
 pub mod model;
 pub mod sim;

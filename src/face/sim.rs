@@ -230,6 +230,9 @@ pub struct FaceSim {
     pub frame: usize,
     /// What fitting did.
     pub fit: FitReport,
+    /// The mask's interior edges and their angles at the fitted neutral (frame 0), for
+    /// measuring folds.
+    pub folds: super::fold::Folds,
 }
 
 impl FaceSim {
@@ -336,6 +339,7 @@ impl FaceSim {
             jaw_angle: 0.0,
             frame: 0,
             fit: FitReport::default(),
+            folds: Default::default(),
             params,
             track,
         };
@@ -368,7 +372,13 @@ impl FaceSim {
         }
         sim.pose_jaw();
         sim.goto(0);
+        sim.folds = super::fold::Folds::new(&sim.pos, &sim.triangles);
         sim
+    }
+
+    /// How far the mask is folded from its fitted neutral now.
+    pub fn fold(&self) -> super::fold::Fold {
+        self.folds.measure(&self.pos, &self.triangles)
     }
 
     /// Fitting: interpolates the feature points from the generic face to the speaker's in

@@ -57,6 +57,11 @@ pub struct FrameStats {
     /// Deepest garment particle behind the surface of an inner layer (the skin or a garment
     /// beneath), in metres: behind the tangent plane of the nearest inner vertex.
     pub max_layer_penetration_m: f32,
+    /// The face's largest change of dihedral angle across an interior edge from its fitted
+    /// neutral, degrees (0 without a face).
+    pub face_max_fold_deg: f32,
+    /// The face's triangles turned more than `face::fold::TURNED_DEG` from neutral.
+    pub face_turned: u32,
 }
 
 /// A simulated character.
@@ -550,6 +555,9 @@ impl World {
             times.face_ms = f.ms;
             if self.diagnostics {
                 stats.max_penetration_m = stats.max_penetration_m.max(f.sim.max_penetration());
+                let fold = f.sim.fold();
+                stats.face_max_fold_deg = fold.max_fold_deg;
+                stats.face_turned = fold.turned;
             }
         }
         stats.times = times;
