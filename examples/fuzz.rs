@@ -965,6 +965,19 @@ fn run_input(
         Target::Track => {
             // Any track format, as a scene reads it (by the slot's extension and the header).
             let text = src.read(&slot)?;
+            let ext = slot.extension().and_then(|e| e.to_str()).unwrap_or("");
+            if matches!(ext, "ljson" | "json" | "pts") {
+                // A head scan's landmarks, as `drape fit-face` reads them.
+                let r = scene::landmarks::parse_scan_landmarks(&slot, &text);
+                if let Ok(p) = &r {
+                    if p.len() != 68 || p.iter().any(|q| !q.is_finite()) {
+                        panic!("parse_scan_landmarks returned {} points", p.len());
+                    }
+                }
+                if ext != "pts" {
+                    return r.map(|p| format!("landmarks={}", p.len()));
+                }
+            }
             let neutral = env.face.model.neutral();
             let (track, _, _) = scene::landmarks::load_track(&slot, &text, &neutral, 60.0)?;
             if track.frames.iter().any(|f| f.len() != track.points.len()) {
@@ -2200,7 +2213,54 @@ fn tracker_seeds() -> Vec<Input> {
         pts += &format!("{:.3} {:.3}\n", 300.0 + 80.0 * x, 200.0 + 80.0 * y);
     }
     pts += "}\n";
+    let mut pts3 = String::from("version: 1\nn_points: 68\n{\n");
+    let mut list = Vec::new();
+    for i in 0..68 {
+        let (x, y, z) = spot(i, 0);
+        pts3 += &format!("{:.3} {:.3} {:.3}\n", 80.0 * x, 80.0 * y, 80.0 * z);
+        list.push(format!(
+            "[{:.3}, {:.3}, {:.3}]",
+            80.0 * x,
+            80.0 * y,
+            80.0 * z
+        ));
+    }
+    pts3 += "}\n";
+    let parts = [
+        ("jaw", 0, 17),
+        ("left_eyebrow", 17, 5),
+        ("right_eyebrow", 22, 5),
+        ("nose", 27, 9),
+        ("left_eye", 36, 6),
+        ("right_eye", 42, 6),
+        ("mouth", 48, 20),
+    ];
+    let labels: Vec<String> = parts
+        .iter()
+        .map(|(n, a, len)| {
+            let m: Vec<String> = (*a..a + len)
+                .map(|i| ((i * 29 + 7) % 68).to_string())
+                .collect();
+            format!("{{\"label\": \"{n}\", \"mask\": [{}]}}", m.join(", "))
+        })
+        .collect();
+    let mut shuffled = vec![String::new(); 68];
+    for (i, p) in list.iter().enumerate() {
+        shuffled[(i * 29 + 7) % 68] = p.clone();
+    }
+    let ljson = format!(
+        "{{\"version\": 2, \"groups\": {{\"face\": {{\"landmarks\": {{\"points\": [{}]}}, \"labels\": [{}]}}}}}}",
+        shuffled.join(", "),
+        labels.join(", ")
+    );
     vec![
+        seed(pts3, "fuzz/head.pts", "tracker_seeds (iBUG .pts, 3D)"),
+        seed(ljson, "fuzz/head.ljson", "tracker_seeds (menpo LJSON)"),
+        seed(
+            format!("[{}]", list.join(",\n")),
+            "fuzz/head.json",
+            "tracker_seeds (JSON list)",
+        ),
         seed(of, "fuzz/openface.csv", "tracker_seeds (OpenFace)"),
         seed(mp, "fuzz/mediapipe.csv", "tracker_seeds (MediaPipe)"),
         seed(pts, "fuzz/neutral.pts", "tracker_seeds (iBUG .pts)"),

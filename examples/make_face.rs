@@ -916,6 +916,7 @@ fn main() -> Res<()> {
             part("socket_r", (0.32, 0.16, 0.13), false, 0.8, false),
         ],
         params: FaceParams::default(),
+        fitted: false,
     };
     fs::write("assets/face/face.ron", to_ron(&file)?)?;
     println!("wrote assets/face/{{mask.obj,parts.obj,skin.png,face.ron}}");

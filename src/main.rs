@@ -166,6 +166,28 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Fit the generic face to a speaker's head scan: writes OUT/mask.obj and OUT/face.ron,
+    /// a face a scene uses as `face: Some(FaceDesc(file: "OUT/face.ron", ...))`, which any
+    /// track then moves.
+    FitFace {
+        /// The head scan (OBJ), in any unit and pose.
+        #[arg(long, value_name = "HEAD.obj")]
+        scan: PathBuf,
+        /// Its 68 landmarks (iBUG order), in the scan's coordinates: an iBUG `.pts` with
+        /// `x y z` points, a menpo LJSON (`.ljson`, placed by its labels) or a JSON list of 68
+        /// `[x, y, z]`.
+        #[arg(long, value_name = "FILE")]
+        landmarks: PathBuf,
+        /// The generic face to fit.
+        #[arg(long, value_name = "FACE.ron", default_value = scene::face_fit::GENERIC_FACE)]
+        face: PathBuf,
+        /// Output folder (created when missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Replace files of the same names already in OUT.
+        #[arg(long)]
+        force: bool,
+    },
     /// Print a shell completion script.
     Completions {
         /// The shell.
@@ -453,6 +475,13 @@ fn run(cli: Cli) -> Result<()> {
             json,
             force,
         ),
+        Command::FitFace {
+            scan,
+            landmarks,
+            face,
+            out: dir,
+            force,
+        } => fit_face(&scan, &landmarks, &face, &dir, force),
         Command::Completions { shell } => {
             let mut cmd = Cli::command();
             let mut buf = Vec::new();
@@ -769,6 +798,34 @@ fn soak(scene_path: Option<&Path>, motion: Option<&Path>, frames: u64, json: boo
 }
 
 /// `drape fit`: fits, writes the skeleton, the skin's behaviour map, the walk and a scene.
+/// `drape fit-face`: fits the generic face to a scan and writes it.
+fn fit_face(scan: &Path, landmarks: &Path, face: &Path, dir: &Path, force: bool) -> Result<()> {
+    let outcome = scene::face_fit::fit_face_files(
+        &FsSource,
+        &absolute(face),
+        &absolute(scan),
+        &absolute(landmarks),
+    )?;
+    let written = match scene::face_fit::write_face_fit(&absolute(dir), &outcome, force) {
+        Ok(w) => w,
+        Err(e @ scene::fit::WriteError::Exists(_)) => return Err(bad(e.to_string())),
+        Err(e) => return Err(e.into()),
+    };
+    let r = &outcome.fit.report;
+    out(format!(
+        "fitted the mask's {} vertices to {}: {} on its surface (largest distance {:.2} mm, mean {:.3} mm); feature points within {:.2} mm of the landmarks; landmark fit {}",
+        outcome.fit.positions.len(),
+        scan.display(),
+        r.reached,
+        r.max_surface_m * 1000.0,
+        r.mean_surface_m * 1000.0,
+        r.max_point_m * 1000.0,
+        if r.fit.converged { "converged" } else { "not converged" }
+    ))?;
+    let list: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+    out(format!("wrote {}", list.join(", ")))
+}
+
 fn fit(
     body: &Path,
     skeleton: Option<&Path>,

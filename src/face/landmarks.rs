@@ -547,6 +547,50 @@ pub fn to_track(lt: &LandmarkTrack, neutral: &[(FpId, Vec3)], o: &TrackOptions) 
     })
 }
 
+/// A track for a mask that keeps its own shape (a speaker's fitted head): each point's
+/// motion from the track's first frame, turned and scaled by the similarity that takes the
+/// track's neutral stable points onto the mask's, added to the mask's own neutral point.
+/// Frame 0 is then the mask's neutral exactly. Points the mask lacks are left out; without
+/// three stable points in common the motion is only moved, not turned or scaled.
+pub fn retarget(track: &Track, neutral: &[(FpId, Vec3)]) -> Track {
+    let Some(first) = track.frames.first() else {
+        return track.clone();
+    };
+    let (mut from, mut to) = (Vec::new(), Vec::new());
+    for id in STABLE_POINTS {
+        if let (Some(k), Some((_, q))) = (
+            track.points.iter().position(|p| p == id),
+            neutral.iter().find(|(n, _)| n == id),
+        ) {
+            from.push(first[k].as_dvec3());
+            to.push(q.as_dvec3());
+        }
+    }
+    let (r, s, _) = similarity(&from, &to, true).unwrap_or((DQuat::IDENTITY, 1.0, DVec3::ZERO));
+    let keep: Vec<(usize, Vec3)> = track
+        .points
+        .iter()
+        .enumerate()
+        .filter_map(|(k, id)| neutral.iter().find(|(n, _)| n == id).map(|(_, q)| (k, *q)))
+        .collect();
+    Track {
+        fps: track.fps,
+        points: keep.iter().map(|&(k, _)| track.points[k]).collect(),
+        frames: track
+            .frames
+            .iter()
+            .map(|f| {
+                keep.iter()
+                    .map(|&(k, q)| {
+                        let d = f[k].as_dvec3() - first[k].as_dvec3();
+                        (q.as_dvec3() + r * d * s).as_vec3()
+                    })
+                    .collect()
+            })
+            .collect(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

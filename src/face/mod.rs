@@ -6,6 +6,7 @@ pub mod fdp;
 pub mod fold;
 pub mod landmarks;
 pub mod model;
+pub mod scan;
 pub mod sim;
 pub mod speech;
 

@@ -104,6 +104,10 @@ pub struct FaceFile {
     /// Simulation parameters (each inside its [`crate::face::model::limits`]).
     #[serde(default)]
     pub params: FaceParams,
+    /// The mask is a speaker's own head (`drape fit-face`): a track moves it by the track's
+    /// motion, scaled to it, and does not fit it to the track's neutral face.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub fitted: bool,
 }
 
 /// One muscle.
@@ -368,6 +372,8 @@ pub struct LoadedFace {
     pub texture: Option<image::RgbaImage>,
     /// Files read.
     pub files: Vec<PathBuf>,
+    /// The mask is a speaker's own head ([`FaceFile::fitted`]).
+    pub fitted: bool,
 }
 
 /// The feature point `s` names, or what was expected.
@@ -622,6 +628,7 @@ pub fn load_face_with(
         looks: f.parts_look.clone(),
         texture,
         files,
+        fitted: f.fitted,
     })
 }
 

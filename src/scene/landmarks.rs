@@ -628,6 +628,31 @@ pub fn parse_mediapipe(path: &Path, text: &str) -> Result<LandmarkTrack, LoadErr
 
 /// Reads an iBUG `.pts` file: one frame (see the module docs).
 pub fn parse_pts(path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
+    let (points, _) = read_pts(path, text)?;
+    let layout = Layout::Ibug68;
+    let kept = layout.used(68);
+    // Image space (y down, z away) → the face frame's orientation.
+    let frame = kept
+        .iter()
+        .map(|&l| {
+            let p = points[l as usize];
+            Vec3::new(p.x, -p.y, -p.z)
+        })
+        .collect();
+    Ok(LandmarkTrack {
+        layout,
+        count: 68,
+        kept,
+        times: vec![0.0],
+        frames: vec![frame],
+        valid: vec![true],
+        metric: false,
+    })
+}
+
+/// The 68 points of a `.pts` file as written (z 0 for 2D files), and whether they are 3D.
+fn read_pts(path: &Path, text: &str) -> Result<(Vec<Vec3>, bool), LoadError> {
+    let mut three = false;
     let mut n_points: Option<usize> = None;
     let mut open = false;
     let mut closed = false;
@@ -724,6 +749,7 @@ pub fn parse_pts(path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
                 "a 69th point: expected 68 and then `}`",
             ));
         }
+        three |= cols.len() == 3;
         let mut v = [0.0f32; 3];
         for (i, (c, s)) in cols.iter().enumerate() {
             let x: f64 = s
@@ -743,8 +769,7 @@ pub fn parse_pts(path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
                 })?;
             v[i] = x as f32;
         }
-        // Image space (y down, z away) → the face frame's orientation.
-        points.push(Vec3::new(v[0], -v[1], -v[2]));
+        points.push(Vec3::from(v));
     }
     if !closed || points.len() != 68 {
         return Err(LoadError::at(
@@ -758,16 +783,195 @@ pub fn parse_pts(path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
             ),
         ));
     }
-    let layout = Layout::Ibug68;
-    let kept = layout.used(68);
-    let frame = kept.iter().map(|&l| points[l as usize]).collect();
-    Ok(LandmarkTrack {
-        layout,
-        count: 68,
-        kept,
-        times: vec![0.0],
-        frames: vec![frame],
-        valid: vec![true],
-        metric: false,
-    })
+    Ok((points, three))
+}
+
+/// Where each part of the 68-point layout starts, by the labels menpo's LJSON files give
+/// them (menpo names the parts by the image's left and right: its `left_eyebrow` is the
+/// face's right brow, points 17–21).
+const LJSON_PARTS: [(&str, usize, usize); 9] = [
+    ("jaw", 0, 17),
+    ("left_eyebrow", 17, 5),
+    ("right_eyebrow", 22, 5),
+    ("nose", 27, 9),
+    ("left_eye", 36, 6),
+    ("right_eye", 42, 6),
+    ("mouth", 48, 20),
+    ("outer_mouth", 48, 12),
+    ("inner_mouth", 60, 8),
+];
+
+/// A scan's 68 landmarks in the iBUG order, in the scan's coordinates: an iBUG `.pts` file
+/// with `x y z` points, a menpo LJSON (version 2: `{"groups": {NAME: {"landmarks":
+/// {"points": [[x, y, z], …]}, "labels": [{"label": "mouth", "mask": [indices…]}, …]}}}`,
+/// the first group; its points are placed by the labels, not by their order), or a JSON
+/// list of 68 `[x, y, z]` in the iBUG order.
+pub fn parse_scan_landmarks(path: &Path, text: &str) -> Result<Vec<Vec3>, LoadError> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if ext == "pts" {
+        let (points, three) = read_pts(path, text)?;
+        if !three {
+            return Err(LoadError::file(
+                path,
+                "the points are 2D (x y): expected a scan's landmarks in 3D (x y z)",
+            ));
+        }
+        return Ok(points);
+    }
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        let msg = e.to_string();
+        let msg = msg.rsplit_once(" at line ").map_or(msg.as_str(), |m| m.0);
+        LoadError::at(
+            path,
+            e.line(),
+            Some(e.column()),
+            format!("{msg}: expected a menpo LJSON file or a JSON list of 68 [x, y, z]"),
+        )
+    })?;
+    let point = |v: &serde_json::Value, what: &str| -> Result<Vec3, LoadError> {
+        let near = |m: String| LoadError::near(path, text, &v.to_string(), m);
+        let a = v.as_array().filter(|a| a.len() == 3).ok_or_else(|| {
+            near(format!(
+                "{what} is `{}`: expected [x, y, z]",
+                shown(&v.to_string())
+            ))
+        })?;
+        let mut out = [0.0f32; 3];
+        for (o, x) in out.iter_mut().zip(a) {
+            let f = x
+                .as_f64()
+                .filter(|f| f.is_finite() && f.abs() <= MAX_RAW)
+                .ok_or_else(|| {
+                    near(format!(
+                        "{what}: `{x}` is not a finite number within ±{MAX_RAW:e}"
+                    ))
+                })?;
+            *o = f as f32;
+        }
+        Ok(Vec3::from(out))
+    };
+    if let Some(list) = value.as_array() {
+        if list.len() != 68 {
+            return Err(LoadError::at(
+                path,
+                1,
+                Some(1),
+                format!(
+                    "a list of {} points: expected the 68 of the iBUG layout, in its order",
+                    list.len()
+                ),
+            ));
+        }
+        return list
+            .iter()
+            .enumerate()
+            .map(|(k, v)| point(v, &format!("point {k}")))
+            .collect();
+    }
+    let group = value
+        .get("groups")
+        .and_then(|g| g.as_object())
+        .and_then(|g| g.values().next())
+        .ok_or_else(|| {
+            LoadError::at(path, 1, Some(1), "no `groups`: expected menpo's LJSON version 2 ({\"groups\": {NAME: {\"landmarks\": {\"points\": …}, \"labels\": …}}}) or a JSON list of 68 [x, y, z]")
+        })?;
+    let points = group
+        .get("landmarks")
+        .and_then(|l| l.get("points"))
+        .and_then(|p| p.as_array())
+        .ok_or_else(|| {
+            LoadError::near(
+                path,
+                text,
+                "\"landmarks\"",
+                "no `landmarks.points` list in the group: expected [[x, y, z], …]",
+            )
+        })?;
+    if points.len() > super::MAX_JOINTS {
+        return Err(LoadError::near(
+            path,
+            text,
+            "\"points\"",
+            format!(
+                "{} points: expected at most {}",
+                points.len(),
+                super::MAX_JOINTS
+            ),
+        ));
+    }
+    let points: Vec<Vec3> = points
+        .iter()
+        .enumerate()
+        .map(|(k, v)| point(v, &format!("point {k}")))
+        .collect::<Result<_, _>>()?;
+    let labels = group
+        .get("labels")
+        .and_then(|l| l.as_array())
+        .ok_or_else(|| LoadError::near(path, text, "\"landmarks\"", "no `labels` in the group: expected the parts (jaw, left_eyebrow, …, mouth) with their masks"))?;
+    let mut out: Vec<Option<Vec3>> = vec![None; 68];
+    for l in labels {
+        let name = l.get("label").and_then(|n| n.as_str()).unwrap_or("");
+        let Some(&(_, start, len)) = LJSON_PARTS.iter().find(|p| p.0 == name) else {
+            continue;
+        };
+        let mask = l.get("mask").and_then(|m| m.as_array()).ok_or_else(|| {
+            LoadError::near(
+                path,
+                text,
+                &format!("\"{name}\""),
+                format!("label `{name}` has no `mask` list of point indices"),
+            )
+        })?;
+        if mask.len() != len {
+            return Err(LoadError::near(
+                path,
+                text,
+                &format!("\"{name}\""),
+                format!("label `{name}` has {} points: expected {len}", mask.len()),
+            ));
+        }
+        for (k, m) in mask.iter().enumerate() {
+            let i = m
+                .as_u64()
+                .map(|i| i as usize)
+                .filter(|&i| i < points.len())
+                .ok_or_else(|| {
+                    LoadError::near(
+                        path,
+                        text,
+                        &format!("\"{name}\""),
+                        format!(
+                            "label `{name}`: index `{m}` is none of the {} points",
+                            points.len()
+                        ),
+                    )
+                })?;
+            out[start + k] = Some(points[i]);
+        }
+    }
+    let missing: Vec<String> = out
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.is_none())
+        .map(|(k, _)| k.to_string())
+        .collect();
+    if !missing.is_empty() {
+        return Err(LoadError::near(path, text, "\"labels\"", format!("the labels leave out points {} of the 68: expected jaw, left_eyebrow, right_eyebrow, nose, left_eye, right_eye and mouth (or outer_mouth and inner_mouth)", missing.join(", "))));
+    }
+    Ok(out.into_iter().flatten().collect())
+}
+
+/// The MPEG-4 feature points of 68 iBUG landmarks (each the mean of its landmarks).
+pub fn ibug_feature_points(points: &[Vec3]) -> Vec<(FpId, Vec3)> {
+    crate::face::landmarks::IBUG68_POINTS
+        .iter()
+        .filter(|pm| pm.landmarks.iter().all(|&l| (l as usize) < points.len()))
+        .map(|pm| {
+            let sum: Vec3 = pm.landmarks.iter().map(|&l| points[l as usize]).sum();
+            (pm.fp, sum / pm.landmarks.len() as f32)
+        })
+        .collect()
 }

@@ -4,6 +4,7 @@
 pub mod bvh;
 pub mod error;
 pub mod face;
+pub mod face_fit;
 pub mod fit;
 pub mod format;
 pub mod gltf_motion;
@@ -399,6 +400,12 @@ fn load_face_and_track(
             points: neutral.iter().map(|(id, _)| *id).collect(),
             frames: vec![neutral.iter().map(|(_, p)| *p).collect()],
         }
+    };
+    // A speaker's own head keeps its shape: the track gives only its motion.
+    let track = if lf.fitted {
+        crate::face::landmarks::retarget(&track, &neutral)
+    } else {
+        track
     };
     Ok((lf, track))
 }

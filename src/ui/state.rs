@@ -820,8 +820,15 @@ impl Viewer {
                     .as_ref()
                     .map(|f| f.model.neutral())
                     .unwrap_or_default();
+                let fitted = self.doc.scene.face.as_ref().is_some_and(|f| f.fitted);
                 crate::scene::landmarks::load_track(&path, &text, &neutral, 60.0)
-                    .map(|(t, _, _)| t)
+                    .map(|(t, _, _)| {
+                        if fitted {
+                            crate::face::landmarks::retarget(&t, &neutral)
+                        } else {
+                            t
+                        }
+                    })
                     .map_err(|e| e.to_string())
             });
         match result {
