@@ -587,6 +587,10 @@ struct FaceReport {
     track_frames: usize,
     fit_steps: u32,
     fit_residual: f32,
+    /// Largest distance of a fitted feature point from the speaker's, metres.
+    fit_point_error_m: f32,
+    /// The mask is a speaker's own head (`drape fit-face`).
+    fitted_head: bool,
     fit_converged: bool,
 }
 
@@ -625,6 +629,8 @@ fn report(path: &Path, scene: &LoadedScene) -> CheckReport {
             track_frames: f.sim.track.len(),
             fit_steps: f.sim.fit.steps,
             fit_residual: f.sim.fit.residual,
+            fit_point_error_m: f.sim.fit.max_point_error,
+            fitted_head: scene.face.as_ref().is_some_and(|lf| lf.fitted),
             fit_converged: f.sim.fit.converged,
         }),
         unstable: w.unstable_meshes().into_iter().map(String::from).collect(),
@@ -708,7 +714,7 @@ fn print_check(r: &CheckReport, max_substeps: u32) -> Result<()> {
     }
     if let Some(f) = &r.face {
         out(format_args!(
-            "  face: {} particles, {} springs ({} muscle), {} feature points, track {} frames; fit {} steps, residual {:.1e} m/s{}",
+            "  face: {} particles, {} springs ({} muscle), {} feature points, track {} frames; fit {} steps, residual {:.1e} m/s, feature points within {:.2} mm of the speaker's{}{}",
             f.particles,
             f.springs,
             f.muscle_springs,
@@ -716,7 +722,9 @@ fn print_check(r: &CheckReport, max_substeps: u32) -> Result<()> {
             f.track_frames,
             f.fit_steps,
             f.fit_residual,
-            if f.fit_converged { "" } else { " (not converged)" }
+            f.fit_point_error_m * 1000.0,
+            if f.fit_converged { "" } else { " (not converged)" },
+            if f.fitted_head { "; a speaker's own head (fitted to a scan)" } else { "" }
         ))?;
     }
     for u in &r.unstable {

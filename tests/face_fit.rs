@@ -250,6 +250,50 @@ fn the_mask_fitted_to_a_scan_lies_on_it_with_its_points_on_the_landmarks() {
         assert!(f.sim.pos.iter().all(|p| p.is_finite()));
     }
     assert!(moved > 0.002, "the lower lip speaks: {moved}");
+
+    // The same from a scene field: the generic face, fitted to the scan as it loads.
+    let generic_face = format!("file: \"{}/../face/face.ron\"", scenes.display());
+    let text = std::fs::read_to_string(root().join("assets/scenes/face.ron"))
+        .unwrap()
+        .replace("\"../", &format!("\"{}/../", scenes.display()));
+    let with_scan = text.replacen(
+        &generic_face,
+        &format!(
+            "{generic_face}, scan: Some(ScanDesc(obj: \"head.obj\", landmarks: \"head.pts\"))"
+        ),
+        1,
+    );
+    assert_ne!(with_scan, text);
+    std::fs::write(dir.join("scan_scene.ron"), &with_scan).unwrap();
+    let sc = scene::load_scene(&FsSource, &dir.join("scan_scene.ron")).unwrap();
+    let lf = sc.face.as_ref().unwrap();
+    assert!(lf.fitted);
+    for (a, b) in lf.model.positions.iter().zip(&o.fit.positions) {
+        assert!(a.distance(*b) < 1e-5);
+    }
+    assert!(
+        sc.files.contains(&dir.join("head.pts")),
+        "reloads when the landmarks change"
+    );
+    let r = Command::new(DRAPE)
+        .arg("check")
+        .arg(dir.join("scan_scene.ron"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        stdout.contains("a speaker's own head (fitted to a scan)"),
+        "{stdout}"
+    );
+    // A missing scan is named at its line in the scene.
+    std::fs::write(
+        dir.join("missing.ron"),
+        with_scan.replacen("\"head.obj\"", "\"nobody.obj\"", 1),
+    )
+    .unwrap();
+    let e = scene::load_scene(&FsSource, &dir.join("missing.ron")).unwrap_err();
+    assert_eq!(e.path, dir.join("missing.ron"));
+    assert!(e.message.contains("nobody.obj"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -39,6 +39,23 @@ pub fn fit_face_files(
     let file: FaceFile = super::parse_ron(&face_path, &text)?;
     let mask_path = source::resolve(&face_path, &file.mask);
     let mask = obj::parse_obj(&mask_path, &src.read(&mask_path)?)?;
+    let fit = fit_scan(src, &model, &params, scan, landmarks)?;
+    Ok(FaceFitOutcome {
+        file,
+        face_path,
+        mask,
+        fit,
+    })
+}
+
+/// Fits `model` to the scan and landmarks files (as a scene's `face.scan` does).
+pub fn fit_scan(
+    src: &dyn AssetSource,
+    model: &crate::face::FaceModel,
+    params: &crate::face::FaceParams,
+    scan: &Path,
+    landmarks: &Path,
+) -> Result<ScanFit, LoadError> {
     let head = obj::parse_obj(scan, &src.read(scan)?)?;
     if head.triangles.is_empty() {
         return Err(LoadError::file(
@@ -48,7 +65,7 @@ pub fn fit_face_files(
     }
     let points = super::landmarks::parse_scan_landmarks(landmarks, &src.read(landmarks)?)?;
     let fps = super::landmarks::ibug_feature_points(&points);
-    let fit = fit_to_scan(&model, &params, &head.positions, &head.triangles, &fps).ok_or_else(|| {
+    let fit = fit_to_scan(model, params, &head.positions, &head.triangles, &fps).ok_or_else(|| {
         LoadError::file(
             landmarks,
             "the eye corners and nose of the landmarks lie in one place: expected a face's 68 landmarks",
@@ -65,12 +82,7 @@ pub fn fit_face_files(
             ),
         ));
     }
-    Ok(FaceFitOutcome {
-        file,
-        face_path,
-        mask,
-        fit,
-    })
+    Ok(fit)
 }
 
 /// The files `drape fit-face` writes.

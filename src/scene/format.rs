@@ -67,6 +67,20 @@ pub struct FaceDesc {
     /// (mesh, OBJ group) pairs the face covers and replaces: not drawn while the face is.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub replaces: Vec<(String, String)>,
+    /// A speaker's head scan to fit the face to when the scene loads, as `drape fit-face`
+    /// does (the face then keeps the speaker's shape and the track gives its motion).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scan: Option<ScanDesc>,
+}
+
+/// A head scan and its 68 landmarks (see `drape fit-face`), relative to the scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScanDesc {
+    /// The scan (OBJ).
+    pub obj: String,
+    /// Its landmarks: iBUG `.pts` (3D), menpo `.ljson` or a JSON list of 68 `[x, y, z]`.
+    pub landmarks: String,
 }
 
 /// Skeleton, ellipsoids, skin and garments.

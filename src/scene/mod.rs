@@ -356,7 +356,7 @@ fn load_face_and_track(
     }
     let face_path = source::resolve(scene_path, &d.file);
     let photo = d.photo.as_ref().map(|p| source::resolve(scene_path, p));
-    let lf = face::load_face_with(src, &face_path, photo.as_deref()).map_err(|e| {
+    let mut lf = face::load_face_with(src, &face_path, photo.as_deref()).map_err(|e| {
         // The face file or the photo could not be read at all: point at the scene's line.
         let named = if e.path == face_path {
             Some(d.file.as_str())
@@ -375,6 +375,31 @@ fn load_face_and_track(
         }
     })?;
     files.extend(lf.files.iter().cloned());
+    if let Some(sc) = &d.scan {
+        // The speaker's own head: the face fitted to the scan, keeping its shape.
+        let obj = source::resolve(scene_path, &sc.obj);
+        let landmarks = source::resolve(scene_path, &sc.landmarks);
+        let fit =
+            face_fit::fit_scan(src, &lf.model, &lf.params, &obj, &landmarks).map_err(|e| {
+                let named = if e.path == obj {
+                    &sc.obj
+                } else {
+                    &sc.landmarks
+                };
+                if e.message.starts_with("cannot read file") {
+                    refer(scene_path, scene_text, named, e)
+                } else {
+                    e
+                }
+            })?;
+        lf.model.positions = fit.positions;
+        lf.model.skull = fit.skull;
+        lf.model.jaw = fit.jaw;
+        lf.model.jaw_pivot = fit.jaw_pivot;
+        lf.fitted = true;
+        files.push(obj);
+        files.push(landmarks);
+    }
     let model = &lf.model;
     let neutral = model.neutral();
     let track = if let Some(t) = &d.track {
