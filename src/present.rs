@@ -65,6 +65,8 @@ struct FaceDraw {
     nrm: Vec<Vec<glam::Vec3A>>,
     /// The mask's normals in face space (the face step leaves normals to drawing).
     mask_normals: Vec<glam::Vec3A>,
+    /// The eyeballs' centres in face space (left, right): the eye parts turn about them.
+    eye_centres: [glam::Vec3A; 2],
 }
 
 struct FacePart {
@@ -73,6 +75,8 @@ struct FacePart {
     rest: Vec<glam::Vec3A>,
     normals: Vec<glam::Vec3A>,
     on_jaw: bool,
+    /// Turns with an eyeball (0 left, 1 right): the eye and its iris.
+    eye: Option<usize>,
     color: [f32; 3],
     roughness: f32,
     double_sided: bool,
@@ -90,6 +94,7 @@ impl FaceDraw {
                 pos: Vec::new(),
                 nrm: Vec::new(),
                 mask_normals: Vec::new(),
+                eye_centres: [glam::Vec3A::ZERO; 2],
             };
         };
         let (attached, loaded) = f;
@@ -107,12 +112,31 @@ impl FaceDraw {
                 rest,
                 normals,
                 on_jaw: look.on_jaw,
+                eye: match look.group.as_str() {
+                    "eye_l" | "iris_l" => Some(0),
+                    "eye_r" | "iris_r" => Some(1),
+                    _ => None,
+                },
                 color: [look.color.0, look.color.1, look.color.2],
                 roughness: look.roughness,
                 double_sided: look.double_sided,
             });
         }
         let n = 1 + parts.len();
+        // Each eyeball's centre: the middle of its eye part.
+        let mut eye_centres = [glam::Vec3A::ZERO; 2];
+        for (side, name) in ["eye_l", "eye_r"].iter().enumerate() {
+            if let Some(p) = parts.iter().find(|p| p.name == *name && !p.rest.is_empty()) {
+                let (lo, hi) = p.rest.iter().fold(
+                    (
+                        glam::Vec3A::splat(f32::INFINITY),
+                        glam::Vec3A::splat(f32::NEG_INFINITY),
+                    ),
+                    |(l, h), q| (l.min(*q), h.max(*q)),
+                );
+                eye_centres[side] = (lo + hi) * 0.5;
+            }
+        }
         Self {
             mask_indices: attached.sim.triangles.as_flattened().to_vec(),
             mask_color: if loaded.texture.is_some() {
@@ -125,6 +149,7 @@ impl FaceDraw {
             pos: vec![Vec::new(); n],
             nrm: vec![Vec::new(); n],
             mask_normals: Vec::new(),
+            eye_centres,
             parts,
         }
     }
@@ -185,8 +210,17 @@ impl FaceDraw {
             &f.sim.pos,
             &self.mask_normals,
         );
+        let turns = f.sim.eye_turns();
         for (k, part) in self.parts.iter().enumerate() {
-            let m = if part.on_jaw { jaw } else { to_world };
+            let m = match part.eye {
+                Some(side) => {
+                    let c = glam::Vec3::from(self.eye_centres[side]);
+                    let r = turns[side];
+                    to_world * glam::Affine3A::from_rotation_translation(r, c - r * c)
+                }
+                None if part.on_jaw => jaw,
+                None => to_world,
+            };
             place(
                 &mut self.pos[k + 1],
                 &mut self.nrm[k + 1],

@@ -212,6 +212,44 @@ fn fap_files_round_trip_and_drive_the_face() {
 }
 
 #[test]
+fn eyeball_faps_turn_the_eyes() {
+    // Two frames: at rest, then the left eye 0.2 rad to the face's left and 0.1 rad down,
+    // the right 0.15 rad to the face's right.
+    let mut frames = vec![vec![None; 68], vec![None; 68]];
+    frames[1][22] = Some(20_000);
+    frames[1][24] = Some(10_000);
+    frames[1][23] = Some(-15_000);
+    let fap = FapFile {
+        version: "2.1".into(),
+        name: "look".into(),
+        fps: 60.0,
+        frames,
+    };
+    let f = face();
+    let mut points = f.model.neutral();
+    points.extend(
+        f.model
+            .fixed_points
+            .iter()
+            .filter(|(id, _)| fdp::PUPILS.contains(id)),
+    );
+    let track = fap_to_track(&fap, &points, &f.model.fapu(), 60.0);
+    let mut sim = FaceSim::new(&f.model, f.params.clone(), track);
+    assert_eq!(sim.eye_turns(), [glam::Quat::IDENTITY; 2]);
+    sim.step();
+    let [l, r] = sim.eye_turns();
+    let want_l = fdp::eye_rotation(0.2, 0.1);
+    let want_r = fdp::eye_rotation(-0.15, 0.0);
+    for v in [glam::Vec3::X, glam::Vec3::Y, glam::Vec3::Z] {
+        assert!((l * v - want_l * v).length() < 1e-4, "{l:?}");
+        assert!((r * v - want_r * v).length() < 1e-4, "{r:?}");
+    }
+    // Looking left moves the pupil towards +x, looking down towards −y.
+    let gaze = l * glam::Vec3::Z;
+    assert!(gaze.x > 0.19 && gaze.y < -0.09, "{gaze}");
+}
+
+#[test]
 fn a_track_at_another_rate_is_resampled_to_the_faces() {
     // 25 frames a second of a point moving 1 cm a second: at 60 Hz, the same motion.
     let mut text = String::from("# fps: 25\nframe,fp,x,y,z\n");

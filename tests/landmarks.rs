@@ -359,8 +359,8 @@ fn mediapipe_tracks_give_the_known_motion_within_a_millimetre() {
     let path = Path::new("mp.csv");
     assert_eq!(TrackFormat::of(path, &text), TrackFormat::MediaPipe);
     let (track, _, _) = load_track(path, &text, &neutral, 60.0).unwrap();
-    // Without the irises, the pupils are the eyes' centres; the cheeks are there.
-    assert!(track.points.contains(&FpId::new(3, 5)));
+    // Without the irises there is no gaze (no pupils); the cheeks are there.
+    assert!(!track.points.contains(&FpId::new(3, 5)));
     assert!(track.points.contains(&FpId::new(5, 1)));
     check(&track, &speaker, &neutral, 4.0, 0.001);
 }

@@ -37,6 +37,38 @@ const fn fp(group: u8, index: u8) -> FpId {
     FpId::new(group, index)
 }
 
+/// The pupils, as a track carries them: the face's gaze (see [`eye_turn`]).
+pub const PUPILS: [FpId; 2] = [fp(3, 5), fp(3, 6)];
+
+/// FAPs 23–26 turn the eyeballs: yaw of the left and right eye, pitch of the left and
+/// right, in units of 10⁻⁵ rad; positive yaw looks towards the face's left, positive pitch
+/// looks down. Per pupil of [`PUPILS`]: its (yaw FAP, pitch FAP).
+pub const EYEBALL_FAPS: [(u8, u8); 2] = [(23, 25), (24, 26)];
+
+/// The eyeball's turn for a yaw and pitch (radians): about +y, then about +x.
+pub fn eye_rotation(yaw: f32, pitch: f32) -> glam::Quat {
+    glam::Quat::from_rotation_y(yaw) * glam::Quat::from_rotation_x(pitch)
+}
+
+/// How a pupil moves when its eyeball, of radius `r`, turns by `yaw` and `pitch`.
+pub fn pupil_shift(yaw: f32, pitch: f32, r: f32) -> glam::Vec3 {
+    eye_rotation(yaw, pitch) * glam::Vec3::Z * r - glam::Vec3::Z * r
+}
+
+/// The eyeball's turn that moves its pupil by `shift` (an eyeball of radius `r`): yaw from
+/// the sideways shift, pitch from the vertical one, each within ±45°.
+pub fn eye_turn(shift: glam::Vec3, r: f32) -> glam::Quat {
+    let r = r.max(1e-4);
+    let lim = std::f32::consts::FRAC_PI_4;
+    // The pupil at r·(cos p sin y, −sin p, cos p cos y) less r·(0, 0, 1).
+    let pitch = (-shift.y / r).clamp(-1.0, 1.0).asin().clamp(-lim, lim);
+    let yaw = (shift.x / (r * pitch.cos()))
+        .clamp(-1.0, 1.0)
+        .asin()
+        .clamp(-lim, lim);
+    eye_rotation(yaw, pitch)
+}
+
 /// The 64 feature points the face model defines, with what each marks.
 pub const FEATURE_POINTS: [(FpId, &str); 64] = [
     (fp(2, 1), "bottom of the chin"),
@@ -185,6 +217,11 @@ pub enum Unit {
 }
 
 impl Fapu {
+    /// The eyeball's radius, metres: about the iris diameter (IRISD0, the eyelids' opening).
+    pub fn eyeball_radius(&self) -> f32 {
+        self.irisd * 1024.0
+    }
+
     /// Metres per FAP unit.
     pub fn metres(&self, u: Unit) -> f32 {
         match u {
@@ -281,6 +318,21 @@ pub const FAP_COUNT: usize = 68;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_pupil_shift_gives_back_its_eye_turn() {
+        for (yaw, pitch) in [(0.3, -0.2), (-0.5, 0.4), (0.0, 0.0), (0.1, 0.7)] {
+            let r = 0.012;
+            let q = eye_turn(pupil_shift(yaw, pitch, r), r);
+            let want = eye_rotation(yaw, pitch);
+            for v in [glam::Vec3::X, glam::Vec3::Y, glam::Vec3::Z] {
+                assert!((q * v - want * v).length() < 1e-4, "{yaw} {pitch}");
+            }
+        }
+        // Past 45° it stops at 45°.
+        let q = eye_turn(glam::Vec3::new(0.012, 0.0, 0.0), 0.012);
+        assert!(((q * glam::Vec3::Z).x - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-5);
+    }
 
     #[test]
     fn ids_are_unique_and_tracked_ones_exist() {

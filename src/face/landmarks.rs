@@ -58,63 +58,62 @@ const fn m(group: u8, index: u8, landmarks: &'static [u16]) -> PointMap {
 
 /// iBUG 68 → MPEG-4. Left and right are the face's own, as in MPEG-4 (iBUG's points 0–7,
 /// 17–21, 36–41, 48 are on the face's right). The chin boss (2.10), cheeks (5.x), ears (10.x)
-/// and hairline (11.x) have no iBUG point: the face keeps its own there.
+/// and hairline (11.x) have no iBUG point: the face keeps its own there. Nor have the
+/// pupils (the eye's landmarks move with the lids, not the gaze): the eyes keep still.
 pub const IBUG68_POINTS: &[PointMap] = &[
-    m(2, 1, &[8]),                      // bottom of the chin: menton
-    m(2, 2, &[62]),                     // upper inner lip, middle
-    m(2, 3, &[66]),                     // lower inner lip, middle
-    m(2, 4, &[64]),                     // inner lip, left corner
-    m(2, 5, &[60]),                     // inner lip, right corner
-    m(2, 6, &[63]),                     // upper inner lip, left of middle
-    m(2, 7, &[61]),                     // upper inner lip, right of middle
-    m(2, 8, &[65]),                     // lower inner lip, left of middle
-    m(2, 9, &[67]),                     // lower inner lip, right of middle
-    m(2, 11, &[10]),                    // left of the chin
-    m(2, 12, &[6]),                     // right of the chin
-    m(2, 13, &[13]),                    // left jaw angle
-    m(2, 14, &[3]),                     // right jaw angle
-    m(3, 1, &[43, 44]),                 // left upper eyelid, middle
-    m(3, 2, &[37, 38]),                 // right upper eyelid, middle
-    m(3, 3, &[46, 47]),                 // left lower eyelid, middle
-    m(3, 4, &[40, 41]),                 // right lower eyelid, middle
-    m(3, 5, &[42, 43, 44, 45, 46, 47]), // left pupil: the eye's centre
-    m(3, 6, &[36, 37, 38, 39, 40, 41]), // right pupil
-    m(3, 7, &[45]),                     // left eye, outer corner
-    m(3, 8, &[36]),                     // right eye, outer corner
-    m(3, 9, &[46]),                     // left lower eyelid, outer
-    m(3, 10, &[41]),                    // right lower eyelid, outer
-    m(3, 11, &[42]),                    // left eye, inner corner
-    m(3, 12, &[39]),                    // right eye, inner corner
-    m(3, 13, &[44]),                    // left upper eyelid, outer
-    m(3, 14, &[37]),                    // right upper eyelid, outer
-    m(4, 1, &[22]),                     // left brow, inner
-    m(4, 2, &[21]),                     // right brow, inner
-    m(4, 3, &[24]),                     // left brow, middle
-    m(4, 4, &[19]),                     // right brow, middle
-    m(4, 5, &[26]),                     // left brow, outer
-    m(4, 6, &[17]),                     // right brow, outer
-    m(8, 1, &[51]),                     // upper outer lip, middle
-    m(8, 2, &[57]),                     // lower outer lip, middle
-    m(8, 3, &[54]),                     // outer lip, left corner
-    m(8, 4, &[48]),                     // outer lip, right corner
-    m(8, 5, &[53]),                     // upper outer lip, left of middle
-    m(8, 6, &[49]),                     // upper outer lip, right of middle
-    m(8, 7, &[55, 56]),                 // lower outer lip, left of middle
-    m(8, 8, &[58, 59]),                 // lower outer lip, right of middle
-    m(8, 9, &[52]),                     // left peak of the upper lip
-    m(8, 10, &[50]),                    // right peak of the upper lip
-    m(9, 1, &[35]),                     // left nostril wing
-    m(9, 2, &[31]),                     // right nostril wing
-    m(9, 3, &[30]),                     // nose tip
-    m(9, 4, &[34]),                     // left nostril, bottom
-    m(9, 5, &[32]),                     // right nostril, bottom
-    m(9, 12, &[27]),                    // top of the nose bridge
-    m(9, 15, &[33]),                    // below the nose
+    m(2, 1, &[8]),      // bottom of the chin: menton
+    m(2, 2, &[62]),     // upper inner lip, middle
+    m(2, 3, &[66]),     // lower inner lip, middle
+    m(2, 4, &[64]),     // inner lip, left corner
+    m(2, 5, &[60]),     // inner lip, right corner
+    m(2, 6, &[63]),     // upper inner lip, left of middle
+    m(2, 7, &[61]),     // upper inner lip, right of middle
+    m(2, 8, &[65]),     // lower inner lip, left of middle
+    m(2, 9, &[67]),     // lower inner lip, right of middle
+    m(2, 11, &[10]),    // left of the chin
+    m(2, 12, &[6]),     // right of the chin
+    m(2, 13, &[13]),    // left jaw angle
+    m(2, 14, &[3]),     // right jaw angle
+    m(3, 1, &[43, 44]), // left upper eyelid, middle
+    m(3, 2, &[37, 38]), // right upper eyelid, middle
+    m(3, 3, &[46, 47]), // left lower eyelid, middle
+    m(3, 4, &[40, 41]), // right lower eyelid, middle
+    m(3, 7, &[45]),     // left eye, outer corner
+    m(3, 8, &[36]),     // right eye, outer corner
+    m(3, 9, &[46]),     // left lower eyelid, outer
+    m(3, 10, &[41]),    // right lower eyelid, outer
+    m(3, 11, &[42]),    // left eye, inner corner
+    m(3, 12, &[39]),    // right eye, inner corner
+    m(3, 13, &[44]),    // left upper eyelid, outer
+    m(3, 14, &[37]),    // right upper eyelid, outer
+    m(4, 1, &[22]),     // left brow, inner
+    m(4, 2, &[21]),     // right brow, inner
+    m(4, 3, &[24]),     // left brow, middle
+    m(4, 4, &[19]),     // right brow, middle
+    m(4, 5, &[26]),     // left brow, outer
+    m(4, 6, &[17]),     // right brow, outer
+    m(8, 1, &[51]),     // upper outer lip, middle
+    m(8, 2, &[57]),     // lower outer lip, middle
+    m(8, 3, &[54]),     // outer lip, left corner
+    m(8, 4, &[48]),     // outer lip, right corner
+    m(8, 5, &[53]),     // upper outer lip, left of middle
+    m(8, 6, &[49]),     // upper outer lip, right of middle
+    m(8, 7, &[55, 56]), // lower outer lip, left of middle
+    m(8, 8, &[58, 59]), // lower outer lip, right of middle
+    m(8, 9, &[52]),     // left peak of the upper lip
+    m(8, 10, &[50]),    // right peak of the upper lip
+    m(9, 1, &[35]),     // left nostril wing
+    m(9, 2, &[31]),     // right nostril wing
+    m(9, 3, &[30]),     // nose tip
+    m(9, 4, &[34]),     // left nostril, bottom
+    m(9, 5, &[32]),     // right nostril, bottom
+    m(9, 12, &[27]),    // top of the nose bridge
+    m(9, 15, &[33]),    // below the nose
 ];
 
 /// MediaPipe → MPEG-4, by the canonical face mesh's vertex numbers (its left and right are
-/// the face's own: landmark 263, the left eye's outer corner, lies at +x). The pupils need
-/// the iris points (468, 473); without them they are the eye's centre.
+/// the face's own: landmark 263, the left eye's outer corner, lies at +x). The pupils (the
+/// gaze) need the iris points (468, 473); a track without them does not move the eyes.
 pub const MEDIAPIPE_POINTS: &[PointMap] = &[
     m(2, 1, &[152]),  // bottom of the chin
     m(2, 2, &[13]),   // upper inner lip, middle
@@ -175,12 +174,6 @@ pub const MEDIAPIPE_POINTS: &[PointMap] = &[
 /// The pupils from MediaPipe's iris centres (478-point tracks only).
 pub const MEDIAPIPE_IRIS_POINTS: &[PointMap] = &[m(3, 5, &[473]), m(3, 6, &[468])];
 
-/// MediaPipe's eye centres, for the pupils of a 468-point track.
-pub const MEDIAPIPE_EYE_POINTS: &[PointMap] = &[
-    m(3, 5, &[263, 362, 386, 374]),
-    m(3, 6, &[33, 133, 159, 145]),
-];
-
 /// Landmarks that move with the skull, not with expression: the head's pose is found on
 /// these.
 pub const IBUG68_STABLE: &[u16] = &[0, 16, 27, 28, 29, 30, 31, 33, 35, 36, 39, 42, 45];
@@ -222,11 +215,9 @@ impl Layout {
             Layout::Ibug68 => IBUG68_POINTS.to_vec(),
             Layout::MediaPipe => {
                 let mut v = MEDIAPIPE_POINTS.to_vec();
-                v.extend_from_slice(if points >= 478 {
-                    MEDIAPIPE_IRIS_POINTS
-                } else {
-                    MEDIAPIPE_EYE_POINTS
-                });
+                if points >= 478 {
+                    v.extend_from_slice(MEDIAPIPE_IRIS_POINTS);
+                }
                 v
             }
         }

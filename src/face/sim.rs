@@ -224,6 +224,8 @@ pub struct FaceSim {
     pub jaw_axis: Vec3,
     /// Current jaw rotation, radians (positive opens).
     pub jaw_angle: f32,
+    /// The eyeballs' radius, metres (from the face's proportions), for gaze.
+    pub eye_radius: f32,
     /// The driving track (may be empty).
     pub track: Track,
     /// Track frame shown.
@@ -337,6 +339,7 @@ impl FaceSim {
             jaw_pivot,
             jaw_axis: model.jaw_axis.normalize_or(Vec3::X),
             jaw_angle: 0.0,
+            eye_radius: model.fapu().eyeball_radius(),
             frame: 0,
             fit: FitReport::default(),
             folds: Default::default(),
@@ -374,6 +377,20 @@ impl FaceSim {
         sim.goto(0);
         sim.folds = super::fold::Folds::new(&sim.pos, &sim.triangles);
         sim
+    }
+
+    /// The eyeballs' turns now (left, right), from the pupils' motion in the track since its
+    /// first frame (no turn for a pupil the track does not carry).
+    pub fn eye_turns(&self) -> [glam::Quat; 2] {
+        super::fdp::PUPILS.map(|id| {
+            match (
+                self.track.position(self.frame, id),
+                self.track.position(0, id),
+            ) {
+                (Some(now), Some(rest)) => super::fdp::eye_turn(now - rest, self.eye_radius),
+                _ => glam::Quat::IDENTITY,
+            }
+        })
     }
 
     /// How far the mask is folded from its fitted neutral now.

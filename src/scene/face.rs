@@ -1232,6 +1232,19 @@ pub fn fap_to_track(f: &FapFile, neutral: &[(FpId, Vec3)], fapu: &Fapu, fps: f32
                 out[k][m.axis] += m.sign * *v as f32 * fapu.metres(m.unit);
             }
         }
+        // The eyeballs turn: their pupils move over the eyeball.
+        let angle = |fap: u8| {
+            frame
+                .get(fap as usize - 1)
+                .copied()
+                .flatten()
+                .map_or(0.0, |v| v as f32 * 1e-5)
+        };
+        for (pupil, (yaw, pitch)) in fdp::PUPILS.iter().zip(fdp::EYEBALL_FAPS) {
+            if let Some(k) = points.iter().position(|p| p == pupil) {
+                out[k] += fdp::pupil_shift(angle(yaw), angle(pitch), fapu.eyeball_radius());
+            }
+        }
         out
     };
     let Some(last_src) = f.frames.len().checked_sub(1) else {

@@ -416,7 +416,15 @@ fn load_face_and_track(
         let text = read_ref(src, scene_path, scene_text, f, &p)?;
         let fap = face::parse_fap(&p, &text)?;
         files.push(p);
-        face::fap_to_track(&fap, &neutral, &model.fapu(), fps)
+        // The pupils too, for the eyeball FAPs.
+        let mut points = neutral.clone();
+        points.extend(
+            model
+                .fixed_points
+                .iter()
+                .filter(|(id, _)| crate::face::fdp::PUPILS.contains(id)),
+        );
+        face::fap_to_track(&fap, &points, &model.fapu(), fps)
     } else if let Some(sentence) = &d.speech {
         crate::face::speech::speech_track(sentence, &neutral, model.jaw_pivot, model.jaw_axis, fps)
     } else {
@@ -428,7 +436,14 @@ fn load_face_and_track(
     };
     // A speaker's own head keeps its shape: the track gives only its motion.
     let track = if lf.fitted {
-        crate::face::landmarks::retarget(&track, &neutral)
+        let mut points = neutral.clone();
+        points.extend(
+            model
+                .fixed_points
+                .iter()
+                .filter(|(id, _)| crate::face::fdp::PUPILS.contains(id)),
+        );
+        crate::face::landmarks::retarget(&track, &points)
     } else {
         track
     };
