@@ -34,6 +34,7 @@ fn table2(c: &mut Criterion) {
         fps: 60.0,
         points: neutral.iter().map(|(id, _)| *id).collect(),
         frames: vec![neutral.iter().map(|(_, p)| *p).collect()],
+        head: Vec::new(),
     };
     let mut group = c.benchmark_group("table2");
     group

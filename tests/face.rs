@@ -171,6 +171,7 @@ fn the_jaw_angle_of_a_known_rotation_is_recovered() {
         fps: 60.0,
         points,
         frames,
+        head: Vec::new(),
     };
     let sim = FaceSim::new(m, f.params.clone(), track);
     for (k, &a) in angles.iter().enumerate() {
@@ -537,4 +538,66 @@ fn the_mask_stretches_little_through_the_sample_track() {
     let (max, p99) = (ratios[0], ratios[ratios.len() / 100]);
     assert!(max <= 1.35, "max stretch {max}");
     assert!(p99 <= 1.10, "99th percentile {p99}");
+}
+
+#[test]
+fn head_faps_turn_the_head_on_its_joint() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("drape-headfap-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // 60 frames at 60 Hz: still, then from frame 10 the head turned 0.3 rad to the face's
+    // left and nodded 0.1 rad down (FAPs 49 and 48); the eyes not given.
+    let mut frames = vec![vec![None; 68]; 60];
+    for f in frames.iter_mut().skip(10) {
+        f[48] = Some(30_000);
+        f[47] = Some(10_000);
+    }
+    let fap = FapFile {
+        version: "2.1".into(),
+        name: "turn".into(),
+        fps: 60.0,
+        frames,
+    };
+    std::fs::write(dir.join("turn.fap"), write_fap(&fap)).unwrap();
+    let scenes = root.join("assets/scenes");
+    let text = std::fs::read_to_string(scenes.join("face.ron"))
+        .unwrap()
+        .replace("\"../", &format!("\"{}/../", scenes.display()));
+    let with = text.replacen(
+        &format!(
+            "track: Some(\"{}/../face/hello.track.csv\")",
+            scenes.display()
+        ),
+        &format!("fap: Some(\"{}\")", dir.join("turn.fap").display()),
+        1,
+    );
+    assert_ne!(with, text);
+    std::fs::write(dir.join("with.ron"), &with).unwrap();
+    let mut a = load_scene(&FsSource, &dir.join("with.ron")).unwrap();
+    let mut b = load_scene(&FsSource, &scenes.join("face.ron")).unwrap();
+    let head = a.world.body.skeleton.find("head").unwrap() as usize;
+    for _ in 0..30 {
+        a.world.step();
+        b.world.step();
+    }
+    let ra = Quat::from_affine3(&a.world.joint_world()[head].into());
+    let rb = Quat::from_affine3(&b.world.joint_world()[head].into());
+    let turn = rb.inverse() * ra;
+    let want = fdp::head_turn(&fap.frames[30]);
+    for v in [Vec3::X, Vec3::Y, Vec3::Z] {
+        assert!(
+            (turn * v - want * v).length() < 1e-4,
+            "{turn:?} vs {want:?}"
+        );
+    }
+    // Turned to its left: the face's forward axis swings towards +x and down.
+    let fwd = want * Vec3::Z;
+    assert!(fwd.x > 0.28 && fwd.y < -0.09, "{fwd}");
+    // The neck below it is not turned.
+    let neck = a.world.body.skeleton.find("neck").unwrap() as usize;
+    let na = Quat::from_affine3(&a.world.joint_world()[neck].into());
+    let nb = Quat::from_affine3(&b.world.joint_world()[neck].into());
+    assert!((na * Vec3::Z - nb * Vec3::Z).length() < 1e-5);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

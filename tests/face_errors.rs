@@ -826,6 +826,7 @@ fn the_fit_stays_within_its_budget() {
         fps: 60.0,
         points: neutral.iter().map(|p| p.0).collect(),
         frames: vec![neutral.iter().map(|p| p.1).collect()],
+        head: Vec::new(),
     };
     // Parameters built in code are bounded too: the sim clamps what `check` refuses.
     let params = FaceParams {

@@ -45,6 +45,26 @@ pub const PUPILS: [FpId; 2] = [fp(3, 5), fp(3, 6)];
 /// looks down. Per pupil of [`PUPILS`]: its (yaw FAP, pitch FAP).
 pub const EYEBALL_FAPS: [(u8, u8); 2] = [(23, 25), (24, 26)];
 
+/// FAPs 48–50 turn the head on its joint: pitch (positive: the chin down), yaw (positive:
+/// towards the face's left) and roll (positive: the top of the head towards the face's
+/// right), in units of 10⁻⁵ rad.
+pub const HEAD_FAPS: [u8; 3] = [48, 49, 50];
+
+/// The head's turn in one FAP frame (FAPs 1–68, `None` where not given): yaw about +y, then
+/// pitch about +x, then roll about +z, in the face's frame.
+pub fn head_turn(frame: &[Option<i32>]) -> glam::Quat {
+    let a = |fap: u8| {
+        frame
+            .get(fap as usize - 1)
+            .copied()
+            .flatten()
+            .map_or(0.0, |v| v as f32 * 1e-5)
+    };
+    glam::Quat::from_rotation_y(a(49))
+        * glam::Quat::from_rotation_x(a(48))
+        * glam::Quat::from_rotation_z(a(50))
+}
+
 /// The eyeball's turn for a yaw and pitch (radians): about +y, then about +x.
 pub fn eye_rotation(yaw: f32, pitch: f32) -> glam::Quat {
     glam::Quat::from_rotation_y(yaw) * glam::Quat::from_rotation_x(pitch)

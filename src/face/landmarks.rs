@@ -532,6 +532,7 @@ pub fn to_track(lt: &LandmarkTrack, neutral: &[(FpId, Vec3)], o: &TrackOptions) 
         frames.push(frame);
     }
     Some(Track {
+        head: Vec::new(),
         fps: o.fps,
         points: map.iter().map(|p| p.0).collect(),
         frames,
@@ -565,6 +566,7 @@ pub fn retarget(track: &Track, neutral: &[(FpId, Vec3)]) -> Track {
         .filter_map(|(k, id)| neutral.iter().find(|(n, _)| n == id).map(|(_, q)| (k, *q)))
         .collect();
     Track {
+        head: track.head.clone(),
         fps: track.fps,
         points: keep.iter().map(|&(k, _)| track.points[k]).collect(),
         frames: track

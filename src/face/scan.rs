@@ -176,6 +176,7 @@ pub fn fit_to_scan(
 
     // 2. The landmark fit.
     let track = Track {
+        head: Vec::new(),
         fps: 60.0,
         points: targets.iter().map(|(id, _)| *id).collect(),
         frames: vec![targets.iter().map(|(_, p)| *p).collect()],

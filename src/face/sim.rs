@@ -32,6 +32,9 @@ pub struct Track {
     pub points: Vec<FpId>,
     /// Per frame, one position per point.
     pub frames: Vec<Vec<Vec3>>,
+    /// Per frame, the head's turn on its joint (MPEG-4's head FAPs 48–50), or empty when
+    /// the track does not turn the head.
+    pub head: Vec<glam::Quat>,
 }
 
 impl Track {

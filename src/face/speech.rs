@@ -323,6 +323,7 @@ pub fn speech_track(
         frames.push(frame);
     }
     Track {
+        head: Vec::new(),
         fps,
         points,
         frames,

@@ -899,6 +899,7 @@ pub fn parse_track(path: &Path, text: &str, fps: f32) -> Result<Track, LoadError
         ));
     }
     let track = Track {
+        head: Vec::new(),
         fps: declared,
         points: ids,
         frames,
@@ -922,6 +923,23 @@ pub const TRACK_RATE: Limit = Limit {
     max: 1000.0,
     what: "a frame rate in frames per second",
 };
+
+/// `head` (turns at `from` Hz) at `to` Hz for `count` frames, each slerped between the two
+/// source turns around its time; empty stays empty.
+fn resample_head(head: &[glam::Quat], from: f32, to: f32, count: usize) -> Vec<glam::Quat> {
+    if head.is_empty() {
+        return Vec::new();
+    }
+    let n = head.len();
+    (0..count)
+        .map(|k| {
+            let x = f64::from(k as f32) / f64::from(to.max(1e-3)) * f64::from(from);
+            let a = (x.floor() as usize).min(n - 1);
+            let b = (a + 1).min(n - 1);
+            head[a].slerp(head[b], (x - a as f64) as f32)
+        })
+        .collect()
+}
 
 /// `track` at `fps` frames a second, each frame linearly interpolated between the two
 /// source frames around its time.
@@ -948,6 +966,7 @@ pub fn resample_track(track: &Track, fps: f32) -> Track {
         })
         .collect();
     Track {
+        head: resample_head(&track.head, track.fps, fps, count),
         fps,
         points: track.points.clone(),
         frames,
@@ -1249,6 +1268,7 @@ pub fn fap_to_track(f: &FapFile, neutral: &[(FpId, Vec3)], fapu: &Fapu, fps: f32
     };
     let Some(last_src) = f.frames.len().checked_sub(1) else {
         return Track {
+            head: Vec::new(),
             fps,
             points,
             frames: vec![neutral.iter().map(|(_, p)| *p).collect()],
@@ -1283,7 +1303,26 @@ pub fn fap_to_track(f: &FapFile, neutral: &[(FpId, Vec3)], fapu: &Fapu, fps: f32
         };
         frames.push(p.iter().zip(q).map(|(p, q)| p.lerp(*q, a)).collect());
     }
+    // The head FAPs, when the file has any.
+    let turns = f.frames.iter().any(|fr| {
+        fdp::HEAD_FAPS
+            .iter()
+            .any(|&h| fr.get(h as usize - 1).copied().flatten().is_some())
+    });
+    let head = if turns {
+        (0..n)
+            .map(|k| {
+                let t = k as f32 / fps * f.fps;
+                let i = (t.floor() as usize).min(last_src);
+                let j = (i + 1).min(last_src);
+                fdp::head_turn(&f.frames[i]).slerp(fdp::head_turn(&f.frames[j]), t - i as f32)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     Track {
+        head,
         fps,
         points,
         frames,

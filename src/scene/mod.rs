@@ -429,6 +429,7 @@ fn load_face_and_track(
         crate::face::speech::speech_track(sentence, &neutral, model.jaw_pivot, model.jaw_axis, fps)
     } else {
         crate::face::Track {
+            head: Vec::new(),
             fps,
             points: neutral.iter().map(|(id, _)| *id).collect(),
             frames: vec![neutral.iter().map(|(_, p)| *p).collect()],

@@ -462,6 +462,17 @@ impl World {
             .clip
             .sample(t * f64::from(self.clip_speed), &mut self.rotations);
         let root = Vec3A::from((root - self.origin).as_vec3());
+        // The face's track may turn the head on its joint (head FAPs), frame for frame.
+        if let Some(f) = &self.face {
+            let head = &f.sim.track.head;
+            let at = (t / f64::from(self.solver.frame_dt)).round().max(0.0) as usize;
+            if let (Some(q), Some(r)) = (
+                head.get(at.min(head.len().saturating_sub(1))),
+                self.rotations.get_mut(f.joint as usize),
+            ) {
+                *r *= *q;
+            }
+        }
         let sk = &self.body.skeleton;
         sk.forward_kinematics(&self.rotations, root, &mut self.joint_world);
         sk.skinning_matrices(&self.joint_world, &mut self.skinning);
