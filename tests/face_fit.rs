@@ -347,3 +347,107 @@ fn bad_scan_landmarks_are_refused_where_they_break() {
     assert!(e.message.contains("found the scan within 20 mm"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_scans_texture_is_carried_onto_the_masks_uvs() {
+    let m = generic();
+    let dir = tmp("texture");
+    // The head with UVs (a planar projection of the scan's x and y) and a texture whose
+    // colour says where it is: red the u, green the v.
+    let obj = head_obj(&m);
+    let verts: Vec<Vec3> = obj
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| {
+            let v: Vec<f32> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+            Vec3::new(v[0], v[1], v[2])
+        })
+        .collect();
+    let (lo, hi) = verts.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(l, h), p| (l.min(*p), h.max(*p)),
+    );
+    let uv = |p: Vec3| ((p.x - lo.x) / (hi.x - lo.x), (p.y - lo.y) / (hi.y - lo.y));
+    let mut text = String::from("mtllib head.mtl\n");
+    for l in obj.lines() {
+        if let Some(f) = l.strip_prefix("f ") {
+            let ids: Vec<&str> = f.split(' ').collect();
+            text += &format!(
+                "f {}/{} {}/{} {}/{}\n",
+                ids[0], ids[0], ids[1], ids[1], ids[2], ids[2]
+            );
+        } else {
+            text += l;
+            text += "\n";
+        }
+    }
+    for p in &verts {
+        let (u, v) = uv(*p);
+        text += &format!("vt {u} {v}\n");
+    }
+    std::fs::write(dir.join("head.obj"), text).unwrap();
+    std::fs::write(
+        dir.join("head.mtl"),
+        "newmtl skin\nmap_Kd -s 1 1 1 head.png\n",
+    )
+    .unwrap();
+    let img = image::RgbaImage::from_fn(256, 256, |x, y| {
+        image::Rgba([x as u8, 255 - y as u8, 128, 255])
+    });
+    img.save(dir.join("head.png")).unwrap();
+    std::fs::write(dir.join("head.pts"), pts(&landmarks(&m))).unwrap();
+    let face = root().join("assets/face/face.ron");
+    let o = fit_face_files(
+        &FsSource,
+        &face,
+        &dir.join("head.obj"),
+        &dir.join("head.pts"),
+    )
+    .unwrap();
+    let baked = o.texture.as_ref().unwrap();
+    // At each mask triangle's middle the baked texel is the scan's colour where that
+    // point of the fitted mask lies.
+    let (r, s, t) = o.fit.to_face;
+    let (w, h) = (baked.width() as f32, baked.height() as f32);
+    let mut checked = 0;
+    let mut worst = 0.0f32;
+    for tri in &m.triangles {
+        let muv = tri
+            .iter()
+            .map(|&i| o.mask.uvs[i as usize])
+            .sum::<glam::Vec2>()
+            / 3.0;
+        let p = tri
+            .iter()
+            .map(|&i| o.fit.positions[i as usize])
+            .sum::<Vec3>()
+            / 3.0;
+        // The face's textures have v down, as the renderer samples them.
+        let (x, y) = ((muv.x * w) as u32, (muv.y * h) as u32);
+        if x >= baked.width() || y >= baked.height() {
+            continue;
+        }
+        let scan_p = (r.inverse() * ((p.as_dvec3() - t) / s)).as_vec3();
+        let (u, v) = uv(scan_p);
+        let px = baked.get_pixel(x, y).0;
+        let d = (px[0] as f32 - u * 255.0)
+            .abs()
+            .max((px[1] as f32 - v * 255.0).abs());
+        worst = worst.max(d);
+        checked += 1;
+    }
+    assert!(checked > 800, "{checked}");
+    assert!(worst < 12.0, "colour off by {worst} of 255");
+    // Written beside the mask and named by the face.
+    let out = dir.join("fitted");
+    let files = drape::scene::face_fit::write_face_fit(&out, &o, false).unwrap();
+    assert!(files.contains(&out.join("skin.png")));
+    let loaded = scene::face::load_face(&FsSource, &out.join("face.ron")).unwrap();
+    assert_eq!(
+        loaded.texture.as_ref().unwrap().dimensions(),
+        baked.dimensions()
+    );
+    // A second write without --force keeps what is there.
+    assert!(drape::scene::face_fit::write_face_fit(&out, &o, false).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -54,6 +54,42 @@ pub struct ScanReport {
     pub max_point_m: f32,
 }
 
+/// A scan in face space, indexed for nearest-point queries.
+pub struct ScanIndex {
+    pub positions: Vec<Vec3A>,
+    pub triangles: Vec<[u32; 3]>,
+    grid: Grid,
+}
+
+impl ScanIndex {
+    /// The scan's vertices placed by `to_face` (rotation, scale, translation).
+    pub fn new(scan: &[Vec3], triangles: &[[u32; 3]], to_face: (glam::DQuat, f64, DVec3)) -> Self {
+        let (r, s, t) = to_face;
+        let positions: Vec<Vec3A> = scan
+            .iter()
+            .map(|p| (r * p.as_dvec3() * s + t).as_vec3().into())
+            .collect();
+        let triangles: Vec<[u32; 3]> = triangles
+            .iter()
+            .copied()
+            .filter(|t| t.iter().all(|&i| (i as usize) < positions.len()))
+            .collect();
+        let grid = Grid::new(&positions, &triangles, 0.005);
+        Self {
+            positions,
+            triangles,
+            grid,
+        }
+    }
+
+    /// The scan's point nearest `p` within `reach`: its triangle, barycentric weights and
+    /// distance.
+    pub fn nearest(&self, p: Vec3A, reach: f32) -> Option<(usize, [f32; 3], f32)> {
+        self.grid
+            .nearest_tri(&self.positions, &self.triangles, p, reach)
+    }
+}
+
 /// Triangles bucketed in a uniform grid, for nearest-point queries.
 struct Grid {
     lo: Vec3A,
@@ -119,9 +155,24 @@ impl Grid {
         p: Vec3A,
         reach: f32,
     ) -> Option<(Vec3A, f32)> {
+        self.nearest_tri(pos, tris, p, reach).map(|(t, w, d)| {
+            let [a, b, c] = tris[t].map(|i| pos[i as usize]);
+            (a * w[0] + b * w[1] + c * w[2], d)
+        })
+    }
+
+    /// The nearest triangle within `reach` of `p`: its index, the point's barycentric
+    /// weights on it, and the distance.
+    fn nearest_tri(
+        &self,
+        pos: &[Vec3A],
+        tris: &[[u32; 3]],
+        p: Vec3A,
+        reach: f32,
+    ) -> Option<(usize, [f32; 3], f32)> {
         let c = [0, 1, 2].map(|k| ((p[k] - self.lo[k]) / self.cell).floor() as i64);
         let r = (reach / self.cell).ceil() as i64;
-        let mut best: Option<(Vec3A, f32)> = None;
+        let mut best: Option<(usize, [f32; 3], f32)> = None;
         for z in c[2] - r..=c[2] + r {
             for y in c[1] - r..=c[1] + r {
                 for x in c[0] - r..=c[0] + r {
@@ -135,8 +186,8 @@ impl Grid {
                         let w = closest_on_triangle(p, a, b, cc);
                         let q = a * w[0] + b * w[1] + cc * w[2];
                         let d = q.distance(p);
-                        if d <= reach && best.is_none_or(|(_, bd)| d < bd) {
-                            best = Some((q, d));
+                        if d <= reach && best.is_none_or(|(_, _, bd)| d < bd) {
+                            best = Some((t as usize, w, d));
                         }
                     }
                 }

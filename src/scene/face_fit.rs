@@ -24,6 +24,8 @@ pub struct FaceFitOutcome {
     pub mask: TriMesh,
     /// The fit.
     pub fit: ScanFit,
+    /// The scan's texture carried onto the mask's UVs, when the scan has one.
+    pub texture: Option<image::RgbaImage>,
 }
 
 /// Reads the generic face, the scan and its landmarks, and fits.
@@ -40,12 +42,143 @@ pub fn fit_face_files(
     let mask_path = source::resolve(&face_path, &file.mask);
     let mask = obj::parse_obj(&mask_path, &src.read(&mask_path)?)?;
     let fit = fit_scan(src, &model, &params, scan, landmarks)?;
+    let scan_text = src.read(scan)?;
+    let texture = match scan_texture(src, scan, &scan_text)? {
+        Some(image) => {
+            let head = obj::parse_obj(scan, &scan_text)?;
+            if head.corner_uvs.len() != head.triangles.len() {
+                return Err(LoadError::file(
+                    scan,
+                    "the scan names a texture but not every face corner has a texture coordinate (`f v/vt`): expected UVs for the texture",
+                ));
+            }
+            let generic = file
+                .texture
+                .as_ref()
+                .and_then(|t| src.read_image(&source::resolve(&face_path, t)).ok());
+            Some(bake(
+                &fit,
+                &model.triangles,
+                &mask.uvs,
+                &head,
+                &image,
+                generic.as_ref(),
+            ))
+        }
+        None => None,
+    };
     Ok(FaceFitOutcome {
         file,
         face_path,
         mask,
         fit,
+        texture,
     })
+}
+
+/// The scan's texture: its OBJ's first `mtllib`, that file's first `map_Kd` (relative to
+/// it). `None` when the OBJ names no material library or the library no texture.
+fn scan_texture(
+    src: &dyn AssetSource,
+    scan: &Path,
+    text: &str,
+) -> Result<Option<image::RgbaImage>, LoadError> {
+    let Some(lib) = text
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("mtllib "))
+        .map(str::trim)
+        .find(|l| !l.is_empty())
+    else {
+        return Ok(None);
+    };
+    let mtl = source::resolve(scan, lib);
+    let mtl_text = src.read(&mtl)?;
+    let Some(map) = mtl_text
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("map_Kd"))
+        // Options (`-s 1 1 1` …) come first: the file is the last word.
+        .filter_map(|rest| rest.split_whitespace().last())
+        .next()
+    else {
+        return Ok(None);
+    };
+    src.read_image(&source::resolve(&mtl, map)).map(Some)
+}
+
+/// The scan's texture carried onto the mask's UV layout: each texel of a mask triangle
+/// takes the colour of the scan's surface nearest its point on the fitted mask. Texels no
+/// mask triangle covers, or whose point finds no scan, keep the generic texture's colour
+/// (or the nearest baked one when there is none).
+fn bake(
+    fit: &ScanFit,
+    triangles: &[[u32; 3]],
+    uvs: &[glam::Vec2],
+    head: &TriMesh,
+    image: &image::RgbaImage,
+    generic: Option<&image::RgbaImage>,
+) -> image::RgbaImage {
+    use glam::{Vec2, Vec3A};
+    let (w, h) = generic.map_or((512, 512), |g| (g.width(), g.height()));
+    let mut out = generic
+        .cloned()
+        .unwrap_or_else(|| image::RgbaImage::new(w, h));
+    let index = crate::face::scan::ScanIndex::new(&head.positions, &head.triangles, fit.to_face);
+    let sample = |uv: Vec2| -> [u8; 4] {
+        let (sw, sh) = (image.width().max(1), image.height().max(1));
+        let x = (uv.x.rem_euclid(1.0) * sw as f32 - 0.5).max(0.0);
+        let y = ((1.0 - uv.y).rem_euclid(1.0) * sh as f32 - 0.5).max(0.0);
+        let (x0, y0) = ((x as u32).min(sw - 1), (y as u32).min(sh - 1));
+        let (x1, y1) = ((x0 + 1).min(sw - 1), (y0 + 1).min(sh - 1));
+        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+        let px = |x: u32, y: u32| image.get_pixel(x, y).0.map(f32::from);
+        let (a, b, c, d) = (px(x0, y0), px(x1, y0), px(x0, y1), px(x1, y1));
+        std::array::from_fn(|k| {
+            let top = a[k] + (b[k] - a[k]) * fx;
+            let bottom = c[k] + (d[k] - c[k]) * fx;
+            (top + (bottom - top) * fy).round().clamp(0.0, 255.0) as u8
+        })
+    };
+    for t in triangles {
+        let (Some(&u0), Some(&u1), Some(&u2)) = (
+            uvs.get(t[0] as usize),
+            uvs.get(t[1] as usize),
+            uvs.get(t[2] as usize),
+        ) else {
+            continue;
+        };
+        // The face's textures are drawn with v down (the renderer samples the mask's UVs
+        // as they are); the scan's, as OBJ files have it, with v up (see `sample`).
+        let px = |u: Vec2| Vec2::new(u.x * w as f32, u.y * h as f32);
+        let (a, b, c) = (px(u0), px(u1), px(u2));
+        let area = (b - a).perp_dot(c - a);
+        if area.abs() < 1e-9 {
+            continue;
+        }
+        let lo = a.min(b).min(c).floor().max(Vec2::ZERO);
+        let hi = a.max(b).max(c).ceil().min(Vec2::new(w as f32, h as f32));
+        let p = t.map(|i| Vec3A::from(fit.positions[i as usize]));
+        for y in lo.y as u32..hi.y as u32 {
+            for x in lo.x as u32..hi.x as u32 {
+                let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let wa = (b - q).perp_dot(c - q) / area;
+                let wb = (c - q).perp_dot(a - q) / area;
+                let wc = 1.0 - wa - wb;
+                if wa < -1e-4 || wb < -1e-4 || wc < -1e-4 {
+                    continue;
+                }
+                let point = p[0] * wa + p[1] * wb + p[2] * wc;
+                let Some((tri, bw, _)) = index.nearest(point, crate::face::scan::REACH_M) else {
+                    continue;
+                };
+                let Some(cu) = head.corner_uvs.get(tri) else {
+                    continue;
+                };
+                let uv = cu[0] * bw[0] + cu[1] * bw[1] + cu[2] * bw[2];
+                out.put_pixel(x, y, image::Rgba(sample(uv)));
+            }
+        }
+    }
+    out
 }
 
 /// Fits `model` to the scan and landmarks files (as a scene's `face.scan` does).
@@ -85,7 +218,8 @@ pub fn fit_scan(
     Ok(fit)
 }
 
-/// The files `drape fit-face` writes.
+/// The files `drape fit-face` writes (and `skin.png`, the scan's texture on the mask's UVs,
+/// when the scan has a texture).
 pub const FACE_FIT_FILES: [&str; 2] = ["face.ron", "mask.obj"];
 
 /// Writes the fitted face into `dir` (created): `mask.obj` (the fitted mask, the generic
@@ -103,8 +237,11 @@ pub fn write_face_fit(
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     if !force {
+        let extra = outcome.texture.as_ref().map(|_| "skin.png");
         let taken: Vec<String> = FACE_FIT_FILES
             .iter()
+            .copied()
+            .chain(extra)
             .map(|n| dir.join(n))
             .filter(|p| p.exists())
             .map(|p| p.display().to_string())
@@ -136,6 +273,9 @@ pub fn write_face_fit(
     file.jaw = carry(&outcome.file.jaw, &fit.jaw);
     file.jaw_pivot = fit.jaw_pivot;
     file.fitted = true;
+    if outcome.texture.is_some() {
+        file.texture = Some("skin.png".into());
+    }
     let ron = super::to_ron(&file).map_err(|e| WriteError::Ron(e.to_string()))?;
     let header = format!(
         "the generic mask of {} fitted to a head scan",
@@ -146,6 +286,14 @@ pub fn write_face_fit(
     for (name, text) in FACE_FIT_FILES.iter().zip(&texts) {
         let path = dir.join(name);
         std::fs::write(&path, text).map_err(io(&path))?;
+        written.push(path);
+    }
+    if let Some(image) = &outcome.texture {
+        let path = dir.join("skin.png");
+        image.save(&path).map_err(|e| WriteError::Write {
+            path: path.clone(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
         written.push(path);
     }
     Ok(written)
