@@ -22,6 +22,8 @@ use crate::geometry::Ellipsoid;
 
 /// How far from the landmark-fitted mask the scan's surface is looked for, metres.
 pub const REACH_M: f32 = 0.02;
+/// The most (triangle, cell) entries a scan's grid may hold.
+pub const MAX_GRID_ENTRIES: u64 = 1 << 25;
 /// Rounds of projection and smoothing.
 const ROUNDS: usize = 4;
 
@@ -62,8 +64,13 @@ pub struct ScanIndex {
 }
 
 impl ScanIndex {
-    /// The scan's vertices placed by `to_face` (rotation, scale, translation).
-    pub fn new(scan: &[Vec3], triangles: &[[u32; 3]], to_face: (glam::DQuat, f64, DVec3)) -> Self {
+    /// The scan's vertices placed by `to_face` (rotation, scale, translation); `None` when
+    /// its triangles are too large for the grid (see [`MAX_GRID_ENTRIES`]).
+    pub fn new(
+        scan: &[Vec3],
+        triangles: &[[u32; 3]],
+        to_face: (glam::DQuat, f64, DVec3),
+    ) -> Option<Self> {
         let (r, s, t) = to_face;
         let positions: Vec<Vec3A> = scan
             .iter()
@@ -74,12 +81,12 @@ impl ScanIndex {
             .copied()
             .filter(|t| t.iter().all(|&i| (i as usize) < positions.len()))
             .collect();
-        let grid = Grid::new(&positions, &triangles, 0.005);
-        Self {
+        let grid = Grid::new(&positions, &triangles, 0.005)?;
+        Some(Self {
             positions,
             triangles,
             grid,
-        }
+        })
     }
 
     /// The scan's point nearest `p` within `reach`: its triangle, barycentric weights and
@@ -100,7 +107,9 @@ struct Grid {
 }
 
 impl Grid {
-    fn new(pos: &[Vec3A], tris: &[[u32; 3]], cell: f32) -> Self {
+    /// `None` when the triangles would fill more than [`MAX_GRID_ENTRIES`] cells between
+    /// them (a hostile scan of huge triangles; a real scan fills a few per triangle).
+    fn new(pos: &[Vec3A], tris: &[[u32; 3]], cell: f32) -> Option<Self> {
         let (mut lo, mut hi) = (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY));
         for p in pos {
             lo = lo.min(*p);
@@ -114,6 +123,15 @@ impl Grid {
             [0, 1, 2].map(|k| (((p[k] - lo[k]) / cell).max(0.0) as usize).min(dims[k] - 1))
         };
         let flat = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
+        let mut entries = 0u64;
+        for tri in tris {
+            let [a, b, c] = tri.map(|i| pos[i as usize]);
+            let (l, h) = (index(a.min(b).min(c)), index(a.max(b).max(c)));
+            entries += (0..3).map(|k| (h[k] - l[k] + 1) as u64).product::<u64>();
+            if entries > MAX_GRID_ENTRIES {
+                return None;
+            }
+        }
         let mut count = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
         let each = |f: &mut dyn FnMut(usize, usize)| {
             for (t, tri) in tris.iter().enumerate() {
@@ -138,13 +156,13 @@ impl Grid {
             list[fill[c] as usize] = t as u32;
             fill[c] += 1;
         });
-        Self {
+        Some(Self {
             lo,
             cell,
             dims,
             start: count,
             tris: list,
-        }
+        })
     }
 
     /// The nearest point of the triangles within `reach` of `p`, and its distance.
@@ -197,17 +215,32 @@ impl Grid {
     }
 }
 
-/// Fits `model` to a scan (`scan` vertices and `triangles`, any unit and pose) whose
-/// landmarks give `landmarks` (feature points in the scan's space). `None` when the
-/// landmarks have too few stable points to place the scan (fewer than three, or all in one
-/// place).
+/// Why a scan could not be fitted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScanFitError {
+    /// The landmarks have too few stable points to place the scan (fewer than three, or
+    /// all in one place).
+    Landmarks,
+    /// The scan's triangles would fill more than [`MAX_GRID_ENTRIES`] grid cells.
+    TooLarge,
+}
+
+/// Fits `model` to a scan (`scan` vertices and `triangles`, any unit and pose; triangles
+/// naming a vertex the scan lacks are left out) whose landmarks give `landmarks` (feature
+/// points in the scan's space).
 pub fn fit_to_scan(
     model: &FaceModel,
     params: &FaceParams,
     scan: &[Vec3],
     triangles: &[[u32; 3]],
     landmarks: &[(FpId, Vec3)],
-) -> Option<ScanFit> {
+) -> Result<ScanFit, ScanFitError> {
+    let triangles: Vec<[u32; 3]> = triangles
+        .iter()
+        .copied()
+        .filter(|t| t.iter().all(|&i| (i as usize) < scan.len()))
+        .collect();
+    let triangles = &triangles[..];
     // 1. The scan into face space.
     let neutral = model.neutral();
     let (mut from, mut to) = (Vec::new(), Vec::new());
@@ -220,7 +253,7 @@ pub fn fit_to_scan(
             to.push(b.as_dvec3());
         }
     }
-    let (r, s, t) = similarity(&from, &to, true)?;
+    let (r, s, t) = similarity(&from, &to, true).ok_or(ScanFitError::Landmarks)?;
     let place = |p: Vec3| (r * p.as_dvec3() * s + t).as_vec3();
     let scan_pos: Vec<Vec3A> = scan.iter().map(|p| place(*p).into()).collect();
     let targets: Vec<(FpId, Vec3)> = landmarks.iter().map(|(id, p)| (*id, place(*p))).collect();
@@ -236,7 +269,7 @@ pub fn fit_to_scan(
     let mut pos: Vec<Vec3A> = sim.pos.clone();
 
     // 3. Onto the surface, smoothed.
-    let grid = Grid::new(&scan_pos, triangles, 0.005);
+    let grid = Grid::new(&scan_pos, triangles, 0.005).ok_or(ScanFitError::TooLarge)?;
     let n = pos.len();
     let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
     for t in &model.triangles {
@@ -316,7 +349,7 @@ pub fn fit_to_scan(
             report.max_point_m = report.max_point_m.max(d);
         }
     }
-    Some(ScanFit {
+    Ok(ScanFit {
         positions: pos.iter().map(|p| Vec3::from(*p)).collect(),
         skull: sim.skull.clone(),
         jaw: sim.jaw_rest.clone(),

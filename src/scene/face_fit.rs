@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use super::face::{FaceEllipsoid, FaceFile, LoadedFace};
 use super::fit::{relative_ref, WriteError};
 use super::{obj, source, AssetSource, LoadError};
-use crate::face::scan::{fit_to_scan, ScanFit};
+use crate::face::scan::{fit_to_scan, ScanFit, ScanFitError, MAX_GRID_ENTRIES};
 use crate::geometry::TriMesh;
 
 /// The generic face `drape fit-face` fits when none is given.
@@ -122,7 +122,12 @@ fn bake(
     let mut out = generic
         .cloned()
         .unwrap_or_else(|| image::RgbaImage::new(w, h));
-    let index = crate::face::scan::ScanIndex::new(&head.positions, &head.triangles, fit.to_face);
+    let Some(index) =
+        crate::face::scan::ScanIndex::new(&head.positions, &head.triangles, fit.to_face)
+    else {
+        // The fit indexed the same scan, so this does not happen; keep the generic look.
+        return out;
+    };
     let sample = |uv: Vec2| -> [u8; 4] {
         let (sw, sh) = (image.width().max(1), image.height().max(1));
         let x = (uv.x.rem_euclid(1.0) * sw as f32 - 0.5).max(0.0);
@@ -198,11 +203,15 @@ pub fn fit_scan(
     }
     let points = super::landmarks::parse_scan_landmarks(landmarks, &src.read(landmarks)?)?;
     let fps = super::landmarks::ibug_feature_points(&points);
-    let fit = fit_to_scan(model, params, &head.positions, &head.triangles, &fps).ok_or_else(|| {
-        LoadError::file(
+    let fit = fit_to_scan(model, params, &head.positions, &head.triangles, &fps).map_err(|e| match e {
+        ScanFitError::Landmarks => LoadError::file(
             landmarks,
             "the eye corners and nose of the landmarks lie in one place: expected a face's 68 landmarks",
-        )
+        ),
+        ScanFitError::TooLarge => LoadError::file(
+            scan,
+            format!("the scan's triangles are too large to index (more than {MAX_GRID_ENTRIES} grid cells between them): expected a head scan's fine mesh"),
+        ),
     })?;
     if fit.report.reached * 2 < model.positions.len() {
         return Err(LoadError::file(
