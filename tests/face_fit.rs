@@ -341,6 +341,22 @@ fn bad_scan_landmarks_are_refused_where_they_break() {
     let e = fit("broken.ljson", &l[..l.len() - 3]);
     assert_eq!(e.line, Some(1));
     assert!(e.message.contains("expected a menpo LJSON file"), "{e}");
+    // A scan with huge triangles (each spanning metres in every direction) cannot be
+    // indexed: refused, naming the scan.
+    let mut huge = head_obj(&m);
+    let n = huge.lines().filter(|l| l.starts_with("v ")).count();
+    for k in 0..40 {
+        let d = 5000.0 + k as f32;
+        huge += &format!("v {d} {d} {d}\nv -{d} {d} -{d}\nv {d} -{d} -{d}\n");
+        let b = n + 3 * k + 1;
+        huge += &format!("f {} {} {}\n", b, b + 1, b + 2);
+    }
+    std::fs::write(dir.join("huge.obj"), huge).unwrap();
+    std::fs::write(dir.join("ok.pts"), pts(&points)).unwrap();
+    let e =
+        fit_face_files(&FsSource, &face, &dir.join("huge.obj"), &dir.join("ok.pts")).unwrap_err();
+    assert_eq!(e.path, dir.join("huge.obj"));
+    assert!(e.message.contains("too large to index"), "{e}");
     // Landmarks far from the scan (another head's).
     let far: Vec<Vec3> = points.iter().map(|p| *p * 1.5).collect();
     let e = fit("far.pts", &pts(&far));
