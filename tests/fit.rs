@@ -37,6 +37,27 @@ fn fit_file(body: &Path, skeleton: Option<&Path>, transform: MeshTransform) -> F
     .unwrap()
 }
 
+/// The seventeen joints as Mixamo names them, in [`JOINTS`] order.
+const MIXAMO: [&str; 17] = [
+    "mixamorig:Hips",
+    "mixamorig:Spine",
+    "mixamorig:Spine2",
+    "mixamorig:Neck",
+    "mixamorig:Head",
+    "mixamorig:LeftArm",
+    "mixamorig:LeftForeArm",
+    "mixamorig:LeftHand",
+    "mixamorig:LeftUpLeg",
+    "mixamorig:LeftLeg",
+    "mixamorig:LeftFoot",
+    "mixamorig:RightArm",
+    "mixamorig:RightForeArm",
+    "mixamorig:RightHand",
+    "mixamorig:RightUpLeg",
+    "mixamorig:RightLeg",
+    "mixamorig:RightFoot",
+];
+
 fn j(name: &str) -> usize {
     fit::joint_index(name).unwrap()
 }
@@ -409,25 +430,7 @@ fn joints_from_a_gltf_skeleton_are_used_as_given() {
     // joints named as Mixamo names them, translations relative to their parents.
     let a = fit_file(&fixture(), None, MeshTransform::default());
     let t = a.transform.translation;
-    let names = [
-        "mixamorig:Hips",
-        "mixamorig:Spine",
-        "mixamorig:Spine2",
-        "mixamorig:Neck",
-        "mixamorig:Head",
-        "mixamorig:LeftArm",
-        "mixamorig:LeftForeArm",
-        "mixamorig:LeftHand",
-        "mixamorig:LeftUpLeg",
-        "mixamorig:LeftLeg",
-        "mixamorig:LeftFoot",
-        "mixamorig:RightArm",
-        "mixamorig:RightForeArm",
-        "mixamorig:RightHand",
-        "mixamorig:RightUpLeg",
-        "mixamorig:RightLeg",
-        "mixamorig:RightFoot",
-    ];
+    let names = MIXAMO;
     let file_pos = |k: usize| a.fit.joints.positions[k] - t + Vec3::new(0.0, 0.0, 0.01);
     let mut nodes =
         vec![r#"{"name": "Armature", "scale": [0.01, 0.01, 0.01], "children": [1]}"#.to_string()];
@@ -870,25 +873,7 @@ fn rigged_gltf(joints: &[Vec3; 17]) -> String {
     let text = std::fs::read_to_string(fixture()).unwrap();
     let m = scene::obj::parse_obj(&fixture(), &text).unwrap();
     let to_file = |v: Vec3| Vec3::new(v.x, -v.z, v.y) * 100.0;
-    let names = [
-        "mixamorig:Hips",
-        "mixamorig:Spine",
-        "mixamorig:Spine2",
-        "mixamorig:Neck",
-        "mixamorig:Head",
-        "mixamorig:LeftArm",
-        "mixamorig:LeftForeArm",
-        "mixamorig:LeftHand",
-        "mixamorig:LeftUpLeg",
-        "mixamorig:LeftLeg",
-        "mixamorig:LeftFoot",
-        "mixamorig:RightArm",
-        "mixamorig:RightForeArm",
-        "mixamorig:RightHand",
-        "mixamorig:RightUpLeg",
-        "mixamorig:RightLeg",
-        "mixamorig:RightFoot",
-    ];
+    let names = MIXAMO;
     let mut bin: Vec<u8> = Vec::new();
     let mut views = Vec::new();
     let mut push = |bin: &mut Vec<u8>, bytes: Vec<u8>| -> usize {

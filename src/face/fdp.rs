@@ -53,16 +53,20 @@ pub const HEAD_FAPS: [u8; 3] = [48, 49, 50];
 /// The head's turn in one FAP frame (FAPs 1–68, `None` where not given): yaw about +y, then
 /// pitch about +x, then roll about +z, in the face's frame.
 pub fn head_turn(frame: &[Option<i32>]) -> glam::Quat {
-    let a = |fap: u8| {
-        frame
-            .get(fap as usize - 1)
-            .copied()
-            .flatten()
-            .map_or(0.0, |v| v as f32 * 1e-5)
-    };
+    let a = |fap: u8| fap_angle(frame, fap);
     glam::Quat::from_rotation_y(a(49))
         * glam::Quat::from_rotation_x(a(48))
         * glam::Quat::from_rotation_z(a(50))
+}
+
+/// An angle FAP's value in one frame (FAPs 1–68), radians (0 where not given): angle FAPs
+/// are in units of 10⁻⁵ rad.
+pub fn fap_angle(frame: &[Option<i32>], fap: u8) -> f32 {
+    frame
+        .get(usize::from(fap).saturating_sub(1))
+        .copied()
+        .flatten()
+        .map_or(0.0, |v| v as f32 * 1e-5)
 }
 
 /// The eyeball's turn for a yaw and pitch (radians): about +y, then about +x.

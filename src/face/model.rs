@@ -343,4 +343,15 @@ impl FaceModel {
             .map(|(id, v)| (*id, self.positions[*v as usize]))
             .collect()
     }
+
+    /// [`FaceModel::neutral`] and the pupils (fixed points), which carry a track's gaze.
+    pub fn neutral_with_pupils(&self) -> Vec<(super::fdp::FpId, Vec3)> {
+        let mut v = self.neutral();
+        v.extend(
+            self.fixed_points
+                .iter()
+                .filter(|(id, _)| super::fdp::PUPILS.contains(id)),
+        );
+        v
+    }
 }

@@ -1252,13 +1252,7 @@ pub fn fap_to_track(f: &FapFile, neutral: &[(FpId, Vec3)], fapu: &Fapu, fps: f32
             }
         }
         // The eyeballs turn: their pupils move over the eyeball.
-        let angle = |fap: u8| {
-            frame
-                .get(fap as usize - 1)
-                .copied()
-                .flatten()
-                .map_or(0.0, |v| v as f32 * 1e-5)
-        };
+        let angle = |fap: u8| fdp::fap_angle(frame, fap);
         for (pupil, (yaw, pitch)) in fdp::PUPILS.iter().zip(fdp::EYEBALL_FAPS) {
             if let Some(k) = points.iter().position(|p| p == pupil) {
                 out[k] += fdp::pupil_shift(angle(yaw), angle(pitch), fapu.eyeball_radius());

@@ -244,21 +244,11 @@ pub fn write_face_fit(
         let path = path.to_path_buf();
         move |source| WriteError::Write { path, source }
     };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    if !force {
-        let extra = outcome.texture.as_ref().map(|_| "skin.png");
-        let taken: Vec<String> = FACE_FIT_FILES
-            .iter()
-            .copied()
-            .chain(extra)
-            .map(|n| dir.join(n))
-            .filter(|p| p.exists())
-            .map(|p| p.display().to_string())
-            .collect();
-        if !taken.is_empty() {
-            return Err(WriteError::Exists(taken.join(", ")));
-        }
+    let mut names = FACE_FIT_FILES.to_vec();
+    if outcome.texture.is_some() {
+        names.push("skin.png");
     }
+    super::fit::prepare_out(dir, &names, force)?;
     let fit = &outcome.fit;
     let mut mask = outcome.mask.clone();
     mask.positions.clone_from(&fit.positions);

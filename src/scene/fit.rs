@@ -266,16 +266,8 @@ pub fn parse_joint_centres(
     text: &str,
 ) -> Result<(GivenJoints, Vec<LoadError>), LoadError> {
     const EXPECTED: &str = "expected a JSON object of joint name → [x, y, z]";
-    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
-        let msg = e.to_string();
-        let msg = msg.rsplit_once(" at line ").map_or(msg.as_str(), |m| m.0);
-        LoadError::at(
-            path,
-            e.line(),
-            Some(e.column()),
-            format!("{msg}: {EXPECTED}"),
-        )
-    })?;
+    let value: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| json_error(path, &e, EXPECTED))?;
     let map = match &value {
         serde_json::Value::Object(m) => match m.get("joints") {
             Some(serde_json::Value::Object(inner)) => inner,
@@ -638,19 +630,8 @@ pub fn write_fitted(
         let path = path.to_path_buf();
         move |source| WriteError::Write { path, source }
     };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
     let names: Vec<&str> = FIT_FILES.to_vec();
-    if !force {
-        let taken: Vec<String> = names
-            .iter()
-            .map(|n| dir.join(n))
-            .filter(|p| p.exists())
-            .map(|p| p.display().to_string())
-            .collect();
-        if !taken.is_empty() {
-            return Err(WriteError::Exists(taken.join(", ")));
-        }
-    }
+    prepare_out(dir, &names, force)?;
     let stem = body
         .file_stem()
         .map_or_else(|| "body".into(), |s| s.to_string_lossy().into_owned());
@@ -678,6 +659,39 @@ pub fn write_fitted(
         written.push(path);
     }
     Ok(written)
+}
+
+/// Creates the output folder `dir`; unless `force`, refuses when any of `names` is
+/// already there (the user's files are not overwritten without being asked).
+pub fn prepare_out(dir: &Path, names: &[&str], force: bool) -> Result<(), WriteError> {
+    std::fs::create_dir_all(dir).map_err(|source| WriteError::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    if !force {
+        let taken: Vec<String> = names
+            .iter()
+            .map(|n| dir.join(n))
+            .filter(|p| p.exists())
+            .map(|p| p.display().to_string())
+            .collect();
+        if !taken.is_empty() {
+            return Err(WriteError::Exists(taken.join(", ")));
+        }
+    }
+    Ok(())
+}
+
+/// A `serde_json` error at its line and column, with what was `expected`.
+pub fn json_error(path: &Path, e: &serde_json::Error, expected: &str) -> LoadError {
+    let msg = e.to_string();
+    let msg = msg.rsplit_once(" at line ").map_or(msg.as_str(), |m| m.0);
+    LoadError::at(
+        path,
+        e.line(),
+        Some(e.column()),
+        format!("{msg}: {expected}"),
+    )
 }
 
 /// `to` as a path relative to the folder `from`, for a file that refers to another

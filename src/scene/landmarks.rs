@@ -822,13 +822,10 @@ pub fn parse_scan_landmarks(path: &Path, text: &str) -> Result<Vec<Vec3>, LoadEr
         return Ok(points);
     }
     let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
-        let msg = e.to_string();
-        let msg = msg.rsplit_once(" at line ").map_or(msg.as_str(), |m| m.0);
-        LoadError::at(
+        super::fit::json_error(
             path,
-            e.line(),
-            Some(e.column()),
-            format!("{msg}: expected a menpo LJSON file or a JSON list of 68 [x, y, z]"),
+            &e,
+            "expected a menpo LJSON file or a JSON list of 68 [x, y, z]",
         )
     })?;
     let point = |v: &serde_json::Value, what: &str| -> Result<Vec3, LoadError> {

@@ -417,14 +417,7 @@ fn load_face_and_track(
         let fap = face::parse_fap(&p, &text)?;
         files.push(p);
         // The pupils too, for the eyeball FAPs.
-        let mut points = neutral.clone();
-        points.extend(
-            model
-                .fixed_points
-                .iter()
-                .filter(|(id, _)| crate::face::fdp::PUPILS.contains(id)),
-        );
-        face::fap_to_track(&fap, &points, &model.fapu(), fps)
+        face::fap_to_track(&fap, &model.neutral_with_pupils(), &model.fapu(), fps)
     } else if let Some(sentence) = &d.speech {
         crate::face::speech::speech_track(sentence, &neutral, model.jaw_pivot, model.jaw_axis, fps)
     } else {
@@ -437,14 +430,7 @@ fn load_face_and_track(
     };
     // A speaker's own head keeps its shape: the track gives only its motion.
     let track = if lf.fitted {
-        let mut points = neutral.clone();
-        points.extend(
-            model
-                .fixed_points
-                .iter()
-                .filter(|(id, _)| crate::face::fdp::PUPILS.contains(id)),
-        );
-        crate::face::landmarks::retarget(&track, &points)
+        crate::face::landmarks::retarget(&track, &model.neutral_with_pupils())
     } else {
         track
     };

@@ -820,14 +820,14 @@ impl Viewer {
                     .as_ref()
                     .map(|f| f.model.neutral())
                     .unwrap_or_default();
-                let fitted = self.doc.scene.face.as_ref().is_some_and(|f| f.fitted);
+                let face = self.doc.scene.face.as_ref();
+                let fitted = face
+                    .filter(|f| f.fitted)
+                    .map(|f| f.model.neutral_with_pupils());
                 crate::scene::landmarks::load_track(&path, &text, &neutral, 60.0)
-                    .map(|(t, _, _)| {
-                        if fitted {
-                            crate::face::landmarks::retarget(&t, &neutral)
-                        } else {
-                            t
-                        }
+                    .map(|(t, _, _)| match &fitted {
+                        Some(points) => crate::face::landmarks::retarget(&t, points),
+                        None => t,
                     })
                     .map_err(|e| e.to_string())
             });
