@@ -2226,16 +2226,8 @@ fn tracker_seeds() -> Vec<Input> {
         ));
     }
     pts3 += "}\n";
-    let parts = [
-        ("jaw", 0, 17),
-        ("left_eyebrow", 17, 5),
-        ("right_eyebrow", 22, 5),
-        ("nose", 27, 9),
-        ("left_eye", 36, 6),
-        ("right_eye", 42, 6),
-        ("mouth", 48, 20),
-    ];
-    let labels: Vec<String> = parts
+    // The seven parts that cover the 68 points once (not the mouth's halves as well).
+    let labels: Vec<String> = scene::landmarks::LJSON_PARTS[..7]
         .iter()
         .map(|(n, a, len)| {
             let m: Vec<String> = (*a..a + len)

@@ -284,6 +284,25 @@ fn number(
         })
 }
 
+/// Landmark `l`'s coordinates in a row, from the columns `axes` gives (x, y and, when it has
+/// a third list, z; otherwise z is 0).
+fn landmark(
+    path: &Path,
+    line: usize,
+    cols: &[(usize, &str)],
+    header: &Header,
+    axes: &[Vec<usize>; 3],
+    l: usize,
+) -> Result<[f64; 3], LoadError> {
+    let mut out = [0.0; 3];
+    for (o, axis) in out.iter_mut().zip(axes) {
+        if let Some(&c) = axis.get(l) {
+            *o = number(path, line, cols, c, header.names[c])?;
+        }
+    }
+    Ok(out)
+}
+
 /// Checks the time of a new frame: after the last one.
 fn check_time(
     path: &Path,
@@ -412,11 +431,8 @@ pub fn parse_openface(
         };
         let mut frame = Vec::with_capacity(kept.len());
         for &l in &kept {
-            let l = l as usize;
-            let x = number(path, line, &cols, axes[0][l], header.names[axes[0][l]])?;
-            let y = number(path, line, &cols, axes[1][l], header.names[axes[1][l]])?;
+            let [x, y, z] = landmark(path, line, &cols, &header, &axes, l as usize)?;
             let p = if metric {
-                let z = number(path, line, &cols, axes[2][l], header.names[axes[2][l]])?;
                 // Camera space (x right, y down, z away), millimetres → face frame, metres.
                 Vec3::new(x as f32, -y as f32, -z as f32) * 0.001
             } else {
@@ -603,10 +619,7 @@ pub fn parse_mediapipe(path: &Path, text: &str) -> Result<LandmarkTrack, LoadErr
         };
         let mut frame = Vec::with_capacity(kept.len());
         for &l in &kept {
-            let l = l as usize;
-            let x = number(path, line, &cols, axes[0][l], header.names[axes[0][l]])?;
-            let y = number(path, line, &cols, axes[1][l], header.names[axes[1][l]])?;
-            let z = number(path, line, &cols, axes[2][l], header.names[axes[2][l]])?;
+            let [x, y, z] = landmark(path, line, &cols, &header, &axes, l as usize)?;
             // Image fractions (x right, y down, z away at x's scale) → face frame, pixels.
             frame.push(Vec3::new((x * w) as f32, (-y * h) as f32, (-z * w) as f32));
         }
@@ -789,7 +802,7 @@ fn read_pts(path: &Path, text: &str) -> Result<(Vec<Vec3>, bool), LoadError> {
 /// Where each part of the 68-point layout starts, by the labels menpo's LJSON files give
 /// them (menpo names the parts by the image's left and right: its `left_eyebrow` is the
 /// face's right brow, points 17–21).
-const LJSON_PARTS: [(&str, usize, usize); 9] = [
+pub const LJSON_PARTS: [(&str, usize, usize); 9] = [
     ("jaw", 0, 17),
     ("left_eyebrow", 17, 5),
     ("right_eyebrow", 22, 5),
