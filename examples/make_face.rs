@@ -6,22 +6,29 @@
 //!
 //! `cargo run --example make_face` rewrites them; the output is deterministic.
 //!
-//! The mask is a grid over a head-sized ellipsoid in (azimuth, elevation), pushed along its
-//! normal by smooth bumps for the nose, brows, cheeks, lips and chin. The eyes are holes in
-//! the grid with their rims snapped to almond outlines; the mouth is a row of doubled
-//! vertices, upper and lower lip, that coincide at rest and part when the jaw opens.
+//! The mask is MediaPipe's canonical face (`examples/data/`, Apache-2.0): a real face's
+//! shape and topology, 468 vertices in MediaPipe's landmark order, so vertex *i* of the
+//! mask is landmark *i* of a MediaPipe track. Its tessellation covers the eyes and the
+//! mouth; the triangles inside the eyelid contours and the inner lip contour are removed
+//! (the eye openings and the lip split), and the lips, a little parted in the source, are
+//! closed at rest by moving each lip towards the middle line, most at its inner edge and
+//! not at all at its outer edge. The mask is moved into the head's frame (its centre at
+//! the origin, metres); the hair, scalp, skull and jaw are built around it.
 
+use std::collections::HashSet;
 use std::f32::consts::PI;
 use std::fs;
+use std::path::Path;
 
-use drape::face::fdp::{FpId, FEATURE_POINTS};
+use drape::face::fdp::{FpId, LIP_CORNERS, LOWER_LIP_POINTS, UPPER_LIP_POINTS};
+use drape::face::landmarks::MEDIAPIPE_POINTS;
 use drape::face::speech::speech_track;
 use drape::face::FaceParams;
 use drape::geometry::{compute_normals, Ellipsoid, TriMesh};
 use drape::scene::face::{
     load_face, write_fap, write_track, FaceEllipsoid, FaceFile, FapFile, MuscleDesc, PartDesc,
 };
-use drape::scene::obj::write_obj;
+use drape::scene::obj::{parse_obj, write_obj};
 use drape::scene::to_ron;
 use drape::scene::FsSource;
 use glam::{Quat, Vec2, Vec3, Vec3A};
@@ -32,249 +39,322 @@ type Res<T> = Result<T, Box<dyn std::error::Error>>;
 const SENTENCE: &str =
     "Hello! My name is Drape. I wear my clothes, I walk, and now I can talk to you.";
 
-/// Semi-axes of the surface the mask is built on (a little outside the body's head
-/// ellipsoid, so it covers the skin).
-const BASE: Vec3 = Vec3::new(0.086, 0.116, 0.102);
+/// The canonical face: centimetres, Y up, looking along +Z, subject's left at +X.
+const SOURCE: &str = "examples/data/mediapipe_canonical_face.obj";
+/// The head's centre in the source's coordinates, centimetres: about the ear canals'
+/// height, halfway between the forehead and the back of a head of average length. It
+/// becomes the face frame's origin, where a body's head ellipsoid has its centre.
+const SOURCE_HEAD_CENTER: Vec3 = Vec3::new(0.0, 1.0, -3.5);
+/// Semi-axes of the head the hair, scalp and cranium are built on, metres, about the origin.
+const HEAD: Vec3 = Vec3::new(0.080, 0.115, 0.097);
 
-/// Elevation of each grid row, radians (dense at the eyes and lips).
-const ROWS: [f32; 21] = [
-    -0.92, -0.82, -0.72, -0.64, -0.57, -0.525, -0.48, -0.435, -0.39, -0.33, -0.26, -0.19, -0.12,
-    -0.05, 0.025, 0.10, 0.18, 0.28, 0.40, 0.54, 0.70,
+// MediaPipe's contours (Face Landmarker's landmark indices), each in order along the mesh.
+/// Upper lip, outer edge, from the right corner to the left.
+const LIP_UPPER_OUTER: [u32; 11] = [61, 185, 40, 39, 37, 0, 267, 269, 270, 409, 291];
+/// Lower lip, outer edge, right corner to left.
+const LIP_LOWER_OUTER: [u32; 11] = [61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291];
+/// Upper lip, inner edge, right corner to left.
+const LIP_UPPER_INNER: [u32; 11] = [78, 191, 80, 81, 82, 13, 312, 311, 310, 415, 308];
+/// Lower lip, inner edge, right corner to left.
+const LIP_LOWER_INNER: [u32; 11] = [78, 95, 88, 178, 87, 14, 317, 402, 318, 324, 308];
+/// The right eye's opening (subject's right), a closed loop: lower lid from the outer
+/// corner, then the upper lid back.
+const EYE_RIGHT: [u32; 16] = [
+    33, 7, 163, 144, 145, 153, 154, 155, 133, 173, 157, 158, 159, 160, 161, 246,
 ];
-/// Azimuth of each grid column on the face's left (+x); mirrored for the right.
-const HALF_COLS: [f32; 12] = [
-    0.07, 0.15, 0.235, 0.30, 0.375, 0.45, 0.52, 0.62, 0.76, 0.94, 1.15, 1.40,
+/// The left eye's opening, the same way round.
+const EYE_LEFT: [u32; 16] = [
+    263, 249, 390, 373, 374, 380, 381, 382, 362, 398, 384, 385, 386, 387, 388, 466,
 ];
-const MOUTH_ROW: usize = 6;
-const EYE_ROW: usize = 14;
-const EYE_PHI: f32 = 0.375;
-const EYE_HALF_WIDTH: f32 = 0.145;
-/// Mouth corners are at this azimuth; columns inside it get doubled lips.
-const MOUTH_CORNER: f32 = 0.30;
+/// Brows, upper and lower edge, outer end to inner.
+const BROW_RIGHT: ([u32; 5], [u32; 5]) = ([70, 63, 105, 66, 107], [46, 53, 52, 65, 55]);
+const BROW_LEFT: ([u32; 5], [u32; 5]) = ([300, 293, 334, 296, 336], [276, 283, 282, 295, 285]);
 
-fn cols() -> Vec<f32> {
-    let mut c: Vec<f32> = HALF_COLS.iter().rev().map(|p| -p).collect();
-    c.push(0.0);
-    c.extend(HALF_COLS);
-    c
-}
+/// Feature points the trackers do not give (so they are not in
+/// [`MEDIAPIPE_POINTS`]) but the mask carries, on MediaPipe's vertices.
+const MASK_ONLY_POINTS: [((u8, u8), u32, &str); 8] = [
+    ((9, 13), 351, "left side of the nose bridge"),
+    ((9, 14), 122, "right side of the nose bridge"),
+    (
+        (10, 1),
+        356,
+        "left ear, top: the face's outline at the temple",
+    ),
+    ((10, 2), 127, "right ear, top"),
+    ((10, 3), 361, "left ear, lobe: the outline below the ear"),
+    ((10, 4), 132, "right ear, lobe"),
+    ((11, 2), 332, "left of the hairline"),
+    ((11, 3), 103, "right of the hairline"),
+];
 
-fn g(phi: f32, theta: f32, p0: f32, t0: f32, sp: f32, st: f32) -> f32 {
-    (-((phi - p0) / sp).powi(2) - ((theta - t0) / st).powi(2)).exp()
-}
+/// The eyeball's radius, metres.
+const EYE_RADIUS: f32 = 0.0122;
 
 fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
     let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
-/// Outward displacement of the face features, metres.
-fn relief(phi: f32, theta: f32) -> f32 {
-    let both = |f: &dyn Fn(f32) -> f32| f(phi) + f(-phi);
-    // Nose: a ridge from the bridge down to the tip, then back in to the upper lip.
-    let ridge = if theta > -0.25 {
-        0.004 + 0.017 * smoothstep(0.12, -0.25, theta)
-    } else {
-        0.021 * smoothstep(-0.36, -0.25, theta)
-    };
-    let nose = ridge * (-(phi / 0.085).powi(2)).exp();
-    let wings = both(&|p| 0.008 * g(p, theta, 0.12, -0.25, 0.06, 0.05));
-    let sockets = both(&|p| -0.007 * g(p, theta, EYE_PHI, 0.03, 0.17, 0.10));
-    let brow =
-        0.004 * (-((theta - 0.17) / 0.07).powi(2)).exp() * (1.0 - smoothstep(0.5, 0.8, phi.abs()));
-    let cheeks = both(&|p| 0.005 * g(p, theta, 0.56, -0.14, 0.2, 0.14));
-    let upper_lip = 0.010 * g(phi, theta, 0.0, -0.43, 0.27, 0.05);
-    let lower_lip = 0.009 * g(phi, theta, 0.0, -0.535, 0.24, 0.05);
-    let corners = both(&|p| -0.004 * g(p, theta, 0.34, -0.48, 0.05, 0.05));
-    let chin = 0.008 * g(phi, theta, 0.0, -0.75, 0.22, 0.09);
-    let philtrum = -0.0015 * g(phi, theta, 0.0, -0.37, 0.03, 0.04);
-    nose + wings + sockets + brow + cheeks + upper_lip + lower_lip + corners + chin + philtrum
+/// Azimuth (about +Y, 0 ahead, + to the face's left) and elevation of a direction.
+fn angles(p: Vec3) -> (f32, f32) {
+    (p.x.atan2(p.z), p.y.atan2(Vec2::new(p.x, p.z).length()))
 }
 
-/// The mask surface at (azimuth, elevation): position and outward normal.
-fn surface(phi: f32, theta: f32) -> Vec3 {
-    // The jaw narrows towards the chin, and the chin sits back a little.
-    let narrow = 1.0 - 0.2 * smoothstep(-0.3, -0.9, theta);
-    let r = Vec3::new(
-        BASE.x * narrow,
-        BASE.y,
-        BASE.z * (1.0 - 0.06 * smoothstep(-0.5, -0.95, theta)),
-    );
-    let dir = Vec3::new(
-        theta.cos() * phi.sin(),
-        theta.sin(),
-        theta.cos() * phi.cos(),
-    );
-    let p = dir * r;
-    let n = (p / (r * r)).normalize();
-    p + n * relief(phi, theta)
+/// Texture coordinates of a point of the face: (azimuth, elevation) about the head's
+/// centre, v down. The face is star-shaped from there, so no two triangles overlap.
+fn uv_of(p: Vec3) -> Vec2 {
+    let (phi, theta) = angles(p);
+    Vec2::new(0.5 + phi / 3.0, 0.5 - (theta + 0.09) / 1.75)
+}
+
+/// Whether `p` lies inside the polygon `poly` (crossing rule).
+fn inside(poly: &[Vec2], p: Vec2) -> bool {
+    let mut c = false;
+    let mut j = poly.len() - 1;
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[j]);
+        if (a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x {
+            c = !c;
+        }
+        j = i;
+    }
+    c
+}
+
+/// Distance from `p` to the closed polygon's outline.
+fn outline_distance(poly: &[Vec2], p: Vec2) -> f32 {
+    let mut best = f32::INFINITY;
+    for i in 0..poly.len() {
+        best = best.min(segment_distance(poly[i], poly[(i + 1) % poly.len()], p));
+    }
+    best
+}
+
+fn segment_distance(a: Vec2, b: Vec2, p: Vec2) -> f32 {
+    let ab = b - a;
+    let t = ((p - a).dot(ab) / ab.length_squared().max(1e-12)).clamp(0.0, 1.0);
+    p.distance(a + ab * t)
+}
+
+/// Distance to an open polyline.
+fn polyline_distance(line: &[Vec2], p: Vec2) -> f32 {
+    line.windows(2)
+        .map(|w| segment_distance(w[0], w[1], p))
+        .fold(f32::INFINITY, f32::min)
+}
+
+/// The value of a contour at `x`, linear between its vertices (the contour runs along x).
+fn along(points: &[Vec3], x: f32, f: impl Fn(Vec3) -> f32) -> f32 {
+    for w in points.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if (a.x..=b.x).contains(&x) {
+            let t = if b.x > a.x {
+                (x - a.x) / (b.x - a.x)
+            } else {
+                0.0
+            };
+            return f(a) + (f(b) - f(a)) * t;
+        }
+    }
+    if x < points[0].x {
+        f(points[0])
+    } else {
+        f(points[points.len() - 1])
+    }
+}
+
+/// Which part of the lips a vertex is on.
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Lip {
+    None,
+    Upper,
+    Lower,
+    /// Between the inner and the outer corners: moves with the upper lip.
+    Corner,
 }
 
 struct Mask {
     tri: TriMesh,
-    /// (row, column, lower-lip copy) of each vertex.
-    site: Vec<(usize, usize, bool)>,
-    /// Grid (row, col) → vertex (upper copy for doubled lips), `u32::MAX` when removed.
-    grid: Vec<Vec<u32>>,
-    /// Lower-lip copies of the doubled mouth vertices, by column.
-    lower: Vec<(usize, u32)>,
+    lip: Vec<Lip>,
+    /// The face's outline, a closed loop of vertices.
+    outline: Vec<u32>,
 }
 
-fn in_eye(phi: f32, row: usize) -> bool {
-    row == EYE_ROW && ((phi.abs() - EYE_PHI) / EYE_HALF_WIDTH).abs() < 0.8
+impl Mask {
+    fn at(&self, v: u32) -> Vec3 {
+        self.tri.positions[v as usize]
+    }
+
+    fn contour(&self, vs: &[u32]) -> Vec<Vec3> {
+        vs.iter().map(|&v| self.at(v)).collect()
+    }
+
+    /// The closed inner lip line at rest, (y, z) at `x`.
+    fn lip_line(&self, x: f32) -> (f32, f32) {
+        let up = self.contour(&LIP_UPPER_INNER);
+        (along(&up, x, |p| p.y), along(&up, x, |p| p.z))
+    }
 }
 
-fn mask() -> Mask {
-    let cs = cols();
-    let mut pos = Vec::new();
-    let mut uv = Vec::new();
-    let mut site = Vec::new();
-    let mut grid = vec![vec![u32::MAX; cs.len()]; ROWS.len()];
-    let mut lower = Vec::new();
-    let uv_of = |phi: f32, theta: f32| Vec2::new(0.5 + phi / 3.0, 0.5 - (theta + 0.11) / 1.7);
-    for (r, &theta0) in ROWS.iter().enumerate() {
-        for (c, &phi) in cs.iter().enumerate() {
-            if in_eye(phi, r) {
-                continue;
-            }
-            let mut theta = theta0;
-            // Eyelid rims: snapped onto an almond outline around the eye.
-            let u = (phi.abs() - EYE_PHI) / EYE_HALF_WIDTH;
-            if u.abs() < 0.8 && (r == EYE_ROW + 1 || r == EYE_ROW - 1) {
-                let h = (1.0 - u * u).max(0.0).sqrt();
-                theta = if r == EYE_ROW + 1 {
-                    ROWS[EYE_ROW] + 0.05 * h
-                } else {
-                    ROWS[EYE_ROW] - 0.04 * h
-                };
-            }
-            let p = surface(phi, theta);
-            grid[r][c] = pos.len() as u32;
-            pos.push(p);
-            uv.push(uv_of(phi, theta));
-            site.push((r, c, false));
-            if r == MOUTH_ROW && phi.abs() < MOUTH_CORNER - 1e-3 {
-                lower.push((c, pos.len() as u32));
-                pos.push(p);
-                uv.push(uv_of(phi, theta));
-                site.push((r, c, true));
+fn mask() -> Res<Mask> {
+    let text = fs::read_to_string(SOURCE)?;
+    let mut tri = parse_obj(Path::new(SOURCE), &text)?;
+    if tri.positions.len() != 468 {
+        return Err(format!("{SOURCE}: expected MediaPipe's 468 vertices").into());
+    }
+    for p in &mut tri.positions {
+        *p = (*p - SOURCE_HEAD_CENTER) * 0.01;
+    }
+    // Every contour must run along the mesh's edges: a check on the index tables above.
+    let mut edges = HashSet::new();
+    for t in &tri.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            edges.insert((a.min(b), a.max(b)));
+        }
+    }
+    let closed = |c: &[u32]| -> Vec<u32> { c.iter().copied().chain([c[0]]).collect() };
+    for (name, c) in [
+        ("upper outer lip", LIP_UPPER_OUTER.to_vec()),
+        ("lower outer lip", LIP_LOWER_OUTER.to_vec()),
+        ("upper inner lip", LIP_UPPER_INNER.to_vec()),
+        ("lower inner lip", LIP_LOWER_INNER.to_vec()),
+        ("right eye", closed(&EYE_RIGHT)),
+        ("left eye", closed(&EYE_LEFT)),
+        ("right brow", BROW_RIGHT.0.to_vec()),
+        ("left brow", BROW_LEFT.0.to_vec()),
+    ] {
+        for w in c.windows(2) {
+            if !edges.contains(&(w[0].min(w[1]), w[0].max(w[1]))) {
+                return Err(format!("{name}: {}–{} is not an edge", w[0], w[1]).into());
             }
         }
     }
-    let lower_of = |c: usize| lower.iter().find(|(lc, _)| *lc == c).map(|(_, v)| *v);
-    let mut tris = Vec::new();
-    for r in 0..ROWS.len() - 1 {
-        for c in 0..cs.len() - 1 {
-            // The band just below the mouth row uses the lower-lip copies.
-            let at = |rr: usize, cc: usize| -> u32 {
-                if rr == MOUTH_ROW && r == MOUTH_ROW - 1 {
-                    lower_of(cc).unwrap_or(grid[rr][cc])
-                } else {
-                    grid[rr][cc]
-                }
-            };
-            let (a, b, cc, d) = (at(r, c), at(r, c + 1), at(r + 1, c + 1), at(r + 1, c));
-            // Split each quad along the diagonal that points away from the face's middle,
-            // so the two halves mirror each other.
-            let left = cs[c] >= 0.0;
-            let (t1, t2) = if left {
-                ([a, b, cc], [a, cc, d])
-            } else {
-                ([a, b, d], [b, cc, d])
-            };
-            for t in [t1, t2] {
-                if t.iter().all(|&v| v != u32::MAX) {
-                    tris.push(t);
-                }
-            }
-        }
-    }
-    let tri = TriMesh {
-        positions: pos,
-        uvs: uv,
-        corner_uvs: Vec::new(),
-        triangles: tris,
-        groups: Vec::new(),
-    };
-    Mask {
-        tri,
-        site,
-        grid,
-        lower,
-    }
-}
 
-/// The vertex nearest a grid place; `lower` picks the lower-lip copy on the mouth row.
-fn vertex_at(m: &Mask, phi: f32, row: usize, lower: bool) -> u32 {
-    let cs = cols();
-    let c = cs
+    // Openings: the triangles of contour vertices only that lie inside the contour.
+    let mouth: Vec<u32> = LIP_UPPER_INNER
         .iter()
-        .enumerate()
-        .min_by(|a, b| (a.1 - phi).abs().total_cmp(&(b.1 - phi).abs()))
-        .map_or(0, |(k, _)| k);
-    if lower {
-        if let Some((_, v)) = m.lower.iter().find(|(lc, _)| *lc == c) {
-            return *v;
+        .chain(LIP_LOWER_INNER[1..10].iter().rev())
+        .copied()
+        .collect();
+    let openings = [mouth, EYE_RIGHT.to_vec(), EYE_LEFT.to_vec()];
+    let before = tri.triangles.len();
+    let xy = |p: Vec3| Vec2::new(p.x, p.y);
+    tri.triangles.retain(|t| {
+        !openings.iter().any(|o| {
+            let poly: Vec<Vec2> = o.iter().map(|&v| xy(tri.positions[v as usize])).collect();
+            let centroid = t.iter().map(|&v| tri.positions[v as usize]).sum::<Vec3>() / 3.0;
+            t.iter().all(|v| o.contains(v)) && inside(&poly, xy(centroid))
+        })
+    });
+    println!(
+        "openings: {} triangles removed from the eyes and mouth",
+        before - tri.triangles.len()
+    );
+
+    // Lips: which vertices, which lip.
+    let pos = tri.positions.clone();
+    let outer: Vec<Vec2> = LIP_UPPER_OUTER
+        .iter()
+        .chain(LIP_LOWER_OUTER[1..10].iter().rev())
+        .map(|&v| xy(pos[v as usize]))
+        .collect();
+    let c = |vs: &[u32]| -> Vec<Vec3> { vs.iter().map(|&v| pos[v as usize]).collect() };
+    let (uo, lo, ui, li) = (
+        c(&LIP_UPPER_OUTER),
+        c(&LIP_LOWER_OUTER),
+        c(&LIP_UPPER_INNER),
+        c(&LIP_LOWER_INNER),
+    );
+    let inner_corner = ui[ui.len() - 1].x;
+    let on_outer = |v: u32| LIP_UPPER_OUTER.contains(&v) || LIP_LOWER_OUTER.contains(&v);
+    let mut lip = vec![Lip::None; pos.len()];
+    for (v, p) in pos.iter().enumerate() {
+        let q = xy(*p);
+        if !(inside(&outer, q) || on_outer(v as u32) || outline_distance(&outer, q) < 1e-5) {
+            continue;
+        }
+        lip[v] = if p.x.abs() > inner_corner - 1e-4 {
+            Lip::Corner
+        } else {
+            let mid = 0.5 * (along(&ui, p.x, |p| p.y) + along(&li, p.x, |p| p.y));
+            if LIP_LOWER_INNER[1..10].contains(&(v as u32)) || p.y < mid {
+                Lip::Lower
+            } else {
+                Lip::Upper
+            }
+        };
+    }
+    // Close the lips: each moves towards the middle line between the inner edges.
+    for (v, p) in tri.positions.iter_mut().enumerate() {
+        let x = p.x;
+        let mid_y = 0.5 * (along(&ui, x, |p| p.y) + along(&li, x, |p| p.y));
+        let mid_z = 0.5 * (along(&ui, x, |p| p.z) + along(&li, x, |p| p.z));
+        let (edge, inner) = match lip[v] {
+            Lip::Upper => (&uo, &ui),
+            Lip::Lower => (&lo, &li),
+            _ => continue,
+        };
+        let (ey, iy) = (along(edge, x, |p| p.y), along(inner, x, |p| p.y));
+        let t = ((ey - p.y) / (ey - iy)).clamp(0.0, 1.0);
+        p.y += t * (mid_y - iy);
+        p.z += t * (mid_z - along(inner, x, |p| p.z));
+    }
+    tri.uvs = tri.positions.iter().map(|&p| uv_of(p)).collect();
+    tri.corner_uvs.clear();
+    tri.groups.clear();
+
+    // The outline: the boundary loop that is not an opening.
+    let mut count = std::collections::HashMap::new();
+    for t in &tri.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *count.entry((a.min(b), a.max(b))).or_insert(0u32) += 1;
         }
     }
-    m.grid[row][c]
+    let in_opening = |v: u32| openings.iter().any(|o| o.contains(&v));
+    let mut outline: Vec<u32> = count
+        .iter()
+        .filter(|(e, n)| **n == 1 && !in_opening(e.0))
+        .flat_map(|(e, _)| [e.0, e.1])
+        .collect();
+    outline.sort_unstable();
+    outline.dedup();
+    Ok(Mask { tri, lip, outline })
 }
 
-fn row_of(theta: f32) -> usize {
-    ROWS.iter()
-        .enumerate()
-        .min_by(|a, b| (a.1 - theta).abs().total_cmp(&(b.1 - theta).abs()))
-        .map_or(0, |(k, _)| k)
+/// The face's outline as elevation limits by azimuth: `(phi, top, bottom)` samples.
+fn outline_limits(m: &Mask) -> Vec<(f32, f32, f32)> {
+    let mut out = Vec::new();
+    let mut k = -1.6f32;
+    while k <= 1.6 {
+        let near: Vec<f32> = m
+            .outline
+            .iter()
+            .map(|&v| angles(m.at(v)))
+            .filter(|(phi, _)| (phi - k).abs() < 0.08)
+            .map(|(_, t)| t)
+            .collect();
+        if near.len() >= 2 {
+            let top = near.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let bottom = near.iter().copied().fold(f32::INFINITY, f32::min);
+            out.push((k, top, bottom));
+        }
+        k += 0.04;
+    }
+    out
 }
 
-/// Where each feature point sits: (azimuth, row, lower lip). Pupils are on the eyeballs.
-fn fp_place(id: FpId) -> Option<(f32, usize, bool)> {
-    let s = |i: u8| if i % 2 == 1 { 1.0 } else { -1.0 };
-    let m = MOUTH_ROW;
-    let (g, i) = (id.group, id.index);
-    Some(match (g, i) {
-        (2, 1) => (0.0, 0, false),
-        (2, 2) => (0.0, m, false),
-        (2, 3) => (0.0, m, true),
-        (2, 4) | (2, 5) => (MOUTH_CORNER * if i == 4 { 1.0 } else { -1.0 }, m, false),
-        (2, 6) | (2, 7) => (0.15 * if i == 6 { 1.0 } else { -1.0 }, m, false),
-        (2, 8) | (2, 9) => (0.15 * if i == 8 { 1.0 } else { -1.0 }, m, true),
-        (2, 10) => (0.0, row_of(-0.72), false),
-        (2, 11) | (2, 12) => (0.30 * s(i), row_of(-0.72), false),
-        (2, 13) | (2, 14) => (1.15 * s(i), row_of(-0.57), false),
-        (3, 1) | (3, 2) => (EYE_PHI * s(i), EYE_ROW + 1, false),
-        (3, 3) | (3, 4) => (EYE_PHI * s(i), EYE_ROW - 1, false),
-        (3, 7) | (3, 8) => (0.52 * s(i), EYE_ROW, false),
-        (3, 9) | (3, 10) => (0.45 * s(i), EYE_ROW - 1, false),
-        (3, 11) | (3, 12) => (0.235 * s(i), EYE_ROW, false),
-        (3, 13) | (3, 14) => (0.45 * s(i), EYE_ROW + 1, false),
-        (4, 1) | (4, 2) => (0.15 * s(i), row_of(0.18), false),
-        (4, 3) | (4, 4) => (EYE_PHI * s(i), row_of(0.18), false),
-        (4, 5) | (4, 6) => (0.62 * s(i), row_of(0.18), false),
-        (5, 1) | (5, 2) => (0.62 * s(i), row_of(-0.26), false),
-        (5, 3) | (5, 4) => (0.62 * s(i), row_of(-0.12), false),
-        (8, 1) => (0.0, row_of(-0.39), false),
-        (8, 2) => (0.0, row_of(-0.57), false),
-        (8, 3) | (8, 4) => (EYE_PHI * s(i), m, false),
-        (8, 5) | (8, 6) => (0.15 * s(i), row_of(-0.39), false),
-        (8, 7) | (8, 8) => (0.15 * s(i), row_of(-0.57), false),
-        (8, 9) | (8, 10) => (0.07 * s(i), row_of(-0.39), false),
-        (9, 1) | (9, 2) => (0.15 * s(i), row_of(-0.26), false),
-        (9, 3) => (0.0, row_of(-0.26), false),
-        (9, 4) | (9, 5) => (0.07 * if i == 4 { 1.0 } else { -1.0 }, row_of(-0.33), false),
-        (9, 12) => (0.0, row_of(0.10), false),
-        (9, 13) | (9, 14) => (0.07 * s(i), row_of(-0.05), false),
-        (9, 15) => (0.0, row_of(-0.33), false),
-        (10, 1) | (10, 2) => (1.40 * s(i), row_of(0.10), false),
-        (10, 3) | (10, 4) => (1.40 * s(i), row_of(-0.26), false),
-        (11, 1) => (0.0, ROWS.len() - 1, false),
-        (11, 2) | (11, 3) => (
-            0.52 * if i == 2 { 1.0 } else { -1.0 },
-            ROWS.len() - 1,
-            false,
-        ),
-        _ => return None,
-    })
+/// Whether a direction lies over the face, `margin` radians inside its outline.
+fn over_face(limits: &[(f32, f32, f32)], phi: f32, theta: f32, margin: f32) -> bool {
+    let Some(&(_, top, bottom)) = limits
+        .iter()
+        .min_by(|a, b| (a.0 - phi).abs().total_cmp(&(b.0 - phi).abs()))
+    else {
+        return false;
+    };
+    let (lo, hi) = (limits[0].0, limits[limits.len() - 1].0);
+    phi > lo + margin && phi < hi - margin && theta < top - margin && theta > bottom + margin
 }
 
 /// An ellipsoid shrunk about its centre until every point lies at least `gap` outside it.
@@ -354,24 +434,27 @@ fn blob(
     let _ = vs;
 }
 
-/// A curved slab of teeth following the mouth's arch, `top`..`bottom` in elevation.
-fn teeth(out: &mut TriMesh, group: &str, top: f32, bottom: f32, depth: f32) {
+/// A curved slab of teeth behind the lips, following the lip line's arch: from `top` to
+/// `bottom` metres above the lip line, its front `depth` behind the lip line.
+fn teeth(out: &mut TriMesh, m: &Mask, group: &str, top: f32, bottom: f32, depth: f32) {
     let base = out.positions.len() as u32;
     let start = out.triangles.len();
-    let n = 11;
+    let n = 13;
+    let half = m.at(LIP_UPPER_INNER[10]).x * 1.1;
     for k in 0..n {
-        let phi = -0.34 + 0.68 * k as f32 / (n - 1) as f32;
-        for (theta, inset) in [
+        let x = -half + 2.0 * half * k as f32 / (n - 1) as f32;
+        let (y, z) = m.lip_line(x.clamp(-half / 1.1, half / 1.1));
+        // The arch curves back faster than the lips at the sides.
+        let back = 0.008 * (x / half).powi(2);
+        for (dy, inset) in [
             (top, depth),
             (bottom, depth),
             (bottom, depth + 0.008),
             (top, depth + 0.008),
         ] {
-            let s = surface(phi, theta);
-            let nrm = Vec3::new(s.x, 0.0, s.z).normalize();
-            // Teeth sit behind the lips, on an arch that curves back at the sides.
-            let back = 0.02 * (phi / 0.34).powi(2);
-            out.positions.push(s - nrm * (inset + back));
+            let x_in = x * (1.0 - 0.25 * (inset - depth) / 0.008);
+            out.positions
+                .push(Vec3::new(x_in, y + dy, z - inset - back));
             out.uvs.push(Vec2::ZERO);
         }
     }
@@ -391,19 +474,17 @@ fn teeth(out: &mut TriMesh, group: &str, top: f32, bottom: f32, depth: f32) {
     ));
 }
 
-/// Hair: a shell over the top and back of the head, clear of the face.
-fn hair(out: &mut TriMesh) {
-    let base = out.positions.len() as u32;
+/// A shell of the head's shape scaled by `scale`, keeping the cells `keep` accepts (by the
+/// azimuth and elevation of their centre).
+fn shell(
+    out: &mut TriMesh,
+    group: &str,
+    scale: Vec3,
+    (rings, segs): (usize, usize),
+    keep: impl Fn(f32, f32) -> bool,
+) {
     let start = out.triangles.len();
-    let (rings, segs) = (16usize, 32usize);
-    let r = Vec3::new(0.094, 0.126, 0.110);
-    let c = Vec3::new(0.0, 0.006, -0.01);
-    let keep = |theta: f32, phi: f32| {
-        let front = phi.cos();
-        theta > 0.5 + 0.1 * front.max(0.0)
-            || (front < -0.1 && theta > -0.7)
-            || (front < 0.35 && theta > 0.2)
-    };
+    let r = HEAD * scale;
     let mut idx = vec![vec![u32::MAX; segs]; rings + 1];
     for (i, row) in idx.iter_mut().enumerate() {
         let theta = PI / 2.0 - PI * i as f32 / rings as f32;
@@ -415,16 +496,20 @@ fn hair(out: &mut TriMesh) {
                 theta.cos() * phi.cos(),
             );
             *slot = out.positions.len() as u32;
-            out.positions.push(c + d * r);
+            out.positions.push(d * r);
             out.uvs.push(Vec2::ZERO);
         }
     }
     for i in 0..rings {
         for j in 0..segs {
             let j1 = (j + 1) % segs;
-            let theta = PI / 2.0 - PI * (i as f32 + 0.5) / rings as f32;
-            let phi = 2.0 * PI * (j as f32 + 0.5) / segs as f32;
-            if !keep(theta, phi) {
+            let c = (out.positions[idx[i][j] as usize]
+                + out.positions[idx[i][j1] as usize]
+                + out.positions[idx[i + 1][j] as usize]
+                + out.positions[idx[i + 1][j1] as usize])
+                / 4.0;
+            let (phi, theta) = angles(c);
+            if !keep(phi, theta) {
                 continue;
             }
             let (a, b, cc, d) = (idx[i][j], idx[i][j1], idx[i + 1][j1], idx[i + 1][j]);
@@ -432,53 +517,146 @@ fn hair(out: &mut TriMesh) {
             out.triangles.push([a, d, cc]);
         }
     }
-    let _ = base;
     out.groups.push((
-        "hair".into(),
+        group.into(),
         (start..out.triangles.len()).map(|t| t as u32).collect(),
     ));
 }
 
-/// The back of the head under the hair, so no gap between hair and mask shows the inside.
-fn scalp(out: &mut TriMesh) {
+/// Hair: a cap from a hairline down to the crown. The hairline runs a little over the top
+/// of the face's outline (hiding its edge), above the ears at the sides and down to the
+/// nape at the back; it is smoothed around the head so it has no steps.
+fn hair(out: &mut TriMesh, limits: &[(f32, f32, f32)]) {
     let start = out.triangles.len();
     let base = out.positions.len() as u32;
-    let (rings, segs) = (14usize, 28usize);
-    let r = Vec3::new(0.081, 0.111, 0.097);
+    let (rings, segs) = (14usize, 72usize);
+    let r = HEAD * Vec3::new(1.07, 1.06, 1.08);
+    let (lo, hi) = (limits[0].0, limits[limits.len() - 1].0);
+    let raw = |phi: f32| -> f32 {
+        if phi > lo + 0.05 && phi < hi - 0.05 {
+            let (_, top, _) = limits
+                .iter()
+                .copied()
+                .min_by(|a, b| (a.0 - phi).abs().total_cmp(&(b.0 - phi).abs()))
+                .unwrap_or((0.0, 0.6, 0.0));
+            top - 0.1
+        } else {
+            // Above the ears, then down to the nape behind them.
+            let side = limits[if phi > 0.0 { limits.len() - 1 } else { 0 }].1 - 0.1;
+            let behind = smoothstep(hi + 0.3, PI - 0.4, phi.abs());
+            side + (-0.7 - side) * behind
+        }
+    };
+    let line: Vec<f32> = (0..segs)
+        .map(|j| {
+            let phi = |k: i32| {
+                let a = 2.0 * PI * (j as i32 + k) as f32 / segs as f32;
+                (a + PI).rem_euclid(2.0 * PI) - PI
+            };
+            (-3..=3).map(|k| raw(phi(k))).sum::<f32>() / 7.0
+        })
+        .collect();
     for i in 0..=rings {
-        let t = PI * i as f32 / rings as f32;
         for j in 0..segs {
-            let a = 2.0 * PI * j as f32 / segs as f32;
-            out.positions
-                .push(Vec3::new(t.sin() * a.sin(), t.cos(), t.sin() * a.cos()) * r);
+            let phi = 2.0 * PI * j as f32 / segs as f32;
+            let t = i as f32 / rings as f32;
+            let theta = line[j] + (PI / 2.0 - line[j]) * t;
+            let d = Vec3::new(
+                theta.cos() * phi.sin(),
+                theta.sin(),
+                theta.cos() * phi.cos(),
+            );
+            out.positions.push(d * r);
             out.uvs.push(Vec2::ZERO);
         }
     }
-    for i in 0..rings {
-        for j in 0..segs {
-            // The crown, and the back of the head below it; the face covers the front.
-            let t = PI * (i as f32 + 0.5) / rings as f32;
-            let a = 2.0 * PI * (j as f32 + 0.5) / segs as f32;
-            if !(t < 0.75 || a.cos() < 0.05) {
-                continue;
-            }
-            let j1 = (j + 1) % segs;
-            let w = segs as u32;
-            let (i, j, j1) = (i as u32, j as u32, j1 as u32);
+    let w = segs as u32;
+    for i in 0..rings as u32 {
+        for j in 0..w {
+            let j1 = (j + 1) % w;
             let (a, b, c, d) = (
                 base + i * w + j,
                 base + i * w + j1,
                 base + (i + 1) * w + j1,
                 base + (i + 1) * w + j,
             );
-            out.triangles.push([a, c, b]);
-            out.triangles.push([a, d, c]);
+            out.triangles.push([a, b, c]);
+            out.triangles.push([a, c, d]);
         }
     }
     out.groups.push((
-        "scalp".into(),
+        "hair".into(),
         (start..out.triangles.len()).map(|t| t as u32).collect(),
     ));
+}
+
+/// The default skin texture: skin tone with darker lips, brows, lid lines and a blush,
+/// painted in the mask's texture space from its own contours.
+fn texture(m: &Mask) -> image::RgbImage {
+    let size = 512u32;
+    let mut img = image::RgbImage::new(size, size);
+    let skin = [0.66f32, 0.45, 0.35];
+    let lip = [0.55f32, 0.24, 0.22];
+    let brow = [0.25f32, 0.16, 0.11];
+    let uv = |v: u32| m.tri.uvs[v as usize];
+    let poly = |a: &[u32], b: &[u32]| -> Vec<Vec2> {
+        a.iter().chain(b.iter().rev()).map(|&v| uv(v)).collect()
+    };
+    let lips = poly(&LIP_UPPER_OUTER, &LIP_LOWER_OUTER[1..10]);
+    let brows = [
+        poly(&BROW_RIGHT.0, &BROW_RIGHT.1),
+        poly(&BROW_LEFT.0, &BROW_LEFT.1),
+    ];
+    let lids: Vec<Vec<Vec2>> = [&EYE_RIGHT, &EYE_LEFT]
+        .iter()
+        .map(|e| {
+            [0usize, 15, 14, 13, 12, 11, 10, 9, 8]
+                .iter()
+                .map(|&k| uv(e[k]))
+                .collect()
+        })
+        .collect();
+    let cheeks = [uv(425), uv(205)];
+    let texel = 1.0 / size as f32;
+    for y in 0..size {
+        for x in 0..size {
+            let p = Vec2::new((x as f32 + 0.5) * texel, (y as f32 + 0.5) * texel);
+            let mut c = skin;
+            let mix = |c: &mut [f32; 3], to: [f32; 3], t: f32| {
+                for k in 0..3 {
+                    c[k] += (to[k] - c[k]) * t.clamp(0.0, 1.0);
+                }
+            };
+            // Soft edges, about a millimetre wide.
+            let region = |poly: &[Vec2], soft: f32| {
+                let d = outline_distance(poly, p) / (soft * texel);
+                if inside(poly, p) {
+                    0.5 + 0.5 * smoothstep(0.0, 1.0, d)
+                } else {
+                    0.5 - 0.5 * smoothstep(0.0, 1.0, d)
+                }
+            };
+            for k in cheeks {
+                let d = p.distance(k) / 0.05;
+                mix(&mut c, [0.8, 0.5, 0.43], 0.3 * (-d * d).exp());
+            }
+            mix(&mut c, lip, region(&lips, 2.5));
+            for b in &brows {
+                mix(&mut c, brow, 0.9 * region(b, 2.0));
+            }
+            for l in &lids {
+                let d = polyline_distance(l, p) / texel;
+                mix(
+                    &mut c,
+                    [0.1, 0.07, 0.05],
+                    0.85 * (1.0 - smoothstep(0.8, 2.2, d)),
+                );
+            }
+            let to8 = |x: f32| (x.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8;
+            img.put_pixel(x, y, image::Rgb([to8(c[0]), to8(c[1]), to8(c[2])]));
+        }
+    }
+    img
 }
 
 /// A neck under the face, reaching down into the collar (the skin's own head and neck are
@@ -518,69 +696,6 @@ fn neck(out: &mut TriMesh) {
     ));
 }
 
-/// The default skin texture: skin tone with darker lips, brows, lid lines and a blush.
-fn texture(m: &Mask) -> image::RgbImage {
-    let size = 256u32;
-    let mut img = image::RgbImage::new(size, size);
-    let skin = [0.66f32, 0.45, 0.35];
-    let lip = [0.52f32, 0.2, 0.19];
-    let brow = [0.28f32, 0.18, 0.12];
-    for y in 0..size {
-        for x in 0..size {
-            let u = (x as f32 + 0.5) / size as f32;
-            let v = (y as f32 + 0.5) / size as f32;
-            let phi = (u - 0.5) * 3.0;
-            let theta = (0.5 - v) * 1.7 - 0.11;
-            let mut c = skin;
-            let mix = |c: &mut [f32; 3], to: [f32; 3], t: f32| {
-                for k in 0..3 {
-                    c[k] += (to[k] - c[k]) * t.clamp(0.0, 1.0);
-                }
-            };
-            // Blush on the cheeks.
-            for side in [1.0, -1.0] {
-                mix(
-                    &mut c,
-                    [0.84, 0.52, 0.45],
-                    0.35 * g(phi, theta, 0.56 * side, -0.17, 0.16, 0.1),
-                );
-            }
-            // Lips: the vermilion between the outer lip rows, narrowing to the corners.
-            let w = 1.0 - (phi / 0.37).powi(2);
-            if w > 0.0 {
-                let top = ROWS[MOUTH_ROW] + 0.085 * w.sqrt();
-                let bottom = ROWS[MOUTH_ROW] - 0.085 * w.sqrt();
-                let t = smoothstep(top + 0.01, top - 0.01, theta)
-                    * smoothstep(bottom - 0.01, bottom + 0.01, theta);
-                mix(&mut c, lip, t);
-            }
-            // Brows: arcs above the eyes.
-            for side in [1.0f32, -1.0] {
-                let p = phi * side;
-                let arch = 0.185 + 0.03 * (1.0 - ((p - 0.40) / 0.28).powi(2));
-                let along = smoothstep(0.10, 0.16, p) * (1.0 - smoothstep(0.62, 0.70, p));
-                let t = (1.0 - ((theta - arch) / 0.02).powi(2)).max(0.0) * along;
-                mix(&mut c, brow, t);
-                // Lash lines along the upper lid.
-                let lid = ROWS[EYE_ROW]
-                    + 0.05
-                        * (1.0 - ((p - EYE_PHI) / EYE_HALF_WIDTH).powi(2))
-                            .max(0.0)
-                            .sqrt();
-                let near = (1.0 - ((p - EYE_PHI) / (EYE_HALF_WIDTH * 1.05)).powi(2)).max(0.0);
-                if near > 0.0 {
-                    let t = (1.0 - ((theta - lid - 0.004) / 0.008).powi(2)).max(0.0);
-                    mix(&mut c, [0.12, 0.08, 0.06], 0.8 * t);
-                }
-            }
-            let to8 = |x: f32| (x.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8;
-            img.put_pixel(x, y, image::Rgb([to8(c[0]), to8(c[1]), to8(c[2])]));
-        }
-    }
-    let _ = m;
-    img
-}
-
 fn part(
     group: &str,
     color: (f32, f32, f32),
@@ -598,70 +713,141 @@ fn part(
 }
 
 fn main() -> Res<()> {
-    let m = mask();
-    let n = m.tri.positions.len();
-    println!("mask: {n} vertices, {} triangles", m.tri.triangles.len());
+    let m = mask()?;
+    let pos = &m.tri.positions;
+    println!(
+        "mask: {} vertices, {} triangles",
+        pos.len(),
+        m.tri.triangles.len()
+    );
 
-    // Feature points.
-    let mut points = Vec::new();
-    for (id, _) in FEATURE_POINTS {
-        if let Some((phi, row, lower)) = fp_place(id) {
-            let v = vertex_at(&m, phi, row, lower);
-            if v != u32::MAX {
-                points.push((id.to_string(), v));
-            }
-        }
+    // Feature points: MediaPipe's mapping (vertex i is landmark i), then the mask's own.
+    let mut points: Vec<(String, u32)> = MEDIAPIPE_POINTS
+        .iter()
+        .map(|p| (p.fp.to_string(), u32::from(p.landmarks[0])))
+        .collect();
+    for ((g, i), v, _) in MASK_ONLY_POINTS {
+        points.push((FpId::new(g, i).to_string(), v));
     }
     let point = |id: &str| points.iter().find(|(p, _)| p == id).map(|(_, v)| *v);
+    let at = |id: &str| point(id).map(|v| pos[v as usize]).unwrap_or(Vec3::ZERO);
 
-    // Lips: every vertex of the lip rows within the mouth follows the nearest lip point of
-    // its own lip (upper or lower).
-    let upper_pts = [
-        "2.2", "2.6", "2.7", "2.4", "2.5", "8.1", "8.5", "8.6", "8.9", "8.10", "8.3", "8.4",
-    ];
-    let lower_pts = [
-        "2.3", "2.8", "2.9", "2.4", "2.5", "8.2", "8.7", "8.8", "8.3", "8.4",
-    ];
+    // Lips: every lip vertex follows the nearest lip point of its own lip.
+    // The point a lip vertex is listed with names its lip (the face blends that lip's
+    // points): the nearest of its own lip's points alone, or for a corner the nearest corner.
+    let names = |ids: &[FpId]| -> Vec<String> { ids.iter().map(|p| p.to_string()).collect() };
+    let upper_pts = names(&UPPER_LIP_POINTS);
+    let lower_pts = names(&LOWER_LIP_POINTS);
+    let corner_pts = names(&LIP_CORNERS);
     let mut lips = Vec::new();
-    for (v, &(r, _c, lower_copy)) in m.site.iter().enumerate() {
-        let p = m.tri.positions[v];
-        let upper_row = (MOUTH_ROW..=MOUTH_ROW + 2).contains(&r) && !lower_copy;
-        let lower_row = (r + 2 >= MOUTH_ROW && r < MOUTH_ROW) || lower_copy;
-        let pool: &[&str] = if upper_row && !(r == MOUTH_ROW && lower_copy) {
-            &upper_pts
-        } else if lower_row {
-            &lower_pts
-        } else {
-            continue;
+    for (v, &l) in m.lip.iter().enumerate() {
+        let pool: &[String] = match l {
+            Lip::Upper => &upper_pts,
+            Lip::Lower => &lower_pts,
+            Lip::Corner => &corner_pts,
+            Lip::None => continue,
         };
+        let p = pos[v];
         let best = pool
             .iter()
-            .filter_map(|id| point(id).map(|pv| (id, m.tri.positions[pv as usize].distance(p))))
+            .filter_map(|id| point(id).map(|pv| (id, pos[pv as usize].distance(p))))
             .min_by(|a, b| a.1.total_cmp(&b.1));
         if let Some((id, d)) = best {
-            if d < 0.012 && !points.iter().any(|(_, pv)| *pv as usize == v) {
-                lips.push((v as u32, (*id).to_string()));
+            // A lip's own points are listed too: one the track does not drive then follows
+            // its lip like any lip vertex.
+            if d < 0.03 {
+                lips.push((v as u32, id.clone()));
             }
         }
     }
 
-    // Jaw: the lower face below the mouth, inside the jaw angles.
-    let cs = cols();
-    let jaw_vertices: Vec<u32> = m
-        .site
-        .iter()
-        .enumerate()
-        .filter(|(_, &(r, c, lower))| (r < MOUTH_ROW || lower) && cs[c].abs() < 1.0)
-        .map(|(v, _)| v as u32)
+    // Eyelids: each edge vertex between the corners follows its lid.
+    for (eye, upper, lower) in [
+        (&EYE_LEFT, ["3.1", "3.13"], ["3.3", "3.9"]),
+        (&EYE_RIGHT, ["3.2", "3.14"], ["3.4", "3.10"]),
+    ] {
+        for (k, &v) in eye.iter().enumerate() {
+            let pool = match k {
+                0 | 8 => continue,
+                1..=7 => lower,
+                _ => upper,
+            };
+            let p = pos[v as usize];
+            if let Some(id) = pool
+                .iter()
+                .min_by(|a, b| at(a).distance(p).total_cmp(&at(b).distance(p)))
+            {
+                lips.push((v, (*id).to_string()));
+            }
+        }
+    }
+    // The upper lids' skin up to the next ring of vertices moves with the edge (the lid's
+    // tarsal plate is stiff): the bend of a blink then falls on the larger triangles above.
+    let mut ring = Vec::new();
+    for (eye, upper) in [(&EYE_LEFT, ["3.1", "3.13"]), (&EYE_RIGHT, ["3.2", "3.14"])] {
+        let edge: Vec<u32> = eye[9..16].to_vec();
+        for t in &m.tri.triangles {
+            for &v in t {
+                let touches = t.iter().any(|u| edge.contains(u));
+                let above = pos[v as usize].y > pos[eye[0] as usize].y.max(pos[eye[8] as usize].y);
+                if touches && !eye.contains(&v) && above && !ring.iter().any(|(r, _)| *r == v) {
+                    let p = pos[v as usize];
+                    if let Some(id) = upper
+                        .iter()
+                        .min_by(|a, b| at(a).distance(p).total_cmp(&at(b).distance(p)))
+                    {
+                        ring.push((v, (*id).to_string()));
+                    }
+                }
+            }
+        }
+    }
+    lips.extend(ring);
+    lips.sort_unstable();
+
+    // Jaw: the lower lip, and the lower face below the line from the mouth's corners to the
+    // jaw's angles.
+    let corner = at("8.3");
+    let angle = at("2.13");
+    let jaw_line = |x: f32| {
+        let t = ((x.abs() - corner.x) / (angle.x - corner.x)).clamp(0.0, 1.0);
+        corner.y + (angle.y - corner.y) * t
+    };
+    let jaw_vertices: Vec<u32> = (0..pos.len())
+        .filter(|&v| {
+            let p = pos[v];
+            m.lip[v] == Lip::Lower
+                || (m.lip[v] == Lip::None && p.x.abs() < angle.x + 0.004 && p.y < jaw_line(p.x))
+        })
+        .map(|v| v as u32)
         .collect();
-    // Border: the top row and the outer columns above the jaw line.
+    // Border: the outline above the jaw's angles moves with the skull only.
     let border: Vec<u32> = m
-        .site
+        .outline
         .iter()
-        .enumerate()
-        .filter(|(_, &(r, c, _))| r == ROWS.len() - 1 || (cs[c].abs() > 1.3 && r > MOUTH_ROW))
-        .map(|(v, _)| v as u32)
+        .copied()
+        .filter(|&v| pos[v as usize].y > angle.y + 0.005)
         .collect();
+
+    // The nose is cartilage and bone: it moves with the skull (its tiny triangles around the
+    // nostrils would crease under the upper lip's pull).
+    let (wing_l, wing_r, sub, bridge) = (at("9.1"), at("9.2"), at("9.15"), at("9.12"));
+    let nose: Vec<u32> = (0..pos.len() as u32)
+        .filter(|&v| {
+            let p = pos[v as usize];
+            m.lip[v as usize] == Lip::None
+                && p.x < wing_l.x + 0.001
+                && p.x > wing_r.x - 0.001
+                && p.y > sub.y - 0.0005
+                && p.y < bridge.y - 0.012
+                && p.z > wing_l.z.min(wing_r.z) - 0.004
+        })
+        .collect();
+    println!("nose: {} vertices held to the skull", nose.len());
+    let mut border = border;
+    border.extend(&nose);
+    border.sort_unstable();
+    border.dedup();
 
     // Muscles: (name, head, tail, stiffness).
     let defs: &[(&str, &str, &str, f32)] = &[
@@ -694,23 +880,19 @@ fn main() -> Res<()> {
         ("orbicularis_oris_lower", "8.4", "8.3", 2.5),
         ("procerus", "9.3", "9.12", 1.0),
     ];
-    let fixed: Vec<u32> = border.clone();
     let muscles: Vec<MuscleDesc> = defs
         .iter()
         .map(|&(name, head, tail, k)| {
             let (h, t) = (point(head), point(tail));
-            let (hp, tp) = (
-                h.map(|v| m.tri.positions[v as usize]),
-                t.map(|v| m.tri.positions[v as usize]),
-            );
             let mut vertices = Vec::new();
-            if let (Some(a), Some(b)) = (hp, tp) {
+            if let (Some(hv), Some(tv)) = (h, t) {
+                let (a, b) = (pos[hv as usize], pos[tv as usize]);
                 let ab = b - a;
-                for (v, &p) in m.tri.positions.iter().enumerate() {
+                for (v, &p) in pos.iter().enumerate() {
                     let s = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
                     let d = p.distance(a + ab * s);
-                    let is_end = Some(v as u32) == h || Some(v as u32) == t;
-                    if d < 0.009 && s > 0.05 && !is_end && !fixed.contains(&(v as u32)) {
+                    let is_end = v as u32 == hv || v as u32 == tv;
+                    if d < 0.009 && s > 0.05 && !is_end && !border.contains(&(v as u32)) {
                         vertices.push(v as u32);
                     }
                 }
@@ -725,50 +907,56 @@ fn main() -> Res<()> {
         })
         .collect();
 
+    // Eyes: a ball behind each opening, as far forward as keeps every lid vertex clear.
+    let mut eyes = Vec::new();
+    // The face keeps `collision_offset` off its ellipsoids; a little more keeps the lids from
+    // being pushed at rest.
+    let clearance = FaceParams::default().collision_offset + 0.0006;
+    for contour in [&EYE_LEFT, &EYE_RIGHT] {
+        let c = contour.iter().map(|&v| pos[v as usize]).sum::<Vec3>() / contour.len() as f32;
+        let near: Vec<Vec3> = pos
+            .iter()
+            .copied()
+            .filter(|p| p.distance(c) < 0.03)
+            .collect();
+        let mut d = EYE_RADIUS - 0.004;
+        let clear = |d: f32| {
+            let e = c - Vec3::Z * d;
+            near.iter().all(|p| p.distance(e) >= EYE_RADIUS + clearance)
+        };
+        while !clear(d) && d < 0.04 {
+            d += 0.0002;
+        }
+        eyes.push(Ellipsoid::new(
+            c - Vec3::Z * d,
+            Quat::IDENTITY,
+            Vec3::splat(EYE_RADIUS),
+        ));
+    }
+
     // Skull and jaw: ellipsoids fitted inside the mask with a small gap.
-    let upper: Vec<Vec3> = m
-        .site
-        .iter()
-        .enumerate()
-        .filter(|(_, &(r, _, lower))| r > MOUTH_ROW + 1 && !lower)
-        .map(|(v, _)| m.tri.positions[v])
+    let lip_line = m.lip_line(0.0);
+    let mouth = Vec3::new(0.0, lip_line.0, lip_line.1);
+    let chin = at("2.1");
+    let upper: Vec<Vec3> = (0..pos.len())
+        .filter(|&v| m.lip[v] == Lip::None && pos[v].y > corner.y + 0.01)
+        .map(|v| pos[v])
         .collect();
-    let lower_pts_pos: Vec<Vec3> = jaw_vertices
-        .iter()
-        .map(|&v| m.tri.positions[v as usize])
-        .collect();
-    let all: Vec<Vec3> = m.tri.positions.clone();
-    let cranium = fit_inside(
-        Vec3::new(0.0, 0.012, -0.008),
-        Vec3::new(0.08, 0.104, 0.092),
-        &upper,
-        0.003,
-    );
+    let all: Vec<Vec3> = pos.clone();
+    let cranium = fit_inside(Vec3::new(0.0, 0.005, -0.005), HEAD * 0.98, &upper, 0.003);
     let maxilla = fit_inside(
-        Vec3::new(0.0, -0.05, 0.045),
-        Vec3::new(0.034, 0.02, 0.04),
+        mouth + Vec3::new(0.0, 0.012, -0.03),
+        Vec3::new(0.034, 0.022, 0.04),
         &all,
         0.006,
     );
-    let eye_r = 0.0126;
-    let mut eyes = Vec::new();
-    for side in [1.0f32, -1.0] {
-        let s = surface(EYE_PHI * side, ROWS[EYE_ROW]);
-        let nrm = (s / (BASE * BASE)).normalize();
-        eyes.push(Ellipsoid::new(
-            s - nrm * (eye_r + 0.0006),
-            Quat::IDENTITY,
-            Vec3::splat(eye_r),
-        ));
-    }
     let mandible = fit_inside(
-        Vec3::new(0.0, -0.082, 0.035),
-        Vec3::new(0.05, 0.026, 0.055),
+        Vec3::new(0.0, chin.y + 0.026, chin.z - 0.04),
+        Vec3::new(0.05, 0.026, 0.05),
         &all,
         0.004,
     );
-    let jaw_pivot = Vec3::new(0.0, -0.018, -0.012);
-    let _ = &lower_pts_pos;
+    let jaw_pivot = Vec3::new(0.0, -0.012, 0.008);
 
     // Parts.
     let mut parts = TriMesh::default();
@@ -777,27 +965,15 @@ fn main() -> Res<()> {
             &mut parts,
             if k == 0 { "eye_l" } else { "eye_r" },
             e.center.into(),
-            Vec3::splat(eye_r),
+            Vec3::splat(EYE_RADIUS),
             10,
             16,
             false,
         );
     }
-    teeth(
-        &mut parts,
-        "teeth_upper",
-        ROWS[MOUTH_ROW] + 0.05,
-        ROWS[MOUTH_ROW] - 0.004,
-        0.011,
-    );
-    teeth(
-        &mut parts,
-        "teeth_lower",
-        ROWS[MOUTH_ROW] - 0.006,
-        ROWS[MOUTH_ROW] - 0.055,
-        0.013,
-    );
-    let mouth_c = surface(0.0, ROWS[MOUTH_ROW]) - Vec3::new(0.0, 0.0, 0.04);
+    teeth(&mut parts, &m, "teeth_upper", 0.011, -0.0005, 0.004);
+    teeth(&mut parts, &m, "teeth_lower", -0.0015, -0.011, 0.005);
+    let mouth_c = mouth - Vec3::new(0.0, 0.0, 0.035);
     let tongue_c = mouth_c + Vec3::new(0.0, -0.011, 0.006);
     blob(
         &mut parts,
@@ -812,14 +988,14 @@ fn main() -> Res<()> {
         &mut parts,
         "mouth",
         mouth_c,
-        Vec3::new(0.024, 0.02, 0.026),
+        Vec3::new(0.026, 0.02, 0.03),
         10,
         16,
         true,
     );
     for (k, e) in eyes.iter().enumerate() {
         // Iris and pupil: a dark lens on the front of each eyeball.
-        let c = Vec3::from(e.center) + Vec3::new(0.0, 0.0, eye_r - 0.0012);
+        let c = Vec3::from(e.center) + Vec3::new(0.0, 0.0, EYE_RADIUS - 0.0012);
         let name = if k == 0 { "iris_l" } else { "iris_r" };
         blob(
             &mut parts,
@@ -844,8 +1020,42 @@ fn main() -> Res<()> {
         );
     }
     neck(&mut parts);
-    hair(&mut parts);
-    scalp(&mut parts);
+    // Ears, just behind the face's outline at the sides, from the temple to below the
+    // tragus, their tops leaning back.
+    for (name, v) in [("ear_l", 454usize), ("ear_r", 234)] {
+        let t = pos[v];
+        let side = t.x.signum();
+        let c = Vec3::new(t.x + side * 0.004, t.y + 0.002, t.z - 0.014);
+        let first = parts.positions.len();
+        blob(
+            &mut parts,
+            name,
+            c,
+            Vec3::new(0.007, 0.03, 0.016),
+            10,
+            16,
+            false,
+        );
+        let lean = Quat::from_rotation_x(-0.25) * Quat::from_rotation_y(side * 0.35);
+        for p in &mut parts.positions[first..] {
+            *p = c + lean * (*p - c);
+        }
+    }
+    let limits = outline_limits(&m);
+    // Hair over the crown, down over the top of the face's outline (hiding its edge), and
+    // down the back; the scalp under it everywhere the face is not.
+    hair(&mut parts, &limits);
+    shell(
+        &mut parts,
+        "scalp",
+        Vec3::splat(0.985),
+        (16, 32),
+        |phi, theta| {
+            !over_face(&limits, phi, theta, 0.12)
+                && theta > -0.9
+                && !(phi.cos() > 0.5 && theta < -0.2)
+        },
+    );
     let normals_of = |t: &TriMesh| -> Vec<Vec3> {
         let mut n = vec![Vec3A::ZERO; t.positions.len()];
         let pa: Vec<Vec3A> = t.positions.iter().map(|&p| p.into()).collect();
@@ -859,7 +1069,8 @@ fn main() -> Res<()> {
         write_obj(
             &m.tri,
             &normals_of(&m.tri),
-            "Drape generic face mask (MPEG-4 feature points in face.ron)",
+            "Drape generic face mask, from MediaPipe's canonical face (Apache-2.0, see \
+             NOTICE.md); vertex i is MediaPipe landmark i; MPEG-4 feature points in face.ron",
         ),
     )?;
     fs::write(
@@ -883,7 +1094,7 @@ fn main() -> Res<()> {
             .map(|(e, id)| {
                 (
                     id.to_string(),
-                    round_v(Vec3::from(e.center) + Vec3::new(0.0, 0.0, eye_r)),
+                    round_v(Vec3::from(e.center) + Vec3::new(0.0, 0.0, EYE_RADIUS)),
                 )
             })
             .collect(),
@@ -914,6 +1125,8 @@ fn main() -> Res<()> {
             part("neck", (0.62, 0.4, 0.3), false, 0.6, false),
             part("socket_l", (0.32, 0.16, 0.13), false, 0.8, false),
             part("socket_r", (0.32, 0.16, 0.13), false, 0.8, false),
+            part("ear_l", (0.62, 0.4, 0.3), false, 0.6, false),
+            part("ear_r", (0.62, 0.4, 0.3), false, 0.6, false),
         ],
         params: FaceParams::default(),
         fitted: false,
@@ -943,13 +1156,15 @@ fn main() -> Res<()> {
         track.points.len()
     );
 
-    // A FAP sample at 25 Hz: the jaw opens and closes, the lips smile, the eyes blink.
+    // A FAP sample at 25 Hz: the jaw opens and closes, the lips smile, the eyes blink. Only
+    // the inner lip's FAPs are sent: the outer lip takes their values.
     let frames = (0..100)
         .map(|k| {
             let t = k as f32 / 25.0;
             let mut f = vec![None; drape::face::fdp::FAP_COUNT];
             let open = (300.0 * (t * 2.0).sin().max(0.0)).round() as i32;
-            let smile = (200.0 * (t * 0.8).sin().max(0.0)).round() as i32;
+            // A smile: each corner 6 mm out and 2 mm up.
+            let smile = (120.0 * (t * 0.8).sin().max(0.0)).round() as i32;
             let blink = if (1.6..1.8).contains(&t) || (3.2..3.4).contains(&t) {
                 1024
             } else {
@@ -958,8 +1173,8 @@ fn main() -> Res<()> {
             f[2] = Some(open); // open_jaw
             f[5] = Some(smile); // stretch_l_cornerlip
             f[6] = Some(smile); // stretch_r_cornerlip
-            f[11] = Some(smile / 2); // raise_l_cornerlip
-            f[12] = Some(smile / 2); // raise_r_cornerlip
+            f[11] = Some(smile); // raise_l_cornerlip
+            f[12] = Some(smile); // raise_r_cornerlip
             f[18] = Some(blink); // close_t_l_eyelid
             f[19] = Some(blink); // close_t_r_eyelid
             f

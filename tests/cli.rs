@@ -170,7 +170,7 @@ fn check_json_is_one_object_per_scene() {
         .collect();
     assert_eq!(names, ["skin", "pants", "blouse"]);
     assert_eq!(face["meshes"][0]["particles"], 1927);
-    assert_eq!(face["face"]["particles"], 526);
+    assert_eq!(face["face"]["particles"], 468);
     assert_eq!(face["face"]["feature_points"], 62);
     let bad = &lines[1];
     assert_eq!(bad["valid"], false);

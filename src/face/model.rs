@@ -282,7 +282,8 @@ pub struct FaceModel {
     pub points: Vec<(FpId, u32)>,
     /// Feature points with no mask vertex (the pupils, on the eyeballs), in face space.
     pub fixed_points: Vec<(FpId, Vec3)>,
-    /// Lip vertices and the one feature point each follows exactly.
+    /// Lip and eyelid vertices, each with the feature point naming the lip or lid it
+    /// follows ([`super::fdp::follow_group`]).
     pub lips: Vec<(u32, FpId)>,
     /// Vertices carried by the jaw.
     pub jaw_vertices: Vec<u32>,

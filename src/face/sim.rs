@@ -91,6 +91,99 @@ fn edges_at_vertices(n: usize, edges: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
     (start, list)
 }
 
+/// Gauss-Seidel sweeps of the harmonic influence weights at most (set-up only).
+const HARMONIC_SWEEPS: usize = 2000;
+/// Over-relaxation of those sweeps.
+const HARMONIC_RELAX: f32 = 1.8;
+/// Influences smaller than this are dropped.
+const MIN_SHARE: f32 = 0.01;
+
+/// Free vertices up to which [`biharmonic`] solves densely.
+const MAX_DENSE: usize = 1200;
+
+/// Replaces the free (not `known`) rows of `share` (`k` columns per vertex) by the
+/// biharmonic interpolation of the known rows over the mesh (`neighbours`): the values that
+/// minimise the squared uniform Laplacian summed over every vertex. Solved densely by
+/// Cholesky; leaves `share` as it is when there are more than [`MAX_DENSE`] free vertices
+/// or the system is singular (a free region touching no known vertex).
+fn biharmonic(neighbours: &[Vec<u32>], known: &[bool], share: &mut [f32], k: usize) -> bool {
+    let n = neighbours.len();
+    let free: Vec<usize> = (0..n).filter(|&v| !known[v]).collect();
+    let m = free.len();
+    if m == 0 || m > MAX_DENSE || k == 0 {
+        return m == 0;
+    }
+    let mut slot = vec![usize::MAX; n];
+    for (i, &v) in free.iter().enumerate() {
+        slot[v] = i;
+    }
+    // Row j of the combinatorial Laplacian: deg(j) at j, -1 at each neighbour.
+    let row = |j: usize| {
+        std::iter::once((j, neighbours[j].len() as f64))
+            .chain(neighbours[j].iter().map(|&u| (u as usize, -1.0)))
+    };
+    let mut a = vec![0.0f64; m * m];
+    let mut b = vec![0.0f64; m * k];
+    for (i, &v) in free.iter().enumerate() {
+        // (L L)_{v, ·} = Σ_j L_{v j} L_{j ·}; L is symmetric.
+        for (j, lvj) in row(v) {
+            for (u, lju) in row(j) {
+                let c = lvj * lju;
+                if slot[u] != usize::MAX {
+                    a[i * m + slot[u]] += c;
+                } else {
+                    for (bb, &s) in b[i * k..(i + 1) * k]
+                        .iter_mut()
+                        .zip(&share[u * k..(u + 1) * k])
+                    {
+                        *bb -= c * f64::from(s);
+                    }
+                }
+            }
+        }
+    }
+    // Cholesky: a = r rᵀ, r lower, in place.
+    for j in 0..m {
+        let mut d = a[j * m + j];
+        for p in 0..j {
+            d -= a[j * m + p] * a[j * m + p];
+        }
+        if d <= 1e-12 {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j * m + j] = d;
+        for i in j + 1..m {
+            let mut x = a[i * m + j];
+            for p in 0..j {
+                x -= a[i * m + p] * a[j * m + p];
+            }
+            a[i * m + j] = x / d;
+        }
+    }
+    let mut y = vec![0.0f64; m];
+    for c in 0..k {
+        for i in 0..m {
+            let mut x = b[i * k + c];
+            for p in 0..i {
+                x -= a[i * m + p] * y[p];
+            }
+            y[i] = x / a[i * m + i];
+        }
+        for i in (0..m).rev() {
+            let mut x = y[i];
+            for p in i + 1..m {
+                x -= a[p * m + i] * y[p];
+            }
+            y[i] = x / a[i * m + i];
+        }
+        for (i, &v) in free.iter().enumerate() {
+            share[v * k + c] = y[i] as f32;
+        }
+    }
+    true
+}
+
 /// Projects one vertex out of the ellipsoids `frames` inflated by `offset` metres.
 #[inline]
 fn project_vertex(frames: &[EllipsoidFrame], offset: f32, p: &mut Vec3A, v: &mut Vec3A) {
@@ -209,6 +302,10 @@ pub struct FaceSim {
     moved: Vec<bool>,
     /// Scratch: this frame's displacement of each track point.
     deltas: Vec<Vec3A>,
+    /// Per track point: its displacement from the neutral first frame, this frame.
+    offsets: Vec<Vec3A>,
+    /// Per vertex: placed each frame where its influences put it (pinned lip vertices).
+    placed: Vec<bool>,
     /// Per vertex, the total weight of the feature points that move it (1 for lips and
     /// pinned points); the jaw carries the rest of a jaw vertex.
     infl_total: Vec<f32>,
@@ -333,6 +430,8 @@ impl FaceSim {
             track_vertex: Vec::new(),
             moved: vec![false; n],
             deltas: Vec::new(),
+            offsets: Vec::new(),
+            placed: vec![false; n],
             infl_total: vec![0.0; n],
             jaw_vertex: vec![false; n],
             frames: Vec::with_capacity(skull.len() + jaw_rest.len()),
@@ -511,49 +610,148 @@ impl FaceSim {
             .filter(|(_, v)| **v != u32::MAX)
             .map(|(k, v)| (k as u32, self.rest[*v as usize]))
             .collect();
-        let lip_of: Vec<Option<u32>> = (0..n)
+        // What each listed lip or eyelid vertex follows (`fdp::follow_group`).
+        let group_of: Vec<Option<FpId>> = {
+            let mut g = vec![None; n];
+            for (v, id) in &model.lips {
+                if let Some(slot) = g.get_mut(*v as usize) {
+                    *slot = Some(*id);
+                }
+            }
+            g
+        };
+        // Per vertex, per track point: how much of that point's displacement it takes.
+        let k_count = self.track.points.len();
+        let mut share = vec![0.0f32; n * k_count];
+        // Known vertices: the driven points, the pinned (border, undriven pinned points), the
+        // lips, and everything farther than the influence radius from every driven point.
+        let mut known = vec![false; n];
+        for v in 0..n {
+            if self.inv_mass[v] == 0.0 {
+                known[v] = true;
+                continue;
+            }
+            if driven
+                .iter()
+                .all(|(_, p)| self.rest[v].distance(*p) >= radius)
+            {
+                known[v] = true;
+                continue;
+            }
+            let Some(id) = group_of[v] else { continue };
+            // Lips follow the driven points of their own lip and the corners, blended by
+            // inverse squared distance (Shepard): exactly at a point, smoothly between
+            // points, and never pulled by the other lip, so the lips part cleanly; an
+            // eyelid's edge follows its lid, held at the eye's corners. They are placed
+            // there every frame, pinned like the points themselves: springs pulling the
+            // lips' tiny corner triangles different ways would fold them.
+            let (moving, holding) = fdp::follow_group(id).unwrap_or((&[], &[]));
+            let alone = [id];
+            let moving = if moving.is_empty() {
+                &alone[..]
+            } else {
+                moving
+            };
+            let row = &mut share[v * k_count..(v + 1) * k_count];
+            let mut total = 0.0;
+            for &p in moving.iter().chain(holding) {
+                let Some(at) = model.vertex_of(p) else {
+                    continue;
+                };
+                let d = self.rest[v].distance(self.rest[at as usize]).max(1e-3);
+                let w = 1.0 / (d * d);
+                match self.track.points.iter().position(|q| *q == p) {
+                    Some(k) if self.track_vertex[k] != u32::MAX => {
+                        row[k] += w;
+                        total += w;
+                    }
+                    // A holding point the track leaves alone holds its share still.
+                    _ if holding.contains(&p) => total += w,
+                    _ => {}
+                }
+            }
+            let driven_share: f32 = row.iter().sum();
+            if driven_share > 0.0 {
+                row.iter_mut().for_each(|w| *w /= total);
+                known[v] = true;
+                self.placed[v] = true;
+                self.inv_mass[v] = 0.0;
+            }
+        }
+        for (k, &v) in self.track_vertex.iter().enumerate() {
+            if v != u32::MAX {
+                share[v as usize * k_count + k] = 1.0;
+            }
+        }
+        // Every other vertex takes a harmonic blend of what its neighbours take (the mesh's
+        // own interpolation between the known vertices: smooth, following the surface, so
+        // no crease forms where one point's influence ends), found by over-relaxed
+        // Gauss-Seidel sweeps.
+        let mut row = vec![0.0f32; k_count];
+        for _ in 0..HARMONIC_SWEEPS {
+            let mut change = 0.0f32;
+            for v in 0..n {
+                if known[v] {
+                    continue;
+                }
+                row.iter_mut().for_each(|w| *w = 0.0);
+                let (a, b) = (self.edge_start[v] as usize, self.edge_start[v + 1] as usize);
+                for &e in &self.vertex_edges[a..b] {
+                    let [p, q] = self.springs[e as usize];
+                    let o = if p as usize == v { q } else { p } as usize;
+                    for (w, &s) in row.iter_mut().zip(&share[o * k_count..(o + 1) * k_count]) {
+                        *w += s;
+                    }
+                }
+                let count = (b - a).max(1) as f32;
+                for (s, &w) in share[v * k_count..(v + 1) * k_count].iter_mut().zip(&row) {
+                    let next = *s + HARMONIC_RELAX * (w / count - *s);
+                    change = change.max((next - *s).abs());
+                    *s = next;
+                }
+            }
+            if change < 1e-5 {
+                break;
+            }
+        }
+        // Then, where the mask is small enough for a dense solve, a biharmonic blend instead:
+        // smooth across the known vertices too, so the skin bends gently away from a lip's
+        // corner or an eyelid instead of creasing at it.
+        let neighbours: Vec<Vec<u32>> = (0..n)
             .map(|v| {
-                model
-                    .lips
+                let (a, b) = (self.edge_start[v] as usize, self.edge_start[v + 1] as usize);
+                self.vertex_edges[a..b]
                     .iter()
-                    .find(|(lv, _)| *lv as usize == v)
-                    .and_then(|(_, id)| self.track.points.iter().position(|p| p == id))
-                    .map(|k| k as u32)
+                    .map(|&e| {
+                        let [p, q] = self.springs[e as usize];
+                        if p as usize == v {
+                            q
+                        } else {
+                            p
+                        }
+                    })
+                    .collect()
             })
             .collect();
+        biharmonic(&neighbours, &known, &mut share, k_count);
         self.infl_start.clear();
         self.infl_point.clear();
         self.infl_weight.clear();
         for v in 0..n {
             self.infl_start.push(self.infl_point.len() as u32);
-            if self.inv_mass[v] == 0.0 {
+            if self.inv_mass[v] == 0.0 && !self.placed[v] {
                 continue;
             }
-            if let Some(k) = lip_of[v] {
-                // Lips follow their point exactly.
-                self.infl_point.push(k);
-                self.infl_weight.push(1.0);
-                self.moved[v] = true;
-                self.infl_total[v] = 1.0;
-                continue;
-            }
-            let start = self.infl_point.len();
-            for &(k, p) in &driven {
-                let d = self.rest[v].distance(p);
-                if d < radius {
-                    let w = (1.0 - d / radius).powi(2);
-                    self.infl_point.push(k);
-                    self.infl_weight.push(w);
+            let mut total = 0.0;
+            for (k, &s) in share[v * k_count..(v + 1) * k_count].iter().enumerate() {
+                if s.abs() > MIN_SHARE {
+                    self.infl_point.push(k as u32);
+                    self.infl_weight.push(s);
+                    total += s;
                 }
             }
-            let total: f32 = self.infl_weight[start..].iter().sum();
-            if total > 1.0 {
-                for w in &mut self.infl_weight[start..] {
-                    *w /= total;
-                }
-            }
-            self.infl_total[v] = total.min(1.0);
-            self.moved[v] = self.infl_point.len() > start;
+            self.infl_total[v] = total.clamp(0.0, 1.0);
+            self.moved[v] = self.infl_point.len() > self.infl_start[v] as usize;
         }
         self.infl_start.push(self.infl_point.len() as u32);
         for &k in &self.track_vertex {
@@ -596,7 +794,10 @@ impl FaceSim {
                 };
                 for (end, share) in [(head, 1.0 - s), (tail, s)] {
                     if let Some(e) = end {
-                        if e != v && share > 0.0 {
+                        // Only an end that moves with the track or the skull pulls: one the
+                        // track leaves free would be a hub dragged about by dozens of
+                        // springs, folding the skin around it.
+                        if e != v && share > 0.0 && self.inv_mass[e as usize] == 0.0 {
                             self.springs.push([e, v]);
                             self.spring_rest.push(self.rest[e as usize].distance(p));
                             let k = mu.stiffness * scale * share;
@@ -746,18 +947,33 @@ impl FaceSim {
                     .zip(&self.track.frames[prev])
                     .map(|(a, b)| Vec3A::from(*a - *b)),
             );
+            self.offsets.clear();
+            self.offsets.extend(
+                self.track.frames[next]
+                    .iter()
+                    .zip(&self.track.frames[0])
+                    .map(|(a, b)| Vec3A::from(*a - *b)),
+            );
             for v in 0..self.pos.len() {
                 let (a, b) = (self.infl_start[v] as usize, self.infl_start[v + 1] as usize);
-                let mut d = Vec3A::ZERO;
-                for (&j, &w) in self.infl_point[a..b].iter().zip(&self.infl_weight[a..b]) {
-                    d += self.deltas[j as usize] * w;
+                let (points, weights) = (&self.infl_point[a..b], &self.infl_weight[a..b]);
+                if self.placed[v] {
+                    let mut d = Vec3A::ZERO;
+                    for (&j, &w) in points.iter().zip(weights) {
+                        d += self.offsets[j as usize] * w;
+                    }
+                    self.pos[v] = self.rest[v] + d;
+                } else {
+                    let mut d = Vec3A::ZERO;
+                    for (&j, &w) in points.iter().zip(weights) {
+                        d += self.deltas[j as usize] * w;
+                    }
+                    self.pos[v] += d;
                 }
-                self.pos[v] += d;
             }
             for (j, &v) in self.track_vertex.iter().enumerate() {
                 if v != u32::MAX {
-                    let delta = self.track.frames[next][j] - self.track.frames[0][j];
-                    self.pos[v as usize] = self.rest[v as usize] + Vec3A::from(delta);
+                    self.pos[v as usize] = self.rest[v as usize] + self.offsets[j];
                 }
             }
         }

@@ -77,7 +77,8 @@ pub struct FaceFile {
     /// Feature points with no mask vertex (the pupils), at fixed face-space positions.
     #[serde(default, deserialize_with = "de::fixed_points")]
     pub fixed_points: Vec<(String, Vec3)>,
-    /// Lip vertex → the feature point it follows exactly.
+    /// Lip and eyelid vertices → a feature point naming the lip or lid whose points each
+    /// follows ([`crate::face::fdp::follow_group`]; any other point is followed alone).
     #[serde(deserialize_with = "de::lips")]
     pub lips: Vec<(u32, String)>,
     /// Vertices carried by the jaw.
@@ -1240,15 +1241,50 @@ pub fn write_fap(f: &FapFile) -> String {
 /// by linear interpolation. Never more than [`MAX_FRAMES`] frames (which [`parse_fap`]
 /// guarantees at [`TRACK_FPS`]); a file without frames gives the neutral face.
 pub fn fap_to_track(f: &FapFile, neutral: &[(FpId, Vec3)], fapu: &Fapu, fps: f32) -> Track {
+    // An outer-lip FAP (51–60) the file leaves out takes its inner-lip counterpart's value
+    // (4–13), as MPEG-4 decoders do: a stream of inner-lip FAPs alone would otherwise hold
+    // the outer lip still while the inner lip moves past it.
+    let value = |frame: &[Option<i32>], fap: u8| -> Option<i32> {
+        let get = |n: u8| frame.get(n as usize - 1).copied().flatten();
+        match get(fap) {
+            None if (51..=60).contains(&fap) => get(fap - 47),
+            v => v,
+        }
+    };
+    // The track drives the points the file's FAPs move (and the jaw's two reference
+    // points); the rest move with the skin around them, as with a tracker's points, instead
+    // of being held at neutral where a FAP the file never sends would leave them.
+    let mut present = [false; FAP_COUNT + 1];
+    for frame in &f.frames {
+        for (fap, p) in present.iter_mut().enumerate().skip(1) {
+            *p |= value(frame, fap as u8).is_some();
+        }
+    }
+    let eyes = fdp::EYEBALL_FAPS
+        .iter()
+        .any(|&(a, b)| present[a as usize] || present[b as usize]);
+    let neutral: Vec<(FpId, Vec3)> = neutral
+        .iter()
+        .copied()
+        .filter(|(id, _)| {
+            *id == fdp::JAW_TOP
+                || *id == fdp::JAW_CHIN
+                || (eyes && fdp::PUPILS.contains(id))
+                || FAP_MOTIONS
+                    .iter()
+                    .any(|m| m.point == *id && present[m.fap as usize])
+        })
+        .collect();
+    let neutral = &neutral[..];
     let points: Vec<FpId> = neutral.iter().map(|(id, _)| *id).collect();
     let offsets = |frame: &[Option<i32>]| -> Vec<Vec3> {
         let mut out: Vec<Vec3> = neutral.iter().map(|(_, p)| *p).collect();
         for m in FAP_MOTIONS {
-            let Some(Some(v)) = frame.get(m.fap as usize - 1) else {
+            let Some(v) = value(frame, m.fap) else {
                 continue;
             };
             if let Some(k) = points.iter().position(|p| *p == m.point) {
-                out[k][m.axis] += m.sign * *v as f32 * fapu.metres(m.unit);
+                out[k][m.axis] += m.sign * v as f32 * fapu.metres(m.unit);
             }
         }
         // The eyeballs turn: their pupils move over the eyeball.
