@@ -281,6 +281,13 @@ pub struct FaceSim {
     /// Damping per spring on its ends' whole relative velocity, N·s/m: `params.damping` for
     /// edges, the same ratio to stiffness for muscles.
     pub spring_c: Vec<f32>,
+    /// The springs with at least one moving end (copies, in the order above), the only
+    /// ones whose forces matter: springs between two pinned particles (the nose's, the
+    /// lips') are left out of the per-frame pass.
+    force_springs: Vec<[u32; 2]>,
+    force_rest: Vec<f32>,
+    force_k: Vec<f32>,
+    force_c: Vec<f32>,
     /// Number of edge springs (the rest are muscle springs).
     pub edge_springs: usize,
     /// Triangles.
@@ -420,6 +427,10 @@ impl FaceSim {
             spring_k: vec![params.stiffness; edges.len()],
             spring_c: vec![params.damping; edges.len()],
             edge_springs: edges.len(),
+            force_springs: Vec::new(),
+            force_rest: Vec::new(),
+            force_k: Vec::new(),
+            force_c: Vec::new(),
             triangles: model.triangles.clone(),
             uvs: model.uvs.clone(),
             normals: vec![Vec3A::Z; n],
@@ -475,6 +486,7 @@ impl FaceSim {
                 *w = 1.0 / (sim.params.particle_mass * (k / typical).max(1.0));
             }
         }
+        sim.compact_springs();
         sim.pose_jaw();
         sim.goto(0);
         sim.folds = super::fold::Folds::new(&sim.pos, &sim.triangles);
@@ -541,6 +553,7 @@ impl FaceSim {
                 let d = generic[i as usize] - generic[j as usize];
                 self.spring_rest[k] = (ms * Vec3::from(d)).length();
             }
+            self.compact_springs();
             // Free particles start from the affine guess; pinned ones go to their targets.
             for (i, g) in generic.iter().enumerate() {
                 if s == 1 || self.inv_mass[i] == 0.0 {
@@ -822,13 +835,29 @@ impl FaceSim {
 
     /// Edge and muscle spring forces into `force`, by the core the body meshes use: Hooke
     /// along the axis plus damping of the whole relative velocity.
+    /// Rebuilds the `force_*` copies from the springs and the current pins.
+    fn compact_springs(&mut self) {
+        self.force_springs.clear();
+        self.force_rest.clear();
+        self.force_k.clear();
+        self.force_c.clear();
+        for (k, &[a, b]) in self.springs.iter().enumerate() {
+            if self.inv_mass[a as usize] > 0.0 || self.inv_mass[b as usize] > 0.0 {
+                self.force_springs.push([a, b]);
+                self.force_rest.push(self.spring_rest[k]);
+                self.force_k.push(self.spring_k[k]);
+                self.force_c.push(self.spring_c[k]);
+            }
+        }
+    }
+
     fn spring_forces(&mut self) {
         self.force.fill(Vec3A::ZERO);
         particles::accumulate_springs(
-            &self.springs,
-            &self.spring_rest,
-            &self.spring_k,
-            &self.spring_c,
+            &self.force_springs,
+            &self.force_rest,
+            &self.force_k,
+            &self.force_c,
             &self.pos,
             &self.vel,
             &mut self.force,
