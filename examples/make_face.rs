@@ -275,7 +275,22 @@ fn mask() -> Res<Mask> {
             continue;
         }
         lip[v] = if p.x.abs() > inner_corner - 1e-4 {
-            Lip::Corner
+            // Between the inner and the outer corner: on the line between them a corner,
+            // above it the upper lip, below it the lower.
+            let (i, o) = if p.x > 0.0 {
+                (ui[ui.len() - 1], uo[uo.len() - 1])
+            } else {
+                (ui[0], uo[0])
+            };
+            let t = ((p.x - i.x) / (o.x - i.x)).clamp(0.0, 1.0);
+            let line = i.y + (o.y - i.y) * t;
+            if (p.y - line).abs() < 0.001 {
+                Lip::Corner
+            } else if p.y > line {
+                Lip::Upper
+            } else {
+                Lip::Lower
+            }
         } else {
             let mid = 0.5 * (along(&ui, p.x, |p| p.y) + along(&li, p.x, |p| p.y));
             if LIP_LOWER_INNER[1..10].contains(&(v as u32)) || p.y < mid {

@@ -142,6 +142,25 @@ fn lip_points_follow_the_track_exactly_and_nothing_enters_skull_or_jaw() {
 }
 
 #[test]
+fn the_shipped_speech_track_never_folds_the_face() {
+    // The sample track played through: no edge creases more than 35° from the fitted
+    // neutral, no triangle turns past 60°.
+    let f = face();
+    let mut sim = FaceSim::new(&f.model, f.params.clone(), sample_track());
+    let mut worst = (0.0f32, 0);
+    for frame in 1..sim.track.len() {
+        sim.step();
+        let fold = sim.fold();
+        assert_eq!(fold.turned, 0, "frame {frame}");
+        if fold.max_fold_deg > worst.0 {
+            worst = (fold.max_fold_deg, frame);
+        }
+    }
+    assert!(worst.0 > 5.0, "the face moves: {worst:?}");
+    assert!(worst.0 <= 35.0, "{:.1}° at frame {}", worst.0, worst.1);
+}
+
+#[test]
 fn the_jaw_angle_of_a_known_rotation_is_recovered() {
     let f = face();
     let m = &f.model;

@@ -101,6 +101,7 @@ impl Speaker {
     }
 
     /// Jaw opening, a smile and a blink, each smooth and slow enough to sample at 25 fps.
+    /// Of MediaPipe's 468 only the landmarks that give feature points move.
     fn at(&self, t: f64) -> Vec<DVec3> {
         let jaw = 0.008 * (1.0 - (TAU * 0.6 * t).cos()) / 2.0;
         let smile = 0.004 * (TAU * 0.3 * t).sin().powi(2);
@@ -121,9 +122,10 @@ impl Speaker {
         for &l in lower {
             p[l as usize] += DVec3::new(0.0, -jaw, -0.3 * jaw);
         }
+        // The corners of the mouth go down half as far as the lower lip when the jaw opens.
         for &l in corners {
             let side = p[l as usize].x.signum();
-            p[l as usize] += DVec3::new(side * smile, 0.5 * smile, 0.0);
+            p[l as usize] += DVec3::new(side * smile, 0.5 * smile - 0.5 * jaw, -0.15 * jaw);
         }
         for &l in lids {
             p[l as usize].y -= blink;
@@ -200,6 +202,42 @@ fn check(
         worst.0 * 1000.0,
         worst.1,
         worst.2
+    );
+}
+
+/// Plays `track` on the generic face: at no frame may the mask crease more than 35° across
+/// an edge from its neutral or turn a triangle past 60°.
+fn assert_unfolded(track: &drape::face::Track, what: &str) {
+    let s = scene::load_scene(
+        &FsSource,
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/face.ron"),
+    )
+    .unwrap();
+    let face = s.face.unwrap();
+    if let Ok(dir) = std::env::var("DRAPE_DUMP_TRACKS") {
+        let name = what.replace(' ', "_");
+        std::fs::write(
+            Path::new(&dir).join(format!("{name}.csv")),
+            drape::scene::face::write_track(track),
+        )
+        .unwrap();
+    }
+    let mut sim = drape::face::FaceSim::new(&face.model, face.params.clone(), track.clone());
+    let mut worst = (0.0f32, 0);
+    for frame in 1..track.len() {
+        sim.step();
+        let fold = sim.fold();
+        assert_eq!(fold.turned, 0, "{what}: a triangle turned at frame {frame}");
+        if fold.max_fold_deg > worst.0 {
+            worst = (fold.max_fold_deg, frame);
+        }
+    }
+    eprintln!("{what}: largest fold {:.1}° at frame {}", worst.0, worst.1);
+    assert!(
+        worst.0 <= 35.0,
+        "{what}: {:.1}° at frame {}",
+        worst.0,
+        worst.1
     );
 }
 
@@ -292,6 +330,7 @@ fn openface_tracks_at_30_and_25_fps_give_the_known_motion_within_a_millimetre() 
         );
         assert!(!track.points.contains(&FpId::new(5, 1)));
         check(&track, &speaker, &neutral, 4.0, 0.001);
+        assert_unfolded(&track, &format!("OpenFace at {fps} fps"));
     }
 }
 
@@ -363,6 +402,7 @@ fn mediapipe_tracks_give_the_known_motion_within_a_millimetre() {
     assert!(!track.points.contains(&FpId::new(3, 5)));
     assert!(track.points.contains(&FpId::new(5, 1)));
     check(&track, &speaker, &neutral, 4.0, 0.001);
+    assert_unfolded(&track, "MediaPipe");
 }
 
 /// The speaker's neutral as a `.pts` file: image space (y down), 3D.

@@ -45,6 +45,8 @@ pub mod limits {
     };
     /// Velocity damping.
     pub const DRAG: Limit = range::DRAG;
+    /// Stiffness of the spring holding a vertex where the feature points put it.
+    pub const HOLD: Limit = range::STIFFNESS;
     /// Distance within which vertices follow a feature point.
     pub const INFLUENCE_RADIUS: Limit = Limit {
         min: 1e-4,
@@ -134,6 +136,7 @@ mod de {
         damping: real => DAMPING;
         muscle_scale: real => MUSCLE_SCALE;
         drag: real => DRAG;
+        hold: real => HOLD;
         influence_radius: real => INFLUENCE_RADIUS;
         substeps: whole => SUBSTEPS;
         fit_steps: whole => FIT_STEPS;
@@ -164,8 +167,15 @@ pub struct FaceParams {
     /// Velocity damping of every particle, 1/s.
     #[serde(deserialize_with = "de::drag")]
     pub drag: f32,
-    /// Vertices within this distance (metres) of a feature point follow it, weighted by
-    /// distance.
+    /// Stiffness of a spring from each moving vertex to where the feature points put it
+    /// (its rest place moved by its weighted share of their displacements), N/m: the
+    /// edge springs alone, kept at their neutral lengths, buckle the skin out of its
+    /// surface where the points squeeze it (beside a smiling mouth's corners); this holds
+    /// it to the smooth interpolation while the springs and muscles still act around it.
+    #[serde(deserialize_with = "de::hold")]
+    pub hold: f32,
+    /// Vertices farther than this (metres) from every driven feature point do not follow
+    /// the track; nearer ones take the biharmonic blend of the driven points' motion.
     #[serde(deserialize_with = "de::influence_radius")]
     pub influence_radius: f32,
     /// Integrator substeps per 60 Hz frame.
@@ -207,6 +217,7 @@ impl Default for FaceParams {
             damping: 0.11,
             muscle_scale: 1.0,
             drag: 4.0,
+            hold: 20.0,
             influence_radius: 0.032,
             substeps: 1,
             integrator: Integrator::ExplicitEuler,
@@ -230,6 +241,7 @@ impl FaceParams {
             ("damping", self.damping, DAMPING),
             ("muscle_scale", self.muscle_scale, MUSCLE_SCALE),
             ("drag", self.drag, DRAG),
+            ("hold", self.hold, HOLD),
             ("influence_radius", self.influence_radius, INFLUENCE_RADIUS),
             ("fit_tolerance", self.fit_tolerance, FIT_TOLERANCE),
             ("collision_offset", self.collision_offset, COLLISION_OFFSET),

@@ -308,7 +308,9 @@ pub struct FaceSim {
     /// Vertices step 1 moves (influenced or pinned by a driven point).
     moved: Vec<bool>,
     /// Scratch: this frame's displacement of each track point.
-    deltas: Vec<Vec3A>,
+    /// Per vertex: where the feature points put it this frame (its rest place moved by the
+    /// weighted displacements); a spring of [`FaceParams::hold`] pulls it there.
+    target: Vec<Vec3A>,
     /// Per track point: its displacement from the neutral first frame, this frame.
     offsets: Vec<Vec3A>,
     /// Per vertex: placed each frame where its influences put it (pinned lip vertices).
@@ -440,7 +442,7 @@ impl FaceSim {
             infl_weight: Vec::new(),
             track_vertex: Vec::new(),
             moved: vec![false; n],
-            deltas: Vec::new(),
+            target: generic.clone(),
             offsets: Vec::new(),
             placed: vec![false; n],
             infl_total: vec![0.0; n],
@@ -479,6 +481,9 @@ impl FaceSim {
         for (s, &[a, b]) in sim.springs.iter().enumerate() {
             k_sum[a as usize] += sim.spring_k[s];
             k_sum[b as usize] += sim.spring_k[s];
+        }
+        for k in &mut k_sum {
+            *k += sim.params.hold;
         }
         let typical = 6.0 * sim.params.stiffness.max(1e-6);
         for (w, k) in sim.inv_mass.iter_mut().zip(&k_sum) {
@@ -545,6 +550,8 @@ impl FaceSim {
             converged: true,
             ..Default::default()
         };
+        // Fitting relaxes the springs alone: nothing holds a vertex to a track yet.
+        let hold = std::mem::replace(&mut self.params.hold, 0.0);
         for s in 1..=steps {
             let a = s as f32 / steps as f32;
             let ms = Mat3::IDENTITY * (1.0 - a) + m * a;
@@ -596,6 +603,7 @@ impl FaceSim {
             .map(|((_, v), p)| Vec3::from(self.pos[*v as usize]).distance(*p))
             .fold(0.0, f32::max);
         self.fit = report;
+        self.params.hold = hold;
         // The fitted face is the individual's rest shape.
         self.rest.clone_from(&self.pos);
         for (k, &[i, j]) in self.springs.iter().enumerate().take(self.edge_springs) {
@@ -862,6 +870,25 @@ impl FaceSim {
             &self.vel,
             &mut self.force,
         );
+        // The hold is damped like the edge springs (the same ratio of damping to stiffness):
+        // undamped, forward Euler would pump energy into it.
+        let hold = self.params.hold;
+        if hold > 0.0 {
+            let c = if self.params.stiffness > 0.0 {
+                hold * self.params.damping / self.params.stiffness
+            } else {
+                0.0
+            };
+            for (((f, &p), &t), &v) in self
+                .force
+                .iter_mut()
+                .zip(&self.pos)
+                .zip(&self.target)
+                .zip(&self.vel)
+            {
+                *f += (t - p) * hold - v * c;
+            }
+        }
     }
 
     /// The jaw angle the track's points give for `frame`: the rotation about the jaw pivot
@@ -920,6 +947,7 @@ impl FaceSim {
         self.frame = 0;
         self.jaw_angle = 0.0;
         self.pos.clone_from(&self.rest);
+        self.target.clone_from(&self.rest);
         self.vel.iter_mut().for_each(|v| *v = Vec3A::ZERO);
         self.pose_jaw();
         for _ in 0..frame.min(self.track.len().saturating_sub(1)) {
@@ -969,13 +997,6 @@ impl FaceSim {
         // (1) Feature points: pinned points go exactly where the track puts them relative to
         // the neutral frame; influenced vertices move by the weighted displacements.
         if next != prev {
-            self.deltas.clear();
-            self.deltas.extend(
-                self.track.frames[next]
-                    .iter()
-                    .zip(&self.track.frames[prev])
-                    .map(|(a, b)| Vec3A::from(*a - *b)),
-            );
             self.offsets.clear();
             self.offsets.extend(
                 self.track.frames[next]
@@ -985,20 +1006,20 @@ impl FaceSim {
             );
             for v in 0..self.pos.len() {
                 let (a, b) = (self.infl_start[v] as usize, self.infl_start[v + 1] as usize);
-                let (points, weights) = (&self.infl_point[a..b], &self.infl_weight[a..b]);
-                if self.placed[v] {
-                    let mut d = Vec3A::ZERO;
-                    for (&j, &w) in points.iter().zip(weights) {
-                        d += self.offsets[j as usize] * w;
-                    }
-                    self.pos[v] = self.rest[v] + d;
-                } else {
-                    let mut d = Vec3A::ZERO;
-                    for (&j, &w) in points.iter().zip(weights) {
-                        d += self.deltas[j as usize] * w;
-                    }
-                    self.pos[v] += d;
+                if a == b {
+                    continue;
                 }
+                let mut d = Vec3A::ZERO;
+                for (&j, &w) in self.infl_point[a..b].iter().zip(&self.infl_weight[a..b]) {
+                    d += self.offsets[j as usize] * w;
+                }
+                let t = self.rest[v] + d;
+                if self.placed[v] {
+                    self.pos[v] = t;
+                } else {
+                    self.pos[v] += t - self.target[v];
+                }
+                self.target[v] = t;
             }
             for (j, &v) in self.track_vertex.iter().enumerate() {
                 if v != u32::MAX {
@@ -1247,6 +1268,22 @@ impl FaceSim {
         }
         self.jaw_angle = self.jaw_angle_at(self.frame);
         self.pose_jaw();
+        // Where the feature points put each vertex in that frame, as step (1) left it.
+        let frame = self.frame;
+        for v in 0..self.pos.len() {
+            let (a, b) = (self.infl_start[v] as usize, self.infl_start[v + 1] as usize);
+            let mut d = Vec3A::ZERO;
+            if let (Some(now), Some(first)) =
+                (self.track.frames.get(frame), self.track.frames.first())
+            {
+                for (&j, &w) in self.infl_point[a..b].iter().zip(&self.infl_weight[a..b]) {
+                    if let (Some(x), Some(y)) = (now.get(j as usize), first.get(j as usize)) {
+                        d += Vec3A::from(*x - *y) * w;
+                    }
+                }
+            }
+            self.target[v] = self.rest[v] + d;
+        }
         compute_normals(&self.pos, &self.triangles, &mut self.normals);
     }
 
