@@ -479,8 +479,8 @@ fn teeth(out: &mut TriMesh, m: &Mask, group: &str, top: f32, bottom: f32, depth:
             let b = base + k * 4 + (f + 1) % 4;
             let c = base + (k + 1) * 4 + (f + 1) % 4;
             let d = base + (k + 1) * 4 + f;
-            out.triangles.push([a, d, c]);
-            out.triangles.push([a, c, b]);
+            out.triangles.push([a, c, d]);
+            out.triangles.push([a, b, c]);
         }
     }
     out.groups.push((
@@ -681,7 +681,7 @@ fn neck(out: &mut TriMesh) {
     let base = out.positions.len() as u32;
     let (rings, segs) = (6usize, 20usize);
     for i in 0..=rings {
-        let y = -0.05 - 0.17 * i as f32 / rings as f32;
+        let y = -0.08 - 0.14 * i as f32 / rings as f32;
         // Wider where it meets the shoulders.
         let grow = 1.0 + 0.35 * ((i as f32 / rings as f32) - 0.6).max(0.0) / 0.4;
         for j in 0..segs {
@@ -986,8 +986,8 @@ fn main() -> Res<()> {
             false,
         );
     }
-    teeth(&mut parts, &m, "teeth_upper", 0.011, -0.0005, 0.004);
-    teeth(&mut parts, &m, "teeth_lower", -0.0015, -0.011, 0.005);
+    teeth(&mut parts, &m, "teeth_upper", 0.009, -0.002, 0.004);
+    teeth(&mut parts, &m, "teeth_lower", -0.003, -0.012, 0.005);
     let mouth_c = mouth - Vec3::new(0.0, 0.0, 0.035);
     let tongue_c = mouth_c + Vec3::new(0.0, -0.011, 0.006);
     blob(
@@ -1003,7 +1003,7 @@ fn main() -> Res<()> {
         &mut parts,
         "mouth",
         mouth_c,
-        Vec3::new(0.026, 0.02, 0.03),
+        Vec3::new(0.03, 0.022, 0.03),
         10,
         16,
         true,
