@@ -34,7 +34,8 @@
 //! - `scene`: a mutated scene file loaded with `load_scene`, every shipped file beside it in a
 //!   `MemorySource` under its real path, so the whole load path runs; then `--steps` steps.
 //! - `scene_deps`: a shipped scene loaded with one of the files it reads (skeleton, clip, an
-//!   OBJ, a behaviour map, the face files, the track) mutated.
+//!   OBJ, a behaviour map, the face files, the track) mutated; the face's texture is also
+//!   seeded as a JPEG.
 //! - `skeleton` (`build_body`), `clip` (`build_clip` against the shipped skeleton), `obj`
 //!   (`parse_obj`).
 //! - `behaviour_map`: `load_behaviour_map` against the vertex count of the mesh the map
@@ -2261,6 +2262,29 @@ fn tracker_seeds() -> Vec<Input> {
 
 /// Joint-centre seeds: the real body's joints as a rig tool names them, one file flat and one
 /// under `"joints"` with a few joints only.
+/// The face scene's skin texture as a JPEG (what a textured scan or a photograph often
+/// is), a `scene_deps` seed in the PNG's slot: textures are decoded by their content.
+fn jpeg_seeds(root: &Path) -> Vec<Input> {
+    let slot = "assets/face/skin.png";
+    let Ok(img) = image::open(root.join(slot)) else {
+        return Vec::new();
+    };
+    let small = img.thumbnail(64, 64).to_rgb8();
+    let mut data = Vec::new();
+    let encoder = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut data, 80);
+    if small.write_with_encoder(encoder).is_err() {
+        return Vec::new();
+    }
+    vec![Input {
+        target: Target::SceneDeps,
+        scene: "assets/scenes/face.ron".to_string(),
+        slot: slot.to_string(),
+        data,
+        origin: "skin.png as a 64 px JPEG".to_string(),
+        ok: false,
+    }]
+}
+
 fn joints_seeds() -> Vec<Input> {
     let seed = |text: &str, origin: &str| Input {
         target: Target::Joints,
@@ -2404,6 +2428,7 @@ fn fuzz(args: &Args) -> Result<i32, String> {
     seeds.extend(bvh_seeds(&args.root));
     seeds.extend(gltf_seeds());
     seeds.extend(joints_seeds());
+    seeds.extend(jpeg_seeds(&args.root));
     seeds.extend(tracker_seeds());
     seeds.extend(folder_seeds(&args.root.join("tests/fuzz")));
     if let Some(dir) = &args.corpus {

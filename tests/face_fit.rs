@@ -366,8 +366,18 @@ fn bad_scan_landmarks_are_refused_where_they_break() {
 
 #[test]
 fn the_scans_texture_is_carried_onto_the_masks_uvs() {
+    carries_the_texture("png");
+}
+
+#[test]
+fn a_scans_jpeg_texture_is_carried_too() {
+    carries_the_texture("jpg");
+}
+
+/// Fits a textured scan whose material names `head.EXT` and checks the baked texture.
+fn carries_the_texture(ext: &str) {
     let m = generic();
-    let dir = tmp("texture");
+    let dir = tmp(&format!("texture_{ext}"));
     // The head with UVs (a planar projection of the scan's x and y) and a texture whose
     // colour says where it is: red the u, green the v.
     let obj = head_obj(&m);
@@ -404,13 +414,11 @@ fn the_scans_texture_is_carried_onto_the_masks_uvs() {
     std::fs::write(dir.join("head.obj"), text).unwrap();
     std::fs::write(
         dir.join("head.mtl"),
-        "newmtl skin\nmap_Kd -s 1 1 1 head.png\n",
+        format!("newmtl skin\nmap_Kd -s 1 1 1 head.{ext}\n"),
     )
     .unwrap();
-    let img = image::RgbaImage::from_fn(256, 256, |x, y| {
-        image::Rgba([x as u8, 255 - y as u8, 128, 255])
-    });
-    img.save(dir.join("head.png")).unwrap();
+    let img = image::RgbImage::from_fn(256, 256, |x, y| image::Rgb([x as u8, 255 - y as u8, 128]));
+    img.save(dir.join(format!("head.{ext}"))).unwrap();
     std::fs::write(dir.join("head.pts"), pts(&landmarks(&m))).unwrap();
     let face = root().join("assets/face/face.ron");
     let o = fit_face_files(

@@ -151,15 +151,15 @@ impl AssetSource for FsSource {
 /// The largest image side accepted, in pixels; checked from the header before decoding.
 pub const MAX_IMAGE_SIDE: u32 = 8192;
 
-/// Decodes a PNG (or another format `image` knows), refusing absurd dimensions before any
+/// Decodes a PNG or JPEG, refusing absurd dimensions before any
 /// pixel buffer is allocated.
 pub fn decode_image(path: &Path, bytes: &[u8]) -> Result<image::RgbaImage, LoadError> {
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
-        .map_err(|e| LoadError::file(path, format!("expected a PNG image: {e}")))?;
+        .map_err(|e| LoadError::file(path, format!("expected a PNG or JPEG image: {e}")))?;
     let (w, h) = reader
         .into_dimensions()
-        .map_err(|e| LoadError::file(path, format!("expected a PNG image: {e}")))?;
+        .map_err(|e| LoadError::file(path, format!("expected a PNG or JPEG image: {e}")))?;
     if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
         return Err(LoadError::file(
             path,
@@ -168,7 +168,7 @@ pub fn decode_image(path: &Path, bytes: &[u8]) -> Result<image::RgbaImage, LoadE
     }
     image::load_from_memory(bytes)
         .map(|i| i.to_rgba8())
-        .map_err(|e| LoadError::file(path, format!("expected a PNG image: {e}")))
+        .map_err(|e| LoadError::file(path, format!("expected a PNG or JPEG image: {e}")))
 }
 
 /// Files held in memory, by normalised path: for tests, the fuzz harness and tools that
