@@ -373,7 +373,13 @@ fn the_face_scenes_load_and_play() {
 fn speech_tracks_blink_and_start_neutral() {
     let f = face();
     let m = &f.model;
-    let t = speech_track("Hello there.", &m.neutral(), m.jaw_pivot, m.jaw_axis, 60.0);
+    let t = speech_track(
+        "Hello there, how are you today?",
+        &m.neutral(),
+        m.jaw_pivot,
+        m.jaw_axis,
+        60.0,
+    );
     assert_eq!(t.points.len(), 27);
     for (k, id) in t.points.iter().enumerate() {
         assert!(

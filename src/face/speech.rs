@@ -1,5 +1,7 @@
 //! Speech without captured data: a sentence becomes a plausible 60 Hz feature-point track.
-//! Letters become MPEG-4 visemes by simple spelling rules, each viseme has articulation
+//! Words become phones by Drape's pronunciation dictionary (`pronunciations.txt`: common
+//! English words in ARPAbet, CMUdict's format), words it does not list by spelling rules;
+//! phones become MPEG-4 visemes (a diphthong two), each viseme has articulation
 //! targets (jaw opening, lip width, rounding, closure), and Cohen and Massaro's dominance
 //! functions blend neighbouring targets so each sound is coarticulated with the next.
 //! Blinks come every few seconds; the brows lift a little on some vowels.
@@ -98,7 +100,65 @@ pub struct Segment {
     pub duration: f32,
 }
 
-/// The visemes of a sentence, by spelling rules, with durations.
+/// Drape's pronunciation dictionary, embedded: `WORD  PHONE PHONE …` lines, sorted.
+const DICTIONARY: &str = include_str!("pronunciations.txt");
+
+/// A word's ARPAbet phones (vowels with their stress digit) from the dictionary, in any
+/// letter case; `None` when it is not listed.
+pub fn pronounce(word: &str) -> Option<Vec<&'static str>> {
+    let key = word.to_uppercase();
+    DICTIONARY
+        .lines()
+        .filter(|l| !l.starts_with(";;;"))
+        .find_map(|l| {
+            let (w, phones) = l.split_once("  ")?;
+            (w == key).then(|| phones.split_whitespace().collect())
+        })
+}
+
+/// The visemes of one ARPAbet phone with their durations, seconds: a vowel lasts longer
+/// stressed, a diphthong is two mouth shapes, `HH` none.
+fn phone_visemes(phone: &str) -> Vec<(Viseme, f32)> {
+    let base = phone.trim_end_matches(|c: char| c.is_ascii_digit());
+    let stress = phone.chars().last().and_then(|c| c.to_digit(10));
+    let vowel = match stress {
+        Some(1) => 0.14,
+        Some(2) => 0.12,
+        _ => 0.08,
+    };
+    let one = |v: Viseme, d: f32| vec![(v, d)];
+    let two = |a: Viseme, b: Viseme| vec![(a, vowel * 0.6), (b, vowel * 0.4)];
+    match base {
+        "P" | "B" | "M" => one(Viseme::Pbm, 0.075),
+        "F" | "V" => one(Viseme::Fv, 0.075),
+        "TH" | "DH" => one(Viseme::Th, 0.07),
+        "T" | "D" => one(Viseme::Td, 0.065),
+        "K" | "G" | "NG" => one(Viseme::Kg, 0.07),
+        "CH" | "JH" | "SH" | "ZH" => one(Viseme::Ch, 0.08),
+        "S" | "Z" => one(Viseme::Sz, 0.075),
+        "N" | "L" => one(Viseme::Nl, 0.065),
+        "R" => one(Viseme::R, 0.065),
+        "ER" => one(Viseme::R, vowel),
+        "W" => one(Viseme::U, 0.06),
+        "Y" => one(Viseme::I, 0.05),
+        // The unstressed schwa is a lax, half-open mouth.
+        "AH" if stress == Some(0) => one(Viseme::E, vowel),
+        "AA" | "AE" | "AH" => one(Viseme::A, vowel),
+        "EH" => one(Viseme::E, vowel),
+        "IH" | "IY" => one(Viseme::I, vowel),
+        "AO" => one(Viseme::O, vowel),
+        "UH" | "UW" => one(Viseme::U, vowel),
+        "AY" => two(Viseme::A, Viseme::I),
+        "AW" => two(Viseme::A, Viseme::U),
+        "EY" => two(Viseme::E, Viseme::I),
+        "OW" => two(Viseme::O, Viseme::U),
+        "OY" => two(Viseme::O, Viseme::I),
+        _ => Vec::new(),
+    }
+}
+
+/// The visemes of a sentence with durations: each word by the dictionary, or by spelling
+/// rules when it is not listed; pauses at punctuation.
 pub fn visemes(text: &str) -> Vec<Segment> {
     let chars: Vec<char> = text.to_lowercase().chars().collect();
     let mut out: Vec<Segment> = Vec::new();
@@ -114,10 +174,46 @@ pub fn visemes(text: &str) -> Vec<Segment> {
     // A breath of silence first: the track's first frame is the speaker's neutral face,
     // which fitting reads.
     push(Viseme::Rest, 0.3, &mut t);
+    let in_word = |c: char| c.is_alphabetic() || c == '\'';
     let mut i = 0;
     while i < chars.len() {
         let c = chars[i];
-        let next = chars.get(i + 1).copied().unwrap_or(' ');
+        if c.is_alphabetic() {
+            let start = i;
+            while i < chars.len() && in_word(chars[i]) {
+                i += 1;
+            }
+            let word = &chars[start..i];
+            let key: String = word.iter().filter(|c| c.is_alphabetic()).collect();
+            match pronounce(&key) {
+                Some(phones) => {
+                    for (v, d) in phones.iter().flat_map(|p| phone_visemes(p)) {
+                        push(v, d, &mut t);
+                    }
+                }
+                None => spell(word, &mut |v, d| push(v, d, &mut t)),
+            }
+            continue;
+        }
+        match c {
+            ',' | ';' | ':' => push(Viseme::Rest, 0.22, &mut t),
+            '.' | '!' | '?' => push(Viseme::Rest, 0.4, &mut t),
+            ' ' => t += 0.04,
+            _ => {}
+        }
+        i += 1;
+    }
+    push(Viseme::Rest, 0.4, &mut t);
+    out
+}
+
+/// A word the dictionary does not list, by spelling rules: letter pairs first (`th`, `ch`,
+/// `ee`, …), then single letters; a silent final e only lengthens the word.
+fn spell(word: &[char], push: &mut dyn FnMut(Viseme, f32)) {
+    let mut i = 0;
+    while i < word.len() {
+        let c = word[i];
+        let next = word.get(i + 1).copied().unwrap_or(' ');
         let word_end = !next.is_alphabetic();
         let pair: String = [c, next].iter().collect();
         let two = match pair.as_str() {
@@ -131,15 +227,13 @@ pub fn visemes(text: &str) -> Vec<Segment> {
             _ => None,
         };
         if let Some(v) = two {
-            let d = if v.vowel() { 0.16 } else { 0.08 };
-            push(v, d, &mut t);
+            push(v, if v.vowel() { 0.16 } else { 0.08 });
             i += 2;
             continue;
         }
         let v = match c {
             'a' => Some(Viseme::A),
-            // A silent final e only lengthens the word.
-            'e' if word_end && i > 0 && chars[i - 1].is_alphabetic() => None,
+            'e' if word_end && i > 0 && word[i - 1].is_alphabetic() => None,
             'e' => Some(Viseme::E),
             'i' | 'y' => Some(Viseme::I),
             'o' => Some(Viseme::O),
@@ -152,29 +246,13 @@ pub fn visemes(text: &str) -> Vec<Segment> {
             's' | 'z' => Some(Viseme::Sz),
             'n' | 'l' => Some(Viseme::Nl),
             'r' => Some(Viseme::R),
-            'h' => None,
-            ',' | ';' | ':' => {
-                push(Viseme::Rest, 0.22, &mut t);
-                None
-            }
-            '.' | '!' | '?' => {
-                push(Viseme::Rest, 0.4, &mut t);
-                None
-            }
-            ' ' => {
-                t += 0.04;
-                None
-            }
             _ => None,
         };
         if let Some(v) = v {
-            let d = if v.vowel() { 0.12 } else { 0.075 };
-            push(v, d, &mut t);
+            push(v, if v.vowel() { 0.12 } else { 0.075 });
         }
         i += 1;
     }
-    push(Viseme::Rest, 0.4, &mut t);
-    out
 }
 
 /// Blended articulation parameters at time `t` (Cohen–Massaro): each segment's target
@@ -313,7 +391,7 @@ pub fn speech_track(
                     (3, 1) => p.y -= 0.95 * lid_l * blink,
                     (3, 2) => p.y -= 0.95 * lid_r * blink,
                     (3, 3) | (3, 4) => p.y += 0.1 * lid_l.max(lid_r) * blink,
-                    (4, _) => p.y += 0.0025 * lift,
+                    (4, _) => p.y += 0.0025 * lift * fade,
                     (5, 1) | (5, 2) => p.x += side * 0.3 * width.max(0.0),
                     _ => {}
                 }
@@ -334,24 +412,42 @@ pub fn speech_track(
 mod tests {
     use super::*;
 
+    fn of(text: &str) -> Vec<Viseme> {
+        visemes(text).iter().map(|s| s.viseme).collect()
+    }
+
     #[test]
-    fn spelling_gives_visemes_and_blinks_happen() {
-        let v: Vec<Viseme> = visemes("mama, this").iter().map(|s| s.viseme).collect();
+    fn words_are_pronounced_by_the_dictionary_and_blinks_happen() {
+        use Viseme::*;
+        // MAMA: M AA1 M AH0 (the last a a schwa); THIS: DH IH1 S.
         assert_eq!(
-            v,
-            [
-                Viseme::Rest,
-                Viseme::Pbm,
-                Viseme::A,
-                Viseme::Pbm,
-                Viseme::A,
-                Viseme::Rest,
-                Viseme::Th,
-                Viseme::I,
-                Viseme::Sz,
-                Viseme::Rest
-            ]
+            of("mama, this"),
+            [Rest, Pbm, A, Pbm, E, Rest, Th, I, Sz, Rest]
         );
+        // Spelling would say o for "one" and end "through" in o-u-g-h; the dictionary
+        // says W AH1 N and TH R UW1.
+        assert_eq!(of("One"), [Rest, U, A, Nl, Rest]);
+        assert_eq!(of("through"), [Rest, Th, R, U, Rest]);
+        // A diphthong is two mouth shapes: MY is M AY1.
+        assert_eq!(of("my"), [Rest, Pbm, A, I, Rest]);
+        let s = visemes("I");
+        assert!((s[1].duration - 0.14 * 0.6).abs() < 1e-6 && s[1].start == 0.3);
+        assert_eq!(pronounce("hello"), Some(vec!["HH", "AH0", "L", "OW1"]));
+        assert_eq!(pronounce("Zorblax"), None);
+        // Words the dictionary lacks are spelled: "zorb" is z-o-r-b.
+        assert_eq!(of("zorb"), [Rest, Sz, O, R, Pbm, Rest]);
+        // Every line parses into known phones.
+        for l in DICTIONARY.lines().filter(|l| !l.starts_with(";;;")) {
+            let (w, phones) = l.split_once("  ").unwrap();
+            assert!(w.chars().all(|c| c.is_ascii_uppercase()), "{l}");
+            for p in phones.split_whitespace() {
+                let base = p.trim_end_matches(|c: char| c.is_ascii_digit());
+                assert!(
+                    base == "HH" || !phone_visemes(p).is_empty(),
+                    "{w}: unknown phone {p}"
+                );
+            }
+        }
         let closed = (0..600)
             .filter(|&k| blink(k as f32 / 60.0, 10.0) > 0.9)
             .count();
