@@ -210,53 +210,6 @@ pub const LOWER_LIP_POINTS: [FpId; 6] =
     [fp(2, 3), fp(2, 8), fp(2, 9), fp(8, 2), fp(8, 7), fp(8, 8)];
 /// The lips' corners, inner and outer.
 pub const LIP_CORNERS: [FpId; 4] = [fp(2, 4), fp(2, 5), fp(8, 3), fp(8, 4)];
-/// Both lips and their corners.
-const WHOLE_LIPS: [FpId; 18] = [
-    fp(2, 2),
-    fp(2, 6),
-    fp(2, 7),
-    fp(8, 1),
-    fp(8, 5),
-    fp(8, 6),
-    fp(8, 9),
-    fp(8, 10),
-    fp(2, 3),
-    fp(2, 8),
-    fp(2, 9),
-    fp(8, 2),
-    fp(8, 7),
-    fp(8, 8),
-    fp(2, 4),
-    fp(2, 5),
-    fp(8, 3),
-    fp(8, 4),
-];
-const UPPER_LIP_GROUP: [FpId; 12] = [
-    fp(2, 2),
-    fp(2, 6),
-    fp(2, 7),
-    fp(8, 1),
-    fp(8, 5),
-    fp(8, 6),
-    fp(8, 9),
-    fp(8, 10),
-    fp(2, 4),
-    fp(2, 5),
-    fp(8, 3),
-    fp(8, 4),
-];
-const LOWER_LIP_GROUP: [FpId; 10] = [
-    fp(2, 3),
-    fp(2, 8),
-    fp(2, 9),
-    fp(8, 2),
-    fp(8, 7),
-    fp(8, 8),
-    fp(2, 4),
-    fp(2, 5),
-    fp(8, 3),
-    fp(8, 4),
-];
 const LEFT_UPPER_LID: [FpId; 2] = [fp(3, 1), fp(3, 13)];
 const RIGHT_UPPER_LID: [FpId; 2] = [fp(3, 2), fp(3, 14)];
 const LEFT_LOWER_LID: [FpId; 2] = [fp(3, 3), fp(3, 9)];
@@ -265,33 +218,37 @@ const LEFT_EYE_CORNERS: [FpId; 2] = [fp(3, 7), fp(3, 11)];
 const RIGHT_EYE_CORNERS: [FpId; 2] = [fp(3, 8), fp(3, 12)];
 
 /// What a vertex a face lists with point `id` (its `lips`, which hold the eyelids' edges
-/// too) follows: the points it blends, and the points that hold it where they are when the
-/// track does not drive them (an eyelid's corners stay put while it blinks). A lip vertex
-/// blends its own lip and the corners (a corner, both lips); an eyelid vertex its lid.
-/// `None`: any other point, which is followed alone.
-pub fn follow_group(id: FpId) -> Option<(&'static [FpId], &'static [FpId])> {
-    const fn g(
-        a: &'static [FpId],
-        b: &'static [FpId],
-    ) -> Option<(&'static [FpId], &'static [FpId])> {
-        Some((a, b))
-    }
+/// too) follows: the groups of points it blends, and the points that hold it where they
+/// are when the track does not drive them (an eyelid's corners stay put while it blinks).
+/// A lip vertex blends its own lip and the corners (a corner, both lips); an eyelid vertex
+/// its lid. `None`: any other point, which is followed alone.
+pub fn follow_group(id: FpId) -> Option<(&'static [&'static [FpId]], &'static [FpId])> {
+    type Group = (&'static [&'static [FpId]], &'static [FpId]);
+    const UPPER: Group = (&[&UPPER_LIP_POINTS, &LIP_CORNERS], &[]);
+    const LOWER: Group = (&[&LOWER_LIP_POINTS, &LIP_CORNERS], &[]);
+    const CORNER: Group = (&[&UPPER_LIP_POINTS, &LOWER_LIP_POINTS, &LIP_CORNERS], &[]);
+    const LIDS: [([FpId; 2], [FpId; 2]); 4] = [
+        (LEFT_UPPER_LID, LEFT_EYE_CORNERS),
+        (RIGHT_UPPER_LID, RIGHT_EYE_CORNERS),
+        (LEFT_LOWER_LID, LEFT_EYE_CORNERS),
+        (RIGHT_LOWER_LID, RIGHT_EYE_CORNERS),
+    ];
+    const LID_GROUPS: [Group; 4] = [
+        (&[&LIDS[0].0], &LIDS[0].1),
+        (&[&LIDS[1].0], &LIDS[1].1),
+        (&[&LIDS[2].0], &LIDS[2].1),
+        (&[&LIDS[3].0], &LIDS[3].1),
+    ];
     if UPPER_LIP_POINTS.contains(&id) {
-        g(&UPPER_LIP_GROUP, &[])
+        Some(UPPER)
     } else if LOWER_LIP_POINTS.contains(&id) {
-        g(&LOWER_LIP_GROUP, &[])
+        Some(LOWER)
     } else if LIP_CORNERS.contains(&id) {
-        g(&WHOLE_LIPS, &[])
-    } else if LEFT_UPPER_LID.contains(&id) {
-        g(&LEFT_UPPER_LID, &LEFT_EYE_CORNERS)
-    } else if RIGHT_UPPER_LID.contains(&id) {
-        g(&RIGHT_UPPER_LID, &RIGHT_EYE_CORNERS)
-    } else if LEFT_LOWER_LID.contains(&id) {
-        g(&LEFT_LOWER_LID, &LEFT_EYE_CORNERS)
-    } else if RIGHT_LOWER_LID.contains(&id) {
-        g(&RIGHT_LOWER_LID, &RIGHT_EYE_CORNERS)
+        Some(CORNER)
     } else {
-        None
+        LIDS.iter()
+            .position(|(lid, _)| lid.contains(&id))
+            .map(|k| LID_GROUPS[k])
     }
 }
 

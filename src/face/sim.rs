@@ -666,12 +666,11 @@ impl FaceSim {
             // eyelid's edge follows its lid, held at the eye's corners. They are placed
             // there every frame, pinned like the points themselves: springs pulling the
             // lips' tiny corner triangles different ways would fold them.
-            let (moving, holding) = fdp::follow_group(id).unwrap_or((&[], &[]));
-            let alone = [id];
-            let moving = if moving.is_empty() {
-                &alone[..]
+            let (groups, holding) = fdp::follow_group(id).unwrap_or((&[], &[]));
+            let moving: Vec<FpId> = if groups.is_empty() {
+                vec![id]
             } else {
-                moving
+                groups.iter().flat_map(|g| g.iter().copied()).collect()
             };
             let row = &mut share[v * k_count..(v + 1) * k_count];
             let mut total = 0.0;
