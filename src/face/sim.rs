@@ -98,6 +98,36 @@ const HARMONIC_RELAX: f32 = 1.8;
 /// Influences smaller than this are dropped.
 const MIN_SHARE: f32 = 0.01;
 
+/// Replaces the free (not `known`) rows of `share` (`k` columns per vertex) by the
+/// harmonic interpolation of the known rows: each free row the mean of its neighbours'.
+fn harmonic(neighbours: &[Vec<u32>], known: &[bool], share: &mut [f32], k: usize) {
+    let mut row = vec![0.0f32; k];
+    for _ in 0..HARMONIC_SWEEPS {
+        let mut change = 0.0f32;
+        for (v, nbrs) in neighbours.iter().enumerate() {
+            if known[v] || nbrs.is_empty() {
+                continue;
+            }
+            row.iter_mut().for_each(|w| *w = 0.0);
+            for &o in nbrs {
+                let o = o as usize;
+                for (w, &s) in row.iter_mut().zip(&share[o * k..(o + 1) * k]) {
+                    *w += s;
+                }
+            }
+            let count = nbrs.len() as f32;
+            for (s, &w) in share[v * k..(v + 1) * k].iter_mut().zip(&row) {
+                let next = *s + HARMONIC_RELAX * (w / count - *s);
+                change = change.max((next - *s).abs());
+                *s = next;
+            }
+        }
+        if change < 1e-5 {
+            break;
+        }
+    }
+}
+
 /// Free vertices up to which [`biharmonic`] solves densely.
 const MAX_DENSE: usize = 1200;
 
@@ -703,40 +733,11 @@ impl FaceSim {
                 share[v as usize * k_count + k] = 1.0;
             }
         }
-        // Every other vertex takes a harmonic blend of what its neighbours take (the mesh's
-        // own interpolation between the known vertices: smooth, following the surface, so
-        // no crease forms where one point's influence ends), found by over-relaxed
-        // Gauss-Seidel sweeps.
-        let mut row = vec![0.0f32; k_count];
-        for _ in 0..HARMONIC_SWEEPS {
-            let mut change = 0.0f32;
-            for v in 0..n {
-                if known[v] {
-                    continue;
-                }
-                row.iter_mut().for_each(|w| *w = 0.0);
-                let (a, b) = (self.edge_start[v] as usize, self.edge_start[v + 1] as usize);
-                for &e in &self.vertex_edges[a..b] {
-                    let [p, q] = self.springs[e as usize];
-                    let o = if p as usize == v { q } else { p } as usize;
-                    for (w, &s) in row.iter_mut().zip(&share[o * k_count..(o + 1) * k_count]) {
-                        *w += s;
-                    }
-                }
-                let count = (b - a).max(1) as f32;
-                for (s, &w) in share[v * k_count..(v + 1) * k_count].iter_mut().zip(&row) {
-                    let next = *s + HARMONIC_RELAX * (w / count - *s);
-                    change = change.max((next - *s).abs());
-                    *s = next;
-                }
-            }
-            if change < 1e-5 {
-                break;
-            }
-        }
-        // Then, where the mask is small enough for a dense solve, a biharmonic blend instead:
-        // smooth across the known vertices too, so the skin bends gently away from a lip's
-        // corner or an eyelid instead of creasing at it.
+        // Every other vertex takes the biharmonic blend of the known ones (the smoothest
+        // interpolation over the mesh, smooth across the known vertices too, so the skin
+        // bends gently away from a lip's corner or an eyelid instead of creasing at it),
+        // solved densely where the mask is small enough; otherwise the harmonic blend (each
+        // vertex the mean of its neighbours), by over-relaxed Gauss-Seidel sweeps.
         let neighbours: Vec<Vec<u32>> = (0..n)
             .map(|v| {
                 let (a, b) = (self.edge_start[v] as usize, self.edge_start[v + 1] as usize);
@@ -753,7 +754,9 @@ impl FaceSim {
                     .collect()
             })
             .collect();
-        biharmonic(&neighbours, &known, &mut share, k_count);
+        if !biharmonic(&neighbours, &known, &mut share, k_count) {
+            harmonic(&neighbours, &known, &mut share, k_count);
+        }
         self.infl_start.clear();
         self.infl_point.clear();
         self.infl_weight.clear();
@@ -959,28 +962,15 @@ impl FaceSim {
     /// [`particles::MAX_DRIFT_M`] from their rest place, or faster than
     /// [`particles::MAX_SPEED_M_S`]: the core's [`particles::needs_repair`]) to where the
     /// feature points put them, at rest, as the body meshes are repaired; returns how many.
-    /// That place is the fitted rest shape moved by the weighted feature-point displacements
-    /// of the current frame, the geometric part of step (1).
+    /// That place is the vertex's `target`: the fitted rest shape moved by the weighted
+    /// feature-point displacements of the current frame, the geometric part of step (1).
     pub fn repair_nonfinite(&mut self) -> u32 {
-        let frame = self.frame.min(self.track.len().saturating_sub(1));
         let mut bad = 0;
         for v in 0..self.pos.len() {
             if !particles::needs_repair(self.pos[v], self.vel[v], self.rest[v]) {
                 continue;
             }
-            let (a, b) = (self.infl_start[v] as usize, self.infl_start[v + 1] as usize);
-            let mut d = Vec3A::ZERO;
-            if let (Some(now), Some(first)) =
-                (self.track.frames.get(frame), self.track.frames.first())
-            {
-                for (&j, &w) in self.infl_point[a..b].iter().zip(&self.infl_weight[a..b]) {
-                    let j = j as usize;
-                    if let (Some(x), Some(y)) = (now.get(j), first.get(j)) {
-                        d += Vec3A::from(*x - *y) * w;
-                    }
-                }
-            }
-            self.pos[v] = self.rest[v] + d;
+            self.pos[v] = self.target[v];
             self.vel[v] = Vec3A::ZERO;
             bad += 1;
         }
