@@ -44,7 +44,8 @@
 //! - `face`: `face.ron` through `load_face_with`, then fitted to the sample track
 //!   (`FaceSim::new`), as a scene does.
 //! - `track` (`load_track`: Drape, OpenFace, MediaPipe and iBUG `.pts` tracks, seeded with
-//!   the shipped tracks and a small file of each tracker's) and `fap` (`parse_fap`,
+//!   the shipped tracks and a small file of each tracker's; a slot in a folder `annot` is
+//!   one frame of a folder of `.pts` frames, read by `load_track_from`) and `fap` (`parse_fap`,
 //!   `fap_to_track`), each then fitted.
 //! - `bvh` (`parse_bvh`): seeded with a small BVH written here and the first frames of the
 //!   two real BVH files in `tests/fixtures/realdata/` (their `Frames:` lines made to match).
@@ -853,6 +854,10 @@ impl AssetSource for Overlay<'_> {
             self.base.read_image(path)
         }
     }
+
+    fn list(&self, path: &Path) -> Result<Option<Vec<PathBuf>>, LoadError> {
+        self.base.list(path)
+    }
 }
 
 /// Rounds a count to a power of two, for the success signature.
@@ -961,6 +966,26 @@ fn run_input(
         Target::Face => {
             let lf = scene::face::load_face_with(&src, &slot, None)?;
             let sim = drape::face::FaceSim::new(&lf.model, lf.params.clone(), env.track.clone());
+            Ok(fit_summary(&sim))
+        }
+        Target::Track if slot.parent().is_some_and(|p| p.ends_with("annot")) => {
+            // One frame of a folder of .pts frames, between two good ones.
+            let mut frames = MemorySource::new();
+            frames.insert("fuzz/annot/000001.pts", pts_frame(0));
+            frames.insert("fuzz/annot/000004.pts", pts_frame(3));
+            frames.insert(&slot, data);
+            let neutral = env.face.model.neutral();
+            let (track, ..) = scene::landmarks::load_track_from(
+                &frames,
+                Path::new("fuzz/annot"),
+                &neutral,
+                60.0,
+                Some(30.0),
+            )?;
+            if track.frames.iter().any(|f| f.len() != track.points.len()) {
+                panic!("load_track_from returned frames of unequal length");
+            }
+            let sim = drape::face::FaceSim::new(&env.face.model, env.face.params.clone(), track);
             Ok(fit_summary(&sim))
         }
         Target::Track => {
@@ -2208,12 +2233,7 @@ fn tracker_seeds() -> Vec<Input> {
         }
         mp += "\n";
     }
-    let mut pts = String::from("version: 1\nn_points: 68\n{\n");
-    for i in 0..68 {
-        let (x, y, _) = spot(i, 0);
-        pts += &format!("{:.3} {:.3}\n", 300.0 + 80.0 * x, 200.0 + 80.0 * y);
-    }
-    pts += "}\n";
+    let pts = pts_frame(0);
     let mut pts3 = String::from("version: 1\nn_points: 68\n{\n");
     let mut list = Vec::new();
     for i in 0..68 {
@@ -2256,8 +2276,25 @@ fn tracker_seeds() -> Vec<Input> {
         ),
         seed(of, "fuzz/openface.csv", "tracker_seeds (OpenFace)"),
         seed(mp, "fuzz/mediapipe.csv", "tracker_seeds (MediaPipe)"),
+        seed(
+            pts_frame(1),
+            "fuzz/annot/000002.pts",
+            "tracker_seeds (iBUG .pts frames)",
+        ),
         seed(pts, "fuzz/neutral.pts", "tracker_seeds (iBUG .pts)"),
     ]
+}
+
+/// Frame `f` of a 2D iBUG `.pts` sequence: landmarks spread over a face-sized patch.
+fn pts_frame(f: usize) -> String {
+    let mut pts = String::from("version: 1\nn_points: 68\n{\n");
+    for i in 0..68 {
+        let a = i as f64 * 2.399;
+        let r = (i as f64 / 68.0).sqrt();
+        let (x, y) = (r * a.cos() + 0.001 * f as f64, r * a.sin());
+        pts += &format!("{:.3} {:.3}\n", 300.0 + 80.0 * x, 200.0 + 80.0 * y);
+    }
+    pts + "}\n"
 }
 
 /// Joint-centre seeds: the real body's joints as a rig tool names them, one file flat and one

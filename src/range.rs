@@ -282,6 +282,15 @@ pub mod de {
         Ok(v)
     }
 
+    /// An optional rate inside [`KEY_RATE`].
+    pub fn opt_key_rate<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f32>, D::Error> {
+        let v = Option::<f32>::deserialize(d)?;
+        if let Some(s) = v {
+            KEY_RATE.check(s as f64).map_err(D::Error::custom)?;
+        }
+        Ok(v)
+    }
+
     /// An optional heading turn inside [`YAW`].
     pub fn yaw<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f32>, D::Error> {
         let v = Option::<f32>::deserialize(d)?;

@@ -430,6 +430,171 @@ fn an_ibug_pts_neutral_gives_the_speakers_proportions_on_the_mask() {
     check(&track, &speaker, &neutral, 0.0, 0.0005);
 }
 
+/// The speaker at `fps` for `seconds` as a folder of `.pts` files, one a frame, as 300-VW
+/// writes them (`000001.pts`, …; pixels, y down; `three`: with depth), the head turning
+/// and moving; every 23rd frame dropped (its number missing). Returns (name, text) pairs.
+fn pts_frames(speaker: &Speaker, fps: f64, seconds: f64, three: bool) -> Vec<(String, String)> {
+    let frames = (seconds * fps).round() as usize;
+    let mut out = Vec::new();
+    for f in 0..=frames {
+        if f % 23 == 12 {
+            continue;
+        }
+        let t = f as f64 / fps;
+        let (r, tr) = Speaker::pose(t);
+        let mut text = String::from("version: 1\nn_points:  68\n{\n");
+        for p in speaker.at(t) {
+            let q = r * p + tr;
+            let (x, y) = (640.0 + q.x * 3000.0, 360.0 - q.y * 3000.0);
+            text += &if three {
+                format!("{x:.3} {y:.3} {:.3}\n", -q.z * 3000.0)
+            } else {
+                format!("{x:.3} {y:.3}\n")
+            };
+        }
+        out.push((format!("{:06}.pts", f + 1), text + "}\n"));
+    }
+    out
+}
+
+fn pts_source(frames: &[(String, String)]) -> drape::scene::MemorySource {
+    let mut src = drape::scene::MemorySource::new();
+    for (name, text) in frames {
+        src.insert(format!("clip/annot/{name}"), text.as_bytes());
+    }
+    // 300-VW keeps the video beside the annotations; other files in the folder are skipped.
+    src.insert("clip/annot/notes.txt", "annotated by hand");
+    src
+}
+
+#[test]
+fn a_folder_of_pts_frames_at_30_fps_gives_the_known_motion_within_a_millimetre() {
+    use drape::scene::landmarks::load_track_from;
+    let neutral = neutral();
+    let speaker = Speaker::ibug(&neutral);
+    let frames = pts_frames(&speaker, 30.0, 3.0, true);
+    let src = pts_source(&frames);
+    let (track, format, warnings, files) =
+        load_track_from(&src, Path::new("clip/annot"), &neutral, 60.0, Some(30.0)).unwrap();
+    assert_eq!(format, TrackFormat::PtsFrames);
+    assert!(warnings.is_empty());
+    assert_eq!(files.len(), frames.len());
+    assert_eq!(files[0], Path::new("clip/annot/000001.pts"));
+    check(&track, &speaker, &neutral, 3.0, 0.001);
+    assert_unfolded(&track, "pts frames");
+
+    // Names in another order on disk are still played in frame order; names without
+    // numbers are played in name order, one frame each.
+    let mut reversed = frames.clone();
+    reversed.reverse();
+    let (again, ..) = load_track_from(
+        &pts_source(&reversed),
+        Path::new("clip/annot"),
+        &neutral,
+        60.0,
+        Some(30.0),
+    )
+    .unwrap();
+    assert_eq!(again.frames, track.frames);
+}
+
+#[test]
+fn a_folder_of_2d_pts_frames_plays_the_face_in_the_image_plane() {
+    use drape::scene::landmarks::load_track_from;
+    let neutral = neutral();
+    // Without the head's motion, the 2D landmarks give the expression's motion across the
+    // image: the known motion's x and y within a millimetre.
+    let speaker = Speaker::ibug(&neutral);
+    let mut frames = Vec::new();
+    for f in 0..=50usize {
+        let t = f as f64 / 25.0;
+        let mut text = String::from("version: 1\nn_points: 68\n{\n");
+        for p in speaker.at(t) {
+            text += &format!("{:.3} {:.3}\n", 640.0 + p.x * 3000.0, 360.0 - p.y * 3000.0);
+        }
+        frames.push((format!("frame_{f}.pts"), text + "}\n"));
+    }
+    let (track, ..) = load_track_from(
+        &pts_source(&frames),
+        Path::new("clip/annot"),
+        &neutral,
+        60.0,
+        Some(25.0),
+    )
+    .unwrap();
+    assert_eq!(track.len(), 121);
+    let rest = speaker.points_at(0.0);
+    let chin = FpId::new(2, 1);
+    let k = track.points.iter().position(|id| *id == chin).unwrap();
+    let (_, c0) = rest.iter().find(|(i, _)| *i == chin).unwrap();
+    // The jaw's drop at 1/1.2 s (the cosine's peak), scaled onto the mask.
+    let want = speaker.points_at(1.0 / 1.2);
+    let (_, c1) = want.iter().find(|(i, _)| *i == chin).unwrap();
+    let scale = {
+        let n = |id: FpId| neutral.iter().find(|(i, _)| *i == id).unwrap().1.as_dvec3();
+        let r = |id: FpId| rest.iter().find(|(i, _)| *i == id).unwrap().1;
+        let (a, b) = (FpId::new(3, 12), FpId::new(3, 7));
+        (n(a) - n(b)).truncate().length() / (r(a) - r(b)).truncate().length()
+    };
+    let got = (track.frames[50][k] - track.frames[0][k]).as_dvec3();
+    let expected = (*c1 - *c0) * scale;
+    assert!(
+        (got.y - expected.y).abs() < 0.001 && (got.x - expected.x).abs() < 0.001,
+        "chin moved {got:?}, expected {expected:?}"
+    );
+}
+
+#[test]
+fn malformed_pts_folders_are_refused_by_file_and_line() {
+    use drape::scene::landmarks::load_track_from;
+    let neutral = neutral();
+    let speaker = Speaker::ibug(&neutral);
+    let frames = pts_frames(&speaker, 30.0, 0.3, true);
+    let load = |src: &drape::scene::MemorySource, fps: Option<f32>| {
+        load_track_from(src, Path::new("clip/annot"), &neutral, 60.0, fps).unwrap_err()
+    };
+    // No rate for a folder.
+    let e = load(&pts_source(&frames), None);
+    assert_eq!(e.path, Path::new("clip/annot"));
+    assert!(e.message.contains("`track_fps`"), "{e}");
+    // A bad number in the fourth frame: that file, its line and column.
+    let mut bad = frames.clone();
+    let mut lines: Vec<String> = bad[3].1.lines().map(str::to_string).collect();
+    lines[5] = "640.0 x 1".into();
+    bad[3].1 = lines.join("\n") + "\n";
+    let e = load(&pts_source(&bad), Some(30.0));
+    assert_eq!(e.path, Path::new("clip/annot/000004.pts"));
+    assert_eq!(at(&e), (Some(6), Some(7)), "{e}");
+    // Two files of one frame.
+    let mut twice = frames.clone();
+    twice.push(("frame_000002.pts".into(), frames[1].1.clone()));
+    let e = load(&pts_source(&twice), Some(30.0));
+    assert!(e.message.contains("is frame 2 as"), "{e}");
+    // A 2D frame among 3D ones.
+    let mut mixed = frames.clone();
+    let flat = pts_frames(&speaker, 30.0, 0.3, false);
+    mixed[2].1 = flat[2].1.clone();
+    let e = load(&pts_source(&mixed), Some(30.0));
+    assert_eq!(e.path, Path::new("clip/annot/000003.pts"));
+    assert_eq!(at(&e), (Some(4), Some(1)), "{e}");
+    assert!(e.message.contains("has 2D points but"), "{e}");
+    // No .pts files at all.
+    let mut src = drape::scene::MemorySource::new();
+    src.insert("clip/annot/readme.txt", "nothing");
+    let e = load(&src, Some(30.0));
+    assert!(e.message.contains("holds no .pts files"), "{e}");
+    // A rate for a file.
+    let mut src = drape::scene::MemorySource::new();
+    src.insert("n.pts", pts(&speaker));
+    let e = load_track_from(&src, Path::new("n.pts"), &neutral, 60.0, Some(30.0)).unwrap_err();
+    assert!(e.message.contains("only for a folder"), "{e}");
+    // Frame numbers hours apart: refused before anything is resampled.
+    let mut far = frames.clone();
+    far[4].0 = "099999999.pts".into();
+    let e = load(&pts_source(&far), Some(30.0));
+    assert!(e.message.contains("expected at most"), "{e}");
+}
+
 fn err(name: &str, text: &str) -> drape::scene::LoadError {
     load_track(Path::new(name), text, &neutral(), 60.0).unwrap_err()
 }
@@ -570,5 +735,49 @@ fn a_scene_plays_an_openface_track_on_its_face() {
     }
     let f = s.world.face.as_ref().unwrap();
     assert!(f.sim.pos.iter().all(|p| p.is_finite()));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_scene_plays_a_folder_of_pts_frames_at_its_rate() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let neutral = neutral();
+    let dir = std::env::temp_dir().join(format!("drape-pts-frames-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("annot")).unwrap();
+    let frames = pts_frames(&Speaker::ibug(&neutral), 30.0, 1.0, false);
+    for (name, text) in &frames {
+        std::fs::write(dir.join("annot").join(name), text).unwrap();
+    }
+    let text = std::fs::read_to_string(root.join("assets/scenes/face.ron")).unwrap();
+    let scenes = root.join("assets/scenes");
+    let text = text.replace("\"../", &format!("\"{}/../", scenes.display()));
+    let old = format!(
+        "track: Some(\"{}/../face/hello.track.csv\")",
+        scenes.display()
+    );
+    assert!(text.contains(&old));
+    let with = |track: &str| {
+        std::fs::write(dir.join("scene.ron"), text.replacen(&old, track, 1)).unwrap();
+        scene::load_scene(&FsSource, &dir.join("scene.ron"))
+    };
+    let s = with("track: Some(\"annot\"), track_fps: Some(30.0)").unwrap();
+    let f = s.world.face.as_ref().unwrap();
+    // One second at 30 fps, played at 60.
+    assert_eq!(f.sim.track.len(), 61);
+    assert!(s.files.iter().any(|p| p.ends_with("annot/000001.pts")));
+    // Without its rate, the scene's line that names the folder.
+    let e = with("track: Some(\"annot\")").err().unwrap();
+    let line = text
+        .lines()
+        .position(|l| l.contains("hello.track.csv"))
+        .unwrap()
+        + 1;
+    assert_eq!(e.line, Some(line), "{e}");
+    assert!(
+        e.message
+            .contains("expected a track file, or a folder of .pts frames"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -48,9 +48,17 @@ pub struct FaceDesc {
     /// Where the face's origin (the skull's centre) sits in the skeleton's rest pose, metres.
     #[serde(deserialize_with = "crate::range::de::position")]
     pub offset: Vec3,
-    /// A 60 Hz feature-point track (CSV, see the README).
+    /// A face track: Drape's feature-point CSV, an OpenFace or MediaPipe CSV, an iBUG
+    /// `.pts`, or a folder of `.pts` files, one a frame (see the README).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub track: Option<String>,
+    /// Frames a second of a `track` folder of `.pts` frames (a file gives its own times).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::range::de::opt_key_rate"
+    )]
+    pub track_fps: Option<f32>,
     /// An MPEG-4 FAP file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fap: Option<String>,

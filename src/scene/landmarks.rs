@@ -16,6 +16,11 @@
 //!   fields are empty is a lost frame.
 //! - **iBUG `.pts`** (one file, one frame: a neutral face): `version: 1`, `n_points: 68`, then
 //!   `{`, 68 lines of `x y` (pixels, y down) or `x y z`, and `}`.
+//! - **A folder of `.pts` files**, one a frame, as 300-VW ships a video's `annot` folder
+//!   (`000001.pts`, `000002.pts`, …), at a frame rate the scene gives (`track_fps`). A file's
+//!   frame is the number its name ends with; a number missing from the run is a dropped frame
+//!   (bridged). Names without numbers are taken in name order, one frame each. Files of
+//!   other kinds in the folder are skipped.
 //! - Drape's own CSV (`frame,fp,x,y,z`, see [`super::face::parse_track`]).
 //!
 //! Every count is bounded before it is stored: [`MAX_COLUMNS`] columns, the kept landmark
@@ -23,12 +28,12 @@
 //! [`super::face::MAX_FRAMES`].
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 
 use super::face::{fields_into, shown, MAX_FRAMES};
-use super::LoadError;
+use super::{AssetSource, LoadError};
 use crate::face::fdp::FpId;
 use crate::face::landmarks::{to_track, LandmarkTrack, Layout, TrackOptions};
 use crate::face::Track;
@@ -51,6 +56,7 @@ pub enum TrackFormat {
     OpenFace,
     MediaPipe,
     Pts,
+    PtsFrames,
 }
 
 impl TrackFormat {
@@ -88,6 +94,7 @@ impl TrackFormat {
             TrackFormat::OpenFace => "OpenFace track",
             TrackFormat::MediaPipe => "MediaPipe track",
             TrackFormat::Pts => "iBUG .pts landmarks",
+            TrackFormat::PtsFrames => "iBUG .pts frames",
         }
     }
 }
@@ -109,8 +116,21 @@ pub fn load_track(
         }
         TrackFormat::OpenFace => parse_openface(path, text, &mut warnings)?,
         TrackFormat::MediaPipe => parse_mediapipe(path, text)?,
-        TrackFormat::Pts => parse_pts(path, text)?,
+        // `of` never names a folder; a file is one frame.
+        TrackFormat::Pts | TrackFormat::PtsFrames => parse_pts(path, text)?,
     };
+    let track = landmarks_to_track(path, &lt, neutral, fps)?;
+    Ok((track, format, warnings))
+}
+
+/// A tracker's landmarks as the face's track at `fps`, refused when too long or when no
+/// frame holds a face.
+fn landmarks_to_track(
+    path: &Path,
+    lt: &LandmarkTrack,
+    neutral: &[(FpId, Vec3)],
+    fps: f32,
+) -> Result<Track, LoadError> {
     let (t0, t1) = (lt.times[0], lt.times[lt.times.len() - 1]);
     if (t1 - t0) * f64::from(fps) >= MAX_FRAMES as f64 {
         return Err(LoadError::file(
@@ -126,7 +146,7 @@ pub fn load_track(
         ..Default::default()
     };
     let lost = lt.valid.iter().filter(|v| !**v).count();
-    let track = to_track(&lt, neutral, &options).ok_or_else(|| {
+    let track = to_track(lt, neutral, &options).ok_or_else(|| {
         LoadError::file(
             path,
             if lost == lt.valid.len() {
@@ -143,7 +163,151 @@ pub fn load_track(
             lt.valid.len()
         );
     }
-    Ok((track, format, warnings))
+    Ok(track)
+}
+
+/// The most `.pts` files a folder track may hold (a frame each).
+pub const MAX_PTS_FILES: usize = MAX_FRAMES;
+
+/// A track at `path`, a file of any format or a folder of `.pts` frames, read through
+/// `src`. `frames_fps` is the rate of a folder's frames (a file gives its own times, so it
+/// must be `None` for one). Returns the track, the format, warnings and the files read.
+pub fn load_track_from(
+    src: &dyn AssetSource,
+    path: &Path,
+    neutral: &[(FpId, Vec3)],
+    fps: f32,
+    frames_fps: Option<f32>,
+) -> Result<(Track, TrackFormat, Vec<LoadError>, Vec<PathBuf>), LoadError> {
+    if let Some(entries) = src.list(path)? {
+        let Some(rate) = frames_fps else {
+            return Err(LoadError::file(
+                path,
+                "is a folder: expected a track file, or a folder of .pts frames with its frame rate (`track_fps` in the scene)",
+            ));
+        };
+        let (lt, files) = read_pts_frames(src, path, &entries, f64::from(rate))?;
+        let track = landmarks_to_track(path, &lt, neutral, fps)?;
+        return Ok((track, TrackFormat::PtsFrames, Vec::new(), files));
+    }
+    if frames_fps.is_some() {
+        return Err(LoadError::file(
+            path,
+            "is a file, which gives its own times: `track_fps` is only for a folder of .pts frames",
+        ));
+    }
+    let text = src.read(path)?;
+    let (track, format, warnings) = load_track(path, &text, neutral, fps)?;
+    Ok((track, format, warnings, vec![path.to_path_buf()]))
+}
+
+/// The number a file's name ends with (`000123.pts`, `frame_12.pts`), if it has one.
+fn frame_number(path: &Path) -> Option<u64> {
+    let stem = path.file_stem()?.to_str()?;
+    let digits = stem.len() - stem.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+    // More digits than a u64 holds is not a frame number.
+    stem[stem.len() - digits..].parse().ok()
+}
+
+/// Reads a folder's `.pts` files as frames at `fps` (see the module docs).
+pub fn read_pts_frames(
+    src: &dyn AssetSource,
+    folder: &Path,
+    entries: &[PathBuf],
+    fps: f64,
+) -> Result<(LandmarkTrack, Vec<PathBuf>), LoadError> {
+    let mut files: Vec<&PathBuf> = entries
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("pts")))
+        .collect();
+    if files.is_empty() {
+        return Err(LoadError::file(
+            folder,
+            format!(
+                "holds no .pts files ({} other entries): expected a folder of iBUG .pts frames",
+                entries.len()
+            ),
+        ));
+    }
+    if files.len() > MAX_PTS_FILES {
+        return Err(LoadError::file(
+            folder,
+            format!(
+                "holds {} .pts files: expected at most {MAX_PTS_FILES} frames",
+                files.len()
+            ),
+        ));
+    }
+    let numbers: Option<Vec<u64>> = files.iter().map(|p| frame_number(p)).collect();
+    let times: Vec<f64> = match numbers {
+        Some(mut n) => {
+            // Numbered frames: in number order, a missing number a dropped frame.
+            let mut order: Vec<usize> = (0..files.len()).collect();
+            order.sort_by_key(|&k| n[k]);
+            files = order.iter().map(|&k| files[k]).collect();
+            n = order.iter().map(|&k| n[k]).collect();
+            if let Some(w) = n.windows(2).position(|w| w[0] == w[1]) {
+                return Err(LoadError::file(
+                    files[w + 1],
+                    format!(
+                        "is frame {} as `{}` is: expected one file a frame",
+                        n[w],
+                        files[w].display()
+                    ),
+                ));
+            }
+            n.iter().map(|&k| (k - n[0]) as f64 / fps).collect()
+        }
+        None => {
+            files.sort();
+            (0..files.len()).map(|k| k as f64 / fps).collect()
+        }
+    };
+    let layout = Layout::Ibug68;
+    let kept = layout.used(68);
+    let mut frames = Vec::with_capacity(files.len());
+    let mut first_three = None;
+    for p in &files {
+        let text = src.read(p)?;
+        let (points, three, first) = read_pts(p, &text)?;
+        match first_three {
+            None => first_three = Some(three),
+            Some(t) if t != three => {
+                return Err(LoadError::at(
+                    p,
+                    first,
+                    Some(1),
+                    format!(
+                        "has {} points but `{}` has {}: expected every frame alike",
+                        if three { "3D" } else { "2D" },
+                        files[0].display(),
+                        if t { "3D" } else { "2D" }
+                    ),
+                ));
+            }
+            Some(_) => {}
+        }
+        // Image space (y down, z away) → the face frame's orientation.
+        frames.push(
+            kept.iter()
+                .map(|&l| {
+                    let q = points[l as usize];
+                    Vec3::new(q.x, -q.y, -q.z)
+                })
+                .collect(),
+        );
+    }
+    let valid = vec![true; frames.len()];
+    let lt = LandmarkTrack {
+        layout,
+        count: 68,
+        kept,
+        times,
+        frames,
+        valid,
+        metric: false,
+    };
+    Ok((lt, files.into_iter().cloned().collect()))
 }
 
 /// A CSV with a header of column names: each name's column, and where the header is.
@@ -641,7 +805,7 @@ pub fn parse_mediapipe(path: &Path, text: &str) -> Result<LandmarkTrack, LoadErr
 
 /// Reads an iBUG `.pts` file: one frame (see the module docs).
 pub fn parse_pts(path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
-    let (points, _) = read_pts(path, text)?;
+    let (points, ..) = read_pts(path, text)?;
     let layout = Layout::Ibug68;
     let kept = layout.used(68);
     // Image space (y down, z away) → the face frame's orientation.
@@ -663,8 +827,10 @@ pub fn parse_pts(path: &Path, text: &str) -> Result<LandmarkTrack, LoadError> {
     })
 }
 
-/// The 68 points of a `.pts` file as written (z 0 for 2D files), and whether they are 3D.
-fn read_pts(path: &Path, text: &str) -> Result<(Vec<Vec3>, bool), LoadError> {
+/// The 68 points of a `.pts` file as written (z 0 for 2D files), whether they are 3D, and
+/// the line of the first.
+fn read_pts(path: &Path, text: &str) -> Result<(Vec<Vec3>, bool, usize), LoadError> {
+    let mut first = 0;
     let mut three = false;
     let mut n_points: Option<usize> = None;
     let mut open = false;
@@ -763,6 +929,9 @@ fn read_pts(path: &Path, text: &str) -> Result<(Vec<Vec3>, bool), LoadError> {
             ));
         }
         three |= cols.len() == 3;
+        if points.is_empty() {
+            first = line;
+        }
         let mut v = [0.0f32; 3];
         for (i, (c, s)) in cols.iter().enumerate() {
             let x: f64 = s
@@ -796,7 +965,7 @@ fn read_pts(path: &Path, text: &str) -> Result<(Vec<Vec3>, bool), LoadError> {
             ),
         ));
     }
-    Ok((points, three))
+    Ok((points, three, first))
 }
 
 /// Where each part of the 68-point layout starts, by the labels menpo's LJSON files give
@@ -825,7 +994,7 @@ pub fn parse_scan_landmarks(path: &Path, text: &str) -> Result<Vec<Vec3>, LoadEr
         .map(|e| e.to_string_lossy().to_lowercase())
         .unwrap_or_default();
     if ext == "pts" {
-        let (points, three) = read_pts(path, text)?;
+        let (points, three, _) = read_pts(path, text)?;
         if !three {
             return Err(LoadError::file(
                 path,

@@ -354,6 +354,15 @@ fn load_face_and_track(
             "the face names more than one of `track`, `fap` and `speech`: expected at most one",
         ));
     }
+    if d.track_fps.is_some() && d.track.is_none() {
+        let (line, col) = error::field_of(scene_text, "track_fps").unwrap_or((1, 1));
+        return Err(LoadError::at(
+            scene_path,
+            line,
+            Some(col),
+            "`track_fps` without a `track`: expected it beside a track folder of .pts frames",
+        ));
+    }
     let face_path = source::resolve(scene_path, &d.file);
     let photo = d.photo.as_ref().map(|p| source::resolve(scene_path, p));
     let mut lf = face::load_face_with(src, &face_path, photo.as_deref()).map_err(|e| {
@@ -404,12 +413,18 @@ fn load_face_and_track(
     let neutral = model.neutral();
     let track = if let Some(t) = &d.track {
         let p = source::resolve(scene_path, t);
-        let text = read_ref(src, scene_path, scene_text, t, &p)?;
-        let (track, _, warnings) = landmarks::load_track(&p, &text, &neutral, fps)?;
+        let (track, _, warnings, read) =
+            landmarks::load_track_from(src, &p, &neutral, fps, d.track_fps).map_err(|e| {
+                if e.path == p && e.line.is_none() {
+                    refer(scene_path, scene_text, t, e)
+                } else {
+                    e
+                }
+            })?;
         for w in warnings {
             log::warn!("{w}");
         }
-        files.push(p);
+        files.extend(read);
         track
     } else if let Some(f) = &d.fap {
         let p = source::resolve(scene_path, f);

@@ -295,4 +295,11 @@ impl AssetSource for WithMotion<'_> {
     fn read_image(&self, path: &Path) -> Result<image::RgbaImage, LoadError> {
         self.base.read_image(path)
     }
+
+    fn list(&self, path: &Path) -> Result<Option<Vec<PathBuf>>, LoadError> {
+        match self.base.list(path)? {
+            Some(files) => Ok(Some(files)),
+            None => FsSource.list(path),
+        }
+    }
 }

@@ -26,7 +26,17 @@ pub trait AssetSource {
             "images cannot be read from this source",
         ))
     }
+
+    /// The files in `path` when it is a folder (unsorted, folders inside it left out), or
+    /// `None` when it is not one (a file, or nothing: reading it then says which).
+    fn list(&self, path: &Path) -> Result<Option<Vec<PathBuf>>, LoadError> {
+        let _ = path;
+        Ok(None)
+    }
 }
+
+/// The most entries a listed folder may hold.
+pub const MAX_FOLDER_ENTRIES: usize = 1 << 20;
 
 /// The real file system. Only regular files (or links to them) no larger than
 /// [`MAX_FILE_BYTES`] are read: a directory, FIFO, socket or device is refused by name, so
@@ -146,6 +156,30 @@ impl AssetSource for FsSource {
         let bytes = read_bounded(path)?;
         decode_image(path, &bytes)
     }
+
+    fn list(&self, path: &Path) -> Result<Option<Vec<PathBuf>>, LoadError> {
+        if !std::fs::metadata(path).is_ok_and(|m| m.is_dir()) {
+            return Ok(None);
+        }
+        let mut out = Vec::new();
+        for entry in std::fs::read_dir(path).map_err(|e| io_error(path, &e))? {
+            let entry = entry.map_err(|e| io_error(path, &e))?;
+            if out.len() == MAX_FOLDER_ENTRIES {
+                return Err(LoadError::file(
+                    path,
+                    format!(
+                        "holds more than {MAX_FOLDER_ENTRIES} entries: expected a smaller folder"
+                    ),
+                ));
+            }
+            // Links are followed: a linked folder is still a folder.
+            let p = entry.path();
+            if !p.is_dir() {
+                out.push(p);
+            }
+        }
+        Ok(Some(out))
+    }
 }
 
 /// The largest image side accepted, in pixels; checked from the header before decoding.
@@ -215,6 +249,18 @@ impl AssetSource for MemorySource {
 
     fn read_image(&self, path: &Path) -> Result<image::RgbaImage, LoadError> {
         decode_image(path, self.get(path)?)
+    }
+
+    fn list(&self, path: &Path) -> Result<Option<Vec<PathBuf>>, LoadError> {
+        // A folder holds a file directly; one that holds nothing does not exist.
+        let want = normalize(path);
+        let files: Vec<PathBuf> = self
+            .files
+            .iter()
+            .filter(|(p, _)| p.parent() == Some(want.as_path()))
+            .map(|(p, _)| p.clone())
+            .collect();
+        Ok((!files.is_empty()).then_some(files))
     }
 }
 

@@ -571,6 +571,10 @@ fn face_panel(ui: &mut Ui, v: &mut Viewer) {
                     v.load_track();
                 }
             });
+            ui.horizontal(|ui| {
+                ui.label("fps of a folder of .pts frames");
+                ui.add(egui::DragValue::new(&mut v.track_fps).range(1.0..=1000.0));
+            });
         });
 }
 

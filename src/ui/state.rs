@@ -160,6 +160,8 @@ pub struct Viewer {
     /// Face panel: the sentence to speak and a track file to load.
     pub speech_text: String,
     pub track_path: String,
+    /// Frames a second of a track folder of `.pts` frames.
+    pub track_fps: f32,
     /// The motion file field of the Motion panel.
     pub motion_path: String,
     /// The joint editor, for a scene `drape fit` wrote.
@@ -214,6 +216,7 @@ impl Viewer {
             face_labels: false,
             speech_text: "Hello! I am Drape, and I can talk.".into(),
             track_path: String::new(),
+            track_fps: 30.0,
             motion_path: String::new(),
             joint_edit: None,
             rest_shown: false,
@@ -810,27 +813,34 @@ impl Viewer {
     /// Loads a track file for the face; errors go to the status line.
     pub fn load_track(&mut self) {
         let path = PathBuf::from(&self.track_path);
-        let result = std::fs::read_to_string(&path)
-            .map_err(|e| format!("{}: cannot read file: {e}", path.display()))
-            .and_then(|text| {
-                let neutral = self
-                    .doc
-                    .scene
-                    .face
-                    .as_ref()
-                    .map(|f| f.model.neutral())
-                    .unwrap_or_default();
-                let face = self.doc.scene.face.as_ref();
-                let fitted = face
-                    .filter(|f| f.fitted)
-                    .map(|f| f.model.neutral_with_pupils());
-                crate::scene::landmarks::load_track(&path, &text, &neutral, 60.0)
-                    .map(|(t, _, _)| match &fitted {
-                        Some(points) => crate::face::landmarks::retarget(&t, points),
-                        None => t,
-                    })
-                    .map_err(|e| e.to_string())
-            });
+        let neutral = self
+            .doc
+            .scene
+            .face
+            .as_ref()
+            .map(|f| f.model.neutral())
+            .unwrap_or_default();
+        let fitted = self
+            .doc
+            .scene
+            .face
+            .as_ref()
+            .filter(|f| f.fitted)
+            .map(|f| f.model.neutral_with_pupils());
+        // A folder's frames take the rate beside the path; a file gives its own.
+        let folder = path.is_dir().then_some(self.track_fps);
+        let result = crate::scene::landmarks::load_track_from(
+            &crate::scene::FsSource,
+            &path,
+            &neutral,
+            60.0,
+            folder,
+        )
+        .map(|(t, _, _, _)| match &fitted {
+            Some(points) => crate::face::landmarks::retarget(&t, points),
+            None => t,
+        })
+        .map_err(|e| e.to_string());
         match result {
             Ok(track) => self.set_face_track(track, &path.display().to_string()),
             Err(e) => self.say(e, true),
