@@ -19,7 +19,7 @@
 //! | `--seconds N` | stop after N seconds (default 60 when `--execs` is not given) |
 //! | `--execs N` | stop after N executions, seeds included |
 //! | `--seed S` | PRNG seed (default 1) |
-//! | `--target NAME[,NAME…]` | only these targets (repeatable): `scene`, `scene_deps`, `skeleton`, `clip`, `behaviour_map`, `obj`, `face`, `track`, `fap`, `bvh`, `gltf`, `joints` |
+//! | `--target NAME[,NAME…]` | only these targets (repeatable): `scene`, `scene_deps`, `skeleton`, `clip`, `behaviour_map`, `obj`, `face`, `track`, `fap`, `bvh`, `gltf`, `joints`, `wav` |
 //! | `--corpus DIR` | extra seeds (named like `tests/fuzz/`), and where kept inputs are written |
 //! | `--crashes DIR` | where failing inputs are saved (default `target/fuzz-crashes/`); the first input of each error without a line number goes to `DIR/noline/` (not a failure) |
 //! | `--timeout-ms N` | deadline per input in the worker's CPU time (default 1000; wall time is capped at 30×); a missed deadline is retried once in a fresh worker with 4× the time before it counts as a hang |
@@ -52,6 +52,9 @@
 //! - `gltf` (`load_gltf_skeleton`, then `load_gltf_motion`, the first and the last
 //!   animation): seeded with a small glTF written here, as JSON with a base64 buffer and as
 //!   a `.glb`.
+//! - `wav` (`parse_wav`, then read as the viewer's device does and written back as
+//!   `drape render` does): seeded with 8, 16 and 24-bit PCM, float, extensible and
+//!   streamed files written here.
 //!
 //! Isolation: the fuzzer runs each input in a worker (this binary with `--worker`) that
 //! reads inputs on stdin, runs the loader inside `catch_unwind` under a data limit
@@ -97,9 +100,10 @@ enum Target {
     Bvh,
     Gltf,
     Joints,
+    Wav,
 }
 
-const TARGETS: [Target; 12] = [
+const TARGETS: [Target; 13] = [
     Target::Scene,
     Target::SceneDeps,
     Target::Skeleton,
@@ -112,6 +116,7 @@ const TARGETS: [Target; 12] = [
     Target::Bvh,
     Target::Gltf,
     Target::Joints,
+    Target::Wav,
 ];
 
 /// Where a mutated scene goes: beside the shipped scenes, so their relative paths resolve.
@@ -146,6 +151,7 @@ impl Target {
             Target::Bvh => "bvh",
             Target::Gltf => "gltf",
             Target::Joints => "joints",
+            Target::Wav => "wav",
         }
     }
 
@@ -166,6 +172,7 @@ impl Target {
             Target::Bvh => "bvh",
             Target::Gltf => "gltf",
             Target::Joints => "json",
+            Target::Wav => "wav",
             _ => "ron",
         }
     }
@@ -207,6 +214,7 @@ impl Target {
             Target::Bvh => ("", "fuzz/motion.bvh"),
             Target::Gltf => ("", GLTF_SLOT),
             Target::Joints => ("", JOINTS_SLOT),
+            Target::Wav => ("", "fuzz/speech.wav"),
         }
     }
 
@@ -1011,6 +1019,28 @@ fn run_input(
             }
             let sim = drape::face::FaceSim::new(&env.face.model, env.face.params.clone(), track);
             Ok(fit_summary(&sim))
+        }
+        Target::Wav => {
+            let a = scene::wav::parse_wav(&slot, data)?;
+            if a.samples.len() % usize::from(a.channels) != 0
+                || a.samples.iter().any(|s| !s.is_finite() || s.abs() > 1.0)
+            {
+                panic!("parse_wav returned samples out of range or a partial frame");
+            }
+            // What the viewer's device thread and `drape render` do with it.
+            let mut out = [0.0f32; 512];
+            a.fill(0.0, &mut out, 48_000, 2);
+            let clip = a.clip(0.0, a.duration().min(1.0));
+            let back = scene::wav::parse_wav(&slot, &scene::wav::write_wav(&clip))?;
+            if back.frames() != clip.frames() {
+                panic!("write_wav did not round-trip");
+            }
+            Ok(format!(
+                "channels={} rate={} frames={}",
+                a.channels,
+                a.rate,
+                bucket(a.frames())
+            ))
         }
         Target::Fap => {
             let text = src.read(&slot)?;
@@ -2285,6 +2315,83 @@ fn tracker_seeds() -> Vec<Input> {
     ]
 }
 
+/// WAV seeds as recorders and editors write them: 16-bit mono, 24-bit stereo with a `LIST`
+/// chunk of odd length, 32-bit float extensible, 8-bit, and a streamed file whose `data`
+/// size is unknown (`0xFFFFFFFF`).
+fn wav_seeds() -> Vec<Input> {
+    let wav = |tag: u16, channels: u16, bits: u16, extra: &[u8], streamed: bool, frames: usize| {
+        let width = usize::from(bits / 8);
+        let mut data = Vec::new();
+        for f in 0..frames {
+            for c in 0..channels {
+                let v = ((f as f64 * 0.07).sin() * 0.5) * if c == 0 { 1.0 } else { -1.0 };
+                match (tag, bits) {
+                    (3, 32) | (0xFFFE, 32) => data.extend_from_slice(&(v as f32).to_le_bytes()),
+                    (_, 8) => data.push((128.0 + v * 127.0) as u8),
+                    _ => {
+                        let i = (v * f64::from(1u32 << (bits - 1))) as i32;
+                        data.extend_from_slice(&i.to_le_bytes()[..width]);
+                    }
+                }
+            }
+        }
+        let mut fmt = Vec::new();
+        fmt.extend_from_slice(&tag.to_le_bytes());
+        fmt.extend_from_slice(&channels.to_le_bytes());
+        fmt.extend_from_slice(&16_000u32.to_le_bytes());
+        fmt.extend_from_slice(&(16_000 * u32::from(channels) * u32::from(bits / 8)).to_le_bytes());
+        fmt.extend_from_slice(&(channels * bits / 8).to_le_bytes());
+        fmt.extend_from_slice(&bits.to_le_bytes());
+        if tag == 0xFFFE {
+            fmt.extend_from_slice(&22u16.to_le_bytes());
+            fmt.extend_from_slice(&bits.to_le_bytes());
+            fmt.extend_from_slice(&3u32.to_le_bytes());
+            // KSDATAFORMAT_SUBTYPE_IEEE_FLOAT.
+            fmt.extend_from_slice(&[
+                3, 0, 0, 0, 0, 0, 0x10, 0, 0x80, 0, 0, 0xAA, 0, 0x38, 0x9B, 0x71,
+            ]);
+        }
+        let mut body = b"WAVEfmt ".to_vec();
+        body.extend_from_slice(&(fmt.len() as u32).to_le_bytes());
+        body.extend_from_slice(&fmt);
+        body.extend_from_slice(extra);
+        body.extend_from_slice(b"data");
+        let size = if streamed {
+            u32::MAX
+        } else {
+            data.len() as u32
+        };
+        body.extend_from_slice(&size.to_le_bytes());
+        body.extend_from_slice(&data);
+        let mut out = b"RIFF".to_vec();
+        out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+        out.extend_from_slice(&body);
+        out
+    };
+    let list = b"LIST\x05\x00\x00\x00INFOx\x00";
+    let seed = |data: Vec<u8>, origin: &str| Input {
+        target: Target::Wav,
+        scene: String::new(),
+        slot: "fuzz/speech.wav".to_string(),
+        data,
+        origin: origin.to_string(),
+        ok: false,
+    };
+    vec![
+        seed(wav(1, 1, 16, &[], false, 200), "wav_seeds (16-bit mono)"),
+        seed(
+            wav(1, 2, 24, list, false, 120),
+            "wav_seeds (24-bit stereo, LIST)",
+        ),
+        seed(
+            wav(0xFFFE, 2, 32, &[], false, 100),
+            "wav_seeds (float, extensible)",
+        ),
+        seed(wav(1, 1, 8, &[], false, 150), "wav_seeds (8-bit)"),
+        seed(wav(3, 1, 32, &[], true, 90), "wav_seeds (float, streamed)"),
+    ]
+}
+
 /// Frame `f` of a 2D iBUG `.pts` sequence: landmarks spread over a face-sized patch.
 fn pts_frame(f: usize) -> String {
     let mut pts = String::from("version: 1\nn_points: 68\n{\n");
@@ -2467,6 +2574,7 @@ fn fuzz(args: &Args) -> Result<i32, String> {
     seeds.extend(joints_seeds());
     seeds.extend(jpeg_seeds(&args.root));
     seeds.extend(tracker_seeds());
+    seeds.extend(wav_seeds());
     seeds.extend(folder_seeds(&args.root.join("tests/fuzz")));
     if let Some(dir) = &args.corpus {
         seeds.extend(folder_seeds(dir));

@@ -75,10 +75,13 @@ pub struct DumpOptions {
     pub progress: bool,
 }
 
-/// Writes frames in the layout of `drape render`: `frame_0001.png`…, `contact_sheet.png`
-/// and `stats.csv`. Used by [`dump`] and by the viewer's Record.
+/// Writes frames in the layout of `drape render`: `frame_0001.png`…, `contact_sheet.png`,
+/// `stats.csv` and, when the face speaks with a sound, `audio.wav` (the sound of exactly the
+/// frames written, so `ffmpeg -framerate 60 -i frame_%04d.png -i audio.wav` plays in sync).
+/// Used by [`dump`] and by the viewer's Record.
 pub struct Recorder {
     out: PathBuf,
+    audio: Option<crate::face::audio::Audio>,
     csv: String,
     thumbs: Vec<image::RgbaImage>,
     every: u32,
@@ -96,11 +99,26 @@ impl Recorder {
         csv.push('\n');
         Ok(Self {
             out: out.to_path_buf(),
+            audio: None,
             csv,
             thumbs: Vec::new(),
             every: (frames / 12).max(1),
             written: 0,
         })
+    }
+
+    /// The sound to write with the frames: that of world frames `first..first + frames` of
+    /// `scene`'s face (frame `k` of the face's track sounds from `k / fps` seconds). No-op
+    /// without a face that has a sound.
+    pub fn set_audio(&mut self, scene: &LoadedScene, first: u64, frames: u64) {
+        let (Some(sound), Some(face)) = (
+            scene.face.as_ref().and_then(|f| f.audio.as_ref()),
+            scene.world.face.as_ref(),
+        ) else {
+            return;
+        };
+        let fps = f64::from(face.sim.track.fps.max(1.0));
+        self.audio = Some(sound.clip(first as f64 / fps, (first + frames) as f64 / fps));
     }
 
     /// Frames written so far.
@@ -142,6 +160,15 @@ impl Recorder {
             path: sheet_path.clone(),
             source,
         })?;
+        if let Some(a) = &self.audio {
+            let wav_path = self.out.join("audio.wav");
+            std::fs::write(&wav_path, crate::scene::wav::write_wav(a)).map_err(|source| {
+                DumpError::Write {
+                    path: wav_path,
+                    source,
+                }
+            })?;
+        }
         let csv_path = self.out.join("stats.csv");
         std::fs::write(&csv_path, self.csv).map_err(|source| DumpError::Write {
             path: csv_path,
@@ -157,6 +184,7 @@ pub fn dump(
     opts: &DumpOptions,
 ) -> Result<Vec<FrameStats>, DumpError> {
     let mut rec = Recorder::new(&opts.out, opts.frames)?;
+    rec.set_audio(scene, scene.world.frame + 1, u64::from(opts.frames));
     let mut presenter = Presenter::new(&ctx.device, Offscreen::format(), scene);
     let mut target = Offscreen::new(ctx, opts.size.0, opts.size.1);
     let mut all = Vec::with_capacity(opts.frames as usize);

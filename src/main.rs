@@ -526,8 +526,13 @@ fn render(
         .iter()
         .map(|s| s.max_penetration_m)
         .fold(0.0, f32::max);
+    let sound = if scene.face.as_ref().is_some_and(|f| f.audio.is_some()) {
+        ", audio.wav"
+    } else {
+        ""
+    };
     eprintln!(
-        "wrote {frames} frames, contact_sheet.png and stats.csv to {} (max penetration {worst:.2e} m, frames with non-finite values: {bad_frames})",
+        "wrote {frames} frames, contact_sheet.png{sound} and stats.csv to {} (max penetration {worst:.2e} m, frames with non-finite values: {bad_frames})",
         out_dir.display()
     );
     Ok(())
@@ -592,6 +597,9 @@ struct FaceReport {
     /// The mask is a speaker's own head (`drape fit-face`).
     fitted_head: bool,
     fit_converged: bool,
+    /// Seconds of the speech's sound, when the scene names one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    audio_seconds: Option<f64>,
 }
 
 fn report(path: &Path, scene: &LoadedScene) -> CheckReport {
@@ -632,6 +640,11 @@ fn report(path: &Path, scene: &LoadedScene) -> CheckReport {
             fit_point_error_m: f.sim.fit.max_point_error,
             fitted_head: scene.face.as_ref().is_some_and(|lf| lf.fitted),
             fit_converged: f.sim.fit.converged,
+            audio_seconds: scene
+                .face
+                .as_ref()
+                .and_then(|lf| lf.audio.as_ref())
+                .map(|a| a.duration()),
         }),
         unstable: w.unstable_meshes().into_iter().map(String::from).collect(),
         motion: scene.motion.clone(),
@@ -726,6 +739,12 @@ fn print_check(r: &CheckReport, max_substeps: u32) -> Result<()> {
             if f.fit_converged { "" } else { " (not converged)" },
             if f.fitted_head { "; a speaker's own head (fitted to a scan)" } else { "" }
         ))?;
+        if let Some(s) = f.audio_seconds {
+            out(format_args!(
+                "  face sound: {s:.2} s against the track's {:.2} s",
+                f.track_frames as f64 / 60.0
+            ))?;
+        }
     }
     for u in &r.unstable {
         out(format_args!("  warning: mesh `{u}` needs more than max_substeps ({max_substeps}) to be stable; lower its stiffness or raise max_substeps"))?;

@@ -2,6 +2,7 @@
 //! pseudo-muscles, fitted to a speaker and driven at 60 Hz by tracked feature points, with
 //! skull and jaw ellipsoids the skin may not penetrate. Pure: no files, no GPU.
 
+pub mod audio;
 pub mod fdp;
 pub mod fold;
 pub mod landmarks;

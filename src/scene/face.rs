@@ -375,6 +375,8 @@ pub struct LoadedFace {
     pub files: Vec<PathBuf>,
     /// The mask is a speaker's own head ([`FaceFile::fitted`]).
     pub fitted: bool,
+    /// The speech's sound, when the scene names one.
+    pub audio: Option<std::sync::Arc<crate::face::audio::Audio>>,
 }
 
 /// The feature point `s` names, or what was expected.
@@ -630,6 +632,7 @@ pub fn load_face_with(
         texture,
         files,
         fitted: f.fitted,
+        audio: None,
     })
 }
 

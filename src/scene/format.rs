@@ -65,6 +65,10 @@ pub struct FaceDesc {
     /// A sentence to speak (a generated track).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speech: Option<String>,
+    /// The speech's sound (WAV), its first sample at the track's first frame: played in
+    /// step with the face by the viewer, written beside `drape render`'s frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub audio: Option<String>,
     /// A photograph of the speaker (PNG) to use as the face texture instead of the face's
     /// own, mapped by the mask's UVs.
     #[serde(default, skip_serializing_if = "Option::is_none")]

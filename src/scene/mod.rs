@@ -12,6 +12,7 @@ pub mod landmarks;
 pub mod motion;
 pub mod obj;
 pub mod source;
+pub mod wav;
 
 use std::path::{Path, PathBuf};
 
@@ -443,6 +444,22 @@ fn load_face_and_track(
             frames: vec![neutral.iter().map(|(_, p)| *p).collect()],
         }
     };
+    if let Some(a) = &d.audio {
+        let p = source::resolve(scene_path, a);
+        let bytes = src
+            .read_bytes(&p)
+            .map_err(|e| refer(scene_path, scene_text, a, e))?;
+        let audio = wav::parse_wav(&p, &bytes)?;
+        let (sound, face) = (audio.duration(), track.len() as f64 / f64::from(fps));
+        if (sound - face).abs() > 0.5 {
+            log::warn!(
+                "{}: the sound lasts {sound:.2} s and the face's track {face:.2} s: the shorter ends early",
+                p.display()
+            );
+        }
+        lf.audio = Some(std::sync::Arc::new(audio));
+        files.push(p);
+    }
     // A speaker's own head keeps its shape: the track gives only its motion.
     let track = if lf.fitted {
         crate::face::landmarks::retarget(&track, &model.neutral_with_pupils())

@@ -639,7 +639,9 @@ impl Viewer {
         let end = self.playback.end;
         let dir = PathBuf::from(&self.record_dir);
         match crate::dump::Recorder::new(&dir, (end - start) as u32) {
-            Ok(recorder) => {
+            Ok(mut recorder) => {
+                // Frames start+1..=end are written.
+                recorder.set_audio(&self.doc.scene, start + 1, end - start);
                 self.playback.playing = false;
                 self.goto(start);
                 self.recording = Some(Recording {

@@ -2,6 +2,9 @@
 //! rendered by the same [`Presenter`] as `drape render` into a texture that egui shows;
 //! the simulation advances in fixed 60 Hz frames through the frame cache.
 
+#[cfg(feature = "audio")]
+mod audio;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
@@ -69,6 +72,9 @@ pub fn run(opts: ViewOptions) -> Result<()> {
         opts,
         screenshot_written: false,
         ui_total_ms: 0.0,
+        #[cfg(feature = "audio")]
+        audio: None,
+        sound_told: None,
     };
     event_loop
         .run_app(&mut app)
@@ -120,6 +126,69 @@ struct App {
     screenshot_written: bool,
     /// Sum of the UI's CPU milliseconds over every frame drawn.
     ui_total_ms: f64,
+    /// The face's sound on the output device.
+    #[cfg(feature = "audio")]
+    audio: Option<audio::AudioOut>,
+    /// The sound last reported on (opened or refused), so each is told once.
+    sound_told: Option<Arc<drape::face::audio::Audio>>,
+}
+
+impl App {
+    /// Keeps the face's sound playing with the frame shown: opened when the scene gains
+    /// one, dropped when it loses it, silent while time stands, at other speeds than real
+    /// time, while recording and past the end of the face's track.
+    fn sync_audio(&mut self) {
+        let v = &mut self.viewer;
+        let sound = v.doc.scene.face.as_ref().and_then(|f| f.audio.clone());
+        let Some(sound) = sound else {
+            #[cfg(feature = "audio")]
+            {
+                self.audio = None;
+            }
+            self.sound_told = None;
+            return;
+        };
+        let new = !self
+            .sound_told
+            .as_ref()
+            .is_some_and(|s| Arc::ptr_eq(s, &sound));
+        if new {
+            self.sound_told = Some(sound.clone());
+            #[cfg(feature = "audio")]
+            match audio::AudioOut::open(sound.clone()) {
+                Ok(out) => {
+                    v.say(
+                        format!(
+                            "speech: {:.1} s of sound on {}",
+                            sound.duration(),
+                            out.device
+                        ),
+                        false,
+                    );
+                    self.audio = Some(out);
+                }
+                Err(e) => {
+                    self.audio = None;
+                    v.say(e, true);
+                }
+            }
+            #[cfg(not(feature = "audio"))]
+            v.say(
+                "this build has no sound (built without the `audio` feature): the face plays silently",
+                true,
+            );
+        }
+        #[cfg(feature = "audio")]
+        if let (Some(out), Some(face)) = (&self.audio, v.doc.scene.world.face.as_ref()) {
+            let track = &face.sim.track;
+            let frame = face.sim.frame;
+            let running = v.playback.playing
+                && v.playback.speed == 1.0
+                && v.recording.is_none()
+                && frame + 1 < track.len();
+            out.sync(frame as f64 / f64::from(track.fps.max(1.0)), running);
+        }
+    }
 }
 
 /// CPU time of the calling thread, milliseconds.
@@ -217,6 +286,8 @@ impl App {
         let v = &mut self.viewer;
         v.timings.frame_interval(dt);
         v.tick(dt);
+        self.sync_audio();
+        let v = &mut self.viewer;
         let Some(g) = self.gfx.as_mut() else { return };
 
         // The UI, timed as the panel reports it: building, layout and tessellation, in CPU
