@@ -78,9 +78,12 @@ pub struct DumpOptions {
 /// Writes frames in the layout of `drape render`: `frame_0001.png`…, `contact_sheet.png`,
 /// `stats.csv` and, when the face speaks with a sound, `audio.wav` (the sound of exactly the
 /// frames written, so `ffmpeg -framerate 60 -i frame_%04d.png -i audio.wav` plays in sync).
-/// Used by [`dump`] and by the viewer's Record.
+/// Used by [`dump`] and by the viewer's Record. Frames are encoded and written on a thread
+/// of their own, a few frames behind, so the simulation and the GPU need not wait for the
+/// PNG encoder.
 pub struct Recorder {
     out: PathBuf,
+    writer: Option<PngWriter>,
     audio: Option<crate::face::audio::Audio>,
     csv: String,
     thumbs: Vec<image::RgbaImage>,
@@ -99,6 +102,7 @@ impl Recorder {
         csv.push('\n');
         Ok(Self {
             out: out.to_path_buf(),
+            writer: Some(PngWriter::start()?),
             audio: None,
             csv,
             thumbs: Vec::new(),
@@ -141,19 +145,22 @@ impl Recorder {
         self.written += 1;
         let f = self.written;
         let path = self.out.join(format!("frame_{f:04}.png"));
-        img.save(&path).map_err(|source| DumpError::Png {
-            path: path.clone(),
-            source,
-        })?;
         if f.is_multiple_of(self.every) || f == 1 {
-            self.thumbs.push(img);
+            self.thumbs.push(img.clone());
+        }
+        match self.writer.as_mut() {
+            Some(w) => w.write(path, img)?,
+            None => save_png(&path, &img)?,
         }
         let _ = writeln!(self.csv, "{}", stats_row(stats, render_ms));
         Ok(())
     }
 
     /// Writes the contact sheet and `stats.csv`.
-    pub fn finish(self) -> Result<(), DumpError> {
+    pub fn finish(mut self) -> Result<(), DumpError> {
+        if let Some(w) = self.writer.take() {
+            w.finish()?;
+        }
         let sheet = image_compare::contact_sheet(&self.thumbs, 4, 320);
         let sheet_path = self.out.join("contact_sheet.png");
         sheet.save(&sheet_path).map_err(|source| DumpError::Png {
@@ -174,6 +181,76 @@ impl Recorder {
             path: csv_path,
             source,
         })
+    }
+}
+
+fn save_png(path: &Path, img: &image::RgbaImage) -> Result<(), DumpError> {
+    img.save(path).map_err(|source| DumpError::Png {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Frames in flight to the writer thread: enough to ride out a slow write, few enough
+/// that a stalled disk stops the recording within a few frames' memory.
+const FRAMES_IN_FLIGHT: usize = 4;
+
+/// The thread that encodes and writes frames.
+struct PngWriter {
+    tx: Option<std::sync::mpsc::SyncSender<(PathBuf, image::RgbaImage)>>,
+    thread: Option<std::thread::JoinHandle<Result<(), DumpError>>>,
+}
+
+impl PngWriter {
+    fn start() -> Result<Self, DumpError> {
+        let (tx, rx) =
+            std::sync::mpsc::sync_channel::<(PathBuf, image::RgbaImage)>(FRAMES_IN_FLIGHT);
+        let thread = std::thread::Builder::new()
+            .name("drape-png".into())
+            .spawn(move || {
+                for (path, img) in rx {
+                    save_png(&path, &img)?;
+                }
+                Ok(())
+            })
+            .map_err(|source| DumpError::Write {
+                path: PathBuf::from("(PNG writer thread)"),
+                source,
+            })?;
+        Ok(Self {
+            tx: Some(tx),
+            thread: Some(thread),
+        })
+    }
+
+    /// Queues a frame; a failure of an earlier one is returned here.
+    fn write(&mut self, path: PathBuf, img: image::RgbaImage) -> Result<(), DumpError> {
+        let sent = self.tx.as_ref().map(|tx| tx.send((path, img)));
+        match sent {
+            Some(Ok(())) => Ok(()),
+            // The thread stopped: it failed on an earlier frame.
+            _ => self.stop(),
+        }
+    }
+
+    /// Waits for every queued frame; the first failure, if any.
+    fn finish(mut self) -> Result<(), DumpError> {
+        self.stop()
+    }
+
+    fn stop(&mut self) -> Result<(), DumpError> {
+        self.tx = None;
+        match self.thread.take().map(std::thread::JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(DumpError::Write {
+                path: PathBuf::from("(PNG writer thread)"),
+                source: std::io::Error::other("the PNG writer thread panicked"),
+            }),
+            None => Err(DumpError::Write {
+                path: PathBuf::from("(PNG writer thread)"),
+                source: std::io::Error::other("the PNG writer stopped earlier"),
+            }),
+        }
     }
 }
 

@@ -132,6 +132,14 @@ pub struct ParticleMesh {
     pub spring_start: Vec<u32>,
     /// See `spring_start`.
     pub particle_springs: Vec<u32>,
+    /// Every spring (structural and bend) of each particle in compressed rows, in spring
+    /// order: those of particle `i` are `gather[gather_start[i]..gather_start[i + 1]]`, each
+    /// a spring index with [`crate::particles::GATHER_SIDE_B`] set where `i` is its second end. Threads gather
+    /// each particle's spring force from it instead of scattering each spring's onto both
+    /// ends; in spring order, the sum is the scatter's to the bit.
+    pub gather_start: Vec<u32>,
+    /// See `gather_start`.
+    pub gather: Vec<u32>,
     /// The ends and rest length (metres) of each spring of `particle_springs`, beside it,
     /// so the strain limit's passes read them in order instead of looking each one up.
     pub particle_spring_ends: Vec<([u32; 2], f32)>,
@@ -584,6 +592,8 @@ impl ParticleMesh {
             has_free: false,
             spring_start: Vec::new(),
             particle_springs: Vec::new(),
+            gather_start: Vec::new(),
+            gather: Vec::new(),
             particle_spring_ends: Vec::new(),
             touched: Vec::new(),
             todo: Vec::new(),
@@ -896,9 +906,11 @@ impl ParticleMesh {
         p.damping = clamp(mean_c, &SPRING_DAMPING);
     }
 
-    /// Each particle's structural springs in compressed rows, and the strain limit's
-    /// scratch, sized once here so its passes allocate nothing.
+    /// Each particle's structural springs in compressed rows, every spring's in
+    /// [`ParticleMesh::gather`], and the strain limit's scratch, sized once here so its
+    /// passes allocate nothing.
     fn index_springs(&mut self) {
+        self.index_gather();
         let n = self.len();
         let structural_springs = self.structural_springs;
         let springs = &self.springs;
@@ -929,6 +941,29 @@ impl ParticleMesh {
         self.particle_stamp = vec![0; n];
         self.spring_stamp = vec![0; structural_springs];
         self.stamp = 0;
+    }
+
+    /// [`ParticleMesh::gather`] from the springs.
+    fn index_gather(&mut self) {
+        let n = self.len();
+        let mut start = vec![0u32; n + 1];
+        for &[a, b] in &self.springs {
+            start[a as usize + 1] += 1;
+            start[b as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; 2 * self.springs.len()];
+        for (k, &[a, b]) in self.springs.iter().enumerate() {
+            list[fill[a as usize] as usize] = k as u32;
+            fill[a as usize] += 1;
+            list[fill[b as usize] as usize] = k as u32 | crate::particles::GATHER_SIDE_B;
+            fill[b as usize] += 1;
+        }
+        self.gather_start = start;
+        self.gather = list;
     }
 
     /// Long-range attachments (as game cloth solvers use against sagging): every free

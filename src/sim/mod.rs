@@ -7,6 +7,7 @@ pub mod params;
 pub mod preset;
 pub mod press;
 pub mod step;
+pub mod workers;
 pub mod world;
 
 pub use cache::{seek, FrameCache};
@@ -15,4 +16,5 @@ pub use params::{
     Behaviour, DistanceMode, Forces, Integrator, MeshParams, ProjectionMode, SolverParams, Wind,
 };
 pub use preset::{preset_behaviour, GarmentPreset};
+pub use workers::Workers;
 pub use world::{AttachedFace, FrameStats, StageTimes, World};

@@ -5,6 +5,7 @@ use glam::{Affine3A, Mat3A, Vec3A};
 
 use super::mesh::ParticleMesh;
 use super::params::{Behaviour, DistanceMode, Forces, ProjectionMode, SolverParams};
+use super::workers::Workers;
 use crate::geometry::ellipsoid::{
     local_closest_point, local_fast_distance, local_level_distance, local_normal,
 };
@@ -102,75 +103,153 @@ fn distance_and_normal(e: &EllipsoidFrame, p: Vec3A, mode: DistanceMode) -> (f32
     }
 }
 
+/// What every particle's update in one substep of [`spring_pass`] shares.
+struct Substep<'a> {
+    p: &'a super::params::MeshParams,
+    forces: &'a Forces,
+    ellipsoids: &'a [EllipsoidFrame],
+    gravity: Vec3A,
+    wind_dir: Vec3A,
+    wind: bool,
+    distance: DistanceMode,
+    integrator: particles::Integrator,
+    /// Substep length, seconds.
+    h: f32,
+    /// Time of the substep, seconds (for gusts).
+    ts: f32,
+}
+
+impl Substep<'_> {
+    /// Integrates particle `i` of `mesh` under its spring force `spring` with the forces of
+    /// its behaviour. `mesh` supplies everything but the particle's position and velocity,
+    /// which the caller holds (on whatever thread, in whatever order: no particle's update
+    /// reads another's).
+    #[inline(always)]
+    fn update(
+        &self,
+        mesh: &ParticleMesh,
+        i: usize,
+        spring: Vec3A,
+        pos: &mut Vec3A,
+        vel: &mut Vec3A,
+    ) {
+        let p = self.p;
+        let v = *vel;
+        let m = mesh.mass[i];
+        let to_target = mesh.target[i] - *pos;
+        let mut f = spring - v * (p.drag * m);
+        match mesh.behaviour[i] {
+            Behaviour::Free => {
+                f += self.gravity * m + to_target * p.attract;
+                if self.wind {
+                    let rel = wind_velocity(self.forces, self.wind_dir, *pos, self.ts) - v;
+                    let n = mesh.normals[i];
+                    let normal_part = n * rel.dot(n);
+                    f += (normal_part + (rel - normal_part) * 0.1) * p.wind_drag;
+                }
+            }
+            Behaviour::Sticky => {
+                let e = &self.ellipsoids[mesh.parent[i] as usize];
+                let (d, n) = distance_and_normal(e, *pos, self.distance);
+                let err = d - (mesh.rest_distance[i] + p.rest_offset);
+                f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
+                f += hold_force(to_target, v, n, p.hold, m);
+            }
+            Behaviour::Geometric => return,
+        }
+        let a = f * mesh.inv_mass[i];
+        particles::integrate(self.integrator, pos, vel, a, self.h);
+    }
+}
+
 /// Step (2): accumulates spring, gravity, wind and distance forces and integrates, in
-/// `substeps` equal substeps of the frame.
+/// `substeps` equal substeps of the frame. A mesh of at least twice `workers.min_chunk`
+/// particles is split across the workers' threads (call it inside [`Workers::install`]):
+/// each particle's spring force is then gathered from its own springs in spring order, to
+/// the bit what the single thread's scatter gives.
 pub fn spring_pass(
     mesh: &mut ParticleMesh,
     ellipsoids: &[EllipsoidFrame],
     forces: &Forces,
     solver: &SolverParams,
-    substeps: u32,
-    t: f32,
+    (substeps, t): (u32, f32),
+    workers: &Workers,
 ) {
     let h = solver.frame_dt / substeps as f32;
-    let p = &mesh.params;
-    let gravity = Vec3A::from(forces.gravity);
-    let wind_dir = Vec3A::from(forces.wind.direction).normalize_or_zero();
+    // The particles' state leaves the mesh for the pass, so the rest of it can be read
+    // while it is written.
+    let mut pos = std::mem::take(&mut mesh.pos);
+    let mut vel = std::mem::take(&mut mesh.vel);
+    let mut force = std::mem::take(&mut mesh.force);
+    let chunk = workers.chunk_len(pos.len());
+    let ro: &ParticleMesh = mesh;
     for s in 0..substeps {
-        let ts = t + s as f32 * h;
-        for &i in &mesh.dynamic {
-            mesh.force[i as usize] = Vec3A::ZERO;
-        }
-        // Springs: Hooke along the axis plus viscous damping of the whole relative velocity,
-        // which keeps the stability bound of `stable_substep` valid for every mode.
-        particles::accumulate_springs(
-            &mesh.springs,
-            &mesh.spring_rest,
-            &mesh.spring_k,
-            &mesh.spring_c,
-            &mesh.pos,
-            &mesh.vel,
-            &mut mesh.force,
-        );
-        // One loop per behaviour: each particle's update reads only its own force and
-        // state, so the order across particles does not matter.
-        let wind = forces.wind.speed > 0.0;
-        for &i in &mesh.free {
-            let i = i as usize;
-            let (mut f, v, m, to_target) = own_start(mesh, i);
-            f += gravity * m + to_target * p.attract;
-            if wind {
-                let rel = wind_velocity(forces, wind_dir, mesh.pos[i], ts) - v;
-                let n = mesh.normals[i];
-                let normal_part = n * rel.dot(n);
-                f += (normal_part + (rel - normal_part) * 0.1) * p.wind_drag;
+        let mesh = ro;
+        let c = Substep {
+            p: &mesh.params,
+            forces,
+            ellipsoids,
+            gravity: Vec3A::from(forces.gravity),
+            wind_dir: Vec3A::from(forces.wind.direction).normalize_or_zero(),
+            wind: forces.wind.speed > 0.0,
+            distance: solver.distance,
+            integrator: solver.integrator,
+            h,
+            ts: t + s as f32 * h,
+        };
+        let Some(chunk) = chunk else {
+            for &i in &mesh.dynamic {
+                force[i as usize] = Vec3A::ZERO;
             }
-            let a = f * mesh.inv_mass[i];
-            particles::integrate(solver.integrator, &mut mesh.pos[i], &mut mesh.vel[i], a, h);
-        }
-        for &i in &mesh.sticky {
-            let i = i as usize;
-            let (mut f, v, m, to_target) = own_start(mesh, i);
-            let e = &ellipsoids[mesh.parent[i] as usize];
-            let (d, n) = distance_and_normal(e, mesh.pos[i], solver.distance);
-            let err = d - (mesh.rest_distance[i] + p.rest_offset);
-            f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
-            f += hold_force(to_target, v, n, p.hold, m);
-            let a = f * mesh.inv_mass[i];
-            particles::integrate(solver.integrator, &mut mesh.pos[i], &mut mesh.vel[i], a, h);
-        }
+            // Springs: Hooke along the axis plus viscous damping of the whole relative
+            // velocity, which keeps the stability bound of `stable_substep` valid for
+            // every mode.
+            particles::accumulate_springs(
+                &mesh.springs,
+                &mesh.spring_rest,
+                &mesh.spring_k,
+                &mesh.spring_c,
+                &pos,
+                &vel,
+                &mut force,
+            );
+            // Each particle's update reads only its own force and state, so the order
+            // across particles does not matter.
+            for list in [&mesh.free, &mesh.sticky] {
+                for &i in list {
+                    let i = i as usize;
+                    c.update(mesh, i, force[i], &mut pos[i], &mut vel[i]);
+                }
+            }
+            continue;
+        };
+        workers.chunks(chunk, &mut force, |first, out| {
+            for (k, f) in out.iter_mut().enumerate() {
+                let i = first + k;
+                let (a, b) = (
+                    mesh.gather_start[i] as usize,
+                    mesh.gather_start[i + 1] as usize,
+                );
+                *f = particles::gather_spring_force(
+                    &mesh.gather[a..b],
+                    &mesh.springs,
+                    (&mesh.spring_rest, &mesh.spring_k, &mesh.spring_c),
+                    &pos,
+                    &vel,
+                );
+            }
+        });
+        let force = &force;
+        workers.chunks2(chunk, &mut pos, &mut vel, |first, p, v| {
+            for (k, (p, v)) in p.iter_mut().zip(v.iter_mut()).enumerate() {
+                let i = first + k;
+                c.update(mesh, i, force[i], p, v);
+            }
+        });
     }
-}
-
-/// Where the force on dynamic particle `i` starts, whatever its behaviour: its springs'
-/// force less air drag (N); with its velocity (m/s), mass (kg) and the way to its skinned
-/// target (m), which the behaviours' own forces use.
-#[inline(always)]
-fn own_start(mesh: &ParticleMesh, i: usize) -> (Vec3A, Vec3A, f32, Vec3A) {
-    let v = mesh.vel[i];
-    let m = mesh.mass[i];
-    let to_target = mesh.target[i] - mesh.pos[i];
-    (mesh.force[i] - v * (mesh.params.drag * m), v, m, to_target)
+    mesh.pos = pos;
+    mesh.vel = vel;
+    mesh.force = force;
 }
 
 /// The hold of a sticky particle (newtons): a pull of `hold` N/m towards its skinned
@@ -333,31 +412,50 @@ fn project_out(
 /// Step (3): projects every non-geometric particle that penetrates an ellipsoid back to its
 /// surface and removes the inward part of its velocity. With [`ProjectionMode::All`], out of
 /// the body's whole field (see [`ProjectionMode::All`]).
+///
+/// Split across `workers` like [`spring_pass`]: each particle's projection reads only its
+/// own state.
 pub fn project(
     mesh: &mut ParticleMesh,
     ellipsoids: &[EllipsoidFrame],
     mode: ProjectionMode,
     distance: DistanceMode,
+    workers: &Workers,
 ) {
-    if mode != ProjectionMode::All {
-        for &i in &mesh.collide {
-            let i = i as usize;
-            let e = &ellipsoids[mesh.parent[i] as usize];
-            project_parent(
-                e,
-                mesh.shell[i],
-                distance,
-                &mut mesh.pos[i],
-                &mut mesh.vel[i],
-            );
+    let field = mode == ProjectionMode::All;
+    if field {
+        gather_near(mesh, ellipsoids);
+    }
+    let mut pos = std::mem::take(&mut mesh.pos);
+    let mut vel = std::mem::take(&mut mesh.vel);
+    let ro: &ParticleMesh = mesh;
+    let one = |i: usize, p: &mut Vec3A, v: &mut Vec3A| {
+        if field {
+            project_field(ro, i, (p, v), ellipsoids, distance, f32::INFINITY);
+        } else {
+            let e = &ellipsoids[ro.parent[i] as usize];
+            project_parent(e, ro.shell[i], distance, p, v);
         }
-        return;
+    };
+    match workers.chunk_len(pos.len()) {
+        None => {
+            for &i in &ro.collide {
+                let i = i as usize;
+                one(i, &mut pos[i], &mut vel[i]);
+            }
+        }
+        Some(chunk) => workers.chunks2(chunk, &mut pos, &mut vel, |first, p, v| {
+            for (k, (p, v)) in p.iter_mut().zip(v.iter_mut()).enumerate() {
+                let i = first + k;
+                // `collide`: the dynamic particles not buried.
+                if ro.behaviour[i] != Behaviour::Geometric && !ro.is_buried[i] {
+                    one(i, p, v);
+                }
+            }
+        }),
     }
-    gather_near(mesh, ellipsoids);
-    for k in 0..mesh.collide.len() {
-        let i = mesh.collide[k] as usize;
-        project_field(mesh, i, ellipsoids, distance, f32::INFINITY);
-    }
+    mesh.pos = pos;
+    mesh.vel = vel;
 }
 
 /// Projects the particles the last strain-limiting pass moved (see [`limit_strain`]),
@@ -381,12 +479,23 @@ pub fn project_touched(
         }
         return;
     }
-    for k in 0..mesh.touched.len() {
-        let i = mesh.touched[k] as usize;
+    let mut pos = std::mem::take(&mut mesh.pos);
+    let mut vel = std::mem::take(&mut mesh.vel);
+    for &i in &mesh.touched {
+        let i = i as usize;
         if mesh.inv_mass[i] > 0.0 && !mesh.is_buried[i] {
-            project_field(mesh, i, ellipsoids, distance, max_shell);
+            project_field(
+                mesh,
+                i,
+                (&mut pos[i], &mut vel[i]),
+                ellipsoids,
+                distance,
+                max_shell,
+            );
         }
     }
+    mesh.pos = pos;
+    mesh.vel = vel;
 }
 
 /// Projection of a particle at `pos` moving at `vel` out of its parent ellipsoid `e` alone,
@@ -409,12 +518,14 @@ fn project_parent(
     }
 }
 
-/// Projection of colliding particle `i` out of the body's whole field
-/// ([`ProjectionMode::All`]), with its field shell cut to `max_shell` metres.
+/// Projection of colliding particle `i`, at `pos` moving at `vel` (held outside `mesh`),
+/// out of the body's whole field ([`ProjectionMode::All`]), with its field shell cut to
+/// `max_shell` metres.
 #[inline]
 fn project_field(
-    mesh: &mut ParticleMesh,
+    mesh: &ParticleMesh,
     i: usize,
+    (pos, vel): (&mut Vec3A, &mut Vec3A),
     ellipsoids: &[EllipsoidFrame],
     distance: DistanceMode,
     max_shell: f32,
@@ -428,7 +539,7 @@ fn project_field(
     // steps along its gradient: the level distance is first-order, so a step lands within
     // a fraction of a millimetre of the surface and a second one on it.
     let parent = mesh.parent[i];
-    let start = mesh.pos[i];
+    let start = *pos;
     // The first evaluation looks only at the parts whose spheres hold the particle; after a
     // step, at every near part.
     let mut spheres = touches_field(mesh, i, start, ellipsoids, sticky, parent);
@@ -472,10 +583,10 @@ fn project_field(
         }
     }
     if p != start {
-        mesh.pos[i] = p;
-        let vn = mesh.vel[i].dot(n);
+        *pos = p;
+        let vn = vel.dot(n);
         if vn < 0.0 {
-            mesh.vel[i] -= n * vn;
+            *vel -= n * vn;
         }
     }
 }

@@ -139,6 +139,9 @@ pub struct World {
     joint_world: Vec<Affine3A>,
     /// A talking face riding on a joint, stepped with the body.
     pub face: Option<AttachedFace>,
+    /// The threads it steps with (see [`World::set_threads`]); the result of a frame is the
+    /// same to the bit for any number.
+    pub workers: super::Workers,
 }
 
 /// A face and where it rides: face space is carried by a joint's skinning matrix after
@@ -220,6 +223,7 @@ impl World {
             frame: 0,
             origin: glam::DVec3::ZERO,
             diagnostics: true,
+            workers: super::Workers::serial(),
             skinning: vec![Affine3A::IDENTITY; joints],
             prev_skinning: vec![Affine3A::IDENTITY; joints],
             bone_turns: vec![glam::Mat3A::IDENTITY; joints],
@@ -526,6 +530,20 @@ impl World {
 
     /// Advances one frame of `solver.frame_dt`. Allocates nothing.
     pub fn step(&mut self) -> FrameStats {
+        let workers = self.workers.clone();
+        workers.install(|| self.step_here())
+    }
+
+    /// Steps with `threads` threads from now on (0: one per core, 1: the calling thread
+    /// alone). Large meshes are split across them and the face steps beside the body.
+    pub fn set_threads(&mut self, threads: usize) {
+        let min_chunk = self.workers.min_chunk;
+        self.workers = super::Workers::new(threads);
+        self.workers.min_chunk = min_chunk;
+    }
+
+    /// [`World::step`] on the workers' threads.
+    fn step_here(&mut self) -> FrameStats {
         let t0 = Instant::now();
         let t_start = self.time;
         self.time += f64::from(self.solver.frame_dt);
@@ -544,29 +562,44 @@ impl World {
             particles: self.particle_count(),
             ..Default::default()
         };
-        let (t, mesh_stats) = self.step_meshes(t_start as f32);
+        // The face reads nothing of the meshes: it steps beside them.
+        let mut face = self.face.take();
+        let diagnostics = self.diagnostics;
+        let workers = self.workers.clone();
+        let ((t, mesh_stats, press_ms), face_report) = workers.join(
+            || {
+                let (t, mesh_stats) = self.step_meshes(t_start as f32);
+                let t_press = Instant::now();
+                self.press();
+                (t, mesh_stats, ms(t_press))
+            },
+            || {
+                face.as_mut().map(|f| {
+                    let t = Instant::now();
+                    f.sim.step();
+                    // The face is guarded like every mesh: one bad value must not spread
+                    // through its springs and stay for good.
+                    let bad = f.sim.repair_nonfinite();
+                    f.ms = ms(t);
+                    let extra = diagnostics.then(|| (f.sim.max_penetration(), f.sim.fold()));
+                    (bad, extra)
+                })
+            },
+        );
+        self.face = face;
         times.geometric_ms = t.geometric_ms;
         times.springs_ms = t.springs_ms;
-        times.projection_ms = t.projection_ms;
+        times.projection_ms = t.projection_ms + press_ms;
         stats.nonfinite = mesh_stats.nonfinite;
         stats.max_penetration_m = mesh_stats.max_penetration_m;
         stats.max_stretch_ratio = mesh_stats.max_stretch_ratio;
-        let t_press = Instant::now();
-        self.press();
-        times.projection_ms += ms(t_press);
         stats.max_layer_penetration_m = mesh_stats.max_layer_penetration_m;
-        if let Some(f) = &mut self.face {
-            let t = Instant::now();
-            f.sim.step();
-            // The face is guarded like every mesh: one bad value must not spread through
-            // its springs and stay for good.
-            self.face_nonfinite = f.sim.repair_nonfinite();
-            stats.nonfinite += self.face_nonfinite;
-            f.ms = ms(t);
+        if let (Some(f), Some((bad, extra))) = (&self.face, face_report) {
+            self.face_nonfinite = bad;
+            stats.nonfinite += bad;
             times.face_ms = f.ms;
-            if self.diagnostics {
-                stats.max_penetration_m = stats.max_penetration_m.max(f.sim.max_penetration());
-                let fold = f.sim.fold();
+            if let Some((depth, fold)) = extra {
+                stats.max_penetration_m = stats.max_penetration_m.max(depth);
                 stats.face_max_fold_deg = fold.max_fold_deg;
                 stats.face_turned = fold.turned;
             }
@@ -597,8 +630,8 @@ impl World {
                 &self.frames,
                 &self.forces,
                 &self.solver,
-                (self.mesh_substeps[k], normals),
-                t,
+                (self.mesh_substeps[k], normals, t),
+                &self.workers,
             );
             times.geometric_ms += g;
             times.springs_ms += s;
@@ -786,19 +819,19 @@ pub fn step_mesh(
     ellipsoids: &[EllipsoidFrame],
     forces: &Forces,
     solver: &SolverParams,
-    (substeps, normals): (u32, bool),
-    t: f32,
+    (substeps, normals, t): (u32, bool, f32),
+    workers: &super::Workers,
 ) -> (f64, f64, f64) {
     let t0 = Instant::now();
     step::geometric_move(mesh, turns, skinning, solver.geometric_step);
     let t1 = Instant::now();
     if solver.spring_step {
-        step::spring_pass(mesh, ellipsoids, forces, solver, substeps, t);
+        step::spring_pass(mesh, ellipsoids, forces, solver, (substeps, t), workers);
     }
     let t2 = Instant::now();
     let mode = mesh.params.projection.unwrap_or(solver.projection);
     if solver.projection_step {
-        step::project(mesh, ellipsoids, mode, solver.distance);
+        step::project(mesh, ellipsoids, mode, solver.distance, workers);
     }
 
     if normals {

@@ -1,0 +1,148 @@
+//! Worker threads for the simulation. Work is split only where every particle's result is
+//! computed by the same operations in the same order whatever the split: per-particle
+//! updates over contiguous ranges, spring forces gathered per particle in spring order
+//! (see [`crate::particles::gather_spring_force`]), independent meshes, faces and
+//! characters side by side. No reduction crosses a split, so a frame's result is the same
+//! to the bit for any thread count.
+
+use std::sync::Arc;
+
+/// Fewest particles a mesh splits into chunks for: below it, handing work to another
+/// thread costs more than it saves (a chunk's wake-up is a few microseconds; a thousand
+/// particles' spring pass is about ten).
+pub const DEFAULT_MIN_CHUNK: usize = 4096;
+
+/// The threads a world steps with.
+#[derive(Clone)]
+pub struct Workers {
+    pool: Option<Arc<rayon::ThreadPool>>,
+    threads: usize,
+    /// Fewest particles in a chunk of a split mesh.
+    pub min_chunk: usize,
+}
+
+impl std::fmt::Debug for Workers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Workers")
+            .field("threads", &self.threads)
+            .field("min_chunk", &self.min_chunk)
+            .finish()
+    }
+}
+
+impl Default for Workers {
+    fn default() -> Self {
+        Self::serial()
+    }
+}
+
+impl Workers {
+    /// Everything on the calling thread.
+    pub fn serial() -> Self {
+        Self {
+            pool: None,
+            threads: 1,
+            min_chunk: DEFAULT_MIN_CHUNK,
+        }
+    }
+
+    /// `threads` threads (the calling one among them while a frame steps); 0 means one per
+    /// core. If the system refuses to start threads, the world steps on one, and says so.
+    pub fn new(threads: usize) -> Self {
+        let threads = if threads == 0 {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            threads
+        };
+        if threads <= 1 {
+            return Self::serial();
+        }
+        match rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|k| format!("drape-sim-{k}"))
+            .build()
+        {
+            Ok(pool) => Self {
+                pool: Some(Arc::new(pool)),
+                threads,
+                min_chunk: DEFAULT_MIN_CHUNK,
+            },
+            Err(e) => {
+                log::warn!("cannot start {threads} simulation threads ({e}): stepping on one");
+                Self::serial()
+            }
+        }
+    }
+
+    /// Threads in use.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Runs `f` with this pool's threads available to [`Workers::chunks`] and
+    /// [`Workers::join`] inside it (on the calling thread when serial).
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(pool) => pool.install(f),
+            None => f(),
+        }
+    }
+
+    /// Runs `a` and `b`, side by side when there are threads.
+    pub fn join<A: Send, B: Send>(
+        &self,
+        a: impl FnOnce() -> A + Send,
+        b: impl FnOnce() -> B + Send,
+    ) -> (A, B) {
+        if self.pool.is_some() {
+            rayon::join(a, b)
+        } else {
+            (a(), b())
+        }
+    }
+
+    /// The chunk length for `n` items, or `None` when they are not worth splitting.
+    pub fn chunk_len(&self, n: usize) -> Option<usize> {
+        if self.pool.is_none() || n < 2 * self.min_chunk.max(1) {
+            return None;
+        }
+        // A few chunks a thread, so a slow chunk (one touching the body) does not hold the
+        // rest; never under `min_chunk`.
+        Some(n.div_ceil(self.threads * 4).max(self.min_chunk.max(1)))
+    }
+
+    /// Calls `f(first, a_chunk, b_chunk)` for matching chunks of `a` and `b`, where `first`
+    /// is the chunk's first index, in parallel. Must be called inside [`Workers::install`]
+    /// to use the pool's threads.
+    pub fn chunks2<A: Send, B: Send>(
+        &self,
+        chunk: usize,
+        a: &mut [A],
+        b: &mut [B],
+        f: impl Fn(usize, &mut [A], &mut [B]) + Sync,
+    ) {
+        use rayon::prelude::*;
+        a.par_chunks_mut(chunk)
+            .zip(b.par_chunks_mut(chunk))
+            .enumerate()
+            .for_each(|(k, (a, b))| f(k * chunk, a, b));
+    }
+
+    /// Calls `f(first, chunk)` for the chunks of `a` in parallel (see [`Workers::chunks2`]).
+    pub fn chunks<A: Send>(&self, chunk: usize, a: &mut [A], f: impl Fn(usize, &mut [A]) + Sync) {
+        use rayon::prelude::*;
+        a.par_chunks_mut(chunk)
+            .enumerate()
+            .for_each(|(k, a)| f(k * chunk, a));
+    }
+
+    /// Calls `f` on every item of `items` in parallel when there are threads.
+    pub fn each<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync + Send) {
+        use rayon::prelude::*;
+        if self.pool.is_some() {
+            items.par_iter_mut().for_each(f);
+        } else {
+            items.iter_mut().for_each(f);
+        }
+    }
+}
