@@ -77,46 +77,6 @@ pub fn accumulate_springs(
     }
 }
 
-/// Marks a gather entry (see [`gather_spring_force`]) whose particle is the spring's second
-/// end.
-pub const GATHER_SIDE_B: u32 = 1 << 31;
-
-/// The force [`accumulate_springs`] leaves on one particle, gathered from its own springs:
-/// `entries` are their indices in increasing order, each with [`GATHER_SIDE_B`] set where
-/// the particle is the spring's second end. Each spring's force is computed exactly as the
-/// scatter computes it and added in the same order, so the result is the scatter's to the
-/// bit, while particles can be gathered on any thread in any order.
-#[inline]
-pub fn gather_spring_force(
-    entries: &[u32],
-    springs: &[[u32; 2]],
-    (rest, stiffness, damping): (&[f32], &[f32], &[f32]),
-    pos: &[Vec3A],
-    vel: &[Vec3A],
-) -> Vec3A {
-    let mut acc = Vec3A::ZERO;
-    for &e in entries {
-        let s = (e & !GATHER_SIDE_B) as usize;
-        let [a, b] = springs[s];
-        let (a, b) = (a as usize, b as usize);
-        let d = pos[b] - pos[a];
-        let len2 = d.length_squared();
-        if len2 <= 1e-20 {
-            continue;
-        }
-        let inv_len = len2.sqrt().recip();
-        let stretch = len2 * inv_len - rest[s];
-        let rel = vel[b] - vel[a];
-        let f = d * (stiffness[s] * stretch * inv_len) + rel * damping[s];
-        if e & GATHER_SIDE_B == 0 {
-            acc += f;
-        } else {
-            acc -= f;
-        }
-    }
-    acc
-}
-
 /// Square of the fraction over its limit a spring may be before the strain limit mends it:
 /// chasing the last 1% would keep every pass busy correcting corrections, for no difference
 /// anyone can see.

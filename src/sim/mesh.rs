@@ -132,14 +132,24 @@ pub struct ParticleMesh {
     pub spring_start: Vec<u32>,
     /// See `spring_start`.
     pub particle_springs: Vec<u32>,
-    /// Every spring (structural and bend) of each particle in compressed rows, in spring
-    /// order: those of particle `i` are `gather[gather_start[i]..gather_start[i + 1]]`, each
-    /// a spring index with [`crate::particles::GATHER_SIDE_B`] set where `i` is its second end. Threads gather
-    /// each particle's spring force from it instead of scattering each spring's onto both
-    /// ends; in spring order, the sum is the scatter's to the bit.
-    pub gather_start: Vec<u32>,
-    /// See `gather_start`.
-    pub gather: Vec<u32>,
+    /// The split the spring pass runs in (see [`ParticleMesh::split`]): particles in
+    /// chunks of `chunk_len`, and each chunk's springs (structural and bend, every spring
+    /// with an end in it, in spring order) in `chunk_springs[chunk_start[c]..chunk_start[c + 1]]`.
+    pub chunk_len: usize,
+    /// See `chunk_len`.
+    pub chunk_start: Vec<u32>,
+    /// See `chunk_len`.
+    pub chunk_springs: Vec<u32>,
+    /// The next positions and velocities: the spring pass reads one state and writes the
+    /// other, then swaps them, so no chunk reads what another writes.
+    pub pos_next: Vec<Vec3A>,
+    /// See `pos_next`.
+    pub vel_next: Vec<Vec3A>,
+    /// Per chunk, the box around its colliding particles after the last spring pass
+    /// (`[lo, hi]`), for the projection's broad phase; `bounds_fresh` says it is current.
+    pub chunk_bounds: Vec<[Vec3A; 2]>,
+    /// See `chunk_bounds`.
+    pub bounds_fresh: bool,
     /// The ends and rest length (metres) of each spring of `particle_springs`, beside it,
     /// so the strain limit's passes read them in order instead of looking each one up.
     pub particle_spring_ends: Vec<([u32; 2], f32)>,
@@ -592,8 +602,13 @@ impl ParticleMesh {
             has_free: false,
             spring_start: Vec::new(),
             particle_springs: Vec::new(),
-            gather_start: Vec::new(),
-            gather: Vec::new(),
+            chunk_len: 0,
+            chunk_start: Vec::new(),
+            chunk_springs: Vec::new(),
+            pos_next: Vec::new(),
+            vel_next: Vec::new(),
+            chunk_bounds: Vec::new(),
+            bounds_fresh: false,
             particle_spring_ends: Vec::new(),
             touched: Vec::new(),
             todo: Vec::new(),
@@ -906,11 +921,11 @@ impl ParticleMesh {
         p.damping = clamp(mean_c, &SPRING_DAMPING);
     }
 
-    /// Each particle's structural springs in compressed rows, every spring's in
-    /// [`ParticleMesh::gather`], and the strain limit's scratch, sized once here so its
-    /// passes allocate nothing.
+    /// Each particle's structural springs in compressed rows, and the strain limit's
+    /// scratch, sized once here so its passes allocate nothing.
     fn index_springs(&mut self) {
-        self.index_gather();
+        // The springs changed: the next spring pass splits them anew.
+        self.chunk_len = 0;
         let n = self.len();
         let structural_springs = self.structural_springs;
         let springs = &self.springs;
@@ -943,27 +958,47 @@ impl ParticleMesh {
         self.stamp = 0;
     }
 
-    /// [`ParticleMesh::gather`] from the springs.
-    fn index_gather(&mut self) {
+    /// Makes the spring pass's split for chunks of `chunk_len` particles (see
+    /// [`ParticleMesh::chunk_len`]), unless it is made already: the work of a change of
+    /// thread count or of springs, not of a frame.
+    pub fn split(&mut self, chunk_len: usize) {
         let n = self.len();
-        let mut start = vec![0u32; n + 1];
-        for &[a, b] in &self.springs {
-            start[a as usize + 1] += 1;
-            start[b as usize + 1] += 1;
+        let chunk_len = chunk_len.clamp(1, n.max(1));
+        if self.pos_next.len() != n {
+            self.pos_next = self.pos.clone();
+            self.vel_next = self.vel.clone();
         }
-        for i in 0..n {
-            start[i + 1] += start[i];
+        if self.chunk_len == chunk_len {
+            return;
+        }
+        let chunks = n.div_ceil(chunk_len);
+        let mut start = vec![0u32; chunks + 1];
+        let of = |i: u32| i as usize / chunk_len;
+        for &[a, b] in &self.springs {
+            start[of(a) + 1] += 1;
+            if of(b) != of(a) {
+                start[of(b) + 1] += 1;
+            }
+        }
+        for c in 0..chunks {
+            start[c + 1] += start[c];
         }
         let mut fill = start.clone();
-        let mut list = vec![0u32; 2 * self.springs.len()];
+        let mut list = vec![0u32; start[chunks] as usize];
         for (k, &[a, b]) in self.springs.iter().enumerate() {
-            list[fill[a as usize] as usize] = k as u32;
-            fill[a as usize] += 1;
-            list[fill[b as usize] as usize] = k as u32 | crate::particles::GATHER_SIDE_B;
-            fill[b as usize] += 1;
+            // Once in each chunk it touches: the first end's, then the second's.
+            list[fill[of(a)] as usize] = k as u32;
+            fill[of(a)] += 1;
+            if of(b) != of(a) {
+                list[fill[of(b)] as usize] = k as u32;
+                fill[of(b)] += 1;
+            }
         }
-        self.gather_start = start;
-        self.gather = list;
+        self.chunk_start = start;
+        self.chunk_springs = list;
+        self.chunk_bounds = vec![[Vec3A::ZERO; 2]; chunks];
+        self.bounds_fresh = false;
+        self.chunk_len = chunk_len;
     }
 
     /// Long-range attachments (as game cloth solvers use against sagging): every free

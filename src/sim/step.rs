@@ -41,6 +41,8 @@ pub fn geometric_move(
     enabled: bool,
 ) {
     let follow = mesh.params.follow;
+    // Positions change here: the spring pass measures its boxes anew.
+    mesh.bounds_fresh = false;
     let m = &mut *mesh;
     let binding = m.rest.iter().zip(&m.bones).zip(&m.bone_weight);
     let state = m.pos.iter_mut().zip(&mut m.vel).zip(&mut m.target);
@@ -103,6 +105,75 @@ fn distance_and_normal(e: &EllipsoidFrame, p: Vec3A, mode: DistanceMode) -> (f32
     }
 }
 
+/// Step (2): accumulates spring, gravity, wind and distance forces and integrates, in
+/// `substeps` equal substeps of the frame. The mesh runs in chunks of particles (one chunk
+/// on one thread; split across the workers' threads for a mesh of at least twice
+/// `workers.min_chunk`; call it inside [`Workers::install`]): each chunk sums the forces of
+/// the springs that touch it onto its own particles in spring order, as one thread would,
+/// and integrates them from the last state into the next. A frame is therefore the same to
+/// the bit however it is split.
+pub fn spring_pass(
+    mesh: &mut ParticleMesh,
+    ellipsoids: &[EllipsoidFrame],
+    forces: &Forces,
+    solver: &SolverParams,
+    (substeps, t): (u32, f32),
+    workers: &Workers,
+) {
+    let n = mesh.len();
+    let chunk = workers.chunk_len(n).unwrap_or(n.max(1));
+    mesh.split(chunk);
+    let h = solver.frame_dt / substeps as f32;
+    let wind_dir = Vec3A::from(forces.wind.direction).normalize_or_zero();
+    for s in 0..substeps {
+        let ts = t + s as f32 * h;
+        let c = Substep {
+            p: &mesh.params,
+            forces,
+            ellipsoids,
+            gravity: Vec3A::from(forces.gravity),
+            wind_dir,
+            wind: forces.wind.speed > 0.0,
+            // Without gusts the wind is the same everywhere: found once.
+            steady_wind: (forces.wind.gust_amplitude == 0.0)
+                .then(|| wind_velocity(forces, wind_dir, Vec3A::ZERO, ts)),
+            distance: solver.distance,
+            integrator: solver.integrator,
+            h,
+            ts,
+        };
+        let mut next_pos = std::mem::take(&mut mesh.pos_next);
+        let mut next_vel = std::mem::take(&mut mesh.vel_next);
+        let mut force = std::mem::take(&mut mesh.force);
+        let mut bounds = std::mem::take(&mut mesh.chunk_bounds);
+        let ro: &ParticleMesh = mesh;
+        let run = |k: usize, (f, p, v, b): (&mut [Vec3A], &mut [Vec3A], &mut [Vec3A], &mut [Vec3A; 2])| {
+            *b = c.chunk(ro, k * chunk, (f, p, v));
+        };
+        if chunk >= n {
+            run(
+                0,
+                (&mut force, &mut next_pos, &mut next_vel, &mut bounds[0]),
+            );
+        } else {
+            use rayon::prelude::*;
+            force
+                .par_chunks_mut(chunk)
+                .zip(next_pos.par_chunks_mut(chunk))
+                .zip(next_vel.par_chunks_mut(chunk))
+                .zip(bounds.par_iter_mut())
+                .enumerate()
+                .for_each(|(k, (((f, p), v), b))| run(k, (f, p, v, b)));
+        }
+        // The next state becomes the current one.
+        mesh.force = force;
+        mesh.chunk_bounds = bounds;
+        mesh.pos_next = std::mem::replace(&mut mesh.pos, next_pos);
+        mesh.vel_next = std::mem::replace(&mut mesh.vel, next_vel);
+    }
+    mesh.bounds_fresh = substeps > 0;
+}
+
 /// What every particle's update in one substep of [`spring_pass`] shares.
 struct Substep<'a> {
     p: &'a super::params::MeshParams,
@@ -111,6 +182,8 @@ struct Substep<'a> {
     gravity: Vec3A,
     wind_dir: Vec3A,
     wind: bool,
+    /// The wind's velocity when it has no gusts.
+    steady_wind: Option<Vec3A>,
     distance: DistanceMode,
     integrator: particles::Integrator,
     /// Substep length, seconds.
@@ -120,10 +193,61 @@ struct Substep<'a> {
 }
 
 impl Substep<'_> {
+    /// One chunk of the substep: the particles from `first` on, as many as `force` holds.
+    /// Sums its springs' forces onto them, then moves each from `mesh`'s state into
+    /// `next`. Returns the box around its colliding particles' new positions.
+    fn chunk(
+        &self,
+        mesh: &ParticleMesh,
+        first: usize,
+        (force, next_pos, next_vel): (&mut [Vec3A], &mut [Vec3A], &mut [Vec3A]),
+    ) -> [Vec3A; 2] {
+        let k = first / mesh.chunk_len.max(1);
+        let springs =
+            &mesh.chunk_springs[mesh.chunk_start[k] as usize..mesh.chunk_start[k + 1] as usize];
+        let end = first + force.len();
+        force.fill(Vec3A::ZERO);
+        let (pos, vel) = (&mesh.pos, &mesh.vel);
+        // Hooke along the axis plus viscous damping of the whole relative velocity, which
+        // keeps the stability bound of `stable_substep` valid for every mode; in spring
+        // order, onto the ends in this chunk.
+        for &s in springs {
+            let s = s as usize;
+            let [a, b] = mesh.springs[s];
+            let (a, b) = (a as usize, b as usize);
+            let d = pos[b] - pos[a];
+            let len2 = d.length_squared();
+            if len2 <= 1e-20 {
+                continue;
+            }
+            let inv_len = len2.sqrt().recip();
+            let stretch = len2 * inv_len - mesh.spring_rest[s];
+            let rel = vel[b] - vel[a];
+            let f = d * (mesh.spring_k[s] * stretch * inv_len) + rel * mesh.spring_c[s];
+            if (first..end).contains(&a) {
+                force[a - first] += f;
+            }
+            if (first..end).contains(&b) {
+                force[b - first] -= f;
+            }
+        }
+        let mut lo = Vec3A::splat(f32::INFINITY);
+        let mut hi = Vec3A::splat(f32::NEG_INFINITY);
+        for (j, ((f, p), v)) in force.iter().zip(next_pos).zip(next_vel).enumerate() {
+            let i = first + j;
+            (*p, *v) = (pos[i], vel[i]);
+            self.update(mesh, i, *f, p, v);
+            // `collide`: the dynamic particles not buried.
+            if mesh.behaviour[i] != Behaviour::Geometric && !mesh.is_buried[i] {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+        }
+        [lo, hi]
+    }
+
     /// Integrates particle `i` of `mesh` under its spring force `spring` with the forces of
-    /// its behaviour. `mesh` supplies everything but the particle's position and velocity,
-    /// which the caller holds (on whatever thread, in whatever order: no particle's update
-    /// reads another's).
+    /// its behaviour, from `pos` and `vel` (which start as its state in `mesh`).
     #[inline(always)]
     fn update(
         &self,
@@ -136,19 +260,29 @@ impl Substep<'_> {
         let p = self.p;
         let v = *vel;
         let m = mesh.mass[i];
-        let to_target = mesh.target[i] - *pos;
         let mut f = spring - v * (p.drag * m);
         match mesh.behaviour[i] {
             Behaviour::Free => {
-                f += self.gravity * m + to_target * p.attract;
+                // The goal pull is left out where it is zero, not added as nothing: the
+                // target need not be read.
+                f += if p.attract != 0.0 {
+                    self.gravity * m + (mesh.target[i] - *pos) * p.attract
+                } else {
+                    self.gravity * m
+                };
                 if self.wind {
-                    let rel = wind_velocity(self.forces, self.wind_dir, *pos, self.ts) - v;
+                    let w = match self.steady_wind {
+                        Some(w) => w,
+                        None => wind_velocity(self.forces, self.wind_dir, *pos, self.ts),
+                    };
+                    let rel = w - v;
                     let n = mesh.normals[i];
                     let normal_part = n * rel.dot(n);
                     f += (normal_part + (rel - normal_part) * 0.1) * p.wind_drag;
                 }
             }
             Behaviour::Sticky => {
+                let to_target = mesh.target[i] - *pos;
                 let e = &self.ellipsoids[mesh.parent[i] as usize];
                 let (d, n) = distance_and_normal(e, *pos, self.distance);
                 let err = d - (mesh.rest_distance[i] + p.rest_offset);
@@ -160,96 +294,6 @@ impl Substep<'_> {
         let a = f * mesh.inv_mass[i];
         particles::integrate(self.integrator, pos, vel, a, self.h);
     }
-}
-
-/// Step (2): accumulates spring, gravity, wind and distance forces and integrates, in
-/// `substeps` equal substeps of the frame. A mesh of at least twice `workers.min_chunk`
-/// particles is split across the workers' threads (call it inside [`Workers::install`]):
-/// each particle's spring force is then gathered from its own springs in spring order, to
-/// the bit what the single thread's scatter gives.
-pub fn spring_pass(
-    mesh: &mut ParticleMesh,
-    ellipsoids: &[EllipsoidFrame],
-    forces: &Forces,
-    solver: &SolverParams,
-    (substeps, t): (u32, f32),
-    workers: &Workers,
-) {
-    let h = solver.frame_dt / substeps as f32;
-    // The particles' state leaves the mesh for the pass, so the rest of it can be read
-    // while it is written.
-    let mut pos = std::mem::take(&mut mesh.pos);
-    let mut vel = std::mem::take(&mut mesh.vel);
-    let mut force = std::mem::take(&mut mesh.force);
-    let chunk = workers.chunk_len(pos.len());
-    let ro: &ParticleMesh = mesh;
-    for s in 0..substeps {
-        let mesh = ro;
-        let c = Substep {
-            p: &mesh.params,
-            forces,
-            ellipsoids,
-            gravity: Vec3A::from(forces.gravity),
-            wind_dir: Vec3A::from(forces.wind.direction).normalize_or_zero(),
-            wind: forces.wind.speed > 0.0,
-            distance: solver.distance,
-            integrator: solver.integrator,
-            h,
-            ts: t + s as f32 * h,
-        };
-        let Some(chunk) = chunk else {
-            for &i in &mesh.dynamic {
-                force[i as usize] = Vec3A::ZERO;
-            }
-            // Springs: Hooke along the axis plus viscous damping of the whole relative
-            // velocity, which keeps the stability bound of `stable_substep` valid for
-            // every mode.
-            particles::accumulate_springs(
-                &mesh.springs,
-                &mesh.spring_rest,
-                &mesh.spring_k,
-                &mesh.spring_c,
-                &pos,
-                &vel,
-                &mut force,
-            );
-            // Each particle's update reads only its own force and state, so the order
-            // across particles does not matter.
-            for list in [&mesh.free, &mesh.sticky] {
-                for &i in list {
-                    let i = i as usize;
-                    c.update(mesh, i, force[i], &mut pos[i], &mut vel[i]);
-                }
-            }
-            continue;
-        };
-        workers.chunks(chunk, &mut force, |first, out| {
-            for (k, f) in out.iter_mut().enumerate() {
-                let i = first + k;
-                let (a, b) = (
-                    mesh.gather_start[i] as usize,
-                    mesh.gather_start[i + 1] as usize,
-                );
-                *f = particles::gather_spring_force(
-                    &mesh.gather[a..b],
-                    &mesh.springs,
-                    (&mesh.spring_rest, &mesh.spring_k, &mesh.spring_c),
-                    &pos,
-                    &vel,
-                );
-            }
-        });
-        let force = &force;
-        workers.chunks2(chunk, &mut pos, &mut vel, |first, p, v| {
-            for (k, (p, v)) in p.iter_mut().zip(v.iter_mut()).enumerate() {
-                let i = first + k;
-                c.update(mesh, i, force[i], p, v);
-            }
-        });
-    }
-    mesh.pos = pos;
-    mesh.vel = vel;
-    mesh.force = force;
 }
 
 /// The hold of a sticky particle (newtons): a pull of `hold` N/m towards its skinned
@@ -423,39 +467,87 @@ pub fn project(
     workers: &Workers,
 ) {
     let field = mode == ProjectionMode::All;
+    let fresh = std::mem::take(&mut mesh.bounds_fresh);
     if field {
-        gather_near(mesh, ellipsoids);
+        let bounds = fresh.then(|| {
+            mesh.chunk_bounds.iter().fold(
+                [Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY)],
+                |[lo, hi], [l, h]| [lo.min(*l), hi.max(*h)],
+            )
+        });
+        gather_near(mesh, ellipsoids, bounds);
     }
     let mut pos = std::mem::take(&mut mesh.pos);
     let mut vel = std::mem::take(&mut mesh.vel);
     let ro: &ParticleMesh = mesh;
-    let one = |i: usize, p: &mut Vec3A, v: &mut Vec3A| {
-        if field {
-            project_field(ro, i, (p, v), ellipsoids, distance, f32::INFINITY);
-        } else {
-            let e = &ellipsoids[ro.parent[i] as usize];
-            project_parent(e, ro.shell[i], distance, p, v);
-        }
-    };
-    match workers.chunk_len(pos.len()) {
-        None => {
-            for &i in &ro.collide {
-                let i = i as usize;
-                one(i, &mut pos[i], &mut vel[i]);
-            }
-        }
-        Some(chunk) => workers.chunks2(chunk, &mut pos, &mut vel, |first, p, v| {
-            for (k, (p, v)) in p.iter_mut().zip(v.iter_mut()).enumerate() {
-                let i = first + k;
-                // `collide`: the dynamic particles not buried.
-                if ro.behaviour[i] != Behaviour::Geometric && !ro.is_buried[i] {
-                    one(i, p, v);
+    // Blocks of nearby particles (a mesh's vertices are numbered along its surface) see
+    // only the parts that can reach their box.
+    let block = |first: usize, pos: &mut [Vec3A], vel: &mut [Vec3A]| {
+        let collides = |i: usize| ro.behaviour[i] != Behaviour::Geometric && !ro.is_buried[i];
+        let mask = if field {
+            let mut lo = Vec3A::splat(f32::INFINITY);
+            let mut hi = Vec3A::splat(f32::NEG_INFINITY);
+            for (j, p) in pos.iter().enumerate() {
+                if collides(first + j) {
+                    lo = lo.min(*p);
+                    hi = hi.max(*p);
                 }
             }
-        }),
+            near_mask(ro, lo, hi)
+        } else {
+            0
+        };
+        for (j, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
+            let i = first + j;
+            if !collides(i) {
+                continue;
+            }
+            if field {
+                project_field(ro, i, (p, v), (ellipsoids, mask), distance, f32::INFINITY);
+            } else {
+                let e = &ellipsoids[ro.parent[i] as usize];
+                project_parent(e, ro.shell[i], distance, p, v);
+            }
+        }
+    };
+    let n = pos.len();
+    match workers.chunk_len(n) {
+        None => {
+            for (k, (p, v)) in pos
+                .chunks_mut(PROJECTION_BLOCK)
+                .zip(vel.chunks_mut(PROJECTION_BLOCK))
+                .enumerate()
+            {
+                block(k * PROJECTION_BLOCK, p, v);
+            }
+        }
+        Some(_) => {
+            use rayon::prelude::*;
+            pos.par_chunks_mut(PROJECTION_BLOCK)
+                .zip(vel.par_chunks_mut(PROJECTION_BLOCK))
+                .enumerate()
+                .for_each(|(k, (p, v))| block(k * PROJECTION_BLOCK, p, v));
+        }
     }
     mesh.pos = pos;
     mesh.vel = vel;
+}
+
+/// Particles a block of the projection's broad phase holds.
+const PROJECTION_BLOCK: usize = 256;
+
+/// The near-list entries (bit `j` for entry `j`; entries past 63 share bit 63) whose
+/// spheres reach the box `lo..hi`: no particle in the box is reached by any other.
+fn near_mask(mesh: &ParticleMesh, lo: Vec3A, hi: Vec3A) -> u64 {
+    let mut mask = 0u64;
+    for (j, s) in mesh.near_spheres.iter().enumerate() {
+        let c = Vec3A::from(s.truncate());
+        let gap = (lo - c).max(c - hi).max(Vec3A::ZERO);
+        if gap.length_squared() < s.w {
+            mask |= 1u64 << j.min(63);
+        }
+    }
+    mask
 }
 
 /// Projects the particles the last strain-limiting pass moved (see [`limit_strain`]),
@@ -488,7 +580,7 @@ pub fn project_touched(
                 mesh,
                 i,
                 (&mut pos[i], &mut vel[i]),
-                ellipsoids,
+                (ellipsoids, u64::MAX),
                 distance,
                 max_shell,
             );
@@ -526,7 +618,7 @@ fn project_field(
     mesh: &ParticleMesh,
     i: usize,
     (pos, vel): (&mut Vec3A, &mut Vec3A),
-    ellipsoids: &[EllipsoidFrame],
+    (ellipsoids, mask): (&[EllipsoidFrame], u64),
     distance: DistanceMode,
     max_shell: f32,
 ) {
@@ -541,8 +633,8 @@ fn project_field(
     let parent = mesh.parent[i];
     let start = *pos;
     // The first evaluation looks only at the parts whose spheres hold the particle; after a
-    // step, at every near part.
-    let mut spheres = touches_field(mesh, i, start, ellipsoids, sticky, parent);
+    // step, at every near part that reaches its block (`mask`).
+    let mut spheres = touches_field(mesh, i, start, (ellipsoids, mask), sticky, parent);
     if spheres == 0 {
         return;
     }
@@ -554,7 +646,8 @@ fn project_field(
     let (mut converged, mut deeper) = (false, false);
     for _ in 0..FIELD_STEPS {
         let (f, n) = field_at(mesh, i, p, ellipsoids, (distance, spheres), sticky, parent);
-        spheres = u64::MAX;
+        // After a step, every part that can reach the block (a step is a few millimetres).
+        spheres = mask;
         if f <= best.0 {
             deeper = true;
             break;
@@ -601,7 +694,7 @@ fn touches_field(
     mesh: &ParticleMesh,
     i: usize,
     p: Vec3A,
-    ellipsoids: &[EllipsoidFrame],
+    (ellipsoids, mask): (&[EllipsoidFrame], u64),
     sticky: bool,
     parent: u32,
 ) -> u64 {
@@ -614,7 +707,8 @@ fn touches_field(
         .zip(&mesh.near_inv_radii)
         .enumerate()
     {
-        if !reaches(mesh, i, p, (s, k), sticky, parent) {
+        // Outside the mask (the box of the particle's block), the sphere cannot hold it.
+        if mask & (1u64 << j.min(63)) == 0 || !reaches(mesh, i, p, (s, k), sticky, parent) {
             continue;
         }
         spheres |= 1u64 << j.min(63);
@@ -724,14 +818,17 @@ const FIELD_TOLERANCE_M: f32 = 1e-5;
 /// Broad phase for projection against every ellipsoid: keeps the ellipsoids whose inflated
 /// bounding spheres overlap the box around the mesh's dynamic particles, as compact spheres
 /// the per-particle loop can reject against quickly.
-fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) {
-    let mut lo = Vec3A::splat(f32::INFINITY);
-    let mut hi = Vec3A::splat(f32::NEG_INFINITY);
-    for &i in &mesh.collide {
-        let p = mesh.pos[i as usize];
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
+fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame], bounds: Option<[Vec3A; 2]>) {
+    // The box around the colliding particles: the spring pass's, or measured here.
+    let [lo, hi] = bounds.unwrap_or_else(|| {
+        mesh.collide.iter().fold(
+            [Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY)],
+            |[lo, hi], &i| {
+                let p = mesh.pos[i as usize];
+                [lo.min(p), hi.max(p)]
+            },
+        )
+    });
     mesh.near_spheres.clear();
     mesh.near_ids.clear();
     mesh.near_inv_radii.clear();

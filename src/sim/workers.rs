@@ -1,8 +1,8 @@
 //! Worker threads for the simulation. Work is split only where every particle's result is
 //! computed by the same operations in the same order whatever the split: per-particle
-//! updates over contiguous ranges, spring forces gathered per particle in spring order
-//! (see [`crate::particles::gather_spring_force`]), independent meshes, faces and
-//! characters side by side. No reduction crosses a split, so a frame's result is the same
+//! updates over contiguous ranges, each chunk summing the forces of the springs that touch
+//! it in spring order (see [`crate::sim::step::spring_pass`]), independent meshes, faces
+//! and characters side by side. No reduction crosses a split, so a frame's result is the same
 //! to the bit for any thread count.
 
 use std::sync::Arc;
@@ -109,31 +109,6 @@ impl Workers {
         // A few chunks a thread, so a slow chunk (one touching the body) does not hold the
         // rest; never under `min_chunk`.
         Some(n.div_ceil(self.threads * 4).max(self.min_chunk.max(1)))
-    }
-
-    /// Calls `f(first, a_chunk, b_chunk)` for matching chunks of `a` and `b`, where `first`
-    /// is the chunk's first index, in parallel. Must be called inside [`Workers::install`]
-    /// to use the pool's threads.
-    pub fn chunks2<A: Send, B: Send>(
-        &self,
-        chunk: usize,
-        a: &mut [A],
-        b: &mut [B],
-        f: impl Fn(usize, &mut [A], &mut [B]) + Sync,
-    ) {
-        use rayon::prelude::*;
-        a.par_chunks_mut(chunk)
-            .zip(b.par_chunks_mut(chunk))
-            .enumerate()
-            .for_each(|(k, (a, b))| f(k * chunk, a, b));
-    }
-
-    /// Calls `f(first, chunk)` for the chunks of `a` in parallel (see [`Workers::chunks2`]).
-    pub fn chunks<A: Send>(&self, chunk: usize, a: &mut [A], f: impl Fn(usize, &mut [A]) + Sync) {
-        use rayon::prelude::*;
-        a.par_chunks_mut(chunk)
-            .enumerate()
-            .for_each(|(k, a)| f(k * chunk, a));
     }
 
     /// Calls `f` on every item of `items` in parallel when there are threads.
