@@ -1265,6 +1265,7 @@ fn scene(
         lights: default_lights(),
         render: RenderDesc::default(),
         face: None,
+        crowd: Vec::new(),
     }
 }
 

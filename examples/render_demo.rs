@@ -305,6 +305,7 @@ fn main() -> anyhow::Result<()> {
                 normals: &m.normals,
                 visible,
                 vertex_colors: None,
+                instances: &[],
             })
             .collect()
     };

@@ -16,7 +16,7 @@ fn vs_main(@builtin(vertex_index) vi: u32) -> VsOut {
         vec2<f32>(-1.0, -1.0), vec2<f32>(-1.0, 1.0), vec2<f32>(1.0, 1.0),
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(1.0, -1.0),
     );
-    let c = corners[vi] * GROUND_HALF;
+    let c = corners[vi] * GROUND_HALF * frame.background.w;
     var out: VsOut;
     out.world = vec3<f32>(c.x, 0.0, c.y);
     out.clip = frame.view_proj * vec4<f32>(out.world, 1.0);
@@ -132,7 +132,8 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let checker = filtered_checker(xz * 2.0, fwidth(xz * 2.0));
     let line = grid_line(xz, 0.01);
     let dist_eye = length(frame.eye.xyz - p);
-    let detail = 1.0 - smoothstep(5.0, 16.0, dist_eye);
+    let s = frame.background.w;
+    let detail = 1.0 - smoothstep(5.0 * s, 16.0 * s, dist_eye);
     var albedo = vec3<f32>(0.105, 0.105, 0.11);
     albedo *= 1.0 + (checker - 0.5) * 0.12 * detail;
     albedo *= 1.0 + line * 0.35 * detail;
@@ -155,8 +156,8 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     }
     // Fade into the background with distance and towards the plane's edge, so
     // the floor reads as an infinite studio floor without a visible border.
-    let edge = smoothstep(GROUND_HALF * 0.4, GROUND_HALF * 0.95, length(xz));
-    let fog = max(edge, smoothstep(3.5, 14.0, dist_eye));
+    let edge = smoothstep(GROUND_HALF * s * 0.4, GROUND_HALF * s * 0.95, length(xz));
+    let fog = max(edge, smoothstep(3.5 * s, 14.0 * s, dist_eye));
     color = mix(shoulder(color), frame.background.rgb, fog);
     return vec4<f32>(color, 1.0);
 }

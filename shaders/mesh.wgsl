@@ -16,6 +16,11 @@ struct VsIn {
     @location(1) normal: vec4<f32>,
     @location(2) color: vec3<f32>,
     @location(3) uv: vec2<f32>,
+    // Per instance: the rigid transform of this copy of the mesh.
+    @location(4) m0: vec4<f32>,
+    @location(5) m1: vec4<f32>,
+    @location(6) m2: vec4<f32>,
+    @location(7) m3: vec4<f32>,
 };
 
 struct VsOut {
@@ -29,9 +34,11 @@ struct VsOut {
 @vertex
 fn vs_main(v: VsIn) -> VsOut {
     var out: VsOut;
-    out.world = v.position.xyz;
-    out.clip = frame.view_proj * vec4<f32>(v.position.xyz, 1.0);
-    out.normal = v.normal.xyz;
+    let model = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
+    out.world = (model * vec4<f32>(v.position.xyz, 1.0)).xyz;
+    out.clip = frame.view_proj * vec4<f32>(out.world, 1.0);
+    // Rigid: the rotation turns normals as it turns positions.
+    out.normal = (model * vec4<f32>(v.normal.xyz, 0.0)).xyz;
     out.color = v.color;
     out.uv = v.uv;
     return out;

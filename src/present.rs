@@ -51,6 +51,11 @@ pub struct Presenter {
     pub face_visible: bool,
     /// Draw the face's feature points and muscles.
     pub face_overlays: bool,
+    /// A crowd's other simulations' draw normals: per simulation, per mesh.
+    crowd_normals: Vec<Vec<Vec<glam::Vec3A>>>,
+    /// Per simulation of a crowd (the world itself first), where its copies stand in the
+    /// world's frame this frame.
+    instances: Vec<Vec<glam::Affine3A>>,
 }
 
 /// The face's meshes in face space, and scratch for their world-space copies.
@@ -283,8 +288,25 @@ impl Presenter {
             })
             .collect();
         let face = FaceDraw::new(scene);
+        // A crowd's other simulations draw the same meshes.
+        let crowd_statics: Vec<MeshStatic<'_>> = world
+            .crowd
+            .iter()
+            .flat_map(|w| w.meshes.iter().zip(&statics))
+            .map(|(_, s)| MeshStatic {
+                name: s.name,
+                indices: s.indices,
+                vertex_count: s.vertex_count,
+                color: s.color,
+                double_sided: s.double_sided,
+                roughness: s.roughness,
+                uvs: None,
+                texture: None,
+            })
+            .collect();
         let mut statics = statics;
         statics.extend(face.statics());
+        statics.extend(crowd_statics);
         let renderer = Renderer::new(device, format, scene.file.render.msaa, &statics);
         Self {
             renderer,
@@ -311,6 +333,28 @@ impl Presenter {
             face_visible: scene.file.face.as_ref().is_some_and(|f| f.visible),
             face_overlays: false,
             face,
+            crowd_normals: world
+                .crowd
+                .iter()
+                .map(|w| vec![Vec::new(); w.meshes.len()])
+                .collect(),
+            instances: Vec::new(),
+        }
+    }
+
+    /// Where each simulation's copies stand in `world`'s frame: its placements, carried by
+    /// its own origin and brought into the world's (each recentres under its character).
+    fn place_instances(&mut self, world: &World) {
+        self.instances.resize_with(1 + world.crowd.len(), Vec::new);
+        let back = glam::Affine3A::from_translation(-world.origin.as_vec3());
+        for (out, w) in self
+            .instances
+            .iter_mut()
+            .zip(std::iter::once(world).chain(&world.crowd))
+        {
+            let own = glam::Affine3A::from_translation(w.origin.as_vec3());
+            out.clear();
+            out.extend(w.placements.iter().map(|p| back * *p * own));
         }
     }
 
@@ -325,11 +369,16 @@ impl Presenter {
         camera: Camera,
     ) {
         self.ellipsoids.clear();
-        self.ellipsoids
-            .extend(world.ellipsoids.iter().map(|e| EllipsoidDraw {
-                center: e.center.into(),
-                axes: e.axes(),
-            }));
+        // A crowd is drawn without the ellipsoids' contact shading, which only the first
+        // character's would give.
+        if world.crowd.is_empty() && world.placements.is_empty() {
+            self.ellipsoids
+                .extend(world.ellipsoids.iter().map(|e| EllipsoidDraw {
+                    center: e.center.into(),
+                    axes: e.axes(),
+                }));
+        }
+        self.place_instances(world);
         self.lines.clear();
         for (k, m) in world.meshes.iter().enumerate() {
             if !self.visible.get(k).copied().unwrap_or(true) {
@@ -415,6 +464,14 @@ impl Presenter {
             n.resize(m.len(), glam::Vec3A::Y);
             crate::geometry::compute_normals(world.shown(k), &m.triangles, n);
         }
+        for (w, normals) in world.crowd.iter().zip(&mut self.crowd_normals) {
+            normals.resize_with(w.meshes.len(), Vec::new);
+            for (k, (m, n)) in w.meshes.iter().zip(normals.iter_mut()).enumerate() {
+                n.resize(m.len(), glam::Vec3A::Y);
+                crate::geometry::compute_normals(w.shown(k), &m.triangles, n);
+            }
+        }
+        let main_instances = self.instances[0].as_slice();
         let mut frames: Vec<MeshFrame<'_>> = world
             .meshes
             .iter()
@@ -425,6 +482,7 @@ impl Presenter {
                 normals: n,
                 visible: self.visible.get(k).copied().unwrap_or(true),
                 vertex_colors: (c.len() == m.len()).then_some(c.as_slice()),
+                instances: main_instances,
             })
             .collect();
         for (p, n) in self.face.pos.iter().zip(&self.face.nrm) {
@@ -433,7 +491,24 @@ impl Presenter {
                 normals: n,
                 visible: self.face_visible && !p.is_empty(),
                 vertex_colors: None,
+                instances: &[],
             });
+        }
+        for ((w, normals), instances) in world
+            .crowd
+            .iter()
+            .zip(&self.crowd_normals)
+            .zip(&self.instances[1..])
+        {
+            for (k, n) in normals.iter().enumerate() {
+                frames.push(MeshFrame {
+                    positions: w.shown(k),
+                    normals: n,
+                    visible: self.visible.get(k).copied().unwrap_or(true),
+                    vertex_colors: None,
+                    instances,
+                });
+            }
         }
         let input = FrameInput {
             camera,

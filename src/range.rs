@@ -259,6 +259,7 @@ pub mod de {
         gust_frequency: f32 => GUST_FREQUENCY;
         playback_speed: f32 => PLAYBACK_SPEED;
         clip_seconds: f32 => CLIP_SECONDS;
+        angle: f32 => ANGLE_DEG;
         metres_per_unit: f32 => METRES_PER_UNIT;
         key_rate: f32 => KEY_RATE;
         fov: f32 => FOV;

@@ -18,7 +18,8 @@ fn load(name: &str) -> scene::LoadedScene {
     .unwrap()
 }
 
-/// Every particle's position and velocity bits, and the face's, after `frames` frames.
+/// Every particle's position and velocity bits, the face's and a crowd's, after `frames`
+/// frames.
 fn run(name: &str, threads: usize, min_chunk: usize, frames: u32) -> Vec<u32> {
     let mut s = load(name);
     s.world.set_threads(threads);
@@ -36,6 +37,13 @@ fn run(name: &str, threads: usize, min_chunk: usize, frames: u32) -> Vec<u32> {
     if let Some(f) = &s.world.face {
         for v in &f.sim.pos {
             bits.extend(v.to_array().map(f32::to_bits));
+        }
+    }
+    for w in &s.world.crowd {
+        for m in &w.meshes {
+            for v in m.pos.iter().chain(&m.vel) {
+                bits.extend(v.to_array().map(f32::to_bits));
+            }
         }
     }
     bits
@@ -65,6 +73,21 @@ fn the_complete_character_with_its_face_is_bit_identical_on_1_2_and_4_threads() 
     let one = run("complete.ron", 1, 64, 60);
     for threads in [2, 4] {
         let many = run("complete.ron", threads, 64, 60);
+        assert_eq!(
+            first_difference(&one, &many),
+            None,
+            "{threads} threads differ from one"
+        );
+    }
+}
+
+#[test]
+fn the_crowd_is_bit_identical_on_1_2_and_4_threads() {
+    let one = run("crowd.ron", 1, 64, 20);
+    // 50 simulations of the character: 100 members, two to a starting time.
+    assert_eq!(one.len(), 50 * (1927 + 447 + 450) * 6);
+    for threads in [2, 4] {
+        let many = run("crowd.ron", threads, 64, 20);
         assert_eq!(
             first_difference(&one, &many),
             None,

@@ -60,6 +60,9 @@ pub struct MeshFrame<'a> {
     pub visible: bool,
     /// Optional per-vertex colour replacing the material colour (debug heat-maps).
     pub vertex_colors: Option<&'a [[f32; 3]]>,
+    /// Rigid transforms of the copies to draw, all of the same vertices (the members of a
+    /// crowd that share a simulation); empty draws it once, as it is.
+    pub instances: &'a [glam::Affine3A],
 }
 
 /// An ellipsoid in world space: `center`, and `axes` whose columns are the
@@ -282,6 +285,11 @@ pub struct Renderer {
     sphere_index_count: u32,
     line_buffer: GrowBuffer,
     instance_buffer: GrowBuffer,
+    /// Every mesh's instance transforms, one after another.
+    mesh_instances: GrowBuffer,
+    mesh_instance_staging: Vec<[f32; 16]>,
+    /// Per mesh, its first instance in `mesh_instances` and how many.
+    mesh_instance_range: Vec<(u32, u32)>,
     targets: Option<Targets>,
     // Reused CPU staging so steady-state frames do not allocate.
     vec4_staging: Vec<[f32; 4]>,
@@ -358,6 +366,13 @@ impl Renderer {
                 "drape ellipsoid instances",
                 wgpu::BufferUsages::VERTEX,
             ),
+            mesh_instances: GrowBuffer::new(
+                device,
+                "drape mesh instances",
+                wgpu::BufferUsages::VERTEX,
+            ),
+            mesh_instance_staging: Vec::new(),
+            mesh_instance_range: Vec::new(),
             targets: None,
             vec4_staging: Vec::new(),
             line_staging: Vec::new(),
@@ -567,6 +582,7 @@ impl Renderer {
             }
         }
         self.upload_meshes(queue, input.meshes);
+        self.upload_mesh_instances(device, queue, input.meshes);
         let (wire_count, line_count) = self.upload_lines(device, queue, input);
         let instance_count = self.upload_instances(device, queue, input);
         let t1 = std::time::Instant::now();
@@ -620,8 +636,13 @@ impl Renderer {
             pass.set_bind_group(0, &self.frame_bind_group, &[]);
 
             // Opaque meshes first so the expensive ground shader is depth-rejected behind them.
-            for (gpu, frame) in self.meshes.iter().zip(input.meshes) {
-                if !frame.visible || gpu.index_count == 0 {
+            for ((gpu, frame), &(first, count)) in self
+                .meshes
+                .iter()
+                .zip(input.meshes)
+                .zip(&self.mesh_instance_range)
+            {
+                if !frame.visible || gpu.index_count == 0 || count == 0 {
                     continue;
                 }
                 pass.set_pipeline(if gpu.double_sided {
@@ -634,8 +655,10 @@ impl Renderer {
                 pass.set_vertex_buffer(1, gpu.normals.slice(..));
                 pass.set_vertex_buffer(2, gpu.colors.slice(..));
                 pass.set_vertex_buffer(3, gpu.uvs.slice(..));
+                let bytes = u64::from(first) * 64..u64::from(first + count) * 64;
+                pass.set_vertex_buffer(4, self.mesh_instances.buffer.slice(bytes));
                 pass.set_index_buffer(gpu.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..gpu.index_count, 0, 0..1);
+                pass.draw_indexed(0..gpu.index_count, 0, 0..count);
             }
             if input.settings.ground {
                 pass.set_pipeline(&self.pipelines.ground);
@@ -660,6 +683,39 @@ impl Renderer {
         }
         queue.submit(std::iter::once(encoder.finish()));
         self.last_draw_ms = t1.elapsed().as_secs_f64() * 1e3;
+    }
+
+    /// Every mesh's instance transforms into one buffer (a mesh without any drawn once, as
+    /// it is).
+    fn upload_mesh_instances(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        frames: &[MeshFrame<'_>],
+    ) {
+        self.mesh_instance_staging.clear();
+        self.mesh_instance_range.clear();
+        for frame in frames {
+            let first = self.mesh_instance_staging.len() as u32;
+            if frame.instances.is_empty() {
+                self.mesh_instance_staging
+                    .push(glam::Mat4::IDENTITY.to_cols_array());
+            } else {
+                self.mesh_instance_staging.extend(
+                    frame
+                        .instances
+                        .iter()
+                        .map(|a| glam::Mat4::from(*a).to_cols_array()),
+                );
+            }
+            let count = self.mesh_instance_staging.len() as u32 - first;
+            self.mesh_instance_range.push((first, count));
+        }
+        self.mesh_instances.write(
+            device,
+            queue,
+            bytemuck::cast_slice(&self.mesh_instance_staging),
+        );
     }
 
     fn upload_meshes(&mut self, queue: &wgpu::Queue, frames: &[MeshFrame<'_>]) {

@@ -290,6 +290,7 @@ mod tests {
                     normals: &nrm,
                     visible: true,
                     vertex_colors,
+                    instances: &[],
                 }];
                 let input = FrameInput {
                     camera,

@@ -142,6 +142,9 @@ impl Pipelines {
         let nrm_attr = wgpu::vertex_attr_array![1 => Float32x4];
         let col_attr = wgpu::vertex_attr_array![2 => Float32x3];
         let uv_attr = wgpu::vertex_attr_array![3 => Float32x2];
+        let model_attr = wgpu::vertex_attr_array![
+            4 => Float32x4, 5 => Float32x4, 6 => Float32x4, 7 => Float32x4
+        ];
         let mesh_buffers = [
             Some(wgpu::VertexBufferLayout {
                 array_stride: 16,
@@ -162,6 +165,12 @@ impl Pipelines {
                 array_stride: 8,
                 step_mode: wgpu::VertexStepMode::Vertex,
                 attributes: &uv_attr,
+            }),
+            // Per instance: where a copy of the mesh stands (a column-major rigid transform).
+            Some(wgpu::VertexBufferLayout {
+                array_stride: 64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &model_attr,
             }),
         ];
         let line_attr = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4];

@@ -68,7 +68,10 @@ impl FrameUniform {
         u.view_proj = input.camera.view_proj(aspect).to_cols_array_2d();
         u.eye = pad3(input.camera.eye, 1.0);
         let bg = input.settings.background;
-        u.background = [bg[0], bg[1], bg[2], 1.0];
+        // w: how far the view reaches, as a multiple of a single character's (the ground's
+        // size and fog scale with it, so a crowd seen from afar still stands on a floor).
+        let reach = (input.camera.eye - input.camera.target).length() / 4.0;
+        u.background = [bg[0], bg[1], bg[2], reach.clamp(1.0, 10.0)];
         u.sky = [SKY[0], SKY[1], SKY[2], 1.0];
         u.ground_bounce = [GROUND_BOUNCE[0], GROUND_BOUNCE[1], GROUND_BOUNCE[2], 1.0];
 

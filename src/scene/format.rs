@@ -34,6 +34,26 @@ pub struct SceneFile {
     /// A talking face on the character's head.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub face: Option<FaceDesc>,
+    /// A crowd: copies of the character, each with its own place, heading and start in the
+    /// clip; empty for the one character at the origin. Members that start at the same
+    /// clip time share one simulation and are drawn as instances of it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub crowd: Vec<CrowdMember>,
+}
+
+/// One member of a crowd.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CrowdMember {
+    /// Where it stands, metres (the character's origin is put here).
+    #[serde(deserialize_with = "crate::range::de::position")]
+    pub position: Vec3,
+    /// Its heading: a turn about +y, degrees (0 faces as the character was made).
+    #[serde(default, deserialize_with = "crate::range::de::angle")]
+    pub heading: f32,
+    /// Where in the clip it starts, clip seconds.
+    #[serde(default, deserialize_with = "crate::range::de::clip_seconds")]
+    pub time_offset: f32,
 }
 
 /// The face and what drives it. At most one of `track`, `fap` and `speech` is given; with

@@ -312,6 +312,11 @@ pub fn load_scene_with(
         attached,
     );
     world.clip_speed = file.motion.speed;
+    // Every core: the results are the same to the bit on any number of threads.
+    world.workers = crate::sim::Workers::new(0);
+    if !file.crowd.is_empty() {
+        build_crowd(&mut world, &file.crowd);
+    }
     log::info!(
         "loaded {}: {} meshes, {} particles, {} files{}",
         path.display(),
@@ -330,6 +335,56 @@ pub fn load_scene_with(
         warnings: load_warnings,
         face: loaded_face,
     })
+}
+
+/// The most members a crowd may have.
+pub const MAX_CROWD: usize = 10_000;
+
+/// Makes `world` a crowd of `members`: members that start at the same clip time share one
+/// simulation (the first of them `world` itself, the others in `world.crowd`), each
+/// simulation with the placements of its members.
+fn build_crowd(world: &mut World, members: &[format::CrowdMember]) {
+    let mut offsets: Vec<f32> = Vec::new();
+    let mut placements: Vec<Vec<glam::Affine3A>> = Vec::new();
+    for m in members {
+        let k = match offsets
+            .iter()
+            .position(|o| o.to_bits() == m.time_offset.to_bits())
+        {
+            Some(k) => k,
+            None => {
+                offsets.push(m.time_offset);
+                placements.push(Vec::new());
+                offsets.len() - 1
+            }
+        };
+        placements[k].push(glam::Affine3A::from_rotation_translation(
+            Quat::from_rotation_y(m.heading.to_radians()),
+            m.position,
+        ));
+    }
+    let mut template = world.clone();
+    template.workers = crate::sim::Workers::serial();
+    let mut crowd: Vec<World> = offsets
+        .iter()
+        .zip(&mut placements)
+        .skip(1)
+        .map(|(&o, p)| {
+            let mut w = template.clone();
+            w.clip_offset = f64::from(o);
+            w.placements = std::mem::take(p);
+            w
+        })
+        .collect();
+    // Each settles in its own first pose, side by side.
+    let workers = world.workers.clone();
+    workers.install(|| workers.each(&mut crowd, World::reset));
+    world.placements = std::mem::take(&mut placements[0]);
+    if offsets[0] != 0.0 {
+        world.clip_offset = f64::from(offsets[0]);
+        world.reset();
+    }
+    world.crowd = crowd;
 }
 
 /// The face a scene names and the track that drives it (from a track file, a FAP file or a
@@ -480,6 +535,28 @@ fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), L
     };
     if let Err((field, msg)) = file.solver.validate() {
         return Err(at_field("solver", field, format!("`{field}`: {msg}")));
+    }
+    if !file.crowd.is_empty() {
+        let (line, col) = error::field_of(text, "crowd").unwrap_or((1, 1));
+        if file.crowd.len() > MAX_CROWD {
+            return Err(LoadError::at(
+                path,
+                line,
+                Some(col),
+                format!(
+                    "a crowd of {} members: expected at most {MAX_CROWD}",
+                    file.crowd.len()
+                ),
+            ));
+        }
+        if file.face.is_some() {
+            return Err(LoadError::at(
+                path,
+                line,
+                Some(col),
+                "a crowd with a `face`: a crowd's members have no faces, expected one or the other",
+            ));
+        }
     }
     if let Err((field, msg)) = file.forces.validate() {
         return Err(at_field("forces", field, format!("`{field}`: {msg}")));

@@ -131,6 +131,7 @@ impl FrameCache {
         }
         // The frame as drawn follows from the state.
         world.press();
+        world.sync_crowd();
         true
     }
 

@@ -157,13 +157,15 @@ pub fn spring_pass(
             );
         } else {
             use rayon::prelude::*;
-            force
-                .par_chunks_mut(chunk)
-                .zip(next_pos.par_chunks_mut(chunk))
-                .zip(next_vel.par_chunks_mut(chunk))
-                .zip(bounds.par_iter_mut())
-                .enumerate()
-                .for_each(|(k, (((f, p), v), b))| run(k, (f, p, v, b)));
+            workers.install(|| {
+                force
+                    .par_chunks_mut(chunk)
+                    .zip(next_pos.par_chunks_mut(chunk))
+                    .zip(next_vel.par_chunks_mut(chunk))
+                    .zip(bounds.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(k, (((f, p), v), b))| run(k, (f, p, v, b)))
+            });
         }
         // The next state becomes the current one.
         mesh.force = force;
@@ -523,10 +525,12 @@ pub fn project(
         }
         Some(_) => {
             use rayon::prelude::*;
-            pos.par_chunks_mut(PROJECTION_BLOCK)
-                .zip(vel.par_chunks_mut(PROJECTION_BLOCK))
-                .enumerate()
-                .for_each(|(k, (p, v))| block(k * PROJECTION_BLOCK, p, v));
+            workers.install(|| {
+                pos.par_chunks_mut(PROJECTION_BLOCK)
+                    .zip(vel.par_chunks_mut(PROJECTION_BLOCK))
+                    .enumerate()
+                    .for_each(|(k, (p, v))| block(k * PROJECTION_BLOCK, p, v))
+            });
         }
     }
     mesh.pos = pos;

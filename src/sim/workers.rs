@@ -88,20 +88,31 @@ impl Workers {
         }
     }
 
-    /// Runs `a` and `b`, side by side when there are threads.
+    /// Whether the calling thread is one of this pool's (inside [`Workers::install`]):
+    /// only there do [`Workers::join`] and [`Workers::each`] share work, so they never wake
+    /// rayon's global pool.
+    fn inside(&self) -> bool {
+        self.pool
+            .as_ref()
+            .is_some_and(|p| p.current_thread_index().is_some())
+    }
+
+    /// Runs `a` and `b`, side by side inside [`Workers::install`].
     pub fn join<A: Send, B: Send>(
         &self,
         a: impl FnOnce() -> A + Send,
         b: impl FnOnce() -> B + Send,
     ) -> (A, B) {
-        if self.pool.is_some() {
+        if self.inside() {
             rayon::join(a, b)
         } else {
             (a(), b())
         }
     }
 
-    /// The chunk length for `n` items, or `None` when they are not worth splitting.
+    /// The chunk length for `n` items, or `None` when they are not worth splitting. The
+    /// split does not depend on where it is asked; the chunks run in parallel inside
+    /// [`Workers::install`] (outside, the caller must run them in turn).
     pub fn chunk_len(&self, n: usize) -> Option<usize> {
         if self.pool.is_none() || n < 2 * self.min_chunk.max(1) {
             return None;
@@ -111,10 +122,10 @@ impl Workers {
         Some(n.div_ceil(self.threads * 4).max(self.min_chunk.max(1)))
     }
 
-    /// Calls `f` on every item of `items` in parallel when there are threads.
+    /// Calls `f` on every item of `items`, in parallel inside [`Workers::install`].
     pub fn each<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync + Send) {
         use rayon::prelude::*;
-        if self.pool.is_some() {
+        if self.inside() {
             items.par_iter_mut().for_each(f);
         } else {
             items.iter_mut().for_each(f);

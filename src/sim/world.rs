@@ -37,6 +37,26 @@ pub struct StageTimes {
     pub face_ms: f64,
 }
 
+impl FrameStats {
+    /// Adds another simulation's frame (a crowd member's): counts and times summed, the
+    /// worst of the measures.
+    pub fn add(&mut self, o: &FrameStats) {
+        self.particles += o.particles;
+        self.nonfinite += o.nonfinite;
+        self.max_penetration_m = self.max_penetration_m.max(o.max_penetration_m);
+        self.max_stretch_ratio = self.max_stretch_ratio.max(o.max_stretch_ratio);
+        self.max_layer_penetration_m = self.max_layer_penetration_m.max(o.max_layer_penetration_m);
+        self.face_max_fold_deg = self.face_max_fold_deg.max(o.face_max_fold_deg);
+        self.face_turned += o.face_turned;
+        let (t, u) = (&mut self.times, &o.times);
+        t.pose_ms += u.pose_ms;
+        t.geometric_ms += u.geometric_ms;
+        t.springs_ms += u.springs_ms;
+        t.projection_ms += u.projection_ms;
+        t.face_ms += u.face_ms;
+    }
+}
+
 /// What one frame did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FrameStats {
@@ -73,6 +93,18 @@ pub struct World {
     pub clip: Clip,
     /// Playback speed multiplier on the clip's time.
     pub clip_speed: f32,
+    /// Where in the clip the character starts, clip seconds: a crowd's members walk out
+    /// of step.
+    pub clip_offset: f64,
+    /// Where copies of this character stand in the scene (rigid transforms: a crowd's
+    /// members that share this simulation); empty stands it once where it is.
+    pub placements: Vec<Affine3A>,
+    /// The other simulations of a crowd, each with its own `clip_offset` and placements,
+    /// stepped beside this one (see [`World::step`]). Their own workers are serial: the
+    /// crowd is spread over this world's threads a character at a time.
+    pub crowd: Vec<World>,
+    /// What this world's last step reported (a crowd's simulations report through it).
+    pub last: FrameStats,
     /// Skin and garments, drawn in this order.
     pub meshes: Vec<ParticleMesh>,
     /// External forces.
@@ -203,6 +235,10 @@ impl World {
             body,
             clip,
             clip_speed: 1.0,
+            clip_offset: 0.0,
+            placements: Vec::new(),
+            crowd: Vec::new(),
+            last: FrameStats::default(),
             mesh_substeps: vec![1; meshes.len()],
             mesh_ms: vec![0.0; meshes.len()],
             mesh_nonfinite: vec![0; meshes.len()],
@@ -405,6 +441,9 @@ impl World {
     /// Back to time zero: every particle at its geometric target, then settled in the first
     /// pose for `solver.settle_frames` frames (see [`World::settle`]).
     pub fn reset(&mut self) {
+        for w in &mut self.crowd {
+            w.reset();
+        }
         self.time = 0.0;
         self.frame = 0;
         self.origin = glam::DVec3::ZERO;
@@ -462,9 +501,10 @@ impl World {
 
     /// Poses the skeleton and ellipsoids for clip time `t` (seconds of scene time).
     pub fn pose(&mut self, t: f64) {
-        let root = self
-            .clip
-            .sample(t * f64::from(self.clip_speed), &mut self.rotations);
+        let root = self.clip.sample(
+            t * f64::from(self.clip_speed) + self.clip_offset,
+            &mut self.rotations,
+        );
         let root = Vec3A::from((root - self.origin).as_vec3());
         // The face's track may turn the head on its joint (head FAPs), frame for frame.
         if let Some(f) = &self.face {
@@ -529,9 +569,64 @@ impl World {
     }
 
     /// Advances one frame of `solver.frame_dt`. Allocates nothing.
+    ///
+    /// A crowd's simulations step beside this one, a character at a time on each thread;
+    /// the stats returned add theirs (particles, non-finite resets and stage times summed,
+    /// the worst penetration and stretch).
     pub fn step(&mut self) -> FrameStats {
+        // Handing the frame to the pool costs a thread's wake-up: only for work to share.
+        let shared = !self.crowd.is_empty()
+            || self.face.is_some()
+            || self
+                .meshes
+                .iter()
+                .any(|m| self.workers.chunk_len(m.len()).is_some());
         let workers = self.workers.clone();
-        workers.install(|| self.step_here())
+        if !shared || workers.threads() == 1 {
+            return self.step_all(&workers);
+        }
+        workers.install(|| self.step_all(&workers))
+    }
+
+    /// [`World::step`] and a crowd's simulations beside it, on `workers`.
+    fn step_all(&mut self, workers: &super::Workers) -> FrameStats {
+        if self.crowd.is_empty() {
+            return self.step_here();
+        }
+        let mut crowd = std::mem::take(&mut self.crowd);
+        let (mut stats, ()) = workers.join(
+            || self.step_here(),
+            || {
+                workers.each(&mut crowd, |w| {
+                    w.last = w.step_here();
+                })
+            },
+        );
+        self.crowd = crowd;
+        for w in &self.crowd {
+            stats.add(&w.last);
+        }
+        self.last = stats;
+        stats
+    }
+
+    /// Brings a crowd's simulations to this world's frame (after it was restored from a
+    /// cache or reset): each is reset if it is past it, then stepped up to it.
+    pub fn sync_crowd(&mut self) {
+        let frame = self.frame;
+        let workers = self.workers.clone();
+        let mut crowd = std::mem::take(&mut self.crowd);
+        workers.install(|| {
+            workers.each(&mut crowd, |w| {
+                if w.frame > frame {
+                    w.reset();
+                }
+                while w.frame < frame {
+                    w.last = w.step_here();
+                }
+            })
+        });
+        self.crowd = crowd;
     }
 
     /// Steps with `threads` threads from now on (0: one per core, 1: the calling thread
