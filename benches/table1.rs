@@ -79,6 +79,46 @@ fn table1(c: &mut Criterion) {
         .warm_up_time(Duration::from_secs(1))
         .sample_size(30);
     let mut report = Vec::new();
+    // The complete character: skin, trousers and blouse as the rows above, and the talking
+    // face of `complete.ron` on its head (the paper's 1,965 + 464 + 454 + 526 vertices), on
+    // one thread. Its budget, 50 µs, is Drape's own goal for the whole character on one
+    // core (written below as a 5 ms "paper" figure over 100).
+    if let Ok(complete) = load("assets/scenes/complete.ron") {
+        let meshes: Vec<ParticleMesh> = ["skin", "pants", "blouse"]
+            .iter()
+            .map(|p| mesh(p, &skirt, &default))
+            .collect();
+        let mut world = World::layered(
+            default.world.body.clone(),
+            default.world.clip.clone(),
+            meshes,
+            default.world.forces.clone(),
+            default.world.solver.clone(),
+            &[],
+            complete.world.face.clone(),
+        );
+        world.diagnostics = false;
+        for _ in 0..30 {
+            world.step();
+        }
+        let particles = world.particle_count();
+        let mut frames = 0u64;
+        let start = std::time::Instant::now();
+        group.bench_function("complete", |b| {
+            b.iter(|| {
+                frames += 1;
+                black_box(world.step())
+            })
+        });
+        let per_frame = start.elapsed().as_secs_f64() / frames.max(1) as f64;
+        report.push((
+            "complete",
+            1965 + 464 + 454 + 526,
+            particles,
+            0.005,
+            per_frame,
+        ));
+    }
     for &(id, paper_vertices, paper_s, parts) in ROWS {
         let meshes: Vec<ParticleMesh> = parts.iter().map(|p| mesh(p, &skirt, &default)).collect();
         let particles: usize = meshes.iter().map(|m| m.len()).sum();
