@@ -2392,6 +2392,24 @@ fn wav_seeds() -> Vec<Input> {
     ]
 }
 
+/// A crowd scene with its first three members only.
+fn trim_crowd(data: &[u8]) -> Vec<u8> {
+    let text = String::from_utf8_lossy(data);
+    let mut kept = 0;
+    text.lines()
+        .filter(|l| {
+            if l.trim_start().starts_with("CrowdMember(") {
+                kept += 1;
+                kept <= 3
+            } else {
+                true
+            }
+        })
+        .flat_map(|l| [l, "\n"])
+        .collect::<String>()
+        .into_bytes()
+}
+
 /// Frame `f` of a 2D iBUG `.pts` sequence: landmarks spread over a face-sized patch.
 fn pts_frame(f: usize) -> String {
     let mut pts = String::from("version: 1\nn_points: 68\n{\n");
@@ -2517,6 +2535,14 @@ fn shipped_seeds(root: &Path) -> Result<Vec<Input>, String> {
         })
     };
     for (p, data) in &files {
+        // A crowd's seed keeps three members: each is a simulation settled at load.
+        let trimmed;
+        let data = if p.ends_with("/crowd.ron") {
+            trimmed = trim_crowd(data);
+            &trimmed
+        } else {
+            data
+        };
         let (target, scene_path, slot) = if p.starts_with("assets/scenes/") && p.ends_with(".ron") {
             (Target::Scene, SCENE_SLOT, SCENE_SLOT)
         } else if p.ends_with("/skeleton.ron") {

@@ -125,3 +125,32 @@ fn a_crowd_with_a_face_or_a_bad_member_is_refused_at_its_line() {
     assert_eq!(e.line, Some(crowd_line + 1), "{e}");
     assert!(e.message.contains("an angle in degrees"), "{e}");
 }
+
+#[test]
+fn a_crowd_of_more_simulations_than_allowed_is_refused_before_any_is_made() {
+    let text = std::fs::read_to_string(root().join("assets/scenes/default.ron")).unwrap();
+    let body = text.trim_end().trim_end_matches(')').to_string();
+    let members: String = (0..257)
+        .map(|k| {
+            format!(
+                "        CrowdMember(position: Vec3({k}.0, 0.0, 0.0), time_offset: {}.5),\n",
+                k
+            )
+        })
+        .collect();
+    let dir = std::env::temp_dir().join(format!("drape-crowd-many-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenes = root().join("assets/scenes");
+    let t = format!("{body}    crowd: [\n{members}    ],\n)\n")
+        .replace("\"../", &format!("\"{}/../", scenes.display()));
+    std::fs::write(dir.join("many.ron"), t).unwrap();
+    let e = scene::load_scene(&FsSource, &dir.join("many.ron"))
+        .err()
+        .unwrap();
+    assert_eq!(e.line, Some(body.lines().count() + 1), "{e}");
+    assert!(
+        e.message
+            .contains("257 different `time_offset`s: expected at most 256"),
+        "{e}"
+    );
+}

@@ -339,6 +339,9 @@ pub fn load_scene_with(
 
 /// The most members a crowd may have.
 pub const MAX_CROWD: usize = 10_000;
+/// The most simulations a crowd may have (different `time_offset`s): each holds a copy of
+/// the character's meshes, a few megabytes.
+pub const MAX_CROWD_SIMULATIONS: usize = 256;
 
 /// Makes `world` a crowd of `members`: members that start at the same clip time share one
 /// simulation (the first of them `world` itself, the others in `world.crowd`), each
@@ -555,6 +558,20 @@ fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), L
                 line,
                 Some(col),
                 "a crowd with a `face`: a crowd's members have no faces, expected one or the other",
+            ));
+        }
+        let mut starts: Vec<u32> = file.crowd.iter().map(|m| m.time_offset.to_bits()).collect();
+        starts.sort_unstable();
+        starts.dedup();
+        if starts.len() > MAX_CROWD_SIMULATIONS {
+            return Err(LoadError::at(
+                path,
+                line,
+                Some(col),
+                format!(
+                    "a crowd with {} different `time_offset`s: expected at most {MAX_CROWD_SIMULATIONS} (each is a simulation of its own; members that share one are drawn as copies of it)",
+                    starts.len()
+                ),
             ));
         }
     }
