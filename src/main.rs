@@ -378,7 +378,7 @@ fn size(s: &str) -> Result<(u32, u32), String> {
 pub fn load(path: Option<&Path>, motion: Option<&Path>) -> Result<LoadedScene> {
     let motion = motion.map(absolute);
     let scene = match path {
-        Some(p) => scene::load_scene_with(&FsSource, p, motion.as_deref())?,
+        Some(p) => scene::load_scene_with(&FsSource, &shipped_name(p), motion.as_deref())?,
         None => scene::load_scene_with(
             &scene::builtin(),
             Path::new(scene::BUILTIN_SCENE),
@@ -389,6 +389,20 @@ pub fn load(path: Option<&Path>, motion: Option<&Path>) -> Result<LoadedScene> {
         eprintln!("drape: warning: {w}");
     }
     Ok(scene)
+}
+
+/// A scene named without a path (`drape render crowd`): the shipped scene of that name,
+/// `assets/scenes/NAME.ron`, when there is no such file here.
+fn shipped_name(p: &Path) -> PathBuf {
+    if p.exists() || p.extension().is_some() || p.components().count() != 1 {
+        return p.to_path_buf();
+    }
+    let shipped = Path::new("assets/scenes").join(p).with_extension("ron");
+    if shipped.is_file() {
+        shipped
+    } else {
+        p.to_path_buf()
+    }
 }
 
 /// A command-line path made absolute, so it does not resolve against the scene's folder.
@@ -402,7 +416,7 @@ pub fn absolute(p: &Path) -> PathBuf {
 fn run(cli: Cli) -> Result<()> {
     let Some(command) = cli.command else {
         return viewer::run(viewer::ViewOptions {
-            scene: cli.scene,
+            scene: cli.scene.as_deref().map(shipped_name),
             ..Default::default()
         });
     };
@@ -414,7 +428,7 @@ fn run(cli: Cli) -> Result<()> {
             motion,
             edit_joints,
         } => viewer::run(viewer::ViewOptions {
-            scene,
+            scene: scene.as_deref().map(shipped_name),
             exit_after_frames,
             screenshot,
             motion: motion.as_deref().map(absolute),
@@ -438,7 +452,11 @@ fn run(cli: Cli) -> Result<()> {
             scenes,
             json,
             motion,
-        } => check(&scenes, json, motion.as_deref()),
+        } => check(
+            &scenes.iter().map(|s| shipped_name(s)).collect::<Vec<_>>(),
+            json,
+            motion.as_deref(),
+        ),
         Command::Soak {
             scene,
             frames,

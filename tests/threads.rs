@@ -84,8 +84,8 @@ fn the_complete_character_with_its_face_is_bit_identical_on_1_2_and_4_threads() 
 #[test]
 fn the_crowd_is_bit_identical_on_1_2_and_4_threads() {
     let one = run("crowd.ron", 1, 64, 20);
-    // 50 simulations of the character: 100 members, two to a starting time.
-    assert_eq!(one.len(), 50 * (1927 + 447 + 450) * 6);
+    // 25 simulations of the character: 100 members, four to a starting time.
+    assert_eq!(one.len(), 25 * (1927 + 447 + 450) * 6);
     for threads in [2, 4] {
         let many = run("crowd.ron", threads, 64, 20);
         assert_eq!(
