@@ -121,8 +121,10 @@ pub fn spring_pass(
     workers: &Workers,
 ) {
     let n = mesh.len();
-    let chunk = workers.chunk_len(n).unwrap_or(n.max(1));
-    mesh.split(chunk);
+    let split = workers.chunk_len(n);
+    if let Some(chunk) = split {
+        mesh.split(chunk);
+    }
     let h = solver.frame_dt / substeps as f32;
     let wind_dir = Vec3A::from(forces.wind.direction).normalize_or_zero();
     for s in 0..substeps {
@@ -142,38 +144,60 @@ pub fn spring_pass(
             h,
             ts,
         };
+        let Some(chunk) = split else {
+            // One chunk: the springs scattered in spring order, then every particle moved
+            // in place (its update reads only its own state and force).
+            let mut pos = std::mem::take(&mut mesh.pos);
+            let mut vel = std::mem::take(&mut mesh.vel);
+            let mut force = std::mem::take(&mut mesh.force);
+            for &i in &mesh.dynamic {
+                force[i as usize] = Vec3A::ZERO;
+            }
+            particles::accumulate_springs(
+                &mesh.springs,
+                &mesh.spring_rest,
+                &mesh.spring_k,
+                &mesh.spring_c,
+                &pos,
+                &vel,
+                &mut force,
+            );
+            for &i in &mesh.free {
+                let i = i as usize;
+                c.free(mesh, i, force[i], &mut pos[i], &mut vel[i]);
+            }
+            for &i in &mesh.sticky {
+                let i = i as usize;
+                c.sticky(mesh, i, force[i], &mut pos[i], &mut vel[i]);
+            }
+            mesh.pos = pos;
+            mesh.vel = vel;
+            mesh.force = force;
+            continue;
+        };
         let mut next_pos = std::mem::take(&mut mesh.pos_next);
         let mut next_vel = std::mem::take(&mut mesh.vel_next);
         let mut force = std::mem::take(&mut mesh.force);
         let mut bounds = std::mem::take(&mut mesh.chunk_bounds);
         let ro: &ParticleMesh = mesh;
-        let run = |k: usize, (f, p, v, b): (&mut [Vec3A], &mut [Vec3A], &mut [Vec3A], &mut [Vec3A; 2])| {
-            *b = c.chunk(ro, k * chunk, (f, p, v));
-        };
-        if chunk >= n {
-            run(
-                0,
-                (&mut force, &mut next_pos, &mut next_vel, &mut bounds[0]),
-            );
-        } else {
-            use rayon::prelude::*;
-            workers.install(|| {
-                force
-                    .par_chunks_mut(chunk)
-                    .zip(next_pos.par_chunks_mut(chunk))
-                    .zip(next_vel.par_chunks_mut(chunk))
-                    .zip(bounds.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(k, (((f, p), v), b))| run(k, (f, p, v, b)))
-            });
-        }
+        use rayon::prelude::*;
+        workers.install(|| {
+            force
+                .par_chunks_mut(chunk)
+                .zip(next_pos.par_chunks_mut(chunk))
+                .zip(next_vel.par_chunks_mut(chunk))
+                .zip(bounds.par_iter_mut())
+                .enumerate()
+                .for_each(|(k, (((f, p), v), b))| *b = c.chunk(ro, k * chunk, (f, p, v)))
+        });
         // The next state becomes the current one.
         mesh.force = force;
         mesh.chunk_bounds = bounds;
         mesh.pos_next = std::mem::replace(&mut mesh.pos, next_pos);
         mesh.vel_next = std::mem::replace(&mut mesh.vel, next_vel);
     }
-    mesh.bounds_fresh = substeps > 0;
+    // The chunks measured their boxes; one thread's caller measures its own.
+    mesh.bounds_fresh = substeps > 0 && split.is_some();
 }
 
 /// What every particle's update in one substep of [`spring_pass`] shares.
@@ -259,40 +283,61 @@ impl Substep<'_> {
         pos: &mut Vec3A,
         vel: &mut Vec3A,
     ) {
+        match mesh.behaviour[i] {
+            Behaviour::Free => self.free(mesh, i, spring, pos, vel),
+            Behaviour::Sticky => self.sticky(mesh, i, spring, pos, vel),
+            Behaviour::Geometric => {}
+        }
+    }
+
+    /// [`Substep::update`] of a free particle: gravity, the goal pull and the wind.
+    #[inline(always)]
+    fn free(&self, mesh: &ParticleMesh, i: usize, spring: Vec3A, pos: &mut Vec3A, vel: &mut Vec3A) {
         let p = self.p;
         let v = *vel;
         let m = mesh.mass[i];
         let mut f = spring - v * (p.drag * m);
-        match mesh.behaviour[i] {
-            Behaviour::Free => {
-                // The goal pull is left out where it is zero, not added as nothing: the
-                // target need not be read.
-                f += if p.attract != 0.0 {
-                    self.gravity * m + (mesh.target[i] - *pos) * p.attract
-                } else {
-                    self.gravity * m
-                };
-                if self.wind {
-                    let w = match self.steady_wind {
-                        Some(w) => w,
-                        None => wind_velocity(self.forces, self.wind_dir, *pos, self.ts),
-                    };
-                    let rel = w - v;
-                    let n = mesh.normals[i];
-                    let normal_part = n * rel.dot(n);
-                    f += (normal_part + (rel - normal_part) * 0.1) * p.wind_drag;
-                }
-            }
-            Behaviour::Sticky => {
-                let to_target = mesh.target[i] - *pos;
-                let e = &self.ellipsoids[mesh.parent[i] as usize];
-                let (d, n) = distance_and_normal(e, *pos, self.distance);
-                let err = d - (mesh.rest_distance[i] + p.rest_offset);
-                f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
-                f += hold_force(to_target, v, n, p.hold, m);
-            }
-            Behaviour::Geometric => return,
+        // The goal pull is left out where it is zero, not added as nothing: the target
+        // need not be read.
+        f += if p.attract != 0.0 {
+            self.gravity * m + (mesh.target[i] - *pos) * p.attract
+        } else {
+            self.gravity * m
+        };
+        if self.wind {
+            let w = match self.steady_wind {
+                Some(w) => w,
+                None => wind_velocity(self.forces, self.wind_dir, *pos, self.ts),
+            };
+            let rel = w - v;
+            let n = mesh.normals[i];
+            let normal_part = n * rel.dot(n);
+            f += (normal_part + (rel - normal_part) * 0.1) * p.wind_drag;
         }
+        let a = f * mesh.inv_mass[i];
+        particles::integrate(self.integrator, pos, vel, a, self.h);
+    }
+
+    /// [`Substep::update`] of a sticky particle: the distance force and the hold.
+    #[inline(always)]
+    fn sticky(
+        &self,
+        mesh: &ParticleMesh,
+        i: usize,
+        spring: Vec3A,
+        pos: &mut Vec3A,
+        vel: &mut Vec3A,
+    ) {
+        let p = self.p;
+        let v = *vel;
+        let m = mesh.mass[i];
+        let mut f = spring - v * (p.drag * m);
+        let to_target = mesh.target[i] - *pos;
+        let e = &self.ellipsoids[mesh.parent[i] as usize];
+        let (d, n) = distance_and_normal(e, *pos, self.distance);
+        let err = d - (mesh.rest_distance[i] + p.rest_offset);
+        f -= n * (p.distance_stiffness * err + p.distance_damping * v.dot(n));
+        f += hold_force(to_target, v, n, p.hold, m);
         let a = f * mesh.inv_mass[i];
         particles::integrate(self.integrator, pos, vel, a, self.h);
     }
@@ -482,11 +527,14 @@ pub fn project(
     let mut pos = std::mem::take(&mut mesh.pos);
     let mut vel = std::mem::take(&mut mesh.vel);
     let ro: &ParticleMesh = mesh;
+    // Blocks' boxes only where they pay, whatever the threads: the parts a particle sees
+    // must not depend on how the mesh is split.
+    let cull = field && pos.len() >= CULL_MIN;
     // Blocks of nearby particles (a mesh's vertices are numbered along its surface) see
     // only the parts that can reach their box.
     let block = |first: usize, pos: &mut [Vec3A], vel: &mut [Vec3A]| {
         let collides = |i: usize| ro.behaviour[i] != Behaviour::Geometric && !ro.is_buried[i];
-        let mask = if field {
+        let mask = if cull {
             let mut lo = Vec3A::splat(f32::INFINITY);
             let mut hi = Vec3A::splat(f32::NEG_INFINITY);
             for (j, p) in pos.iter().enumerate() {
@@ -497,7 +545,7 @@ pub fn project(
             }
             near_mask(ro, lo, hi)
         } else {
-            0
+            u64::MAX
         };
         for (j, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
             let i = first + j;
@@ -505,15 +553,35 @@ pub fn project(
                 continue;
             }
             if field {
-                project_field(ro, i, (p, v), (ellipsoids, mask), distance, f32::INFINITY);
+                project_field::<true>(ro, i, (p, v), (ellipsoids, mask), distance, f32::INFINITY);
             } else {
                 let e = &ellipsoids[ro.parent[i] as usize];
                 project_parent(e, ro.shell[i], distance, p, v);
             }
         }
     };
-    let n = pos.len();
-    match workers.chunk_len(n) {
+    match workers.chunk_len(pos.len()) {
+        // A mesh too small to be worth blocks: every near part for every particle, from
+        // the list of those that collide.
+        None if !cull => {
+            for &i in &ro.collide {
+                let i = i as usize;
+                let (p, v) = (&mut pos[i], &mut vel[i]);
+                if field {
+                    project_field::<false>(
+                        ro,
+                        i,
+                        (p, v),
+                        (ellipsoids, u64::MAX),
+                        distance,
+                        f32::INFINITY,
+                    );
+                } else {
+                    let e = &ellipsoids[ro.parent[i] as usize];
+                    project_parent(e, ro.shell[i], distance, p, v);
+                }
+            }
+        }
         None => {
             for (k, (p, v)) in pos
                 .chunks_mut(PROJECTION_BLOCK)
@@ -539,6 +607,10 @@ pub fn project(
 
 /// Particles a block of the projection's broad phase holds.
 const PROJECTION_BLOCK: usize = 256;
+/// Fewest particles a mesh is projected in blocks for: a garment's parts are all near all
+/// of it, and the blocks' boxes would cost more than they save. Below it the parts are
+/// every near part, as a split mesh never is (it has at least twice `min_chunk`).
+const CULL_MIN: usize = 2048;
 
 /// The near-list entries (bit `j` for entry `j`; entries past 63 share bit 63) whose
 /// spheres reach the box `lo..hi`: no particle in the box is reached by any other.
@@ -580,7 +652,7 @@ pub fn project_touched(
     for &i in &mesh.touched {
         let i = i as usize;
         if mesh.inv_mass[i] > 0.0 && !mesh.is_buried[i] {
-            project_field(
+            project_field::<false>(
                 mesh,
                 i,
                 (&mut pos[i], &mut vel[i]),
@@ -618,7 +690,7 @@ fn project_parent(
 /// out of the body's whole field ([`ProjectionMode::All`]), with its field shell cut to
 /// `max_shell` metres.
 #[inline]
-fn project_field(
+fn project_field<const CULL: bool>(
     mesh: &ParticleMesh,
     i: usize,
     (pos, vel): (&mut Vec3A, &mut Vec3A),
@@ -638,7 +710,7 @@ fn project_field(
     let start = *pos;
     // The first evaluation looks only at the parts whose spheres hold the particle; after a
     // step, at every near part that reaches its block (`mask`).
-    let mut spheres = touches_field(mesh, i, start, (ellipsoids, mask), sticky, parent);
+    let mut spheres = touches_field::<CULL>(mesh, i, start, (ellipsoids, mask), sticky, parent);
     if spheres == 0 {
         return;
     }
@@ -651,7 +723,7 @@ fn project_field(
     for _ in 0..FIELD_STEPS {
         let (f, n) = field_at(mesh, i, p, ellipsoids, (distance, spheres), sticky, parent);
         // After a step, every part that can reach the block (a step is a few millimetres).
-        spheres = mask;
+        spheres = if CULL { mask } else { u64::MAX };
         if f <= best.0 {
             deeper = true;
             break;
@@ -694,7 +766,7 @@ fn project_field(
 /// whose bounding spheres hold the particle (bit `j` for entry `j`; entries past 63 share
 /// bit 63), or 0 when it does not touch the field.
 #[inline]
-fn touches_field(
+fn touches_field<const CULL: bool>(
     mesh: &ParticleMesh,
     i: usize,
     p: Vec3A,
@@ -712,7 +784,8 @@ fn touches_field(
         .enumerate()
     {
         // Outside the mask (the box of the particle's block), the sphere cannot hold it.
-        if mask & (1u64 << j.min(63)) == 0 || !reaches(mesh, i, p, (s, k), sticky, parent) {
+        if (CULL && mask & (1u64 << j.min(63)) == 0) || !reaches(mesh, i, p, (s, k), sticky, parent)
+        {
             continue;
         }
         spheres |= 1u64 << j.min(63);
