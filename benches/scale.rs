@@ -167,16 +167,16 @@ fn frame(
     workers: &Workers,
     t: f32,
 ) {
-    workers.install(|| {
-        step::spring_pass(mesh, frames, forces, solver, (1, t), workers);
-        step::project(
-            mesh,
-            frames,
-            ProjectionMode::All,
-            DistanceMode::Fast,
-            workers,
-        );
-    });
+    // Each step hands its chunks to the threads itself, and keeps a mesh too small to
+    // split on the calling thread.
+    step::spring_pass(mesh, frames, forces, solver, (1, t), workers);
+    step::project(
+        mesh,
+        frames,
+        ProjectionMode::All,
+        DistanceMode::Fast,
+        workers,
+    );
 }
 
 fn scale(c: &mut Criterion) {
