@@ -12,6 +12,10 @@ use std::sync::Arc;
 /// particles' spring pass is about ten).
 pub const DEFAULT_MIN_CHUNK: usize = 4096;
 
+/// Most particles in a chunk: its positions, velocities, forces and next state (64 bytes
+/// a particle) within a core's 1 MB second-level cache.
+pub const MAX_CHUNK: usize = 16384;
+
 /// The threads a world steps with.
 #[derive(Clone)]
 pub struct Workers {
@@ -118,8 +122,10 @@ impl Workers {
             return None;
         }
         // A few chunks a thread, so a slow chunk (one touching the body) does not hold the
-        // rest; never under `min_chunk`.
-        Some(n.div_ceil(self.threads * 4).max(self.min_chunk.max(1)))
+        // rest; never under `min_chunk`, and never over `MAX_CHUNK`, so a chunk's springs
+        // and particles stay in a core's cache between its two loops.
+        let min = self.min_chunk.max(1);
+        Some(n.div_ceil(self.threads * 4).clamp(min, MAX_CHUNK.max(min)))
     }
 
     /// Calls `f` on every item of `items`, in parallel inside [`Workers::install`].
