@@ -63,18 +63,31 @@ pub fn accumulate_springs(
     );
     for (((&[a, b], &rest), &k), &c) in springs.iter().zip(rest).zip(stiffness).zip(damping) {
         let (a, b) = (a as usize, b as usize);
-        let d = pos[b] - pos[a];
-        let len2 = d.length_squared();
-        if len2 <= 1e-20 {
-            continue;
+        if let Some(f) = spring_force((pos[a], pos[b]), (vel[a], vel[b]), (rest, k, c)) {
+            force[a] += f;
+            force[b] -= f;
         }
-        let inv_len = len2.sqrt().recip();
-        let stretch = len2 * inv_len - rest;
-        let rel = vel[b] - vel[a];
-        let f = d * (k * stretch * inv_len) + rel * c;
-        force[a] += f;
-        force[b] -= f;
     }
+}
+
+/// The force of one spring on its first end (its second takes the opposite), from the
+/// ends' positions and velocities and its rest length, stiffness and damping (see
+/// [`accumulate_springs`]); `None` for a spring shorter than 1e-10 m, which has no
+/// direction. Every spring pass computes it here, so a split pass sums the same bits.
+#[inline(always)]
+pub fn spring_force(
+    (pa, pb): (Vec3A, Vec3A),
+    (va, vb): (Vec3A, Vec3A),
+    (rest, k, c): (f32, f32, f32),
+) -> Option<Vec3A> {
+    let d = pb - pa;
+    let len2 = d.length_squared();
+    if len2 <= 1e-20 {
+        return None;
+    }
+    let inv_len = len2.sqrt().recip();
+    let stretch = len2 * inv_len - rest;
+    Some(d * (k * stretch * inv_len) + (vb - va) * c)
 }
 
 /// Square of the fraction over its limit a spring may be before the strain limit mends it:

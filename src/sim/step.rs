@@ -241,15 +241,13 @@ impl Substep<'_> {
             let s = s as usize;
             let [a, b] = mesh.springs[s];
             let (a, b) = (a as usize, b as usize);
-            let d = pos[b] - pos[a];
-            let len2 = d.length_squared();
-            if len2 <= 1e-20 {
+            let Some(f) = particles::spring_force(
+                (pos[a], pos[b]),
+                (vel[a], vel[b]),
+                (mesh.spring_rest[s], mesh.spring_k[s], mesh.spring_c[s]),
+            ) else {
                 continue;
-            }
-            let inv_len = len2.sqrt().recip();
-            let stretch = len2 * inv_len - mesh.spring_rest[s];
-            let rel = vel[b] - vel[a];
-            let f = d * (mesh.spring_k[s] * stretch * inv_len) + rel * mesh.spring_c[s];
+            };
             if (first..end).contains(&a) {
                 force[a - first] += f;
             }
