@@ -2392,22 +2392,30 @@ fn wav_seeds() -> Vec<Input> {
     ]
 }
 
-/// A crowd scene with its first three members only.
+/// A crowd scene with its first three members only, the third with a motion of its own.
 fn trim_crowd(data: &[u8]) -> Vec<u8> {
     let text = String::from_utf8_lossy(data);
     let mut kept = 0;
-    text.lines()
-        .filter(|l| {
-            if l.trim_start().starts_with("CrowdMember(") {
-                kept += 1;
-                kept <= 3
-            } else {
-                true
+    let mut out = String::new();
+    for l in text.lines() {
+        if l.trim_start().starts_with("CrowdMember(") {
+            kept += 1;
+            if kept > 3 {
+                continue;
             }
-        })
-        .flat_map(|l| [l, "\n"])
-        .collect::<String>()
-        .into_bytes()
+            if kept == 3 {
+                if let Some(head) = l.trim_end().strip_suffix("),") {
+                    out += head;
+                    out +=
+                        ", motion: Some(MotionDesc(clip: \"../motions/idle.ron\", speed: 0.9))),\n";
+                    continue;
+                }
+            }
+        }
+        out += l;
+        out.push('\n');
+    }
+    out.into_bytes()
 }
 
 /// Frame `f` of a 2D iBUG `.pts` sequence: landmarks spread over a face-sized patch.

@@ -577,8 +577,19 @@ struct CheckReport {
     unstable: Vec<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     motion: Option<scene::motion::MotionReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    crowd: Option<CrowdReport>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     warnings: Vec<String>,
+}
+
+#[derive(serde::Serialize)]
+struct CrowdReport {
+    members: usize,
+    /// Distinct starts (motion and time offset), each stepped on its own.
+    simulations: usize,
+    /// Members' own motions, besides the scene's.
+    motions: Vec<String>,
 }
 
 #[derive(serde::Serialize)]
@@ -666,6 +677,20 @@ fn report(path: &Path, scene: &LoadedScene) -> CheckReport {
         }),
         unstable: w.unstable_meshes().into_iter().map(String::from).collect(),
         motion: scene.motion.clone(),
+        crowd: (!scene.file.crowd.is_empty()).then(|| {
+            let mut motions: Vec<String> = Vec::new();
+            for m in scene.file.crowd.iter().filter_map(|m| m.motion.as_ref()) {
+                let said = format!("{} at {}×", m.clip, m.speed);
+                if !motions.contains(&said) {
+                    motions.push(said);
+                }
+            }
+            CrowdReport {
+                members: scene.file.crowd.len(),
+                simulations: 1 + w.crowd.len(),
+                motions,
+            }
+        }),
         warnings: scene.warnings.iter().map(|w| w.to_string()).collect(),
     }
 }
@@ -702,6 +727,7 @@ fn check(paths: &[PathBuf], json: bool, motion: Option<&Path>) -> Result<()> {
                         face: None,
                         unstable: Vec::new(),
                         motion: None,
+                        crowd: None,
                         warnings: Vec::new(),
                     };
                     out(serde_json::to_string(&r)?)?;
@@ -770,6 +796,18 @@ fn print_check(r: &CheckReport, max_substeps: u32) -> Result<()> {
     if let Some(m) = &r.motion {
         print_motion(m)?;
     }
+    if let Some(c) = &r.crowd {
+        out(format_args!(
+            "  crowd: {} members in {} simulations{}",
+            c.members,
+            c.simulations,
+            if c.motions.is_empty() {
+                String::new()
+            } else {
+                format!("; members' own motions: {}", c.motions.join(", "))
+            }
+        ))?;
+    }
     for w in &r.warnings {
         out(format_args!("  warning: {w}"))?;
     }
@@ -825,6 +863,12 @@ fn soak(scene_path: Option<&Path>, motion: Option<&Path>, frames: u64, json: boo
         frames,
         window: 600,
     };
+    if !json && !scene.world.crowd.is_empty() {
+        out(format!(
+            "a crowd of {} simulations: each mesh's line is the worst of its copies",
+            1 + scene.world.crowd.len()
+        ))?;
+    }
     let mut failed = None;
     let report = drape::soak::soak(&mut scene.world, &name, &opts, |w| {
         if !json && failed.is_none() {
@@ -991,6 +1035,14 @@ fn export(
         FormatArg::Gltf => drape::export::ExportFormat::Gltf,
     };
     let mut scene = load(scene_path, motion)?;
+    if !scene.world.crowd.is_empty() {
+        // Said, not silently dropped: the files hold one character's meshes.
+        out(format!(
+            "a crowd of {} members in {} simulations: exporting one character only (the first simulation, at the origin rather than at its members' places)",
+            scene.file.crowd.len(),
+            1 + scene.world.crowd.len()
+        ))?;
+    }
     let mut exporter = match drape::export::Exporter::new(&scene, out_dir, format, count, first) {
         Err(e @ drape::export::ExportError::TooManyFrames { .. }) => {
             return Err(bad(e.to_string()))

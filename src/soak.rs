@@ -96,7 +96,7 @@ pub fn find_mesh<'a>(meshes: &'a [(String, MeshSoak)], name: &str) -> Option<&'a
 }
 
 /// The whole run. `serde_json::to_string` gives
-/// `{"scene":…,"frames":…,"ms_per_frame":…,"meshes":{"NAME":{…MeshSoak…},…}}`.
+/// `{"scene":…,"frames":…,"ms_per_frame":…,"simulations":…,"meshes":{"NAME":{…MeshSoak…},…}}`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct SoakReport {
     /// Scene name (as the caller gave it).
@@ -105,6 +105,10 @@ pub struct SoakReport {
     pub frames: u64,
     /// Mean wall time of a whole `World::step`, milliseconds.
     pub ms_per_frame: f64,
+    /// Simulations stepped: 1 for one character, a crowd's every distinct start. Each
+    /// mesh's statistics are the worst over all of them (its stretch histogram holds the
+    /// springs of every copy).
+    pub simulations: usize,
     /// Per mesh, in scene order, then the face.
     #[serde(serialize_with = "serialize_meshes")]
     pub meshes: Vec<(String, MeshSoak)>,
@@ -300,6 +304,8 @@ pub struct SoakStats {
     face_frames: Vec<EllipsoidFrame>,
     /// Per slot: reciprocal rest length of each structural (for the face: edge) spring.
     inv_rest: Vec<Vec<f32>>,
+    /// See [`SoakReport::simulations`].
+    simulations: usize,
 }
 
 impl SoakStats {
@@ -353,6 +359,7 @@ impl SoakStats {
             },
             face_frames,
             inv_rest,
+            simulations: 1 + world.crowd.len(),
         }
     }
 
@@ -369,21 +376,25 @@ impl SoakStats {
         step_ms: f64,
         on_window: &mut impl FnMut(&WindowReport),
     ) {
-        for (k, mesh) in world.meshes.iter().enumerate().take(self.mesh_slots) {
-            let Some(acc) = self.win.get_mut(k) else {
-                break;
-            };
-            let inv = self.inv_rest.get(k).map_or(&[][..], Vec::as_slice);
-            mesh_frame(acc, mesh, inv, &world.frames);
-            for b in world.backstops.iter().filter(|b| b.outer as usize == k) {
-                if let Some(inner) = world.meshes.get(b.inner as usize) {
-                    acc.max_layer_penetration_m = acc
-                        .max_layer_penetration_m
-                        .max(f64::from(b.depth(mesh, inner, &world.frames)));
+        // A crowd's simulations are copies of the same meshes: each slot takes the worst of
+        // every copy, and its springs' stretch from all of them.
+        for sim in std::iter::once(world).chain(&world.crowd) {
+            for (k, mesh) in sim.meshes.iter().enumerate().take(self.mesh_slots) {
+                let Some(acc) = self.win.get_mut(k) else {
+                    break;
+                };
+                let inv = self.inv_rest.get(k).map_or(&[][..], Vec::as_slice);
+                mesh_frame(acc, mesh, inv, &sim.frames);
+                for b in sim.backstops.iter().filter(|b| b.outer as usize == k) {
+                    if let Some(inner) = sim.meshes.get(b.inner as usize) {
+                        acc.max_layer_penetration_m = acc
+                            .max_layer_penetration_m
+                            .max(f64::from(b.depth(mesh, inner, &sim.frames)));
+                    }
                 }
+                acc.nonfinite += sim.mesh_nonfinite.get(k).copied().unwrap_or(0) as u64;
+                acc.ms_sum += sim.mesh_ms.get(k).copied().unwrap_or(0.0);
             }
-            acc.nonfinite += world.mesh_nonfinite.get(k).copied().unwrap_or(0) as u64;
-            acc.ms_sum += world.mesh_ms.get(k).copied().unwrap_or(0.0);
         }
         if self.has_face {
             if let (Some(f), Some(acc)) = (&world.face, self.win.last_mut()) {
@@ -419,6 +430,7 @@ impl SoakStats {
         SoakReport {
             scene: scene.to_string(),
             frames,
+            simulations: self.simulations,
             ms_per_frame: if frames > 0 {
                 self.ms_sum / frames as f64
             } else {
@@ -621,8 +633,15 @@ pub fn format_mesh(name: &str, m: &MeshSoak) -> String {
 /// The text mode's summary of a whole run.
 pub fn format_report(r: &SoakReport) -> String {
     let mut s = format!(
-        "{}: {} frames  {:.3} ms/frame\n",
-        r.scene, r.frames, r.ms_per_frame
+        "{}: {} frames  {:.3} ms/frame{}\n",
+        r.scene,
+        r.frames,
+        r.ms_per_frame,
+        if r.simulations > 1 {
+            format!("  (worst of {} simulations)", r.simulations)
+        } else {
+            String::new()
+        }
     );
     for (name, m) in &r.meshes {
         s.push_str(&format_mesh(name, m));

@@ -1,6 +1,7 @@
 #![allow(clippy::unwrap_used)]
-//! Crowds: members that start at the same clip time share a simulation, a member's start
-//! in the clip is its simulation's pose, and a bad crowd is refused at its line.
+//! Crowds: members that start at the same clip time with the same motion share a
+//! simulation, a member's start in the clip and its own motion are its simulation's pose, a
+//! soak reports the worst of every simulation, and a bad crowd is refused at its line.
 
 use std::path::Path;
 
@@ -38,13 +39,23 @@ fn the_shipped_crowd_is_100_members_in_25_simulations() {
 
 /// The default scene with a crowd of two: `b` starting `offset` seconds into the clip.
 fn pair(offset: f32) -> scene::LoadedScene {
+    crowd_of(&format!(
+        "        CrowdMember(position: Vec3(0.0, 0.0, 0.0)),\n        CrowdMember(position: Vec3(3.0, 0.0, 0.0), heading: 90.0, time_offset: {offset:?}),\n"
+    ))
+    .unwrap()
+}
+
+/// The default scene with the crowd `members` (RON lines), and the text of its scene file.
+fn crowd_text(members: &str) -> String {
     let text = std::fs::read_to_string(root().join("assets/scenes/default.ron")).unwrap();
-    let text = text.trim_end().trim_end_matches(')').to_string()
-        + &format!(
-            "    crowd: [\n        CrowdMember(position: Vec3(0.0, 0.0, 0.0)),\n        CrowdMember(position: Vec3(3.0, 0.0, 0.0), heading: 90.0, time_offset: {offset:?}),\n    ],\n)\n"
-        );
+    text.trim_end().trim_end_matches(')').to_string()
+        + &format!("    crowd: [\n{members}    ],\n)\n")
+}
+
+/// The default scene with the crowd `members`, loaded from memory with every clip shipped.
+fn crowd_of(members: &str) -> Result<scene::LoadedScene, scene::LoadError> {
     let mut src = MemorySource::new();
-    src.insert("assets/scenes/pair.ron", text);
+    src.insert("assets/scenes/pair.ron", crowd_text(members));
     for f in [
         "assets/characters/default/skeleton.ron",
         "assets/characters/default/skin.obj",
@@ -52,10 +63,162 @@ fn pair(offset: f32) -> scene::LoadedScene {
         "assets/characters/default/blouse.obj",
         "assets/characters/default/blouse.map.ron",
         "assets/motions/walk.ron",
+        "assets/motions/idle.ron",
+        "assets/motions/squat.ron",
     ] {
         src.insert(f, std::fs::read(root().join(f)).unwrap());
     }
-    scene::load_scene(&src, Path::new("assets/scenes/pair.ron")).unwrap()
+    scene::load_scene(&src, Path::new("assets/scenes/pair.ron"))
+}
+
+/// The default scene playing `clip` (a shipped clip's file name) alone.
+fn alone(clip: &str) -> scene::LoadedScene {
+    let text = std::fs::read_to_string(root().join("assets/scenes/default.ron"))
+        .unwrap()
+        .replace("../motions/walk.ron", &format!("../motions/{clip}"));
+    let mut src = MemorySource::new();
+    src.insert("assets/scenes/alone.ron", text);
+    for f in [
+        "assets/characters/default/skeleton.ron",
+        "assets/characters/default/skin.obj",
+        "assets/characters/default/pants.obj",
+        "assets/characters/default/blouse.obj",
+        "assets/characters/default/blouse.map.ron",
+    ] {
+        src.insert(f, std::fs::read(root().join(f)).unwrap());
+    }
+    src.insert(
+        format!("assets/motions/{clip}"),
+        std::fs::read(root().join("assets/motions").join(clip)).unwrap(),
+    );
+    scene::load_scene(&src, Path::new("assets/scenes/alone.ron")).unwrap()
+}
+
+/// The angle between two rotations, radians; robust near zero, where `acos` is not.
+fn turn(a: glam::Quat, b: glam::Quat) -> f32 {
+    2.0 * (a.conjugate() * b).xyz().length().min(1.0).asin()
+}
+
+fn rotations(w: &drape::sim::World) -> Vec<glam::Quat> {
+    w.joint_world()
+        .iter()
+        .map(|m| glam::Quat::from_mat3a(&m.matrix3))
+        .collect()
+}
+
+#[test]
+fn a_member_with_its_own_motion_plays_it_in_a_simulation_of_its_own() {
+    // Five members: two walking (one naming the scene's own walk), two squatting at the same
+    // start, one squatting half a second later at three-quarter speed.
+    let mut s = crowd_of(concat!(
+        "        CrowdMember(position: Vec3(0.0, 0.0, 0.0)),\n",
+        "        CrowdMember(position: Vec3(2.0, 0.0, 0.0), motion: Some(MotionDesc(clip: \"../motions/walk.ron\", speed: 1.0))),\n",
+        "        CrowdMember(position: Vec3(4.0, 0.0, 0.0), motion: Some(MotionDesc(clip: \"../motions/squat.ron\"))),\n",
+        "        CrowdMember(position: Vec3(6.0, 0.0, 0.0), heading: 45.0, motion: Some(MotionDesc(clip: \"../motions/squat.ron\"))),\n",
+        "        CrowdMember(position: Vec3(8.0, 0.0, 0.0), time_offset: 0.5, motion: Some(MotionDesc(clip: \"../motions/squat.ron\", speed: 0.75))),\n",
+    ))
+    .unwrap();
+    let w = &mut s.world;
+    assert_eq!(w.crowd.len(), 2, "walk, squat, late slow squat");
+    assert_eq!(w.placements.len(), 2);
+    assert_eq!(w.crowd[0].placements.len(), 2);
+    assert_eq!(w.crowd[1].placements.len(), 1);
+    assert_eq!((w.crowd[1].clip_offset, w.crowd[1].clip_speed), (0.5, 0.75));
+    let squat = alone("squat.ron");
+    assert_eq!(w.crowd[0].clip.frames(), squat.world.clip.frames());
+    assert_ne!(w.clip.frames(), squat.world.clip.frames());
+    // The squatting simulation poses and moves as the squat played alone.
+    let mut squat = squat.world;
+    for _ in 0..45 {
+        w.step();
+        squat.step();
+    }
+    for (j, (a, b)) in rotations(&w.crowd[0])
+        .iter()
+        .zip(&rotations(&squat))
+        .enumerate()
+    {
+        assert!(turn(*a, *b) < 1e-5, "joint {j}: {a} against {b}");
+    }
+    for (m, o) in w.crowd[0].meshes.iter().zip(&squat.meshes) {
+        let worst = m
+            .pos
+            .iter()
+            .zip(&o.pos)
+            .map(|(a, b)| a.distance(*b))
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-4, "{}: {worst} m from the squat alone", m.name);
+    }
+    // The late one is in the squat's time: 45 frames at 0.75 from 0.5 s is 1.0625 s.
+    let mut probe = alone("squat.ron").world;
+    probe.clip_offset = 1.0625 - 45.0 / 60.0;
+    probe.pose(45.0 / 60.0);
+    for (j, (a, b)) in rotations(&w.crowd[1])
+        .iter()
+        .zip(&rotations(&probe))
+        .enumerate()
+    {
+        assert!(turn(*a, *b) < 1e-3, "joint {j}: {a} against {b}");
+    }
+}
+
+#[test]
+fn a_member_motion_that_cannot_be_read_is_refused_at_its_line() {
+    let members = concat!(
+        "        CrowdMember(position: Vec3(0.0, 0.0, 0.0)),\n",
+        "        CrowdMember(position: Vec3(2.0, 0.0, 0.0), motion: Some(MotionDesc(clip: \"../motions/nowhere.bvh\"))),\n",
+    );
+    let e = crowd_of(members).err().unwrap();
+    let line = crowd_text(members)
+        .lines()
+        .position(|l| l.contains("nowhere.bvh"))
+        .unwrap()
+        + 1;
+    assert_eq!(e.line, Some(line), "{e}");
+    assert!(e.message.contains("nowhere.bvh"), "{e}");
+}
+
+#[test]
+fn a_soak_of_a_crowd_reports_the_worst_of_every_simulation() {
+    let frames = 90;
+    let opts = drape::soak::SoakOptions { frames, window: 0 };
+    let soak = |w: &mut drape::sim::World| drape::soak::soak(w, "s", &opts, |_| {});
+    let mut both = crowd_of(concat!(
+        "        CrowdMember(position: Vec3(0.0, 0.0, 0.0)),\n",
+        "        CrowdMember(position: Vec3(3.0, 0.0, 0.0), motion: Some(MotionDesc(clip: \"../motions/squat.ron\"))),\n",
+    ))
+    .unwrap();
+    let crowd = soak(&mut both.world);
+    assert_eq!(crowd.simulations, 2);
+    let walk = soak(&mut alone("walk.ron").world);
+    let squat = soak(&mut alone("squat.ron").world);
+    assert_eq!(walk.simulations, 1);
+    for name in ["skin", "pants", "blouse"] {
+        let (c, a, b) = (
+            crowd.mesh(name).unwrap(),
+            walk.mesh(name).unwrap(),
+            squat.mesh(name).unwrap(),
+        );
+        // Each copy steps as it does alone, so the worst is the worse of the two.
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-6 * y.abs().max(1e-3);
+        assert!(
+            close(c.max_stretch, a.max_stretch.max(b.max_stretch)),
+            "{name}: stretch {} against {} and {}",
+            c.max_stretch,
+            a.max_stretch,
+            b.max_stretch
+        );
+        assert!(
+            close(
+                c.max_penetration_m,
+                a.max_penetration_m.max(b.max_penetration_m)
+            ),
+            "{name}: penetration {} against {} and {}",
+            c.max_penetration_m,
+            a.max_penetration_m,
+            b.max_penetration_m
+        );
+    }
 }
 
 #[test]
@@ -150,7 +313,7 @@ fn a_crowd_of_more_simulations_than_allowed_is_refused_before_any_is_made() {
     assert_eq!(e.line, Some(body.lines().count() + 1), "{e}");
     assert!(
         e.message
-            .contains("257 different `time_offset`s: expected at most 256"),
+            .contains("more than 256 different starts (`time_offset` and `motion`)"),
         "{e}"
     );
 }

@@ -121,8 +121,12 @@ fn json_has_exactly_the_documented_keys_in_scene_order() {
     let top = v.as_object().unwrap();
     let mut keys: Vec<&str> = top.keys().map(String::as_str).collect();
     keys.sort_unstable();
-    assert_eq!(keys, ["frames", "meshes", "ms_per_frame", "scene"]);
+    assert_eq!(
+        keys,
+        ["frames", "meshes", "ms_per_frame", "scene", "simulations"]
+    );
     assert_eq!(top["scene"], "Walk");
+    assert_eq!(top["simulations"], 1);
     assert_eq!(top["frames"], 60);
     assert!(top["ms_per_frame"].as_f64().unwrap() > 0.0);
     let meshes = top["meshes"].as_object().unwrap();

@@ -54,6 +54,10 @@ pub struct CrowdMember {
     /// Where in the clip it starts, clip seconds.
     #[serde(default, deserialize_with = "crate::range::de::clip_seconds")]
     pub time_offset: f32,
+    /// Its own motion (a clip and how it is fitted, as the scene's `motion`); absent, the
+    /// scene's. Members with the same motion and start share a simulation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<MotionDesc>,
 }
 
 /// The face and what drives it. At most one of `track`, `fap` and `speech` is given; with
@@ -304,7 +308,7 @@ impl Default for MaterialDesc {
 }
 
 /// Which clip plays, and how an imported one (BVH, glTF) is fitted to the character.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotionDesc {
     /// Clip file: a Drape clip ([`ClipFile`], `.ron`), a BVH file (`.bvh`) or the animations

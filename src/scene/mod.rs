@@ -111,6 +111,13 @@ pub fn load_scene_with(
         None => src,
     };
     let mut files = vec![path.clone()];
+    // A member that names the scene's own motion plays it as the rest do, in their simulations.
+    let scene_motion = file.motion.clone();
+    for m in &mut file.crowd {
+        if m.motion.as_ref() == Some(&scene_motion) {
+            m.motion = None;
+        }
+    }
     check_scene_values(&path, &text, &file)?;
 
     let skel_path = source::resolve(&path, &file.character.skeleton);
@@ -129,6 +136,22 @@ pub fn load_scene_with(
         warnings: mut load_warnings,
     } = loaded_motion;
     files.push(clip_path);
+    // Each motion of a crowd's members once, checked with the scene's.
+    let mut member_motions: Vec<(MotionDesc, crate::rig::Clip)> = Vec::new();
+    for m in &file.crowd {
+        let Some(desc) = &m.motion else { continue };
+        if member_motions.iter().any(|(d, _)| d == desc) {
+            continue;
+        }
+        let clip_path = source::resolve(&path, &desc.clip);
+        let loaded = motion::load_motion(src, (&path, &text), desc, &clip_path, &body)?;
+        for w in &loaded.warnings {
+            log::warn!("{w}");
+        }
+        load_warnings.extend(loaded.warnings);
+        files.push(clip_path);
+        member_motions.push((desc.clone(), loaded.clip));
+    }
 
     let mut meshes = Vec::new();
     let mut trimeshes = Vec::new();
@@ -315,7 +338,7 @@ pub fn load_scene_with(
     // Every core: the results are the same to the bit on any number of threads.
     world.workers = crate::sim::Workers::new(0);
     if !file.crowd.is_empty() {
-        build_crowd(&mut world, &file.crowd);
+        build_crowd(&mut world, &file.crowd, &member_motions);
     }
     log::info!(
         "loaded {}: {} meshes, {} particles, {} files{}",
@@ -339,26 +362,35 @@ pub fn load_scene_with(
 
 /// The most members a crowd may have.
 pub const MAX_CROWD: usize = 10_000;
-/// The most simulations a crowd may have (different `time_offset`s): each holds a copy of
+/// The most simulations a crowd may have (different `time_offset`s and motions): each holds a copy of
 /// the character's meshes, a few megabytes.
 pub const MAX_CROWD_SIMULATIONS: usize = 256;
 
-/// Makes `world` a crowd of `members`: members that start at the same clip time share one
-/// simulation (the first of them `world` itself, the others in `world.crowd`), each
-/// simulation with the placements of its members.
-fn build_crowd(world: &mut World, members: &[format::CrowdMember]) {
-    let mut offsets: Vec<f32> = Vec::new();
+/// Makes `world` a crowd of `members`: members with the same motion that start at the same
+/// clip time share one simulation (the first of them `world` itself, the others in
+/// `world.crowd`), each simulation with the placements of its members. `motions` holds
+/// every member's own motion (see [`format::CrowdMember::motion`]), loaded.
+fn build_crowd(
+    world: &mut World,
+    members: &[format::CrowdMember],
+    motions: &[(MotionDesc, crate::rig::Clip)],
+) {
+    // A simulation: the member's motion (`None`: the scene's) and start.
+    type Start = (Option<usize>, u32);
+    let mut starts: Vec<Start> = Vec::new();
     let mut placements: Vec<Vec<glam::Affine3A>> = Vec::new();
     for m in members {
-        let k = match offsets
-            .iter()
-            .position(|o| o.to_bits() == m.time_offset.to_bits())
-        {
+        let motion = m
+            .motion
+            .as_ref()
+            .and_then(|d| motions.iter().position(|(o, _)| o == d));
+        let key = (motion, m.time_offset.to_bits());
+        let k = match starts.iter().position(|s| *s == key) {
             Some(k) => k,
             None => {
-                offsets.push(m.time_offset);
+                starts.push(key);
                 placements.push(Vec::new());
-                offsets.len() - 1
+                starts.len() - 1
             }
         };
         placements[k].push(glam::Affine3A::from_rotation_translation(
@@ -368,13 +400,20 @@ fn build_crowd(world: &mut World, members: &[format::CrowdMember]) {
     }
     let mut template = world.clone();
     template.workers = crate::sim::Workers::serial();
-    let mut crowd: Vec<World> = offsets
+    let start = |w: &mut World, (motion, offset): Start| {
+        w.clip_offset = f64::from(f32::from_bits(offset));
+        if let Some((desc, clip)) = motion.and_then(|k| motions.get(k)) {
+            w.clip = clip.clone();
+            w.clip_speed = desc.speed;
+        }
+    };
+    let mut crowd: Vec<World> = starts
         .iter()
         .zip(&mut placements)
         .skip(1)
-        .map(|(&o, p)| {
+        .map(|(&s, p)| {
             let mut w = template.clone();
-            w.clip_offset = f64::from(o);
+            start(&mut w, s);
             w.placements = std::mem::take(p);
             w
         })
@@ -383,8 +422,8 @@ fn build_crowd(world: &mut World, members: &[format::CrowdMember]) {
     let workers = world.workers.clone();
     workers.install(|| workers.each(&mut crowd, World::reset));
     world.placements = std::mem::take(&mut placements[0]);
-    if offsets[0] != 0.0 {
-        world.clip_offset = f64::from(offsets[0]);
+    if starts[0] != (None, 0.0f32.to_bits()) {
+        start(world, starts[0]);
         world.reset();
     }
     world.crowd = crowd;
@@ -560,17 +599,24 @@ fn check_scene_values(path: &Path, text: &str, file: &SceneFile) -> Result<(), L
                 "a crowd with a `face`: a crowd's members have no faces, expected one or the other",
             ));
         }
-        let mut starts: Vec<u32> = file.crowd.iter().map(|m| m.time_offset.to_bits()).collect();
-        starts.sort_unstable();
-        starts.dedup();
+        // Counted before any is made: each is a copy of the character's meshes.
+        let mut starts: Vec<(Option<&MotionDesc>, u32)> = Vec::new();
+        for m in &file.crowd {
+            let key = (m.motion.as_ref(), m.time_offset.to_bits());
+            if !starts.contains(&key) {
+                starts.push(key);
+            }
+            if starts.len() > MAX_CROWD_SIMULATIONS {
+                break;
+            }
+        }
         if starts.len() > MAX_CROWD_SIMULATIONS {
             return Err(LoadError::at(
                 path,
                 line,
                 Some(col),
                 format!(
-                    "a crowd with {} different `time_offset`s: expected at most {MAX_CROWD_SIMULATIONS} (each is a simulation of its own; members that share one are drawn as copies of it)",
-                    starts.len()
+                    "a crowd with more than {MAX_CROWD_SIMULATIONS} different starts (`time_offset` and `motion`): expected at most {MAX_CROWD_SIMULATIONS} (each is a simulation of its own; members that share one are drawn as copies of it)",
                 ),
             ));
         }
