@@ -56,16 +56,82 @@ pub fn accumulate_springs(
     vel: &[Vec3A],
     force: &mut [Vec3A],
 ) {
+    add_spring_forces((springs, rest, stiffness, damping), (pos, vel), 0, force);
+}
+
+/// Springs a batch of [`add_spring_forces`] measures together: the square roots and
+/// divides of four springs are independent, so they go through the vector unit side by
+/// side instead of one long chain after another.
+const SPRING_LANES: usize = 4;
+
+/// Springs as the spring passes read them: ends, rest lengths (m), stiffness (N/m) and
+/// damping (N·s/m), one entry per spring in each.
+pub type Springs<'a> = (&'a [[u32; 2]], &'a [f32], &'a [f32], &'a [f32]);
+
+/// [`accumulate_springs`] onto the particles `first..first + force.len()` alone (a chunk
+/// of a mesh split across threads): each spring's force is added to those of its ends in
+/// that range, in spring order, so every particle sums the same forces in the same order
+/// however the mesh is split, and the same bits as [`spring_force`] one spring at a time.
+#[inline]
+pub fn add_spring_forces(
+    (ends, rest, stiffness, damping): Springs<'_>,
+    (pos, vel): (&[Vec3A], &[Vec3A]),
+    first: usize,
+    force: &mut [Vec3A],
+) {
     debug_assert!(
-        rest.len() == springs.len()
-            && stiffness.len() == springs.len()
-            && damping.len() == springs.len()
+        rest.len() == ends.len() && stiffness.len() == ends.len() && damping.len() == ends.len()
     );
-    for (((&[a, b], &rest), &k), &c) in springs.iter().zip(rest).zip(stiffness).zip(damping) {
+    // The ends' local indices wrap past `len` when they lie outside the range.
+    let mut add = |a: usize, b: usize, f: Vec3A| {
+        if let Some(fa) = force.get_mut(a.wrapping_sub(first)) {
+            *fa += f;
+        }
+        if let Some(fb) = force.get_mut(b.wrapping_sub(first)) {
+            *fb -= f;
+        }
+    };
+    let whole = ends.len() - ends.len() % SPRING_LANES;
+    let batches = ends[..whole]
+        .chunks_exact(SPRING_LANES)
+        .zip(rest[..whole].chunks_exact(SPRING_LANES))
+        .zip(stiffness[..whole].chunks_exact(SPRING_LANES))
+        .zip(damping[..whole].chunks_exact(SPRING_LANES));
+    for (((e, r), k), c) in batches {
+        let mut d = [Vec3A::ZERO; SPRING_LANES];
+        let mut dv = [Vec3A::ZERO; SPRING_LANES];
+        let mut len2 = [0.0f32; SPRING_LANES];
+        for l in 0..SPRING_LANES {
+            let [a, b] = e[l];
+            let (a, b) = (a as usize, b as usize);
+            d[l] = pos[b] - pos[a];
+            dv[l] = vel[b] - vel[a];
+            len2[l] = d[l].length_squared();
+        }
+        // As `spring_force`, lane by lane: the compiler keeps these four in one register.
+        let mut scale = [0.0f32; SPRING_LANES];
+        for l in 0..SPRING_LANES {
+            let inv_len = len2[l].sqrt().recip();
+            let stretch = len2[l] * inv_len - r[l];
+            scale[l] = k[l] * stretch * inv_len;
+        }
+        for l in 0..SPRING_LANES {
+            if len2[l] <= 1e-20 {
+                continue;
+            }
+            let [a, b] = e[l];
+            add(a as usize, b as usize, d[l] * scale[l] + dv[l] * c[l]);
+        }
+    }
+    for (((&[a, b], &r), &k), &c) in ends[whole..]
+        .iter()
+        .zip(&rest[whole..])
+        .zip(&stiffness[whole..])
+        .zip(&damping[whole..])
+    {
         let (a, b) = (a as usize, b as usize);
-        if let Some(f) = spring_force((pos[a], pos[b]), (vel[a], vel[b]), (rest, k, c)) {
-            force[a] += f;
-            force[b] -= f;
+        if let Some(f) = spring_force((pos[a], pos[b]), (vel[a], vel[b]), (r, k, c)) {
+            add(a, b, f);
         }
     }
 }
@@ -303,6 +369,61 @@ mod tests {
     use super::*;
     use crate::geometry::Ellipsoid;
     use glam::{Quat, Vec3};
+
+    #[test]
+    fn batched_springs_on_a_range_sum_the_bits_of_one_spring_at_a_time() {
+        // 11 springs (two batches of four and three left over) among 6 particles, one of
+        // them of zero length, with every kind of value the pass meets.
+        let pos: Vec<Vec3A> = (0..6)
+            .map(|i| Vec3A::new(0.1 * i as f32, (i * i) as f32 * 0.013, -0.07 * i as f32))
+            .chain([Vec3A::new(0.2, 0.052, -0.14)])
+            .collect();
+        let vel: Vec<Vec3A> = (0..7)
+            .map(|i| Vec3A::new(0.3 - 0.1 * i as f32, 0.02 * i as f32, 0.5))
+            .collect();
+        let ends = [
+            [0u32, 1],
+            [1, 2],
+            [2, 6],
+            [0, 3],
+            [3, 4],
+            [4, 5],
+            [5, 0],
+            [1, 4],
+            [2, 5],
+            [6, 3],
+            [0, 6],
+        ];
+        let rest: Vec<f32> = (0..ends.len()).map(|k| 0.05 + 0.01 * k as f32).collect();
+        let k: Vec<f32> = (0..ends.len()).map(|k| 10.0 + k as f32).collect();
+        let c: Vec<f32> = (0..ends.len()).map(|k| 0.1 * k as f32).collect();
+        for (first, len) in [(0usize, 7usize), (2, 3), (6, 1)] {
+            let mut batched = vec![Vec3A::ZERO; len];
+            add_spring_forces((&ends, &rest, &k, &c), (&pos, &vel), first, &mut batched);
+            let mut one = vec![Vec3A::ZERO; len];
+            for s in 0..ends.len() {
+                let [a, b] = ends[s].map(|e| e as usize);
+                let Some(f) =
+                    spring_force((pos[a], pos[b]), (vel[a], vel[b]), (rest[s], k[s], c[s]))
+                else {
+                    continue;
+                };
+                if (first..first + len).contains(&a) {
+                    one[a - first] += f;
+                }
+                if (first..first + len).contains(&b) {
+                    one[b - first] -= f;
+                }
+            }
+            let bits = |v: &[Vec3A]| -> Vec<u32> {
+                v.iter()
+                    .flat_map(|p| p.to_array().map(f32::to_bits))
+                    .collect()
+            };
+            assert_eq!(bits(&batched), bits(&one), "range {first}..{}", first + len);
+            assert!(batched.iter().any(|f| f.length() > 0.0));
+        }
+    }
 
     #[test]
     fn a_spring_pulls_its_ends_together_and_damps_sideways_motion() {

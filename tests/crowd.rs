@@ -317,3 +317,44 @@ fn a_crowd_of_more_simulations_than_allowed_is_refused_before_any_is_made() {
         "{e}"
     );
 }
+
+#[test]
+fn an_edit_reaches_every_simulation_of_a_crowd() {
+    let mut s = pair(0.5);
+    let w = &mut s.world;
+    let k = w.meshes.iter().position(|m| m.name == "blouse").unwrap();
+    // A blouse that follows the body less, all of it free: every copy takes it.
+    let mut p = w.meshes[k].params.clone();
+    p.follow = 0.25;
+    p.drag = 1.0;
+    let free = vec![drape::sim::Behaviour::Free; w.meshes[k].len()];
+    w.reconfigure_mesh(k, &p, &free);
+    let substeps = w.mesh_substeps[k];
+    for sim in std::iter::once(&*w).chain(&w.crowd) {
+        assert_eq!(sim.meshes[k].params, p);
+        assert_eq!(sim.meshes[k].behaviour_counts(), [0, free.len(), 0]);
+        assert_eq!(sim.mesh_substeps[k], substeps);
+    }
+    let mut solver = w.solver.clone();
+    solver.substeps = 9;
+    solver.max_substeps = 64;
+    w.set_solver(&solver);
+    let mut forces = w.forces.clone();
+    forces.wind.speed = 3.0;
+    w.set_forces(&forces);
+    for sim in std::iter::once(&*w).chain(&w.crowd) {
+        assert_eq!(sim.solver, solver);
+        assert_eq!(sim.forces, forces);
+        assert!(sim.mesh_substeps.iter().all(|&n| n >= 9));
+    }
+    // The copies go on stepping as one: the same start, the same state.
+    let mut alone = pair(0.5);
+    alone.world.reconfigure_mesh(k, &p, &free);
+    alone.world.set_solver(&solver);
+    alone.world.set_forces(&forces);
+    for _ in 0..10 {
+        w.step();
+        alone.world.step();
+    }
+    assert_eq!(w.crowd[0].meshes[k].pos, alone.world.crowd[0].meshes[k].pos);
+}

@@ -1,8 +1,9 @@
 #![allow(clippy::unwrap_used)]
 //! Threads never change a result: the default scene (skin, trousers, blouse), the talking
-//! face and a large cloth stepped with 1, 2 and 4 threads give every particle's position and
-//! velocity to the bit. Chunks are made small here so every mesh of the character is split
-//! (the viewer splits only meshes of thousands of particles).
+//! face and a crowd stepped whole on one thread, and split in chunks on 1, 2 and 4 threads,
+//! give every particle's position and velocity to the bit. Chunks are made small here so
+//! every mesh of the character is split (the viewer splits only meshes of thousands of
+//! particles).
 
 use std::path::Path;
 
@@ -49,15 +50,18 @@ fn run(name: &str, threads: usize, min_chunk: usize, frames: u32) -> Vec<u32> {
     bits
 }
 
+/// A `min_chunk` no mesh reaches: every mesh in one piece, the spring pass's scatter.
+const WHOLE: usize = usize::MAX / 4;
+
 fn first_difference(a: &[u32], b: &[u32]) -> Option<usize> {
     a.iter().zip(b).position(|(x, y)| x != y)
 }
 
 #[test]
 fn the_default_scene_is_bit_identical_on_1_2_and_4_threads() {
-    let one = run("default.ron", 1, 64, 90);
+    let one = run("default.ron", 1, WHOLE, 90);
     assert!(!one.is_empty());
-    for threads in [2, 4] {
+    for threads in [1, 2, 4] {
         let many = run("default.ron", threads, 64, 90);
         assert_eq!(one.len(), many.len());
         assert_eq!(
@@ -70,8 +74,8 @@ fn the_default_scene_is_bit_identical_on_1_2_and_4_threads() {
 
 #[test]
 fn the_complete_character_with_its_face_is_bit_identical_on_1_2_and_4_threads() {
-    let one = run("complete.ron", 1, 64, 60);
-    for threads in [2, 4] {
+    let one = run("complete.ron", 1, WHOLE, 60);
+    for threads in [1, 2, 4] {
         let many = run("complete.ron", threads, 64, 60);
         assert_eq!(
             first_difference(&one, &many),
@@ -83,10 +87,10 @@ fn the_complete_character_with_its_face_is_bit_identical_on_1_2_and_4_threads() 
 
 #[test]
 fn the_crowd_is_bit_identical_on_1_2_and_4_threads() {
-    let one = run("crowd.ron", 1, 64, 20);
+    let one = run("crowd.ron", 1, WHOLE, 20);
     // 25 simulations of the character: 100 members, four to a starting time.
     assert_eq!(one.len(), 25 * (1927 + 447 + 450) * 6);
-    for threads in [2, 4] {
+    for threads in [1, 2, 4] {
         let many = run("crowd.ron", threads, 64, 20);
         assert_eq!(
             first_difference(&one, &many),

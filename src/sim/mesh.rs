@@ -134,12 +134,21 @@ pub struct ParticleMesh {
     pub particle_springs: Vec<u32>,
     /// The split the spring pass runs in (see [`ParticleMesh::split`]): particles in
     /// chunks of `chunk_len`, and each chunk's springs (structural and bend, every spring
-    /// with an end in it, in spring order) in `chunk_springs[chunk_start[c]..chunk_start[c + 1]]`.
+    /// with an end in it, in spring order) copied in the order the chunk reads them:
+    /// entries `chunk_start[c]..chunk_start[c + 1]` of `chunk_ends`, `chunk_rest`,
+    /// `chunk_k` and `chunk_c` (as `springs`, `spring_rest`, `spring_k`, `spring_c`). A
+    /// spring across two chunks is in both.
     pub chunk_len: usize,
     /// See `chunk_len`.
     pub chunk_start: Vec<u32>,
     /// See `chunk_len`.
-    pub chunk_springs: Vec<u32>,
+    pub chunk_ends: Vec<[u32; 2]>,
+    /// See `chunk_len`.
+    pub chunk_rest: Vec<f32>,
+    /// See `chunk_len`.
+    pub chunk_k: Vec<f32>,
+    /// See `chunk_len`.
+    pub chunk_c: Vec<f32>,
     /// The next positions and velocities: the spring pass reads one state and writes the
     /// other, then swaps them, so no chunk reads what another writes.
     pub pos_next: Vec<Vec3A>,
@@ -604,7 +613,10 @@ impl ParticleMesh {
             particle_springs: Vec::new(),
             chunk_len: 0,
             chunk_start: Vec::new(),
-            chunk_springs: Vec::new(),
+            chunk_ends: Vec::new(),
+            chunk_rest: Vec::new(),
+            chunk_k: Vec::new(),
+            chunk_c: Vec::new(),
             pos_next: Vec::new(),
             vel_next: Vec::new(),
             chunk_bounds: Vec::new(),
@@ -984,7 +996,8 @@ impl ParticleMesh {
             start[c + 1] += start[c];
         }
         let mut fill = start.clone();
-        let mut list = vec![0u32; start[chunks] as usize];
+        let total = start[chunks] as usize;
+        let mut list = vec![0u32; total];
         for (k, &[a, b]) in self.springs.iter().enumerate() {
             // Once in each chunk it touches: the first end's, then the second's.
             list[fill[of(a)] as usize] = k as u32;
@@ -994,8 +1007,12 @@ impl ParticleMesh {
                 fill[of(b)] += 1;
             }
         }
+        let copy = |from: &[f32]| list.iter().map(|&k| from[k as usize]).collect();
+        self.chunk_rest = copy(&self.spring_rest);
+        self.chunk_k = copy(&self.spring_k);
+        self.chunk_c = copy(&self.spring_c);
+        self.chunk_ends = list.iter().map(|&k| self.springs[k as usize]).collect();
         self.chunk_start = start;
-        self.chunk_springs = list;
         self.chunk_bounds = vec![[Vec3A::ZERO; 2]; chunks];
         self.bounds_fresh = false;
         self.chunk_len = chunk_len;

@@ -106,12 +106,12 @@ fn distance_and_normal(e: &EllipsoidFrame, p: Vec3A, mode: DistanceMode) -> (f32
 }
 
 /// Step (2): accumulates spring, gravity, wind and distance forces and integrates, in
-/// `substeps` equal substeps of the frame. The mesh runs in chunks of particles (one chunk
-/// on one thread; split across the workers' threads for a mesh of at least twice
-/// `workers.min_chunk`; call it inside [`Workers::install`]): each chunk sums the forces of
-/// the springs that touch it onto its own particles in spring order, as one thread would,
-/// and integrates them from the last state into the next. A frame is therefore the same to
-/// the bit however it is split.
+/// `substeps` equal substeps of the frame. A mesh of at least twice `workers.min_chunk`
+/// runs in chunks of particles (in parallel across the workers' threads inside
+/// [`Workers::install`], in turn on one): each chunk sums the forces of the springs that
+/// touch it onto its own particles in spring order, as one thread would, and integrates
+/// them from the last state into the next. A frame is therefore the same to the bit
+/// however it is split.
 pub fn spring_pass(
     mesh: &mut ParticleMesh,
     ellipsoids: &[EllipsoidFrame],
@@ -180,24 +180,46 @@ pub fn spring_pass(
         let mut force = std::mem::take(&mut mesh.force);
         let mut bounds = std::mem::take(&mut mesh.chunk_bounds);
         let ro: &ParticleMesh = mesh;
-        use rayon::prelude::*;
-        workers.install(|| {
-            force
-                .par_chunks_mut(chunk)
-                .zip(next_pos.par_chunks_mut(chunk))
-                .zip(next_vel.par_chunks_mut(chunk))
-                .zip(bounds.par_iter_mut())
-                .enumerate()
-                .for_each(|(k, (((f, p), v), b))| *b = c.chunk(ro, k * chunk, (f, p, v)))
-        });
+        let run = |k: usize, (f, p, v): (&mut [Vec3A], &mut [Vec3A], &mut [Vec3A])| {
+            c.chunk(ro, k * chunk, (f, p, v))
+        };
+        if workers.parallel() {
+            use rayon::prelude::*;
+            workers.install(|| {
+                force
+                    .par_chunks_mut(chunk)
+                    .zip(next_pos.par_chunks_mut(chunk))
+                    .zip(next_vel.par_chunks_mut(chunk))
+                    .zip(bounds.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(k, (((f, p), v), b))| *b = run(k, (f, p, v)))
+            });
+        } else {
+            let chunks = force
+                .chunks_mut(chunk)
+                .zip(next_pos.chunks_mut(chunk))
+                .zip(next_vel.chunks_mut(chunk))
+                .zip(bounds.iter_mut());
+            for (k, (((f, p), v), b)) in chunks.enumerate() {
+                *b = run(k, (f, p, v));
+            }
+        }
         // The next state becomes the current one.
         mesh.force = force;
         mesh.chunk_bounds = bounds;
         mesh.pos_next = std::mem::replace(&mut mesh.pos, next_pos);
         mesh.vel_next = std::mem::replace(&mut mesh.vel, next_vel);
     }
-    // The chunks measured their boxes; one thread's caller measures its own.
+    // The chunks measured their boxes; one chunk's caller measures its own.
     mesh.bounds_fresh = substeps > 0 && split.is_some();
+}
+
+/// The box around the chunks' boxes.
+fn mesh_bounds(chunks: &[[Vec3A; 2]]) -> [Vec3A; 2] {
+    chunks.iter().fold(
+        [Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY)],
+        |[lo, hi], [l, h]| [lo.min(*l), hi.max(*h)],
+    )
 }
 
 /// What every particle's update in one substep of [`spring_pass`] shares.
@@ -229,32 +251,23 @@ impl Substep<'_> {
         (force, next_pos, next_vel): (&mut [Vec3A], &mut [Vec3A], &mut [Vec3A]),
     ) -> [Vec3A; 2] {
         let k = first / mesh.chunk_len.max(1);
-        let springs =
-            &mesh.chunk_springs[mesh.chunk_start[k] as usize..mesh.chunk_start[k + 1] as usize];
-        let end = first + force.len();
+        let springs = mesh.chunk_start[k] as usize..mesh.chunk_start[k + 1] as usize;
         force.fill(Vec3A::ZERO);
         let (pos, vel) = (&mesh.pos, &mesh.vel);
         // Hooke along the axis plus viscous damping of the whole relative velocity, which
         // keeps the stability bound of `stable_substep` valid for every mode; in spring
         // order, onto the ends in this chunk.
-        for &s in springs {
-            let s = s as usize;
-            let [a, b] = mesh.springs[s];
-            let (a, b) = (a as usize, b as usize);
-            let Some(f) = particles::spring_force(
-                (pos[a], pos[b]),
-                (vel[a], vel[b]),
-                (mesh.spring_rest[s], mesh.spring_k[s], mesh.spring_c[s]),
-            ) else {
-                continue;
-            };
-            if (first..end).contains(&a) {
-                force[a - first] += f;
-            }
-            if (first..end).contains(&b) {
-                force[b - first] -= f;
-            }
-        }
+        particles::add_spring_forces(
+            (
+                &mesh.chunk_ends[springs.clone()],
+                &mesh.chunk_rest[springs.clone()],
+                &mesh.chunk_k[springs.clone()],
+                &mesh.chunk_c[springs],
+            ),
+            (pos, vel),
+            first,
+            force,
+        );
         let mut lo = Vec3A::splat(f32::INFINITY);
         let mut hi = Vec3A::splat(f32::NEG_INFINITY);
         for (j, ((f, p), v)) in force.iter().zip(next_pos).zip(next_vel).enumerate() {
@@ -514,12 +527,7 @@ pub fn project(
     let field = mode == ProjectionMode::All;
     let fresh = std::mem::take(&mut mesh.bounds_fresh);
     if field {
-        let bounds = fresh.then(|| {
-            mesh.chunk_bounds.iter().fold(
-                [Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY)],
-                |[lo, hi], [l, h]| [lo.min(*l), hi.max(*h)],
-            )
-        });
+        let bounds = fresh.then(|| mesh_bounds(&mesh.chunk_bounds));
         gather_near(mesh, ellipsoids, bounds);
     }
     let mut pos = std::mem::take(&mut mesh.pos);
@@ -558,7 +566,7 @@ pub fn project(
             }
         }
     };
-    match workers.chunk_len(pos.len()) {
+    match workers.chunk_len(pos.len()).filter(|_| workers.parallel()) {
         // A mesh too small to be worth blocks: every near part for every particle, from
         // the list of those that collide.
         None if !cull => {

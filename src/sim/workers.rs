@@ -16,6 +16,11 @@ pub const DEFAULT_MIN_CHUNK: usize = 4096;
 /// a particle) within a core's 1 MB second-level cache.
 pub const MAX_CHUNK: usize = 16384;
 
+/// Every chunk length is a multiple of this many particles, so the projection's blocks of
+/// that size (see `step::project`) never straddle two chunks and a chunk can project its
+/// own blocks as soon as it has moved them.
+pub const CHUNK_ALIGN: usize = 256;
+
 /// The threads a world steps with.
 #[derive(Clone)]
 pub struct Workers {
@@ -114,18 +119,26 @@ impl Workers {
         }
     }
 
-    /// The chunk length for `n` items, or `None` when they are not worth splitting. The
-    /// split does not depend on where it is asked; the chunks run in parallel inside
-    /// [`Workers::install`] (outside, the caller must run them in turn).
+    /// Whether this has threads to share work with (inside [`Workers::install`]).
+    pub fn parallel(&self) -> bool {
+        self.pool.is_some()
+    }
+
+    /// The chunk length for a mesh of `n` particles, or `None` when it is not worth
+    /// splitting. One thread splits too, and runs the chunks in turn: a chunk's springs and
+    /// particles stay in the cache between its loops. The split does not depend on where
+    /// it is asked; the chunks run in parallel inside [`Workers::install`] when
+    /// [`Workers::parallel`] (outside, the caller must run them in turn).
     pub fn chunk_len(&self, n: usize) -> Option<usize> {
-        if self.pool.is_none() || n < 2 * self.min_chunk.max(1) {
+        if n < 2 * self.min_chunk.max(1) {
             return None;
         }
         // A few chunks a thread, so a slow chunk (one touching the body) does not hold the
         // rest; never under `min_chunk`, and never over `MAX_CHUNK`, so a chunk's springs
         // and particles stay in a core's cache between its two loops.
         let min = self.min_chunk.max(1);
-        Some(n.div_ceil(self.threads * 4).clamp(min, MAX_CHUNK.max(min)))
+        let len = n.div_ceil(self.threads * 4).clamp(min, MAX_CHUNK.max(min));
+        Some(len.next_multiple_of(CHUNK_ALIGN))
     }
 
     /// Calls `f` on every item of `items`, in parallel inside [`Workers::install`].

@@ -274,6 +274,45 @@ impl World {
         w
     }
 
+    /// Gives mesh `k` new parameters and requested behaviours (one per particle; see
+    /// [`ParticleMesh::reconfigure`]), in this world and in every simulation of its crowd,
+    /// which are copies of the same meshes, and recomputes the substeps.
+    pub fn reconfigure_mesh(
+        &mut self,
+        k: usize,
+        params: &super::params::MeshParams,
+        requested: &[super::params::Behaviour],
+    ) {
+        self.each_simulation(|w| {
+            if let Some(m) = w.meshes.get_mut(k) {
+                m.reconfigure(params.clone(), requested);
+            }
+            w.refresh_substeps();
+        });
+    }
+
+    /// Calls `f` on this world and on every simulation of its crowd.
+    fn each_simulation(&mut self, f: impl Fn(&mut World)) {
+        f(self);
+        for w in &mut self.crowd {
+            f(w);
+        }
+    }
+
+    /// New forces, here and for every simulation of the crowd.
+    pub fn set_forces(&mut self, forces: &Forces) {
+        self.each_simulation(|w| w.forces = forces.clone());
+    }
+
+    /// New solver settings, here and for every simulation of the crowd, and the substeps
+    /// they call for.
+    pub fn set_solver(&mut self, solver: &SolverParams) {
+        self.each_simulation(|w| {
+            w.solver = solver.clone();
+            w.refresh_substeps();
+        });
+    }
+
     /// Recomputes each mesh's substep count; call after changing mesh or solver parameters.
     pub fn refresh_substeps(&mut self) {
         for (m, s) in self.meshes.iter().zip(self.mesh_substeps.iter_mut()) {

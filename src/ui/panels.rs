@@ -481,10 +481,9 @@ fn inspector(ui: &mut Ui, v: &mut Viewer) {
         v.apply_mode(k);
     }
     if changed_params {
-        let m = &mut v.doc.scene.world.meshes[k];
-        let requested = m.requested.clone();
-        m.reconfigure(p, &requested);
-        v.doc.scene.world.refresh_substeps();
+        let world = &mut v.doc.scene.world;
+        let requested = world.meshes[k].requested.clone();
+        world.reconfigure_mesh(k, &p, &requested);
         v.invalidate();
     }
 }
@@ -673,7 +672,7 @@ fn forces(ui: &mut Ui, v: &mut Viewer) {
             ui.add(egui::Slider::new(&mut w.gust_frequency, 0.0..=5.0).text("gust frequency (Hz)"));
         });
     if f != v.doc.scene.world.forces {
-        v.doc.scene.world.forces = f;
+        v.doc.scene.world.set_forces(&f);
         v.invalidate();
     }
 }
@@ -731,8 +730,7 @@ fn solver(ui: &mut Ui, v: &mut Viewer) {
         s.max_substeps = s.substeps;
     }
     if s != v.doc.scene.world.solver {
-        v.doc.scene.world.solver = s;
-        v.doc.scene.world.refresh_substeps();
+        v.doc.scene.world.set_solver(&s);
         v.invalidate();
     }
 }

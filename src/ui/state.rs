@@ -586,8 +586,7 @@ impl Viewer {
             GarmentMode::Mixed => self.mixed[k].clone(),
         };
         let params = m.params.clone();
-        m.reconfigure(params, &map);
-        self.doc.scene.world.refresh_substeps();
+        self.doc.scene.world.reconfigure_mesh(k, &params, &map);
         self.invalidate();
     }
 
