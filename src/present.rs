@@ -56,6 +56,8 @@ pub struct Presenter {
     /// Per simulation of a crowd (the world itself first), where its copies stand in the
     /// world's frame this frame.
     instances: Vec<Vec<glam::Affine3A>>,
+    /// A crowd's members by distance to the eye: (distance², simulation, placement).
+    members: Vec<(f32, u32, u32)>,
 }
 
 /// The face's meshes in face space, and scratch for their world-space copies.
@@ -339,6 +341,7 @@ impl Presenter {
                 .map(|w| vec![Vec::new(); w.meshes.len()])
                 .collect(),
             instances: Vec::new(),
+            members: Vec::new(),
         }
     }
 
@@ -369,16 +372,21 @@ impl Presenter {
         camera: Camera,
     ) {
         self.ellipsoids.clear();
-        // A crowd is drawn without the ellipsoids' contact shading, which only the first
-        // character's would give.
+        self.place_instances(world);
         if world.crowd.is_empty() && world.placements.is_empty() {
             self.ellipsoids
                 .extend(world.ellipsoids.iter().map(|e| EllipsoidDraw {
                     center: e.center.into(),
                     axes: e.axes(),
                 }));
+        } else {
+            crowd_ellipsoids(
+                world,
+                &self.instances,
+                camera.eye,
+                (&mut self.members, &mut self.ellipsoids),
+            );
         }
-        self.place_instances(world);
         self.lines.clear();
         for (k, m) in world.meshes.iter().enumerate() {
             if !self.visible.get(k).copied().unwrap_or(true) {
@@ -645,5 +653,135 @@ pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
         near: 0.05,
         far: 100.0,
         projection: Default::default(),
+    }
+}
+
+/// Every crowd member's ellipsoids at its place (`instances`: per simulation, where its
+/// copies stand), for the overlay, added to `out`; first the feet of the members nearest
+/// `eye`, as many as the ground's contact shading takes, so the crowd stands on the floor
+/// where it is seen closest (the ground shades with the first
+/// [`render::MAX_SHADING_ELLIPSOIDS`] of the list). `members` is scratch.
+fn crowd_ellipsoids(
+    world: &World,
+    instances: &[Vec<glam::Affine3A>],
+    eye: glam::Vec3,
+    (members, out): (&mut Vec<(f32, u32, u32)>, &mut Vec<EllipsoidDraw>),
+) {
+    // (distance² to the eye, simulation, placement) of every member.
+    members.clear();
+    for (s, places) in instances.iter().enumerate() {
+        for (k, p) in places.iter().enumerate() {
+            let d = Vec3::from(p.translation).distance_squared(eye);
+            members.push((d, s as u32, k as u32));
+        }
+    }
+    let near = members.len().min(render::MAX_SHADING_ELLIPSOIDS / 2);
+    if near > 0 && near < members.len() {
+        members.select_nth_unstable_by(near - 1, |a, b| a.0.total_cmp(&b.0));
+    }
+    let sim = |s: u32| {
+        if s == 0 {
+            world
+        } else {
+            &world.crowd[s as usize - 1]
+        }
+    };
+    let draw = |e: &crate::geometry::Ellipsoid, at: &glam::Affine3A| EllipsoidDraw {
+        center: at.transform_point3a(e.center).into(),
+        axes: glam::Mat3::from(at.matrix3) * e.axes(),
+    };
+    // A character's feet: its two lowest parts (`usize::MAX` for none), by their lowest
+    // points (the centre less the length of the axes' vertical parts).
+    let feet = |w: &World| {
+        let mut best = [(f32::INFINITY, usize::MAX); 2];
+        for (j, e) in w.ellipsoids.iter().enumerate() {
+            let low = e.center.y - lowest_below_centre(&e.axes());
+            if low < best[0].0 {
+                best = [(low, j), best[0]];
+            } else if low < best[1].0 {
+                best[1] = (low, j);
+            }
+        }
+        best.map(|(_, j)| j)
+    };
+    for &(_, s, k) in &members[..near] {
+        let (w, at) = (sim(s), &instances[s as usize][k as usize]);
+        for j in feet(w) {
+            if let Some(e) = w.ellipsoids.get(j) {
+                out.push(draw(e, at));
+            }
+        }
+    }
+    for (i, &(_, s, k)) in members.iter().enumerate() {
+        let (w, at) = (sim(s), &instances[s as usize][k as usize]);
+        let skip = if i < near { feet(w) } else { [usize::MAX; 2] };
+        for (j, e) in w.ellipsoids.iter().enumerate() {
+            if !skip.contains(&j) {
+                out.push(draw(e, at));
+            }
+        }
+    }
+}
+
+/// How far below its centre an ellipsoid of semi-axes `axes` (columns) reaches.
+fn lowest_below_centre(axes: &glam::Mat3) -> f32 {
+    axes.row(1).length()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_crowd_shades_the_ground_with_the_feet_of_the_members_nearest_the_eye() {
+        let mut s = crate::scene::load_scene(
+            &crate::scene::FsSource,
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/crowd.ron"),
+        )
+        .expect("the shipped crowd loads");
+        let w = &mut s.world;
+        w.step();
+        let mut instances = Vec::new();
+        let back = glam::Affine3A::from_translation(-w.origin.as_vec3());
+        for sim in std::iter::once(&*w).chain(&w.crowd) {
+            let own = glam::Affine3A::from_translation(sim.origin.as_vec3());
+            instances.push(sim.placements.iter().map(|p| back * *p * own).collect());
+        }
+        let eye = Vec3::new(-3.2, 1.1, 3.2);
+        let (mut members, mut out) = (Vec::new(), Vec::new());
+        crowd_ellipsoids(w, &instances, eye, (&mut members, &mut out));
+        let parts = w.ellipsoids.len();
+        assert_eq!(out.len(), 100 * parts, "every member's every part, once");
+        // The first 32 are 16 members' feet: on the floor, and no farther from the eye
+        // than any member's place.
+        let places: Vec<Vec3> = instances
+            .iter()
+            .flatten()
+            .map(|p: &glam::Affine3A| Vec3::from(p.translation))
+            .collect();
+        let mut by_distance: Vec<f32> = places.iter().map(|p| p.distance(eye)).collect();
+        by_distance.sort_by(f32::total_cmp);
+        for e in &out[..render::MAX_SHADING_ELLIPSOIDS] {
+            // The lowest parts: a foot, or a standing leg's shin while the other foot swings.
+            let bottom = e.center.y - lowest_below_centre(&e.axes);
+            assert!(bottom < 0.2, "not near the floor: {e:?}");
+            let place = places
+                .iter()
+                .min_by(|a, b| {
+                    let flat =
+                        |p: &&Vec3| Vec3::new(p.x - e.center.x, 0.0, p.z - e.center.z).length();
+                    flat(a).total_cmp(&flat(b))
+                })
+                .copied()
+                .unwrap_or_default();
+            assert!(
+                place.distance(eye) <= by_distance[15] + 1e-4,
+                "{place} is not among the nearest"
+            );
+        }
+        // Past them, the rest of the crowd for the overlay, feet and all.
+        assert!(out[render::MAX_SHADING_ELLIPSOIDS..]
+            .iter()
+            .any(|e| e.center.y > 1.2));
     }
 }

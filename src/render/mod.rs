@@ -17,6 +17,8 @@ mod uniforms;
 pub use offscreen::Offscreen;
 
 use pipelines::{Pipelines, DEPTH_FORMAT};
+/// How many ellipsoids the ground's contact shading takes: the first of `FrameInput::ellipsoids`.
+pub use uniforms::MAX_SHADING_ELLIPSOIDS;
 use uniforms::{EllipsoidInstance, FrameUniform, MaterialUniform};
 use wgpu::util::DeviceExt;
 

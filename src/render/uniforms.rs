@@ -5,7 +5,7 @@ use super::{EllipsoidDraw, FrameInput, Light};
 /// Maximum lights the shaders evaluate.
 pub(crate) const MAX_LIGHTS: usize = 4;
 /// Maximum ellipsoids used for ground contact shading (uniform array size).
-pub(crate) const MAX_SHADING_ELLIPSOIDS: usize = 32;
+pub const MAX_SHADING_ELLIPSOIDS: usize = 32;
 
 /// Sky colour of the hemispheric ambient (linear): a cool, dim blue.
 const SKY: [f32; 3] = [0.20, 0.23, 0.28];
