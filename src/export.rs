@@ -4,7 +4,8 @@
 //! and an animation that steps through them.
 //!
 //! Coordinates are the scene's: metres, Y up, the character facing +Z (Blender's importers
-//! turn Y-up files to Z-up; the Mesh Cache modifier takes the axes as options).
+//! turn Y-up files to Z-up; the Mesh Cache modifier takes the axes as options). A crowd is
+//! every member's meshes at its place, `MESH_MEMBER`.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -99,8 +100,45 @@ fn file_name(name: &str) -> String {
     }
 }
 
-/// The world's meshes (skin, garments, the face's mask) in world space this frame.
+/// The world's meshes (skin, garments, the face's mask) in world space this frame; for a
+/// crowd, every member's, named `MESH_MEMBER` (the member's place in the scene's list,
+/// from 000), in the scene's order of members.
 fn current(scene: &LoadedScene, world: &World) -> Vec<(String, TriMesh)> {
+    if world.placements.is_empty() {
+        return character(scene, world);
+    }
+    let sims: Vec<(&World, Vec<(String, TriMesh)>)> = std::iter::once(world)
+        .chain(&world.crowd)
+        .map(|w| (w, character(scene, w)))
+        .collect();
+    // (place in the scene's list, where it stands, its simulation's meshes)
+    type Member<'a> = (u32, &'a glam::Affine3A, &'a [(String, TriMesh)]);
+    let mut members: Vec<Member<'_>> = sims
+        .iter()
+        .flat_map(|(w, meshes)| {
+            w.members
+                .iter()
+                .zip(&w.placements)
+                .map(move |(&i, p)| (i, p, meshes.as_slice()))
+        })
+        .collect();
+    members.sort_by_key(|m| m.0);
+    let digits = members.len().to_string().len().max(3);
+    let mut out = Vec::with_capacity(members.len() * sims[0].1.len());
+    for (i, place, meshes) in members {
+        for (name, mesh) in meshes {
+            let mut t = mesh.clone();
+            for p in &mut t.positions {
+                *p = place.transform_point3(*p);
+            }
+            out.push((format!("{name}_{i:0digits$}"), t));
+        }
+    }
+    out
+}
+
+/// One simulation's character (skin, garments, the face's mask) in world space this frame.
+fn character(scene: &LoadedScene, world: &World) -> Vec<(String, TriMesh)> {
     let shift = world.origin.as_vec3();
     let mut out = Vec::new();
     for (k, (m, tri)) in world.meshes.iter().zip(&scene.trimeshes).enumerate() {

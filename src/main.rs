@@ -1035,12 +1035,10 @@ fn export(
         FormatArg::Gltf => drape::export::ExportFormat::Gltf,
     };
     let mut scene = load(scene_path, motion)?;
-    if !scene.world.crowd.is_empty() {
-        // Said, not silently dropped: the files hold one character's meshes.
+    if !scene.file.crowd.is_empty() {
         out(format!(
-            "a crowd of {} members in {} simulations: exporting one character only (the first simulation, at the origin rather than at its members' places)",
-            scene.file.crowd.len(),
-            1 + scene.world.crowd.len()
+            "a crowd of {} members: each member's meshes are written at its place, named MESH_MEMBER (skin_000…)",
+            scene.file.crowd.len()
         ))?;
     }
     let mut exporter = match drape::export::Exporter::new(&scene, out_dir, format, count, first) {

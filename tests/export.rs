@@ -268,3 +268,74 @@ f 5/1 1/5 3/6\n";
     assert_eq!(back.triangles, m.triangles);
     assert_eq!(back.corner_uvs, m.corner_uvs);
 }
+
+#[test]
+fn a_crowd_exports_every_member_at_its_place_in_the_scenes_order() {
+    // Three members: the first and third share a start (one simulation, two places), the
+    // second starts half a second later, turned a quarter about +y.
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/default.ron"),
+    )
+    .unwrap();
+    let dir = tmp("crowd-scene");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes");
+    let t = text.trim_end().trim_end_matches(')').to_string()
+        + "    crowd: [\n        CrowdMember(position: Vec3(0.0, 0.0, 0.0)),\n        CrowdMember(position: Vec3(3.0, 0.0, 0.0), heading: 90.0, time_offset: 0.5),\n        CrowdMember(position: Vec3(-2.0, 0.0, 1.0)),\n    ],\n)\n";
+    let t = t.replace("\"../", &format!("\"{}/../", scenes.display()));
+    std::fs::write(dir.join("three.ron"), t).unwrap();
+    let mut s = scene::load_scene(&scene::FsSource, &dir.join("three.ron")).unwrap();
+    let out = tmp("crowd");
+    let mut e = Exporter::new(&s, &out, ExportFormat::Obj, 2, 1).unwrap();
+    for _ in 0..2 {
+        s.world.step();
+        e.record(&s, &s.world).unwrap();
+    }
+    let files = e.finish().unwrap();
+    let names: Vec<String> = s.world.meshes.iter().map(|m| m.name.clone()).collect();
+    assert_eq!(files.len(), 3 * names.len() * 2, "{files:?}");
+    let w = &s.world;
+    assert_eq!(w.members, [0, 2]);
+    assert_eq!(w.crowd[0].members, [1]);
+    let read = |mesh: &str, member: usize| {
+        let path = out.join(format!("{mesh}_{member:03}/frame_0002.obj"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        scene::obj::parse_obj(&path, &text).unwrap().positions
+    };
+    for (k, name) in names.iter().enumerate() {
+        // Each member is its simulation's mesh as drawn, turned by its heading and moved
+        // to its place.
+        let at = |sim: &drape::sim::World, turn: f32, place: Vec3| -> Vec<Vec3> {
+            let shift = sim.origin.as_vec3();
+            sim.shown(k)
+                .iter()
+                .map(|p| {
+                    glam::Quat::from_rotation_y(turn.to_radians()) * (Vec3::from(*p) + shift)
+                        + place
+                })
+                .collect()
+        };
+        for (member, expect) in [
+            (0, at(w, 0.0, Vec3::ZERO)),
+            (1, at(&w.crowd[0], 90.0, Vec3::new(3.0, 0.0, 0.0))),
+            (2, at(w, 0.0, Vec3::new(-2.0, 0.0, 1.0))),
+        ] {
+            let got = read(name, member);
+            assert_eq!(got.len(), expect.len());
+            let worst = got
+                .iter()
+                .zip(&expect)
+                .map(|(a, b)| a.distance(*b))
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-4, "{name}_{member:03}: {worst} m off");
+        }
+    }
+    // The second member is not a copy of the first: it started later in the walk.
+    let worst = w.meshes[0]
+        .pos
+        .iter()
+        .zip(&w.crowd[0].meshes[0].pos)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0f32, f32::max);
+    assert!(worst > 0.01, "{worst}");
+}

@@ -379,7 +379,8 @@ fn build_crowd(
     type Start = (Option<usize>, u32);
     let mut starts: Vec<Start> = Vec::new();
     let mut placements: Vec<Vec<glam::Affine3A>> = Vec::new();
-    for m in members {
+    let mut who: Vec<Vec<u32>> = Vec::new();
+    for (i, m) in members.iter().enumerate() {
         let motion = m
             .motion
             .as_ref()
@@ -390,9 +391,11 @@ fn build_crowd(
             None => {
                 starts.push(key);
                 placements.push(Vec::new());
+                who.push(Vec::new());
                 starts.len() - 1
             }
         };
+        who[k].push(i as u32);
         placements[k].push(glam::Affine3A::from_rotation_translation(
             Quat::from_rotation_y(m.heading.to_radians()),
             m.position,
@@ -409,12 +412,13 @@ fn build_crowd(
     };
     let mut crowd: Vec<World> = starts
         .iter()
-        .zip(&mut placements)
+        .zip(placements.iter_mut().zip(&mut who))
         .skip(1)
-        .map(|(&s, p)| {
+        .map(|(&s, (p, i))| {
             let mut w = template.clone();
             start(&mut w, s);
             w.placements = std::mem::take(p);
+            w.members = std::mem::take(i);
             w
         })
         .collect();
@@ -422,6 +426,7 @@ fn build_crowd(
     let workers = world.workers.clone();
     workers.install(|| workers.each(&mut crowd, World::reset));
     world.placements = std::mem::take(&mut placements[0]);
+    world.members = std::mem::take(&mut who[0]);
     if starts[0] != (None, 0.0f32.to_bits()) {
         start(world, starts[0]);
         world.reset();

@@ -99,6 +99,9 @@ pub struct World {
     /// Where copies of this character stand in the scene (rigid transforms: a crowd's
     /// members that share this simulation); empty stands it once where it is.
     pub placements: Vec<Affine3A>,
+    /// Which members of the scene's crowd (their indices in its list) stand at
+    /// `placements`, one for each.
+    pub members: Vec<u32>,
     /// The other simulations of a crowd, each with its own `clip_offset` and placements,
     /// stepped beside this one (see [`World::step`]). Their own workers are serial: the
     /// crowd is spread over this world's threads a character at a time.
@@ -237,6 +240,7 @@ impl World {
             clip_speed: 1.0,
             clip_offset: 0.0,
             placements: Vec::new(),
+            members: Vec::new(),
             crowd: Vec::new(),
             last: FrameStats::default(),
             mesh_substeps: vec![1; meshes.len()],
