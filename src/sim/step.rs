@@ -553,6 +553,11 @@ pub fn project(
         } else {
             u64::MAX
         };
+        // No part reaches the block's box (cloth hanging clear of the body): no particle
+        // in it can be inside.
+        if cull && mask == 0 {
+            return;
+        }
         for (j, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
             let i = first + j;
             if !collides(i) {
@@ -807,6 +812,32 @@ fn touches_field<const CULL: bool>(
     }
 }
 
+/// The near-list entries (of `len`) that `mask` holds, in order: entry `j` for bit `j`,
+/// and every entry past 63 for bit 63, which they share.
+#[inline(always)]
+fn entries(mask: u64, len: usize) -> impl Iterator<Item = usize> {
+    let (low, tail) = if len > 64 {
+        let tail = if mask >> 63 != 0 { 63..len } else { 0..0 };
+        (mask & !(1u64 << 63), tail)
+    } else {
+        let within = if len == 64 {
+            u64::MAX
+        } else {
+            (1u64 << len) - 1
+        };
+        (mask & within, 0..0)
+    };
+    let mut bits = low;
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let j = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            j
+        })
+    })
+    .chain(tail)
+}
+
 /// Whether near part `k`, of bounding sphere `s` (centre, squared radius of its reach),
 /// can reach particle `i` at `p`: the sphere holds it, and it is not, for a sticky
 /// particle, a part other than its parent that it lay in at rest.
@@ -841,16 +872,12 @@ fn field_at(
     let mut acc = (f32::INFINITY, Vec3A::ZERO);
     let mut near = 0u64;
     let mut nearest = f32::INFINITY;
-    for (j, ((s, &k), &inv_r)) in mesh
-        .near_spheres
-        .iter()
-        .zip(&mesh.near_ids)
-        .zip(&mesh.near_inv_radii)
-        .enumerate()
-    {
-        if spheres & (1u64 << j.min(63)) == 0 {
-            continue;
-        }
+    for j in entries(spheres, mesh.near_ids.len()) {
+        let (s, k, inv_r) = (
+            &mesh.near_spheres[j],
+            mesh.near_ids[j],
+            mesh.near_inv_radii[j],
+        );
         // Cheap rejects: the sphere of the part's reach, then the scaled inside test without
         // a divide.
         if !reaches(mesh, i, p, (s, k), sticky, parent) {
