@@ -108,13 +108,13 @@ pub fn add_spring_forces(
             dv[l] = vel[b] - vel[a];
             len2[l] = d[l].length_squared();
         }
-        // As `spring_force`, lane by lane: the compiler keeps these four in one register.
-        let mut scale = [0.0f32; SPRING_LANES];
-        for l in 0..SPRING_LANES {
-            let inv_len = len2[l].sqrt().recip();
-            let stretch = len2[l] * inv_len - r[l];
-            scale[l] = k[l] * stretch * inv_len;
-        }
+        // As `spring_force`, four lanes in one register (each lane's operations the same
+        // as one spring's, so the same bits).
+        let lanes = |v: &[f32]| glam::Vec4::new(v[0], v[1], v[2], v[3]);
+        let len2v = glam::Vec4::from_array(len2);
+        let inv_len = len2v.sqrt().recip();
+        let stretch = len2v * inv_len - lanes(r);
+        let scale = (lanes(k) * stretch * inv_len).to_array();
         for l in 0..SPRING_LANES {
             if len2[l] <= 1e-20 {
                 continue;
