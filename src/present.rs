@@ -380,9 +380,10 @@ impl Presenter {
                     axes: e.axes(),
                 }));
         } else {
+            let overlay = !matches!(self.settings.ellipsoids, EllipsoidStyle::Hidden);
             crowd_ellipsoids(
                 world,
-                &self.instances,
+                (&self.instances, overlay),
                 camera.eye,
                 (&mut self.members, &mut self.ellipsoids),
             );
@@ -656,14 +657,14 @@ pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
     }
 }
 
-/// Every crowd member's ellipsoids at its place (`instances`: per simulation, where its
-/// copies stand), for the overlay, added to `out`; first the feet of the members nearest
-/// `eye`, as many as the ground's contact shading takes, so the crowd stands on the floor
-/// where it is seen closest (the ground shades with the first
-/// [`render::MAX_SHADING_ELLIPSOIDS`] of the list). `members` is scratch.
+/// The feet of the crowd's members nearest `eye` (`instances`: per simulation, where its
+/// copies stand), as many as the ground's contact shading takes, so the crowd stands on the
+/// floor where it is seen closest (the ground shades with the first
+/// [`render::MAX_SHADING_ELLIPSOIDS`] of the list), added to `out`; then, with `overlay`,
+/// the rest of every member's ellipsoids at its place. `members` is scratch.
 fn crowd_ellipsoids(
     world: &World,
-    instances: &[Vec<glam::Affine3A>],
+    (instances, overlay): (&[Vec<glam::Affine3A>], bool),
     eye: glam::Vec3,
     (members, out): (&mut Vec<(f32, u32, u32)>, &mut Vec<EllipsoidDraw>),
 ) {
@@ -712,6 +713,9 @@ fn crowd_ellipsoids(
             }
         }
     }
+    if !overlay {
+        return;
+    }
     for (i, &(_, s, k)) in members.iter().enumerate() {
         let (w, at) = (sim(s), &instances[s as usize][k as usize]);
         let skip = if i < near { feet(w) } else { [usize::MAX; 2] };
@@ -749,9 +753,18 @@ mod tests {
         }
         let eye = Vec3::new(-3.2, 1.1, 3.2);
         let (mut members, mut out) = (Vec::new(), Vec::new());
-        crowd_ellipsoids(w, &instances, eye, (&mut members, &mut out));
+        crowd_ellipsoids(w, (&instances, false), eye, (&mut members, &mut out));
+        assert_eq!(
+            out.len(),
+            render::MAX_SHADING_ELLIPSOIDS,
+            "the nearest feet alone"
+        );
+        let feet = out.clone();
+        out.clear();
+        crowd_ellipsoids(w, (&instances, true), eye, (&mut members, &mut out));
         let parts = w.ellipsoids.len();
         assert_eq!(out.len(), 100 * parts, "every member's every part, once");
+        assert_eq!(out[..feet.len()], feet[..]);
         // The first 32 are 16 members' feet: on the floor, and no farther from the eye
         // than any member's place.
         let places: Vec<Vec3> = instances

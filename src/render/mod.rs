@@ -70,7 +70,7 @@ pub struct MeshFrame<'a> {
 /// An ellipsoid in world space: `center`, and `axes` whose columns are the
 /// rotated semi-axes (rotation * radius), so a unit sphere point u maps to
 /// center + axes * u.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EllipsoidDraw {
     /// Centre in world space.
     pub center: glam::Vec3,
