@@ -26,10 +26,13 @@
 //!   union of those it is in, and the part of its velocity into the surface is removed.
 //!   Ellipsoids whose bounding spheres do not reach the cloth's bounds are skipped.
 //!
-//! The cloth falls from rest onto the ellipsoids and drapes; each row first steps 60
-//! frames, then is timed frame by frame as it goes on. Rows: `grid/N/t1` and `grid/N/t2`
-//! for 1 and 2 threads. After the runs, a table gives milliseconds a frame and particle
-//! steps a second.
+//! The cloth falls from rest onto the ellipsoids and drapes. Each row first steps 60
+//! frames (one second), then times frames 61–120 over and over: after frame 120 the state
+//! of frame 60 (positions and velocities, all the job's state) is put back, untimed. So
+//! every row, every run and every build times the same second of draping, however fast
+//! it is (timed as it went on, a slower build measured earlier frames of the fall). Rows:
+//! `grid/N/t1` and `grid/N/t2` for 1 and 2 threads. After the runs, a table gives
+//! milliseconds a frame and particle steps a second.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -44,6 +47,9 @@ use drape::sim::{
 use glam::{EulerRot, Quat, Vec3};
 
 const SIZES: [(usize, usize); 5] = [(16, 29), (15, 131), (100, 100), (250, 400), (1000, 1000)];
+/// Frames stepped before timing, and frames timed before the state is put back.
+const SETTLE: u32 = 60;
+const TIMED: u32 = 60;
 
 fn grid(rows: usize, cols: usize) -> TriMesh {
     let mut positions = Vec::with_capacity(rows * cols);
@@ -193,19 +199,32 @@ fn scale(c: &mut Criterion) {
             let workers = Workers::new(threads);
             let mut mesh = base.clone();
             let mut t = 0.0f32;
-            for _ in 0..60 {
+            for _ in 0..SETTLE {
                 frame(&mut mesh, &frames, &forces, &solver, &workers, t);
                 t += solver.frame_dt;
             }
+            let (settled_pos, settled_vel, settled_t) = (mesh.pos.clone(), mesh.vel.clone(), t);
+            let mut since = 0u32;
             let (mut count, mut spent) = (0u64, Duration::ZERO);
             group.bench_function(BenchmarkId::new("grid", format!("{n}/t{threads}")), |b| {
-                b.iter(|| {
-                    let s = Instant::now();
-                    frame(&mut mesh, &frames, &forces, &solver, &workers, t);
-                    t += solver.frame_dt;
-                    spent += s.elapsed();
-                    count += 1;
-                    black_box(mesh.pos[0])
+                b.iter_custom(|iters| {
+                    let mut timed = Duration::ZERO;
+                    for _ in 0..iters {
+                        if since == TIMED {
+                            mesh.pos.copy_from_slice(&settled_pos);
+                            mesh.vel.copy_from_slice(&settled_vel);
+                            (t, since) = (settled_t, 0);
+                        }
+                        let s = Instant::now();
+                        frame(&mut mesh, &frames, &forces, &solver, &workers, t);
+                        timed += s.elapsed();
+                        t += solver.frame_dt;
+                        since += 1;
+                        black_box(mesh.pos[0]);
+                    }
+                    spent += timed;
+                    count += iters;
+                    timed
                 })
             });
             let per_frame = spent.as_secs_f64() / count.max(1) as f64;
