@@ -52,21 +52,25 @@ fn crowd_text(members: &str) -> String {
         + &format!("    crowd: [\n{members}    ],\n)\n")
 }
 
+/// The files of the default character, which every scene here reads.
+const CHARACTER: [&str; 5] = [
+    "assets/characters/default/skeleton.ron",
+    "assets/characters/default/skin.obj",
+    "assets/characters/default/pants.obj",
+    "assets/characters/default/blouse.obj",
+    "assets/characters/default/blouse.map.ron",
+];
+
 /// The default scene with the crowd `members`, loaded from memory with every clip shipped.
 fn crowd_of(members: &str) -> Result<scene::LoadedScene, scene::LoadError> {
     let mut src = MemorySource::new();
     src.insert("assets/scenes/pair.ron", crowd_text(members));
-    for f in [
-        "assets/characters/default/skeleton.ron",
-        "assets/characters/default/skin.obj",
-        "assets/characters/default/pants.obj",
-        "assets/characters/default/blouse.obj",
-        "assets/characters/default/blouse.map.ron",
+    for f in CHARACTER.iter().chain(&[
         "assets/motions/walk.ron",
         "assets/motions/idle.ron",
         "assets/motions/squat.ron",
-    ] {
-        src.insert(f, std::fs::read(root().join(f)).unwrap());
+    ]) {
+        src.insert(*f, std::fs::read(root().join(f)).unwrap());
     }
     scene::load_scene(&src, Path::new("assets/scenes/pair.ron"))
 }
@@ -78,13 +82,7 @@ fn alone(clip: &str) -> scene::LoadedScene {
         .replace("../motions/walk.ron", &format!("../motions/{clip}"));
     let mut src = MemorySource::new();
     src.insert("assets/scenes/alone.ron", text);
-    for f in [
-        "assets/characters/default/skeleton.ron",
-        "assets/characters/default/skin.obj",
-        "assets/characters/default/pants.obj",
-        "assets/characters/default/blouse.obj",
-        "assets/characters/default/blouse.map.ron",
-    ] {
+    for f in CHARACTER {
         src.insert(f, std::fs::read(root().join(f)).unwrap());
     }
     src.insert(
