@@ -345,22 +345,6 @@ impl Presenter {
         }
     }
 
-    /// Where each simulation's copies stand in `world`'s frame: its placements, carried by
-    /// its own origin and brought into the world's (each recentres under its character).
-    fn place_instances(&mut self, world: &World) {
-        self.instances.resize_with(1 + world.crowd.len(), Vec::new);
-        let back = glam::Affine3A::from_translation(-world.origin.as_vec3());
-        for (out, w) in self
-            .instances
-            .iter_mut()
-            .zip(std::iter::once(world).chain(&world.crowd))
-        {
-            let own = glam::Affine3A::from_translation(w.origin.as_vec3());
-            out.clear();
-            out.extend(w.placements.iter().map(|p| back * *p * own));
-        }
-    }
-
     /// Records and submits the current frame of `world` into `view`.
     pub fn draw(
         &mut self,
@@ -372,7 +356,7 @@ impl Presenter {
         camera: Camera,
     ) {
         self.ellipsoids.clear();
-        self.place_instances(world);
+        place_instances(world, &mut self.instances);
         if world.crowd.is_empty() && world.placements.is_empty() {
             self.ellipsoids
                 .extend(world.ellipsoids.iter().map(|e| EllipsoidDraw {
@@ -657,6 +641,22 @@ pub fn scene_camera(file: &SceneFile, world: &World) -> Camera {
     }
 }
 
+/// Where each simulation's copies stand in `world`'s frame (per simulation, the world
+/// first, into `out`): its placements, carried by its own origin and brought into the
+/// world's (each recentres under its character).
+fn place_instances(world: &World, out: &mut Vec<Vec<glam::Affine3A>>) {
+    out.resize_with(1 + world.crowd.len(), Vec::new);
+    let back = glam::Affine3A::from_translation(-world.origin.as_vec3());
+    for (out, w) in out
+        .iter_mut()
+        .zip(std::iter::once(world).chain(&world.crowd))
+    {
+        let own = glam::Affine3A::from_translation(w.origin.as_vec3());
+        out.clear();
+        out.extend(w.placements.iter().map(|p| back * *p * own));
+    }
+}
+
 /// The feet of the crowd's members nearest `eye` (`instances`: per simulation, where its
 /// copies stand), as many as the ground's contact shading takes, so the crowd stands on the
 /// floor where it is seen closest (the ground shades with the first
@@ -746,11 +746,7 @@ mod tests {
         let w = &mut s.world;
         w.step();
         let mut instances = Vec::new();
-        let back = glam::Affine3A::from_translation(-w.origin.as_vec3());
-        for sim in std::iter::once(&*w).chain(&w.crowd) {
-            let own = glam::Affine3A::from_translation(sim.origin.as_vec3());
-            instances.push(sim.placements.iter().map(|p| back * *p * own).collect());
-        }
+        place_instances(w, &mut instances);
         let eye = Vec3::new(-3.2, 1.1, 3.2);
         let (mut members, mut out) = (Vec::new(), Vec::new());
         crowd_ellipsoids(w, (&instances, false), eye, (&mut members, &mut out));
