@@ -98,29 +98,12 @@ pub fn add_spring_forces(
         .zip(stiffness[..whole].chunks_exact(SPRING_LANES))
         .zip(damping[..whole].chunks_exact(SPRING_LANES));
     for (((e, r), k), c) in batches {
-        let mut d = [Vec3A::ZERO; SPRING_LANES];
-        let mut dv = [Vec3A::ZERO; SPRING_LANES];
-        let mut len2 = [0.0f32; SPRING_LANES];
-        for l in 0..SPRING_LANES {
-            let [a, b] = e[l];
-            let (a, b) = (a as usize, b as usize);
-            d[l] = pos[b] - pos[a];
-            dv[l] = vel[b] - vel[a];
-            len2[l] = d[l].length_squared();
-        }
-        // As `spring_force`, four lanes in one register (each lane's operations the same
-        // as one spring's, so the same bits).
-        let lanes = |v: &[f32]| glam::Vec4::new(v[0], v[1], v[2], v[3]);
-        let len2v = glam::Vec4::from_array(len2);
-        let inv_len = len2v.sqrt().recip();
-        let stretch = len2v * inv_len - lanes(r);
-        let scale = (lanes(k) * stretch * inv_len).to_array();
-        for l in 0..SPRING_LANES {
-            if len2[l] <= 1e-20 {
-                continue;
-            }
-            let [a, b] = e[l];
-            add(a as usize, b as usize, d[l] * scale[l] + dv[l] * c[l]);
+        // Undamped springs (cloth whose damping is all drag) need no velocities: half the
+        // reads of the pass.
+        if c.iter().all(|&c| c == 0.0) {
+            spring_batch::<false>((e, r, k, c), (pos, vel), &mut add);
+        } else {
+            spring_batch::<true>((e, r, k, c), (pos, vel), &mut add);
         }
     }
     for (((&[a, b], &r), &k), &c) in ends[whole..]
@@ -133,6 +116,44 @@ pub fn add_spring_forces(
         if let Some(f) = spring_force((pos[a], pos[b]), (vel[a], vel[b]), (r, k, c)) {
             add(a, b, f);
         }
+    }
+}
+
+/// One batch of [`add_spring_forces`]: `SPRING_LANES` springs' forces, their square roots
+/// and divides in one register, handed to `add` in spring order. Without `DAMPED` every
+/// spring's damping is zero and the velocities are not read (`dv × 0` adds nothing).
+#[inline(always)]
+fn spring_batch<const DAMPED: bool>(
+    (e, r, k, c): Springs<'_>,
+    (pos, vel): (&[Vec3A], &[Vec3A]),
+    add: &mut impl FnMut(usize, usize, Vec3A),
+) {
+    let mut d = [Vec3A::ZERO; SPRING_LANES];
+    let mut len2 = [0.0f32; SPRING_LANES];
+    for l in 0..SPRING_LANES {
+        let [a, b] = e[l];
+        d[l] = pos[b as usize] - pos[a as usize];
+        len2[l] = d[l].length_squared();
+    }
+    // As `spring_force`, four lanes in one register (each lane's operations the same as
+    // one spring's, so the same bits).
+    let lanes = |v: &[f32]| glam::Vec4::new(v[0], v[1], v[2], v[3]);
+    let len2v = glam::Vec4::from_array(len2);
+    let inv_len = len2v.sqrt().recip();
+    let stretch = len2v * inv_len - lanes(r);
+    let scale = (lanes(k) * stretch * inv_len).to_array();
+    for l in 0..SPRING_LANES {
+        if len2[l] <= 1e-20 {
+            continue;
+        }
+        let [a, b] = e[l];
+        let (a, b) = (a as usize, b as usize);
+        let f = if DAMPED {
+            d[l] * scale[l] + (vel[b] - vel[a]) * c[l]
+        } else {
+            d[l] * scale[l]
+        };
+        add(a, b, f);
     }
 }
 
@@ -396,10 +417,16 @@ mod tests {
         ];
         let rest: Vec<f32> = (0..ends.len()).map(|k| 0.05 + 0.01 * k as f32).collect();
         let k: Vec<f32> = (0..ends.len()).map(|k| 10.0 + k as f32).collect();
-        let c: Vec<f32> = (0..ends.len()).map(|k| 0.1 * k as f32).collect();
-        for (first, len) in [(0usize, 7usize), (2, 3), (6, 1)] {
+        // Damped springs, and undamped ones (whose batches skip the velocities).
+        let damped: Vec<f32> = (0..ends.len()).map(|k| 0.1 * k as f32).collect();
+        let undamped = vec![0.0; ends.len()];
+        let cases = [(0usize, 7usize), (2, 3), (6, 1)];
+        for ((first, len), c) in cases
+            .into_iter()
+            .flat_map(|r| [(r, &damped), (r, &undamped)])
+        {
             let mut batched = vec![Vec3A::ZERO; len];
-            add_spring_forces((&ends, &rest, &k, &c), (&pos, &vel), first, &mut batched);
+            add_spring_forces((&ends, &rest, &k, c), (&pos, &vel), first, &mut batched);
             let mut one = vec![Vec3A::ZERO; len];
             for s in 0..ends.len() {
                 let [a, b] = ends[s].map(|e| e as usize);

@@ -7,7 +7,14 @@
 
 use std::path::Path;
 
+use drape::geometry::{Ellipsoid, EllipsoidFrame, TriMesh};
+use drape::rig::{Body, BoneEllipsoid, Skeleton};
 use drape::scene::{self, FsSource};
+use drape::sim::{
+    step, Behaviour, BindOptions, DistanceMode, Forces, MeshParams, ParticleMesh, ProjectionMode,
+    SolverParams, Wind, Workers,
+};
+use glam::{Quat, Vec3};
 
 fn load(name: &str) -> scene::LoadedScene {
     scene::load_scene(
@@ -92,6 +99,157 @@ fn the_crowd_is_bit_identical_on_1_2_and_4_threads() {
     assert_eq!(one.len(), 25 * (1927 + 447 + 450) * 6);
     for threads in [1, 2, 4] {
         let many = run("crowd.ron", threads, 64, 20);
+        assert_eq!(
+            first_difference(&one, &many),
+            None,
+            "{threads} threads differ from one"
+        );
+    }
+}
+
+/// A hanging cloth of `rows × cols` particles, flat at y = 0.6 m over x, z ∈ [−1, 1] m,
+/// dropped on a broad ellipsoid under its middle and three small ones around it, as the
+/// `scale` benchmark's job: large enough to be projected in blocks that see only the parts
+/// near them, which no character mesh is.
+fn cloth(rows: usize, cols: usize) -> (ParticleMesh, Vec<EllipsoidFrame>) {
+    let positions = (0..rows * cols)
+        .map(|i| {
+            let (r, c) = ((i / cols) as f32, (i % cols) as f32);
+            Vec3::new(
+                -1.0 + 2.0 * c / (cols - 1) as f32,
+                0.6,
+                -1.0 + 2.0 * r / (rows - 1) as f32,
+            )
+        })
+        .collect();
+    let mut triangles = Vec::new();
+    for r in 0..rows - 1 {
+        for c in 0..cols - 1 {
+            let i = (r * cols + c) as u32;
+            let (right, down) = (i + 1, i + cols as u32);
+            triangles.push([i, down + 1, right]);
+            triangles.push([i, down, down + 1]);
+        }
+    }
+    let mesh = TriMesh {
+        positions,
+        triangles,
+        ..Default::default()
+    };
+    let part = |name: &str, center: Vec3, turn: f32, radii: Vec3| BoneEllipsoid {
+        name: name.into(),
+        joint: 0,
+        rest: Ellipsoid::new(center, Quat::from_rotation_y(turn), radii),
+    };
+    let body = Body {
+        skeleton: Skeleton::new(
+            vec!["root".into()],
+            vec![u32::MAX],
+            vec![Vec3::ZERO],
+            vec![Quat::IDENTITY],
+        ),
+        ellipsoids: vec![
+            part("under", Vec3::ZERO, 0.35, Vec3::new(0.9, 0.45, 0.7)),
+            part(
+                "a",
+                Vec3::new(0.7, 0.25, 0.2),
+                0.7,
+                Vec3::new(0.2, 0.18, 0.3),
+            ),
+            part(
+                "b",
+                Vec3::new(-0.6, 0.3, 0.4),
+                1.4,
+                Vec3::new(0.25, 0.2, 0.2),
+            ),
+            part(
+                "c",
+                Vec3::new(0.1, 0.2, -0.8),
+                2.1,
+                Vec3::new(0.3, 0.15, 0.18),
+            ),
+        ],
+    };
+    let n = rows * cols;
+    let m = 0.5 / n as f32;
+    let params = MeshParams {
+        particle_mass: m,
+        stiffness: 400.0 * m,
+        damping: 0.02 * m,
+        drag: 0.5,
+        wind_drag: 0.5 * m,
+        projection: Some(ProjectionMode::All),
+        ..Default::default()
+    };
+    let mesh = ParticleMesh::build(
+        "cloth",
+        &mesh,
+        vec![Behaviour::Free; n],
+        params,
+        &body,
+        &BindOptions::default(),
+    );
+    let frames = body
+        .rest_ellipsoids()
+        .iter()
+        .map(EllipsoidFrame::from)
+        .collect();
+    (mesh, frames)
+}
+
+/// The cloth's positions and velocities after `frames` frames on `threads` threads.
+fn drop_cloth(threads: usize, min_chunk: usize, frames: u32) -> (ParticleMesh, Vec<u32>) {
+    let (mut mesh, ellipsoids) = cloth(60, 80);
+    let mut workers = Workers::new(threads);
+    workers.min_chunk = min_chunk;
+    let forces = Forces {
+        gravity: Vec3::new(0.0, -9.81, 0.0),
+        wind: Wind {
+            direction: Vec3::new(2.0, 0.0, 0.5),
+            speed: Vec3::new(2.0, 0.0, 0.5).length(),
+            gust_amplitude: 0.0,
+            ..Default::default()
+        },
+    };
+    let solver = SolverParams {
+        frame_dt: 1.0 / 60.0,
+        ..Default::default()
+    };
+    for f in 0..frames {
+        let t = f as f32 * solver.frame_dt;
+        step::spring_pass(&mut mesh, &ellipsoids, &forces, &solver, (1, t), &workers);
+        step::project(
+            &mut mesh,
+            &ellipsoids,
+            ProjectionMode::All,
+            DistanceMode::Fast,
+            &workers,
+        );
+    }
+    let bits = (mesh.pos.iter().chain(&mesh.vel))
+        .flat_map(|v| v.to_array().map(f32::to_bits))
+        .collect();
+    (mesh, bits)
+}
+
+#[test]
+fn a_cloth_projected_in_blocks_is_bit_identical_on_1_2_and_4_threads() {
+    let (mesh, one) = drop_cloth(1, WHOLE, 50);
+    // It lies on the broad part: the particle that started over its top is on its
+    // surface (within a millimetre), though the wind has blown it along.
+    let broad = Ellipsoid::new(
+        Vec3::ZERO,
+        Quat::from_rotation_y(0.35),
+        Vec3::new(0.9, 0.45, 0.7),
+    );
+    let top = mesh.pos[30 * 80 + 40];
+    let d = broad.exact_distance(top);
+    assert!(
+        top.y > 0.3 && d.abs() < 1e-3,
+        "the middle is at {top}, {d} m from the part"
+    );
+    for threads in [1, 2, 4] {
+        let (_, many) = drop_cloth(threads, 512, 50);
         assert_eq!(
             first_difference(&one, &many),
             None,

@@ -536,41 +536,14 @@ pub fn project(
     // Blocks' boxes only where they pay, whatever the threads: the parts a particle sees
     // must not depend on how the mesh is split.
     let cull = field && pos.len() >= CULL_MIN;
-    // Blocks of nearby particles (a mesh's vertices are numbered along its surface) see
-    // only the parts that can reach their box.
-    let block = |first: usize, pos: &mut [Vec3A], vel: &mut [Vec3A]| {
-        let collides = |i: usize| ro.behaviour[i] != Behaviour::Geometric && !ro.is_buried[i];
-        let mask = if cull {
-            let mut lo = Vec3A::splat(f32::INFINITY);
-            let mut hi = Vec3A::splat(f32::NEG_INFINITY);
-            for (j, p) in pos.iter().enumerate() {
-                if collides(first + j) {
-                    lo = lo.min(*p);
-                    hi = hi.max(*p);
-                }
-            }
-            near_mask(ro, lo, hi)
-        } else {
-            u64::MAX
-        };
-        // No part reaches the block's box (cloth hanging clear of the body): no particle
-        // in it can be inside.
-        if cull && mask == 0 {
-            return;
-        }
-        for (j, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
-            let i = first + j;
-            if !collides(i) {
-                continue;
-            }
-            if field {
-                project_field::<true>(ro, i, (p, v), (ellipsoids, mask), distance, f32::INFINITY);
-            } else {
-                let e = &ellipsoids[ro.parent[i] as usize];
-                project_parent(e, ro.shell[i], distance, p, v);
-            }
-        }
+    let blocks = Blocks {
+        ellipsoids,
+        field,
+        cull,
+        distance,
     };
+    let block =
+        |first: usize, pos: &mut [Vec3A], vel: &mut [Vec3A]| blocks.project(ro, first, pos, vel);
     match workers.chunk_len(pos.len()).filter(|_| workers.parallel()) {
         // A mesh too small to be worth blocks: every near part for every particle, from
         // the list of those that collide.
@@ -614,6 +587,58 @@ pub fn project(
     }
     mesh.pos = pos;
     mesh.vel = vel;
+}
+
+/// How [`project`] treats one block of particles.
+struct Blocks<'a> {
+    ellipsoids: &'a [EllipsoidFrame],
+    /// Out of the whole field ([`ProjectionMode::All`]), not the parent alone.
+    field: bool,
+    /// Each block sees only the near parts that reach its box.
+    cull: bool,
+    distance: DistanceMode,
+}
+
+impl Blocks<'_> {
+    /// Projects the block of `mesh`'s particles from `first` on, whose positions and
+    /// velocities are `pos` and `vel`.
+    #[inline]
+    fn project(&self, ro: &ParticleMesh, first: usize, pos: &mut [Vec3A], vel: &mut [Vec3A]) {
+        let (ellipsoids, distance, cull) = (self.ellipsoids, self.distance, self.cull);
+        let collides = |i: usize| ro.behaviour[i] != Behaviour::Geometric && !ro.is_buried[i];
+        // Blocks of nearby particles (a mesh's vertices are numbered along its surface) see
+        // only the parts that can reach their box.
+        let mask = if cull {
+            let mut lo = Vec3A::splat(f32::INFINITY);
+            let mut hi = Vec3A::splat(f32::NEG_INFINITY);
+            for (j, p) in pos.iter().enumerate() {
+                if collides(first + j) {
+                    lo = lo.min(*p);
+                    hi = hi.max(*p);
+                }
+            }
+            near_mask(ro, lo, hi)
+        } else {
+            u64::MAX
+        };
+        // No part reaches the block's box (cloth hanging clear of the body): no particle
+        // in it can be inside.
+        if cull && mask == 0 {
+            return;
+        }
+        for (j, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
+            let i = first + j;
+            if !collides(i) {
+                continue;
+            }
+            if self.field {
+                project_field::<true>(ro, i, (p, v), (ellipsoids, mask), distance, f32::INFINITY);
+            } else {
+                let e = &ellipsoids[ro.parent[i] as usize];
+                project_parent(e, ro.shell[i], distance, p, v);
+            }
+        }
+    }
 }
 
 /// Particles a block of the projection's broad phase holds.

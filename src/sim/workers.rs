@@ -137,7 +137,23 @@ impl Workers {
         // rest; never under `min_chunk`, and never over `MAX_CHUNK`, so a chunk's springs
         // and particles stay in a core's cache between its two loops.
         let min = self.min_chunk.max(1);
-        let len = n.div_ceil(self.threads * 4).clamp(min, MAX_CHUNK.max(min));
+        let threads = self.threads.max(1);
+        let len = n.div_ceil(threads * 4);
+        let len = if len < min {
+            // Too few particles for four chunks a thread: as many chunks of at least `min`
+            // as there are, a whole number a thread where there are enough, so no thread
+            // waits on another's last chunk (10,000 particles in chunks of 4,096 kept one
+            // of two threads idle for a third of the pass).
+            let count = n / min;
+            let count = if count >= threads {
+                count - count % threads
+            } else {
+                count
+            };
+            n.div_ceil(count.max(1))
+        } else {
+            len.min(MAX_CHUNK.max(min))
+        };
         Some(len.next_multiple_of(CHUNK_ALIGN))
     }
 
