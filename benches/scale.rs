@@ -31,7 +31,8 @@
 //! of frame 60 (positions and velocities, all the job's state) is put back, untimed. So
 //! every row, every run and every build times the same second of draping, however fast
 //! it is (timed as it went on, a slower build measured earlier frames of the fall). Rows:
-//! `grid/N/t1` and `grid/N/t2` for 1 and 2 threads. After the runs, a table gives
+//! `grid/N/t1` and `grid/N/t2` for 1 and 2 threads (on two, each frame of a mesh that
+//! splits is handed to the threads once, as a world's frame is). After the runs, a table gives
 //! milliseconds a frame and particle steps a second.
 
 use std::hint::black_box;
@@ -173,16 +174,24 @@ fn frame(
     workers: &Workers,
     t: f32,
 ) {
-    // Each step hands its chunks to the threads itself, and keeps a mesh too small to
-    // split on the calling thread.
-    step::spring_pass(mesh, frames, forces, solver, (1, t), workers);
-    step::project(
-        mesh,
-        frames,
-        ProjectionMode::All,
-        DistanceMode::Fast,
-        workers,
-    );
+    // As `World::step` does, the frame goes to the threads in one hand-off, inside which
+    // both passes share out their chunks; a mesh too small to split stays on the calling
+    // thread (a hand-off costs a thread's wake-up).
+    let passes = |mesh: &mut ParticleMesh| {
+        step::spring_pass(mesh, frames, forces, solver, (1, t), workers);
+        step::project(
+            mesh,
+            frames,
+            ProjectionMode::All,
+            DistanceMode::Fast,
+            workers,
+        );
+    };
+    if workers.chunk_len(mesh.len()).is_some() {
+        workers.install(|| passes(mesh));
+    } else {
+        passes(mesh);
+    }
 }
 
 fn scale(c: &mut Criterion) {

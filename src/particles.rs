@@ -100,7 +100,7 @@ pub fn add_spring_forces(
     for (((e, r), k), c) in batches {
         // Undamped springs (cloth whose damping is all drag) need no velocities: half the
         // reads of the pass.
-        if c.iter().all(|&c| c == 0.0) {
+        if glam::Vec4::from_slice(c).cmpeq(glam::Vec4::ZERO).all() {
             spring_batch::<false>((e, r, k, c), (pos, vel), &mut add);
         } else {
             spring_batch::<true>((e, r, k, c), (pos, vel), &mut add);
@@ -137,13 +137,16 @@ fn spring_batch<const DAMPED: bool>(
     }
     // As `spring_force`, four lanes in one register (each lane's operations the same as
     // one spring's, so the same bits).
-    let lanes = |v: &[f32]| glam::Vec4::new(v[0], v[1], v[2], v[3]);
+    let lanes = glam::Vec4::from_slice;
     let len2v = glam::Vec4::from_array(len2);
     let inv_len = len2v.sqrt().recip();
     let stretch = len2v * inv_len - lanes(r);
     let scale = (lanes(k) * stretch * inv_len).to_array();
+    // Springs of no length have no direction (as in `spring_force`, a NaN length is not
+    // one of them).
+    let short = len2v.cmple(glam::Vec4::splat(1e-20)).bitmask();
     for l in 0..SPRING_LANES {
-        if len2[l] <= 1e-20 {
+        if short != 0 && short & (1 << l) != 0 {
             continue;
         }
         let [a, b] = e[l];
