@@ -626,10 +626,28 @@ impl Blocks<'_> {
         if cull && mask == 0 {
             return;
         }
+        // The spheres of the few parts that reach the box, to pass over the particles none
+        // holds without looking at the rest (a particle no sphere holds is not projected).
+        let mut near = [glam::Vec4::ZERO; NEAR_SPHERES];
+        let mut count = usize::MAX;
+        if cull && ro.near_spheres.len() <= 63 && mask.count_ones() as usize <= NEAR_SPHERES {
+            count = 0;
+            for j in entries(mask, ro.near_spheres.len()) {
+                near[count] = ro.near_spheres[j];
+                count += 1;
+            }
+        }
+        let near = near.get(..count);
         for (j, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
             let i = first + j;
             if !collides(i) {
                 continue;
+            }
+            if let Some(near) = near {
+                let held = |s: &glam::Vec4| (*p - Vec3A::from(s.truncate())).length_squared() < s.w;
+                if !near.iter().any(held) {
+                    continue;
+                }
             }
             if self.field {
                 project_field::<true>(ro, i, (p, v), (ellipsoids, mask), distance, f32::INFINITY);
@@ -640,6 +658,10 @@ impl Blocks<'_> {
         }
     }
 }
+
+/// Most near parts a block passes over its particles against first (see
+/// [`Blocks::project`]).
+const NEAR_SPHERES: usize = 8;
 
 /// Particles a block of the projection's broad phase holds.
 const PROJECTION_BLOCK: usize = 256;
