@@ -152,9 +152,9 @@ impl Workers {
             };
             n.div_ceil(count.max(1))
         } else {
-            len.min(MAX_CHUNK.max(min))
+            len
         };
-        Some(len.next_multiple_of(CHUNK_ALIGN))
+        Some(len.min(MAX_CHUNK.max(min)).next_multiple_of(CHUNK_ALIGN))
     }
 
     /// Calls `f` on every item of `items`, in parallel inside [`Workers::install`].
@@ -165,5 +165,30 @@ impl Workers {
         } else {
             items.iter_mut().for_each(f);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn meshes_split_in_whole_blocks_a_whole_number_a_thread() {
+        let mut w = Workers::new(2);
+        assert_eq!(w.threads(), 2);
+        // Under twice `min_chunk`, whole.
+        assert_eq!(w.chunk_len(8191), None);
+        // Too few for four a thread: two of 5,120 and 4,880, not three of 4,096.
+        assert_eq!(w.chunk_len(10_000), Some(5120));
+        // Four a thread, in multiples of 256.
+        assert_eq!(w.chunk_len(100_000), Some(12_544));
+        // Never over `MAX_CHUNK`.
+        assert_eq!(w.chunk_len(1_000_000), Some(MAX_CHUNK));
+        // Five chunks' worth on two threads: four.
+        assert_eq!(w.chunk_len(5 * 4096 + 100), Some(5376));
+        // One thread splits too, for the cache.
+        assert_eq!(Workers::serial().chunk_len(10_000), Some(5120));
+        w.min_chunk = 64;
+        assert_eq!(w.chunk_len(450), Some(256));
     }
 }
