@@ -39,45 +39,21 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use drape::geometry::{Ellipsoid, EllipsoidFrame, TriMesh};
+use drape::geometry::{Ellipsoid, EllipsoidFrame};
 use drape::rig::{Body, BoneEllipsoid, Skeleton};
 use drape::sim::{
     step, Behaviour, BindOptions, DistanceMode, Forces, MeshParams, ParticleMesh, ProjectionMode,
-    SolverParams, Wind, Workers,
+    SolverParams, Workers,
 };
 use glam::{EulerRot, Quat, Vec3};
+
+#[path = "common/grid.rs"]
+mod grid;
 
 const SIZES: [(usize, usize); 5] = [(16, 29), (15, 131), (100, 100), (250, 400), (1000, 1000)];
 /// Frames stepped before timing, and frames timed before the state is put back.
 const SETTLE: u32 = 60;
 const TIMED: u32 = 60;
-
-fn grid(rows: usize, cols: usize) -> TriMesh {
-    let mut positions = Vec::with_capacity(rows * cols);
-    for r in 0..rows {
-        for c in 0..cols {
-            positions.push(Vec3::new(
-                -1.0 + 2.0 * c as f32 / (cols - 1) as f32,
-                0.6,
-                -1.0 + 2.0 * r as f32 / (rows - 1) as f32,
-            ));
-        }
-    }
-    let mut triangles = Vec::with_capacity(2 * (rows - 1) * (cols - 1));
-    for r in 0..rows - 1 {
-        for c in 0..cols - 1 {
-            let i = (r * cols + c) as u32;
-            let (right, down) = (i + 1, i + cols as u32);
-            triangles.push([i, down + 1, right]);
-            triangles.push([i, down, down + 1]);
-        }
-    }
-    TriMesh {
-        positions,
-        triangles,
-        ..Default::default()
-    }
-}
 
 fn body() -> Body {
     let skeleton = Skeleton::new(
@@ -135,7 +111,7 @@ fn job(rows: usize, cols: usize) -> (ParticleMesh, Vec<EllipsoidFrame>, Forces, 
     };
     let mesh = ParticleMesh::build(
         "grid",
-        &grid(rows, cols),
+        &grid::grid(rows, cols),
         vec![Behaviour::Free; n],
         params,
         &body,
@@ -146,15 +122,7 @@ fn job(rows: usize, cols: usize) -> (ParticleMesh, Vec<EllipsoidFrame>, Forces, 
         .iter()
         .map(EllipsoidFrame::from)
         .collect();
-    let forces = Forces {
-        gravity: Vec3::new(0.0, -9.81, 0.0),
-        wind: Wind {
-            direction: Vec3::new(2.0, 0.0, 0.5),
-            speed: Vec3::new(2.0, 0.0, 0.5).length(),
-            gust_amplitude: 0.0,
-            ..Default::default()
-        },
-    };
+    let forces = grid::forces();
     let solver = SolverParams {
         frame_dt: 1.0 / 60.0,
         substeps: 1,

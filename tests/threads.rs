@@ -7,14 +7,17 @@
 
 use std::path::Path;
 
-use drape::geometry::{Ellipsoid, EllipsoidFrame, TriMesh};
+use drape::geometry::{Ellipsoid, EllipsoidFrame};
 use drape::rig::{Body, BoneEllipsoid, Skeleton};
 use drape::scene::{self, FsSource};
 use drape::sim::{
-    step, Behaviour, BindOptions, DistanceMode, Forces, MeshParams, ParticleMesh, ProjectionMode,
-    SolverParams, Wind, Workers,
+    step, Behaviour, BindOptions, DistanceMode, MeshParams, ParticleMesh, ProjectionMode,
+    SolverParams, Workers,
 };
 use glam::{Quat, Vec3};
+
+#[path = "../benches/common/grid.rs"]
+mod grid;
 
 fn load(name: &str) -> scene::LoadedScene {
     scene::load_scene(
@@ -112,30 +115,7 @@ fn the_crowd_is_bit_identical_on_1_2_and_4_threads() {
 /// `scale` benchmark's job: large enough to be projected in blocks that see only the parts
 /// near them, which no character mesh is.
 fn cloth(rows: usize, cols: usize) -> (ParticleMesh, Vec<EllipsoidFrame>) {
-    let positions = (0..rows * cols)
-        .map(|i| {
-            let (r, c) = ((i / cols) as f32, (i % cols) as f32);
-            Vec3::new(
-                -1.0 + 2.0 * c / (cols - 1) as f32,
-                0.6,
-                -1.0 + 2.0 * r / (rows - 1) as f32,
-            )
-        })
-        .collect();
-    let mut triangles = Vec::new();
-    for r in 0..rows - 1 {
-        for c in 0..cols - 1 {
-            let i = (r * cols + c) as u32;
-            let (right, down) = (i + 1, i + cols as u32);
-            triangles.push([i, down + 1, right]);
-            triangles.push([i, down, down + 1]);
-        }
-    }
-    let mesh = TriMesh {
-        positions,
-        triangles,
-        ..Default::default()
-    };
+    let mesh = grid::grid(rows, cols);
     let part = |name: &str, center: Vec3, turn: f32, radii: Vec3| BoneEllipsoid {
         name: name.into(),
         joint: 0,
@@ -202,15 +182,7 @@ fn drop_cloth(threads: usize, min_chunk: usize, frames: u32) -> (ParticleMesh, V
     let (mut mesh, ellipsoids) = cloth(60, 80);
     let mut workers = Workers::new(threads);
     workers.min_chunk = min_chunk;
-    let forces = Forces {
-        gravity: Vec3::new(0.0, -9.81, 0.0),
-        wind: Wind {
-            direction: Vec3::new(2.0, 0.0, 0.5),
-            speed: Vec3::new(2.0, 0.0, 0.5).length(),
-            gust_amplitude: 0.0,
-            ..Default::default()
-        },
-    };
+    let forces = grid::forces();
     let solver = SolverParams {
         frame_dt: 1.0 / 60.0,
         ..Default::default()
