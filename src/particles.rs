@@ -74,14 +74,38 @@ pub type Springs<'a> = (&'a [[u32; 2]], &'a [f32], &'a [f32], &'a [f32]);
 /// however the mesh is split, and the same bits as [`spring_force`] one spring at a time.
 #[inline]
 pub fn add_spring_forces(
+    springs: Springs<'_>,
+    state: (&[Vec3A], &[Vec3A]),
+    first: usize,
+    force: &mut [Vec3A],
+) {
+    add_forces::<true>(springs, state, first, force);
+}
+
+/// [`add_spring_forces`] of springs none of which is damped: `damping` is not read (it may
+/// be empty), which spares a fifth of the bytes the pass reads per spring. The same bits as
+/// [`add_spring_forces`] with all damping zero.
+#[inline]
+pub fn add_undamped_spring_forces(
+    springs: Springs<'_>,
+    state: (&[Vec3A], &[Vec3A]),
+    first: usize,
+    force: &mut [Vec3A],
+) {
+    add_forces::<false>(springs, state, first, force);
+}
+
+/// [`add_spring_forces`]; without `DAMPING` every spring's damping is taken as zero
+/// unread.
+#[inline(always)]
+fn add_forces<const DAMPING: bool>(
     (ends, rest, stiffness, damping): Springs<'_>,
     (pos, vel): (&[Vec3A], &[Vec3A]),
     first: usize,
     force: &mut [Vec3A],
 ) {
-    debug_assert!(
-        rest.len() == ends.len() && stiffness.len() == ends.len() && damping.len() == ends.len()
-    );
+    debug_assert!(rest.len() == ends.len() && stiffness.len() == ends.len());
+    debug_assert!(!DAMPING || damping.len() == ends.len());
     // The ends' local indices wrap past `len` when they lie outside the range.
     let mut add = |a: usize, b: usize, f: Vec3A| {
         if let Some(fa) = force.get_mut(a.wrapping_sub(first)) {
@@ -95,23 +119,24 @@ pub fn add_spring_forces(
     let batches = ends[..whole]
         .chunks_exact(SPRING_LANES)
         .zip(rest[..whole].chunks_exact(SPRING_LANES))
-        .zip(stiffness[..whole].chunks_exact(SPRING_LANES))
-        .zip(damping[..whole].chunks_exact(SPRING_LANES));
-    for (((e, r), k), c) in batches {
+        .zip(stiffness[..whole].chunks_exact(SPRING_LANES));
+    for (b, ((e, r), k)) in batches.enumerate() {
         // Undamped springs (cloth whose damping is all drag) need no velocities: half the
         // reads of the pass.
-        if glam::Vec4::from_slice(c).cmpeq(glam::Vec4::ZERO).all() {
+        let c = if DAMPING {
+            &damping[b * SPRING_LANES..(b + 1) * SPRING_LANES]
+        } else {
+            &[]
+        };
+        if !DAMPING || glam::Vec4::from_slice(c).cmpeq(glam::Vec4::ZERO).all() {
             spring_batch::<false>((e, r, k, c), (pos, vel), &mut add);
         } else {
             spring_batch::<true>((e, r, k, c), (pos, vel), &mut add);
         }
     }
-    for (((&[a, b], &r), &k), &c) in ends[whole..]
-        .iter()
-        .zip(&rest[whole..])
-        .zip(&stiffness[whole..])
-        .zip(&damping[whole..])
-    {
+    for (s, &[a, b]) in ends.iter().enumerate().skip(whole) {
+        let (r, k) = (rest[s], stiffness[s]);
+        let c = if DAMPING { damping[s] } else { 0.0 };
         let (a, b) = (a as usize, b as usize);
         if let Some(f) = spring_force((pos[a], pos[b]), (vel[a], vel[b]), (r, k, c)) {
             add(a, b, f);
@@ -452,6 +477,13 @@ mod tests {
             };
             assert_eq!(bits(&batched), bits(&one), "range {first}..{}", first + len);
             assert!(batched.iter().any(|f| f.length() > 0.0));
+            // Undamped springs through the pass that does not read their damping.
+            if c.iter().all(|&c| c == 0.0) {
+                let mut unread = vec![Vec3A::ZERO; len];
+                let springs = (&ends[..], &rest[..], &k[..], &[][..]);
+                add_undamped_spring_forces(springs, (&pos, &vel), first, &mut unread);
+                assert_eq!(bits(&unread), bits(&one), "range {first}..{}", first + len);
+            }
         }
     }
 

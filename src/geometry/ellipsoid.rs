@@ -136,6 +136,28 @@ pub fn local_level_distance(q: Vec3A, radii: Vec3A) -> f32 {
     (s - 1.0) / grad
 }
 
+/// [`local_level_distance`] and [`local_normal`] of one local point at once, from the
+/// ellipsoid's `radii` and their reciprocals `inv_radii`. The two share the gradient
+/// `q / r²`, whose length scales the level to a distance and whose direction is the normal,
+/// so one square root and one divide serve both, and the radii are multiplied by instead of
+/// divided by: the per-particle projection and distance force evaluate this for every part
+/// a particle touches, several times a step, and the divides were most of their latency.
+/// Agrees with the two functions to rounding (within a few ulps).
+#[inline]
+pub fn local_level_and_normal(q: Vec3A, radii: Vec3A, inv_radii: Vec3A) -> (f32, Vec3A) {
+    let scaled = q * inv_radii;
+    let s = scaled.length();
+    let g = scaled * inv_radii;
+    let len = g.length();
+    if s <= f32::EPSILON || len <= f32::EPSILON {
+        // At the centre the gradient has no direction; the nearest surface is across the
+        // shortest semi-axis.
+        return (-radii.min_element(), shortest_axis_point(radii).normalize());
+    }
+    let inv_len = len.recip();
+    ((s - 1.0) * s * inv_len, g * inv_len)
+}
+
 /// Radial projection of a local point onto the surface.
 #[inline]
 pub fn local_radial_project(q: Vec3A, radii: Vec3A) -> Vec3A {
@@ -346,6 +368,33 @@ mod tests {
         e.center + v * spread * e.radii.max_element()
     }
 
+    /// The fused level distance and normal against the two functions it stands for, at
+    /// points inside, near and far from each sample (the flat disc among them), and at
+    /// the centre, where both fall back on the shortest semi-axis.
+    #[test]
+    fn level_and_normal_agree_with_level_distance_and_normal() {
+        let mut seed = 11;
+        for e in sample_ellipsoids() {
+            let inv = e.radii.recip();
+            for k in 0..2000 {
+                let q = if k == 0 {
+                    Vec3A::ZERO
+                } else {
+                    let p = random_point(&mut seed, &e, 1.5);
+                    e.rotation.inverse() * (p - e.center)
+                };
+                let (d, n) = local_level_and_normal(q, e.radii, inv);
+                let (d0, n0) = (local_level_distance(q, e.radii), local_normal(q, e.radii));
+                assert!(
+                    (d - d0).abs() <= 1e-6 * d0.abs().max(e.radii.min_element()),
+                    "{q}: distance {d} against {d0}"
+                );
+                assert!((n - n0).length() < 1e-5, "{q}: normal {n} against {n0}");
+                assert!((n.length() - 1.0).abs() < 1e-6);
+            }
+        }
+    }
+
     #[test]
     fn projections_land_on_the_surface() {
         let mut seed = 7;
@@ -453,6 +502,8 @@ pub struct EllipsoidFrame {
     pub inv_rot: glam::Mat3A,
     /// Semi-axes in metres.
     pub radii: Vec3A,
+    /// Reciprocals of the semi-axes, 1/m.
+    pub inv_radii: Vec3A,
     /// Largest semi-axis, for bounding-sphere rejection.
     pub max_radius: f32,
 }
@@ -465,6 +516,7 @@ impl From<&Ellipsoid> for EllipsoidFrame {
             rot,
             inv_rot: rot.transpose(),
             radii: e.radii,
+            inv_radii: e.radii.recip(),
             max_radius: e.radii.max_element(),
         }
     }

@@ -147,8 +147,10 @@ pub struct ParticleMesh {
     pub chunk_rest: Vec<f32>,
     /// See `chunk_len`.
     pub chunk_k: Vec<f32>,
-    /// See `chunk_len`.
+    /// See `chunk_len`; empty when `chunk_undamped`.
     pub chunk_c: Vec<f32>,
+    /// No spring is damped: the chunks' spring pass reads no damping (`chunk_c` is empty).
+    pub chunk_undamped: bool,
     /// The next positions and velocities: the spring pass reads one state and writes the
     /// other, then swaps them, so no chunk reads what another writes.
     pub pos_next: Vec<Vec3A>,
@@ -617,6 +619,7 @@ impl ParticleMesh {
             chunk_rest: Vec::new(),
             chunk_k: Vec::new(),
             chunk_c: Vec::new(),
+            chunk_undamped: false,
             pos_next: Vec::new(),
             vel_next: Vec::new(),
             chunk_bounds: Vec::new(),
@@ -1010,7 +1013,13 @@ impl ParticleMesh {
         let copy = |from: &[f32]| list.iter().map(|&k| from[k as usize]).collect();
         self.chunk_rest = copy(&self.spring_rest);
         self.chunk_k = copy(&self.spring_k);
-        self.chunk_c = copy(&self.spring_c);
+        // Undamped cloth (damped by drag alone) reads no damping.
+        self.chunk_undamped = self.spring_c.iter().all(|&c| c == 0.0);
+        self.chunk_c = if self.chunk_undamped {
+            Vec::new()
+        } else {
+            copy(&self.spring_c)
+        };
         self.chunk_ends = list.iter().map(|&k| self.springs[k as usize]).collect();
         self.chunk_start = start;
         self.chunk_bounds = vec![[Vec3A::ZERO; 2]; chunks];

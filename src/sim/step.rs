@@ -7,7 +7,7 @@ use super::mesh::ParticleMesh;
 use super::params::{Behaviour, DistanceMode, Forces, ProjectionMode, SolverParams};
 use super::workers::Workers;
 use crate::geometry::ellipsoid::{
-    local_closest_point, local_fast_distance, local_level_distance, local_normal,
+    local_closest_point, local_fast_distance, local_level_and_normal, local_normal,
 };
 use crate::geometry::{field, EllipsoidFrame};
 use crate::particles;
@@ -94,10 +94,10 @@ pub fn bone_turns(prev: &[Affine3A], now: &[Affine3A], out: &mut [Mat3A]) {
 fn distance_and_normal(e: &EllipsoidFrame, p: Vec3A, mode: DistanceMode) -> (f32, Vec3A) {
     let q = e.to_local(p);
     match mode {
-        DistanceMode::Fast => (
-            local_level_distance(q, e.radii),
-            e.rot * local_normal(q, e.radii),
-        ),
+        DistanceMode::Fast => {
+            let (d, n) = local_level_and_normal(q, e.radii, e.inv_radii);
+            (d, e.rot * n)
+        }
         DistanceMode::Exact => {
             let (d, c) = local_closest_point(q, e.radii);
             (d, e.rot * local_normal(c, e.radii))
@@ -257,17 +257,21 @@ impl Substep<'_> {
         // Hooke along the axis plus viscous damping of the whole relative velocity, which
         // keeps the stability bound of `stable_substep` valid for every mode; in spring
         // order, onto the ends in this chunk.
-        particles::add_spring_forces(
-            (
-                &mesh.chunk_ends[springs.clone()],
-                &mesh.chunk_rest[springs.clone()],
-                &mesh.chunk_k[springs.clone()],
-                &mesh.chunk_c[springs],
-            ),
-            (pos, vel),
-            first,
-            force,
+        let chunk_springs = (
+            &mesh.chunk_ends[springs.clone()],
+            &mesh.chunk_rest[springs.clone()],
+            &mesh.chunk_k[springs.clone()],
+            if mesh.chunk_undamped {
+                &[][..]
+            } else {
+                &mesh.chunk_c[springs]
+            },
         );
+        if mesh.chunk_undamped {
+            particles::add_undamped_spring_forces(chunk_springs, (pos, vel), first, force);
+        } else {
+            particles::add_spring_forces(chunk_springs, (pos, vel), first, force);
+        }
         let mut lo = Vec3A::splat(f32::INFINITY);
         let mut hi = Vec3A::splat(f32::NEG_INFINITY);
         for (j, ((f, p), v)) in force.iter().zip(next_pos).zip(next_vel).enumerate() {
@@ -936,7 +940,7 @@ fn field_at(
             continue;
         }
         let (dk, nk) = match distance {
-            DistanceMode::Fast => (local_level_distance(q, e.radii), local_normal(q, e.radii)),
+            DistanceMode::Fast => local_level_and_normal(q, e.radii, e.inv_radii),
             DistanceMode::Exact => {
                 let (d, c) = local_closest_point(q, e.radii);
                 (d, local_normal(c, e.radii))
