@@ -195,6 +195,9 @@ pub struct ParticleMesh {
     /// Reciprocal radii of each entry of `near_spheres`, scaled to the field's reach, for
     /// a divide-free inside test; `w` is the touch threshold (see `step::near_entry`).
     pub near_inv_radii: Vec<glam::Vec4>,
+    /// `near_spheres` four to a group, as the centres' x, y and z and the squared radii,
+    /// for testing a point against four at once (see `step::held_spheres`).
+    pub near_lanes: Vec<[glam::Vec4; 4]>,
     /// Per ellipsoid, its joint's bit in a mask of the joints it meets at a crease: its
     /// own joint, its parent and its children (see [`crate::geometry::field`]). Entry `k`
     /// is `(own, neighbours)`; two parts blend where one's `own` meets the other's
@@ -636,6 +639,7 @@ impl ParticleMesh {
             near_spheres: Vec::with_capacity(body.ellipsoids.len()),
             near_ids: Vec::with_capacity(body.ellipsoids.len()),
             near_inv_radii: Vec::with_capacity(body.ellipsoids.len()),
+            near_lanes: Vec::with_capacity(body.ellipsoids.len().div_ceil(4)),
             // The skin is the body's surface, creases and all; cloth bridges them.
             crease: creases(body, !bind.skin),
             seams,

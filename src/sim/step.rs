@@ -177,35 +177,32 @@ pub fn spring_pass(
         };
         let mut next_pos = std::mem::take(&mut mesh.pos_next);
         let mut next_vel = std::mem::take(&mut mesh.vel_next);
-        let mut force = std::mem::take(&mut mesh.force);
         let mut bounds = std::mem::take(&mut mesh.chunk_bounds);
         let ro: &ParticleMesh = mesh;
-        let run = |k: usize, (f, p, v): (&mut [Vec3A], &mut [Vec3A], &mut [Vec3A])| {
-            c.chunk(ro, k * chunk, (f, p, v))
+        // Each chunk sums its forces in its thread's scratch accumulator.
+        let run = |k: usize, (p, v): (&mut [Vec3A], &mut [Vec3A])| {
+            workers.with_scratch(p.len(), |f| c.chunk(ro, k * chunk, (f, p, v)))
         };
         if workers.parallel() {
             use rayon::prelude::*;
             workers.install(|| {
-                force
+                next_pos
                     .par_chunks_mut(chunk)
-                    .zip(next_pos.par_chunks_mut(chunk))
                     .zip(next_vel.par_chunks_mut(chunk))
                     .zip(bounds.par_iter_mut())
                     .enumerate()
-                    .for_each(|(k, (((f, p), v), b))| *b = run(k, (f, p, v)))
+                    .for_each(|(k, ((p, v), b))| *b = run(k, (p, v)))
             });
         } else {
-            let chunks = force
+            let chunks = next_pos
                 .chunks_mut(chunk)
-                .zip(next_pos.chunks_mut(chunk))
                 .zip(next_vel.chunks_mut(chunk))
                 .zip(bounds.iter_mut());
-            for (k, (((f, p), v), b)) in chunks.enumerate() {
-                *b = run(k, (f, p, v));
+            for (k, ((p, v), b)) in chunks.enumerate() {
+                *b = run(k, (p, v));
             }
         }
         // The next state becomes the current one.
-        mesh.force = force;
         mesh.chunk_bounds = bounds;
         mesh.pos_next = std::mem::replace(&mut mesh.pos, next_pos);
         mesh.vel_next = std::mem::replace(&mut mesh.vel, next_vel);
@@ -630,28 +627,15 @@ impl Blocks<'_> {
         if cull && mask == 0 {
             return;
         }
-        // The spheres of the few parts that reach the box, to pass over the particles none
-        // holds without looking at the rest (a particle no sphere holds is not projected).
-        let mut near = [glam::Vec4::ZERO; NEAR_SPHERES];
-        let mut count = usize::MAX;
-        if cull && ro.near_spheres.len() <= 63 && mask.count_ones() as usize <= NEAR_SPHERES {
-            count = 0;
-            for j in entries(mask, ro.near_spheres.len()) {
-                near[count] = ro.near_spheres[j];
-                count += 1;
-            }
-        }
-        let near = near.get(..count);
         for (j, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
             let i = first + j;
             if !collides(i) {
                 continue;
             }
-            if let Some(near) = near {
-                let held = |s: &glam::Vec4| (*p - Vec3A::from(s.truncate())).length_squared() < s.w;
-                if !near.iter().any(held) {
-                    continue;
-                }
+            // A particle no sphere of the box's parts holds is not projected: passed over
+            // before anything else of it is read.
+            if cull && held_spheres(ro, *p) & mask == 0 {
+                continue;
             }
             if self.field {
                 project_field::<true>(ro, i, (p, v), (ellipsoids, mask), distance, f32::INFINITY);
@@ -662,10 +646,6 @@ impl Blocks<'_> {
         }
     }
 }
-
-/// Most near parts a block passes over its particles against first (see
-/// [`Blocks::project`]).
-const NEAR_SPHERES: usize = 8;
 
 /// Particles a block of the projection's broad phase holds.
 const PROJECTION_BLOCK: usize = 256;
@@ -838,16 +818,15 @@ fn touches_field<const CULL: bool>(
 ) -> u64 {
     let mut spheres = 0u64;
     let mut touch = false;
-    for (j, ((s, &k), &inv_r)) in mesh
-        .near_spheres
-        .iter()
-        .zip(&mesh.near_ids)
-        .zip(&mesh.near_inv_radii)
-        .enumerate()
-    {
-        // Outside the mask (the box of the particle's block), the sphere cannot hold it.
-        if (CULL && mask & (1u64 << j.min(63)) == 0) || !reaches(mesh, i, p, (s, k), sticky, parent)
-        {
+    // Outside the mask (the box of the particle's block), no sphere can hold it.
+    let candidates = held_spheres(mesh, p) & if CULL { mask } else { u64::MAX };
+    for j in entries(candidates, mesh.near_ids.len()) {
+        let (s, k, inv_r) = (
+            &mesh.near_spheres[j],
+            mesh.near_ids[j],
+            mesh.near_inv_radii[j],
+        );
+        if !reaches(mesh, i, p, (s, k), sticky, parent) {
             continue;
         }
         spheres |= 1u64 << j.min(63);
@@ -923,14 +902,16 @@ fn field_at(
     let mut acc = (f32::INFINITY, Vec3A::ZERO);
     let mut near = 0u64;
     let mut nearest = f32::INFINITY;
-    for j in entries(spheres, mesh.near_ids.len()) {
+    let held = held_spheres(mesh, p);
+    for j in entries(spheres & held, mesh.near_ids.len()) {
         let (s, k, inv_r) = (
             &mesh.near_spheres[j],
             mesh.near_ids[j],
             mesh.near_inv_radii[j],
         );
-        // Cheap rejects: the sphere of the part's reach, then the scaled inside test without
-        // a divide.
+        // Cheap rejects: the sphere of the part's reach (its test above, four spheres at a
+        // time, leaves only those that hold the point), then the scaled inside test
+        // without a divide.
         if !reaches(mesh, i, p, (s, k), sticky, parent) {
             continue;
         }
@@ -1003,6 +984,53 @@ fn gather_near(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame], bounds: O
             mesh.near_inv_radii.push(inv_radii);
         }
     }
+    sphere_lanes(&mesh.near_spheres, &mut mesh.near_lanes);
+}
+
+/// The near-list entries whose bounding spheres hold `p` (bit `j` for entry `j`), four
+/// spheres at a time from `near_lanes` (see [`lanes_holding`]). With more than 64 entries
+/// every bit is set, and the per-entry test decides.
+#[inline(always)]
+fn held_spheres(mesh: &ParticleMesh, p: Vec3A) -> u64 {
+    if mesh.near_spheres.len() > 64 {
+        return u64::MAX;
+    }
+    lanes_holding(&mesh.near_lanes, p)
+}
+
+/// The spheres of `lanes` (see [`sphere_lanes`]; at most 64) that hold `p`, bit `j` for
+/// sphere `j`: the same comparisons, to the bit, as `(p - centre).length_squared() < r²`
+/// one sphere at a time.
+#[inline(always)]
+fn lanes_holding(lanes: &[[glam::Vec4; 4]], p: Vec3A) -> u64 {
+    use glam::Vec4;
+    let (x, y, z) = (Vec4::splat(p.x), Vec4::splat(p.y), Vec4::splat(p.z));
+    let mut held = 0u64;
+    for (g, [cx, cy, cz, r2]) in lanes.iter().enumerate().take(16) {
+        let (dx, dy, dz) = (x - *cx, y - *cy, z - *cz);
+        // As `length_squared`: (x² + y²) + z².
+        let d2 = dx * dx + dy * dy + dz * dz;
+        held |= u64::from(d2.cmplt(*r2).bitmask()) << (4 * g);
+    }
+    held
+}
+
+/// `spheres` (centre, squared radius) four to a group in `lanes`, as the centres' x, y, z
+/// and the squared radii; the lanes past the last sphere hold no point (a squared radius
+/// of −∞).
+fn sphere_lanes(spheres: &[glam::Vec4], lanes: &mut Vec<[glam::Vec4; 4]>) {
+    use glam::Vec4;
+    lanes.clear();
+    for group in spheres.chunks(4) {
+        let mut g = [Vec4::ZERO, Vec4::ZERO, Vec4::ZERO, Vec4::NEG_INFINITY];
+        for (l, s) in group.iter().enumerate() {
+            g[0][l] = s.x;
+            g[1][l] = s.y;
+            g[2][l] = s.z;
+            g[3][l] = s.w;
+        }
+        lanes.push(g);
+    }
 }
 
 /// The broad-phase entry of one ellipsoid for a mesh of collision offset `offset`: its
@@ -1042,6 +1070,7 @@ pub fn rest_field(mesh: &mut ParticleMesh, ellipsoids: &[EllipsoidFrame]) -> Vec
         mesh.near_ids.push(k as u32);
         mesh.near_inv_radii.push(inv_radii);
     }
+    sphere_lanes(&mesh.near_spheres, &mut mesh.near_lanes);
     (0..mesh.len())
         .map(|i| {
             let sticky = mesh.requested[i] == Behaviour::Sticky;
@@ -1114,6 +1143,46 @@ mod tests {
 
     fn close(a: Vec3A, b: Vec3A) -> bool {
         a.distance(b) < 1e-6
+    }
+
+    /// Spheres tested four at a time give the bits of testing them one at a time, for
+    /// every count up to 64 (padded groups among them), with points on and near the
+    /// spheres' surfaces, where the rounding decides.
+    #[test]
+    fn spheres_tested_four_at_a_time_hold_what_one_at_a_time_do() {
+        let mut seed = 3u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+        };
+        let mut lanes = Vec::new();
+        for count in 1..=64usize {
+            let spheres: Vec<glam::Vec4> = (0..count)
+                .map(|_| glam::Vec4::new(next(), next(), next(), 0.01 + next().abs() * 0.1))
+                .collect();
+            sphere_lanes(&spheres, &mut lanes);
+            assert_eq!(lanes.len(), count.div_ceil(4));
+            let mut held_some = false;
+            for k in 0..200 {
+                // Half the points on a sphere's surface, as near as f32 rounding puts them.
+                let s = spheres[k % count];
+                let dir = Vec3A::new(next(), next(), next()).normalize_or(Vec3A::X);
+                let p = if k % 2 == 0 {
+                    Vec3A::from(s.truncate()) + dir * s.w.sqrt()
+                } else {
+                    Vec3A::new(next(), next(), next())
+                };
+                let one: u64 = spheres
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| (p - Vec3A::from(s.truncate())).length_squared() < s.w)
+                    .map(|(j, _)| 1u64 << j)
+                    .sum();
+                assert_eq!(lanes_holding(&lanes, p), one, "{count} spheres, point {p}");
+                held_some |= one != 0;
+            }
+            assert!(held_some);
+        }
     }
 
     #[test]

@@ -5,7 +5,9 @@
 //! and characters side by side. No reduction crosses a split, so a frame's result is the same
 //! to the bit for any thread count.
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
+
+use glam::Vec3A;
 
 /// Fewest particles a mesh splits into chunks for: below it, handing work to another
 /// thread costs more than it saves (a chunk's wake-up is a few microseconds; a thousand
@@ -26,6 +28,12 @@ pub const CHUNK_ALIGN: usize = 256;
 pub struct Workers {
     pool: Option<Arc<rayon::ThreadPool>>,
     threads: usize,
+    /// A force accumulator per pool thread, and one for threads outside the pool (last),
+    /// that a chunk of the spring pass sums its springs into: the same memory chunk after
+    /// chunk, so it stays in the thread's cache, where one array the size of the mesh
+    /// went out to main memory and back every frame (a third of a million-particle
+    /// frame's traffic). Grown to the longest chunk on first use, never shrunk.
+    scratch: Arc<[Mutex<Vec<Vec3A>>]>,
     /// Fewest particles in a chunk of a split mesh.
     pub min_chunk: usize,
 }
@@ -51,6 +59,7 @@ impl Workers {
         Self {
             pool: None,
             threads: 1,
+            scratch: scratch(1),
             min_chunk: DEFAULT_MIN_CHUNK,
         }
     }
@@ -74,6 +83,7 @@ impl Workers {
             Ok(pool) => Self {
                 pool: Some(Arc::new(pool)),
                 threads,
+                scratch: scratch(threads + 1),
                 min_chunk: DEFAULT_MIN_CHUNK,
             },
             Err(e) => {
@@ -157,6 +167,25 @@ impl Workers {
         Some(len.min(MAX_CHUNK.max(min)).next_multiple_of(CHUNK_ALIGN))
     }
 
+    /// Calls `f` with the calling thread's scratch force accumulator, `len` long (its
+    /// contents are left from earlier calls). A thread outside the pool takes the shared
+    /// last one, so two such threads stepping with the same workers wait for each other
+    /// rather than share it.
+    pub fn with_scratch<R>(&self, len: usize, f: impl FnOnce(&mut [Vec3A]) -> R) -> R {
+        let slot = self
+            .pool
+            .as_ref()
+            .and_then(|p| p.current_thread_index())
+            .unwrap_or(self.scratch.len() - 1);
+        let mut buf = self.scratch[slot]
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        if buf.len() < len {
+            buf.resize(len, Vec3A::ZERO);
+        }
+        f(&mut buf[..len])
+    }
+
     /// Calls `f` on every item of `items`, in parallel inside [`Workers::install`].
     pub fn each<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync + Send) {
         use rayon::prelude::*;
@@ -168,9 +197,44 @@ impl Workers {
     }
 }
 
+/// One empty scratch accumulator for each of `slots` threads.
+fn scratch(slots: usize) -> Arc<[Mutex<Vec<Vec3A>>]> {
+    (0..slots).map(|_| Mutex::new(Vec::new())).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A thread gets its own accumulator back, as long as asked for, with what it left
+    /// there; pool threads each have one, and a thread outside the pool the last.
+    #[test]
+    fn each_thread_keeps_its_scratch_between_calls() {
+        let serial = Workers::serial();
+        serial.with_scratch(5, |f| {
+            assert_eq!(f.len(), 5);
+            f[2] = Vec3A::splat(7.0);
+        });
+        serial.with_scratch(3, |f| {
+            assert_eq!(f, [Vec3A::ZERO, Vec3A::ZERO, Vec3A::splat(7.0)])
+        });
+        let w = Workers::new(2);
+        let marks = w.install(|| {
+            use rayon::prelude::*;
+            (0..64u32)
+                .into_par_iter()
+                .map(|k| {
+                    w.with_scratch(1000, |f| {
+                        f.fill(Vec3A::splat(k as f32));
+                        // No other chunk writes this thread's accumulator meanwhile.
+                        f.iter().all(|v| *v == Vec3A::splat(k as f32))
+                    })
+                })
+                .collect::<Vec<_>>()
+        });
+        assert!(marks.into_iter().all(|m| m));
+        w.with_scratch(2, |f| assert_eq!(f.len(), 2));
+    }
 
     #[test]
     fn meshes_split_in_whole_blocks_a_whole_number_a_thread() {
