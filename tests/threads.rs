@@ -114,7 +114,7 @@ fn the_crowd_is_bit_identical_on_1_2_and_4_threads() {
 /// dropped on a broad ellipsoid under its middle and three small ones around it, as the
 /// `scale` benchmark's job: large enough to be projected in blocks that see only the parts
 /// near them, which no character mesh is.
-fn cloth(rows: usize, cols: usize) -> (ParticleMesh, Vec<EllipsoidFrame>) {
+fn cloth(rows: usize, cols: usize, damped: bool) -> (ParticleMesh, Vec<EllipsoidFrame>) {
     let mesh = grid::grid(rows, cols);
     let part = |name: &str, center: Vec3, turn: f32, radii: Vec3| BoneEllipsoid {
         name: name.into(),
@@ -155,7 +155,7 @@ fn cloth(rows: usize, cols: usize) -> (ParticleMesh, Vec<EllipsoidFrame>) {
     let params = MeshParams {
         particle_mass: m,
         stiffness: 400.0 * m,
-        damping: 0.02 * m,
+        damping: if damped { 0.02 * m } else { 0.0 },
         drag: 0.5,
         wind_drag: 0.5 * m,
         projection: Some(ProjectionMode::All),
@@ -177,9 +177,15 @@ fn cloth(rows: usize, cols: usize) -> (ParticleMesh, Vec<EllipsoidFrame>) {
     (mesh, frames)
 }
 
-/// The cloth's positions and velocities after `frames` frames on `threads` threads.
-fn drop_cloth(threads: usize, min_chunk: usize, frames: u32) -> (ParticleMesh, Vec<u32>) {
-    let (mut mesh, ellipsoids) = cloth(60, 80);
+/// The cloth's positions and velocities after `frames` frames on `threads` threads, its
+/// springs `damped` or not (a split mesh of undamped springs reads no damping).
+fn drop_cloth(
+    threads: usize,
+    min_chunk: usize,
+    frames: u32,
+    damped: bool,
+) -> (ParticleMesh, Vec<u32>) {
+    let (mut mesh, ellipsoids) = cloth(60, 80, damped);
     let mut workers = Workers::new(threads);
     workers.min_chunk = min_chunk;
     let forces = grid::forces();
@@ -206,26 +212,29 @@ fn drop_cloth(threads: usize, min_chunk: usize, frames: u32) -> (ParticleMesh, V
 
 #[test]
 fn a_cloth_projected_in_blocks_is_bit_identical_on_1_2_and_4_threads() {
-    let (mesh, one) = drop_cloth(1, WHOLE, 50);
-    // It lies on the broad part: the particle that started over its top is on its
-    // surface (within a millimetre), though the wind has blown it along.
-    let broad = Ellipsoid::new(
-        Vec3::ZERO,
-        Quat::from_rotation_y(0.35),
-        Vec3::new(0.9, 0.45, 0.7),
-    );
-    let top = mesh.pos[30 * 80 + 40];
-    let d = broad.exact_distance(top);
-    assert!(
-        top.y > 0.3 && d.abs() < 1e-3,
-        "the middle is at {top}, {d} m from the part"
-    );
-    for threads in [1, 2, 4] {
-        let (_, many) = drop_cloth(threads, 512, 50);
-        assert_eq!(
-            first_difference(&one, &many),
-            None,
-            "{threads} threads differ from one"
+    for damped in [true, false] {
+        let (mesh, one) = drop_cloth(1, WHOLE, 50, damped);
+        // It lies on the broad part: the particle that started over its top is on its
+        // surface (within a millimetre), though the wind has blown it along.
+        let broad = Ellipsoid::new(
+            Vec3::ZERO,
+            Quat::from_rotation_y(0.35),
+            Vec3::new(0.9, 0.45, 0.7),
         );
+        let top = mesh.pos[30 * 80 + 40];
+        let d = broad.exact_distance(top);
+        assert!(
+            top.y > 0.3 && d.abs() < 1e-3,
+            "the middle is at {top}, {d} m from the part (damped: {damped})"
+        );
+        for threads in [1, 2, 4] {
+            let (split, many) = drop_cloth(threads, 512, 50, damped);
+            assert_eq!(split.chunk_undamped, !damped);
+            assert_eq!(
+                first_difference(&one, &many),
+                None,
+                "{threads} threads differ from one (damped: {damped})"
+            );
+        }
     }
 }
