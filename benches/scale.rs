@@ -42,8 +42,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use drape::geometry::{Ellipsoid, EllipsoidFrame};
 use drape::rig::{Body, BoneEllipsoid, Skeleton};
 use drape::sim::{
-    step, Behaviour, BindOptions, DistanceMode, Forces, MeshParams, ParticleMesh, ProjectionMode,
-    SolverParams, Workers,
+    step, DistanceMode, Forces, MeshParams, ParticleMesh, ProjectionMode, SolverParams, Workers,
 };
 use glam::{EulerRot, Quat, Vec3};
 
@@ -109,19 +108,7 @@ fn job(rows: usize, cols: usize) -> (ParticleMesh, Vec<EllipsoidFrame>, Forces, 
         projection: Some(ProjectionMode::All),
         ..Default::default()
     };
-    let mesh = ParticleMesh::build(
-        "grid",
-        &grid::grid(rows, cols),
-        vec![Behaviour::Free; n],
-        params,
-        &body,
-        &BindOptions::default(),
-    );
-    let frames = body
-        .rest_ellipsoids()
-        .iter()
-        .map(EllipsoidFrame::from)
-        .collect();
+    let (mesh, frames) = grid::free_cloth(rows, cols, params, &body);
     let forces = grid::forces();
     let solver = SolverParams {
         frame_dt: 1.0 / 60.0,

@@ -11,8 +11,7 @@ use drape::geometry::{Ellipsoid, EllipsoidFrame};
 use drape::rig::{Body, BoneEllipsoid, Skeleton};
 use drape::scene::{self, FsSource};
 use drape::sim::{
-    step, Behaviour, BindOptions, DistanceMode, MeshParams, ParticleMesh, ProjectionMode,
-    SolverParams, Workers,
+    step, DistanceMode, MeshParams, ParticleMesh, ProjectionMode, SolverParams, Workers,
 };
 use glam::{Quat, Vec3};
 
@@ -115,7 +114,6 @@ fn the_crowd_is_bit_identical_on_1_2_and_4_threads() {
 /// `scale` benchmark's job: large enough to be projected in blocks that see only the parts
 /// near them, which no character mesh is.
 fn cloth(rows: usize, cols: usize, damped: bool) -> (ParticleMesh, Vec<EllipsoidFrame>) {
-    let mesh = grid::grid(rows, cols);
     let part = |name: &str, center: Vec3, turn: f32, radii: Vec3| BoneEllipsoid {
         name: name.into(),
         joint: 0,
@@ -161,20 +159,7 @@ fn cloth(rows: usize, cols: usize, damped: bool) -> (ParticleMesh, Vec<Ellipsoid
         projection: Some(ProjectionMode::All),
         ..Default::default()
     };
-    let mesh = ParticleMesh::build(
-        "cloth",
-        &mesh,
-        vec![Behaviour::Free; n],
-        params,
-        &body,
-        &BindOptions::default(),
-    );
-    let frames = body
-        .rest_ellipsoids()
-        .iter()
-        .map(EllipsoidFrame::from)
-        .collect();
-    (mesh, frames)
+    grid::free_cloth(rows, cols, params, &body)
 }
 
 /// The cloth's positions and velocities after `frames` frames on `threads` threads, its

@@ -1,8 +1,9 @@
 //! The `scale` benchmark's cloth and forces (see `benches/scale.rs`), shared with the
 //! test that steps a cloth like it on several threads (`tests/threads.rs`).
 
-use drape::geometry::TriMesh;
-use drape::sim::{Forces, Wind};
+use drape::geometry::{EllipsoidFrame, TriMesh};
+use drape::rig::Body;
+use drape::sim::{Behaviour, BindOptions, Forces, MeshParams, ParticleMesh, Wind};
 use glam::Vec3;
 
 /// A flat grid of `rows × cols` particles at y = 0.6 m over x, z ∈ [−1, 1] m, row-major,
@@ -45,4 +46,28 @@ pub fn forces() -> Forces {
             ..Default::default()
         },
     }
+}
+
+/// The grid `rows × cols` as cloth of `params`, every particle free, over `body`; and
+/// `body`'s parts at rest, which the cloth falls onto.
+pub fn free_cloth(
+    rows: usize,
+    cols: usize,
+    params: MeshParams,
+    body: &Body,
+) -> (ParticleMesh, Vec<EllipsoidFrame>) {
+    let mesh = ParticleMesh::build(
+        "grid",
+        &grid(rows, cols),
+        vec![Behaviour::Free; rows * cols],
+        params,
+        body,
+        &BindOptions::default(),
+    );
+    let frames = body
+        .rest_ellipsoids()
+        .iter()
+        .map(EllipsoidFrame::from)
+        .collect();
+    (mesh, frames)
 }
